@@ -1,0 +1,373 @@
+"""Physical parameters of the digital hydraulic cylinder and of its LuGre friction.
+
+Two frozen dataclasses hold every constant of the plant, in SI units:
+
+* :class:`CylinderParams` - stepper motor, feedback nut / ball screw, spool valve, cylinder and load
+  (paper eqs. 1, 3, 4, 5);
+* :class:`LuGreParams` - the LuGre friction model (paper eq. 2).
+
+The defaults are the corrected set of the project's design notes (the paper's printed values where
+it gives them, typical values with a cited reason where it is silent). :func:`paper_preset` returns
+the set as printed, with the Stribeck velocity ``vs = 0.1`` m/s, so that users can see the
+difference: at 0.1 m/s the Stribeck term is inert at the tasks' 50 um/s and stick-slip vanishes.
+
+Every constructor validates its fields; a bad value raises :class:`ValueError` naming the field and
+its allowed range.
+
+References
+----------
+.. [1] "Research on Adaptive Friction Compensation of Digital Hydraulic Cylinder Based on LuGre
+   Friction Model" (the paper; equation numbers are its own).
+.. [2] C. Canudas de Wit, H. Olsson, K. J. Astrom, P. Lischinsky, "A new model for control of
+   systems with friction", IEEE TAC 40(3), 1995.
+.. [3] H. E. Merritt, "Hydraulic Control Systems", Wiley, 1967.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "FRICTION_FIELDS",
+    "CylinderParams",
+    "LuGreParams",
+    "paper_preset",
+]
+
+#: Order of the friction parameters wherever they travel as an array (drift tables, kernel).
+FRICTION_FIELDS: tuple[str, ...] = ("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")
+
+
+def _check(name: str, value: float, *, low: float | None = None, high: float | None = None,
+           low_open: bool = True, allow_zero: bool = False) -> None:
+    """Raise a ValueError naming ``name`` unless ``value`` is finite and within range.
+
+    :param name: field name, as the user spells it.
+    :param value: the value to check.
+    :param low: lower bound (``None`` for none).
+    :param high: upper bound (``None`` for none).
+    :param low_open: ``True`` if ``low`` itself is excluded.
+    :param allow_zero: accept exactly 0 even if ``low`` is 0 and open.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if allow_zero and value == 0:
+        return
+    if low is not None and (value <= low if low_open else value < low):
+        rng = f"> {low}" if low_open else f">= {low}"
+        raise ValueError(f"{name} must be {rng}{'' if high is None else f' and <= {high}'}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be <= {high}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class CylinderParams:
+    """Stepper motor, feedback screw, spool valve, cylinder and load of the digital hydraulic cylinder.
+
+    Parameters
+    ----------
+    A : float
+        Piston area of the control chamber [m^2]. Default 0.005 (paper).
+    V0 : float
+        Control-chamber volume [m^3]. Default 5e-4 (paper).
+    w : float
+        Spool-valve area gradient (port width) [m]. Default 0.0848 (paper: 84.8 mm).
+    m : float
+        Moving mass: piston, rod and load [kg]. Default 500 (paper).
+    ps : float
+        Supply pressure [Pa]. Default 7e6 (paper).
+    p1 : float
+        Lead of the feedback nut [m]. Default 1.5e-3 (paper). Gives ``k1 = p1 / (2 pi)`` [m/rad].
+    p2 : float
+        Lead of the ball screw [m]. Default 20e-3 (paper). Gives ``k2 = 2 pi / p2`` [rad/m].
+    k3 : float
+        Position-sensor gain of the feedback link, ``y = k3 x`` [-]. Default 0.5 (paper).
+    k4 : float
+        Stepper-motor gain, ``theta_v = k4 u`` [rad per unit of u]. Default 18000 (paper).
+    beta : float
+        Effective bulk modulus of the oil with hoses and entrained air [Pa]. Default 7e8 (typical
+        effective value, [3]).
+    rho : float
+        Oil density [kg/m^3]. Default 850 (mineral oil).
+    Cd : float
+        Discharge coefficient of the metering orifice [-]. Default 0.61 (sharp-edged orifice, [3]).
+    kc : float
+        Flow-pressure coefficient of the valve [m^3/(s Pa)]. Default 9.5e-11 (chosen so that
+        ``Kce = kc + ctp = 1e-10``; the inner loop needs ``Kce > Kv V0 / beta = 5e-11``).
+    ctp : float
+        Total leakage coefficient of the cylinder [m^3/(s Pa)]. Default 5e-12 (typical).
+    x_v_max : float
+        Spool stroke limit, ``|x_v| <= x_v_max`` [m]. Default 1e-3 (the tasks need 18 um at most).
+    steps_per_rev : int or None
+        Stepper resolution; ``theta_v`` is quantized to ``2 pi / steps_per_rev`` [rad]. Default
+        ``None`` (continuous); 51200 microsteps/rev is a realistic option (0.39 um of piston).
+    x_limit : float
+        Safe range of the piston about its start, ``|x| <= x_limit`` [m]; leaving it ends an episode.
+        Default 0.01 (a hundred times the tasks' travel, well inside any stroke).
+
+    Notes
+    -----
+    Plant, paper eqs. (1)-(5) as corrected in the design notes::
+
+        theta_v = k4 u                                     (1) stepper motor
+        x_v     = k1 (theta_v - k2 x),  |x_v| <= x_v_max         feedback nut and ball screw
+        q       = kq x_v - kc p,  kq = Cd w sqrt(ps / rho)  (3) linearized valve
+        dp/dt   = beta / V0 (kq x_v - Kce p - A v)          (4) continuity, Kce = kc + ctp
+        m dv/dt = A p - F_f - F_L                           (5) force balance
+
+    Without an outer loop the cylinder is a mechanical position servo with velocity gain
+    ``Kv = kq k1 k2 / A`` and rests at ``x = p2 theta_v / (2 pi)``.
+    """
+
+    A: float = 0.005
+    V0: float = 5e-4
+    w: float = 0.0848
+    m: float = 500.0
+    ps: float = 7e6
+    p1: float = 1.5e-3
+    p2: float = 20e-3
+    k3: float = 0.5
+    k4: float = 18000.0
+    beta: float = 7e8
+    rho: float = 850.0
+    Cd: float = 0.61
+    kc: float = 9.5e-11
+    ctp: float = 5e-12
+    x_v_max: float = 1e-3
+    steps_per_rev: int | None = None
+    x_limit: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("A", "V0", "w", "m", "ps", "p1", "p2", "k3", "k4", "beta", "rho", "Cd", "x_v_max", "x_limit"):
+            _check(name, getattr(self, name), low=0.0)
+        _check("Cd", self.Cd, low=0.0, high=1.0)
+        _check("kc", self.kc, low=0.0, low_open=False)
+        _check("ctp", self.ctp, low=0.0, low_open=False)
+        if self.steps_per_rev is not None and (
+            isinstance(self.steps_per_rev, bool) or not isinstance(self.steps_per_rev, (int, np.integer))
+            or self.steps_per_rev < 1
+        ):
+            raise ValueError(f"steps_per_rev must be None or an integer >= 1, got {self.steps_per_rev!r}")
+        if not self.is_stable():
+            raise ValueError(
+                f"the mechanical position loop is unstable: velocity gain Kv = {self.Kv:.4g} 1/s must be "
+                f"< {self.Kv_critical:.4g} 1/s (Routh-Hurwitz with Kce = kc + ctp = {self.Kce:.3g}); "
+                "raise kc/ctp or lower w, p1 or 1/p2"
+            )
+
+    # ----- derived quantities -------------------------------------------------------------------
+    @property
+    def kq(self) -> float:
+        """Valve flow gain ``Cd w sqrt(ps / rho)`` [m^2/s] (paper eq. 3)."""
+        return self.Cd * self.w * math.sqrt(self.ps / self.rho)
+
+    @property
+    def Kce(self) -> float:
+        """Total flow-pressure coefficient ``kc + ctp`` [m^3/(s Pa)] (paper eq. 4)."""
+        return self.kc + self.ctp
+
+    @property
+    def k1(self) -> float:
+        """Feedback-nut gain ``p1 / (2 pi)`` [m/rad]."""
+        return self.p1 / (2.0 * math.pi)
+
+    @property
+    def k2(self) -> float:
+        """Ball-screw gain ``2 pi / p2`` [rad/m]."""
+        return 2.0 * math.pi / self.p2
+
+    @property
+    def Kv(self) -> float:
+        """Velocity gain of the mechanical position loop ``kq k1 k2 / A`` [1/s]."""
+        return self.kq * self.k1 * self.k2 / self.A
+
+    @property
+    def omega_h(self) -> float:
+        """Hydraulic natural frequency ``sqrt(beta A^2 / (V0 m))`` [rad/s]."""
+        return math.sqrt(self.beta * self.A**2 / (self.V0 * self.m))
+
+    def zeta_h(self, sigma2: float = 0.0) -> float:
+        """Hydraulic damping ratio [-] of the valve-cylinder-mass second-order part.
+
+        ``zeta_h = Kce/(2A) sqrt(beta m / V0) + sigma2/(4A) sqrt(V0 / (beta m))`` ([3], single
+        control chamber of volume V0, viscous friction sigma2 [N s/m]).
+
+        :param sigma2: viscous friction coefficient [N s/m].
+        """
+        return self.Kce / (2 * self.A) * math.sqrt(self.beta * self.m / self.V0) + sigma2 / (4 * self.A) * math.sqrt(
+            self.V0 / (self.beta * self.m)
+        )
+
+    @property
+    def tau_p(self) -> float:
+        """Pressure time constant ``V0 / (beta Kce)`` [s]."""
+        return self.V0 / (self.beta * self.Kce)
+
+    def _char_poly(self, sigma2: float = 0.0) -> tuple[float, float, float]:
+        """Coefficients ``(a2, a1, a0)`` of ``s^3 + a2 s^2 + a1 s + a0`` of the linear loop."""
+        a2 = self.beta * self.Kce / self.V0 + sigma2 / self.m
+        a1 = self.beta * self.A**2 / (self.V0 * self.m) + self.beta * self.Kce * sigma2 / (self.V0 * self.m)
+        a0 = self.beta * self.A * self.kq * self.k1 * self.k2 / (self.V0 * self.m)
+        return a2, a1, a0
+
+    @property
+    def Kv_critical(self) -> float:
+        """Largest velocity gain [1/s] for which the frictionless mechanical loop is stable (Routh)."""
+        a2, a1, _ = self._char_poly()
+        return a2 * a1 / self.omega_h**2
+
+    def is_stable(self, sigma2: float = 0.0) -> bool:
+        """Whether the linearized mechanical loop (viscous friction ``sigma2`` [N s/m]) is stable."""
+        a2, a1, a0 = self._char_poly(sigma2)
+        return a2 > 0 and a1 > 0 and a0 > 0 and a2 * a1 > a0
+
+    def linear_matrix(self, sigma2: float = 0.0) -> np.ndarray:
+        """State matrix of the loop linearized in sliding, states ``(x, v, p)``.
+
+        :param sigma2: viscous friction coefficient [N s/m] (the LuGre force linearized in sliding).
+        :return: a 3x3 array [SI].
+        """
+        b = self.beta / self.V0
+        return np.array(
+            [
+                [0.0, 1.0, 0.0],
+                [0.0, -sigma2 / self.m, self.A / self.m],
+                [-b * self.kq * self.k1 * self.k2, -b * self.A, -b * self.Kce],
+            ]
+        )
+
+    def linear_eigenvalues(self, sigma2: float = 0.0) -> np.ndarray:
+        """Eigenvalues [1/s] of :meth:`linear_matrix`, sorted by imaginary part."""
+        ev = np.linalg.eigvals(self.linear_matrix(sigma2))
+        return ev[np.argsort(ev.imag)]
+
+    def u_for_position(self, x: float) -> float:
+        """Controller output u that makes the mechanical servo rest at piston position ``x`` [m]."""
+        return x * self.k2 / self.k4
+
+    def friction_deadband(self, Fs: float) -> float:
+        """Position deadband [m] of the mechanical loop alone against stiction ``Fs`` [N]: ``Fs Kce/(A^2 Kv)``."""
+        return Fs * self.Kce / (self.A**2 * self.Kv)
+
+    def replace(self, **changes: Any) -> CylinderParams:
+        """Return a copy with ``changes`` applied (validated)."""
+        _reject_unknown(self, changes)
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-dict form (JSON-serializable)."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class LuGreParams:
+    """LuGre friction parameters (paper eq. 2).
+
+    Parameters
+    ----------
+    Fc : float
+        Coulomb friction force [N]. Default 400 (paper).
+    Fs : float
+        Static (stiction) friction force [N], ``Fs >= Fc``. Default 800 (paper).
+    vs : float
+        Stribeck velocity [m/s]. Default 1e-3: the usual LuGre value [2]. The paper prints 0.1,
+        which makes the Stribeck term inert at the tasks' speeds (see :func:`paper_preset`).
+    sigma0 : float
+        Bristle stiffness [N/m]. Default 1e9: pre-sliding ``Fs / sigma0 = 0.8`` um; at <= 3e8 the
+        10 um tasks stay elastic and stick-slip vanishes.
+    sigma1 : float
+        Bristle damping [N s/m]. Default ``2 * 0.1 * sqrt(sigma0 m)`` = 1.414e5 (damping ratio 0.1
+        with m = 500 kg).
+    sigma2 : float
+        Viscous friction coefficient [N s/m]. Default 2000 (typical).
+
+    Notes
+    -----
+    LuGre model, paper eq. (2) with the Stribeck typo ``exp(-(v vs)^2)`` corrected::
+
+        dz/dt = v - |v| z / g(v)
+        g(v)  = (Fc + (Fs - Fc) exp(-(v / vs)^2)) / sigma0            [m]
+        F_f   = sigma0 z + sigma1 dz/dt + sigma2 v                    [N]
+
+    At constant velocity ``z -> sign(v) g(v)`` and ``F_f -> sign(v) (Fc + (Fs - Fc) exp(-(v/vs)^2))
+    + sigma2 v`` (the Stribeck curve). ``Fc = Fs = sigma0 = sigma1 = 0`` switches friction off except
+    the viscous part (:meth:`frictionless`).
+    """
+
+    Fc: float = 400.0
+    Fs: float = 800.0
+    vs: float = 1e-3
+    sigma0: float = 1e9
+    sigma1: float = 2 * 0.1 * math.sqrt(1e9 * 500.0)
+    sigma2: float = 2000.0
+
+    def __post_init__(self) -> None:
+        _check("Fc", self.Fc, low=0.0, low_open=False)
+        _check("Fs", self.Fs, low=0.0, low_open=False)
+        if self.Fs < self.Fc:
+            raise ValueError(f"Fs must be >= Fc = {self.Fc} N (stiction is at least Coulomb friction), got {self.Fs}")
+        _check("vs", self.vs, low=0.0)
+        _check("sigma0", self.sigma0, low=0.0, low_open=False)
+        if self.Fs > 0 and self.sigma0 <= 0:
+            raise ValueError(f"sigma0 must be > 0 when Fs > 0 (bristle stiffness), got {self.sigma0}")
+        _check("sigma1", self.sigma1, low=0.0, low_open=False)
+        _check("sigma2", self.sigma2, low=0.0, low_open=False)
+
+    @classmethod
+    def frictionless(cls, sigma2: float = 0.0) -> LuGreParams:
+        """No Coulomb or Stribeck friction; only the viscous part ``sigma2 v`` [N s/m] if given."""
+        return cls(Fc=0.0, Fs=0.0, vs=1e-3, sigma0=0.0, sigma1=0.0, sigma2=sigma2)
+
+    def as_array(self) -> np.ndarray:
+        """The parameters as a float64 array in :data:`FRICTION_FIELDS` order."""
+        return np.array([getattr(self, n) for n in FRICTION_FIELDS], dtype=np.float64)
+
+    @classmethod
+    def from_array(cls, values: np.ndarray) -> LuGreParams:
+        """Build from an array in :data:`FRICTION_FIELDS` order."""
+        return cls(**{n: float(v) for n, v in zip(FRICTION_FIELDS, values, strict=True)})
+
+    def g(self, v: float | np.ndarray) -> float | np.ndarray:
+        """Stribeck function ``g(v)`` [m] (paper eq. 2, corrected)."""
+        return (self.Fc + (self.Fs - self.Fc) * np.exp(-((np.asarray(v) / self.vs) ** 2))) / self.sigma0
+
+    def steady_state_force(self, v: float | np.ndarray) -> float | np.ndarray:
+        """Friction force [N] at constant velocity ``v`` [m/s]: the Stribeck curve."""
+        v = np.asarray(v, dtype=float)
+        return np.sign(v) * (self.Fc + (self.Fs - self.Fc) * np.exp(-((v / self.vs) ** 2))) + self.sigma2 * v
+
+    def replace(self, **changes: Any) -> LuGreParams:
+        """Return a copy with ``changes`` applied (validated)."""
+        _reject_unknown(self, changes)
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain-dict form (JSON-serializable)."""
+        return asdict(self)
+
+
+def _reject_unknown(obj: Any, changes: dict[str, Any]) -> None:
+    names = {f.name for f in fields(obj)}
+    unknown = sorted(set(changes) - names)
+    if unknown:
+        raise ValueError(f"unknown {type(obj).__name__} field(s) {unknown}; allowed: {sorted(names)}")
+
+
+def paper_preset() -> tuple[CylinderParams, LuGreParams]:
+    """The parameters as the paper prints them: the corrected defaults with ``vs = 0.1`` m/s.
+
+    :return: ``(CylinderParams(), LuGreParams(vs=0.1))``.
+
+    Examples
+    --------
+    >>> cyl, fric = paper_preset()
+    >>> fric.vs
+    0.1
+    """
+    return CylinderParams(), LuGreParams(vs=0.1)

@@ -1,0 +1,179 @@
+"""Reference trajectories and load profiles of the tasks (paper Sec. 4), in piston metres.
+
+Each task is a :class:`Reference` whose :meth:`~Reference.table` returns, on a time grid, the
+columns ``(x_ref [m], v_ref [m/s], a_ref [m/s^2], F_L [N])``. Derivatives are the analytic ones of
+the piecewise-smooth references (0 at a jump or a corner, where they are undefined). The paper
+compares the sensor output ``y = k3 x`` with its reference r, so its ``r = 5e-5`` step is a piston
+step of ``r / k3 = 1e-4`` m; here tasks are given directly as piston positions.
+
+This module has no Gymnasium import.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["TASKS", "RampReference", "Reference", "StepReference", "TrackingReference", "TriangleReference"]
+
+
+class Reference:
+    """Base class: a reference position with its derivatives and a load force, on a time grid."""
+
+    #: Whether the table depends on the random generator (a new draw at each reset).
+    randomized: bool = False
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Reference at times ``t`` [s].
+
+        :param t: times [s], shape ``(n,)``, evenly spaced from 0.
+        :param rng: random generator (only randomized references use it).
+        :return: ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N].
+        """
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class StepReference(Reference):
+    """Position step with a load step: the paper's Fig. 4 task.
+
+    :param amplitude: step height of the piston [m]; default 1e-4 (paper r = 5e-5, k3 = 0.5).
+    :param load: load force after the load step [N]; default 100 (paper).
+    :param load_time: time of the load step [s]; default 0.5.
+    """
+
+    amplitude: float = 1e-4
+    load: float = 100.0
+    load_time: float = 0.5
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+        out = np.zeros((len(t), 4))
+        out[:, 0] = self.amplitude
+        out[:, 3] = np.where(t >= self.load_time - 1e-12, self.load, 0.0)
+        return out
+
+
+@dataclass(frozen=True)
+class RampReference(Reference):
+    """Low-speed ramp (creep): the paper's Fig. 5 task.
+
+    :param slope: reference velocity [m/s]; default 5e-5.
+    """
+
+    slope: float = 5e-5
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+        out = np.zeros((len(t), 4))
+        out[:, 0] = self.slope * t
+        out[:, 1] = self.slope
+        return out
+
+
+@dataclass(frozen=True)
+class TriangleReference(Reference):
+    """Symmetric triangle wave with velocity reversals: the paper's Fig. 6 task.
+
+    Starts at 0 rising; reversals at ``period/4 + k period/2``.
+
+    :param amplitude: half peak-to-peak [m]; default 1e-5.
+    :param period: period [s]; default 0.8 (slope ``4 amplitude / period`` = 5e-5 m/s).
+    """
+
+    amplitude: float = 1e-5
+    period: float = 0.8
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+        w = 2 * np.pi / self.period
+        out = np.zeros((len(t), 4))
+        out[:, 0] = 2 * self.amplitude / np.pi * np.arcsin(np.clip(np.sin(w * t), -1.0, 1.0))
+        out[:, 1] = 4 * self.amplitude / self.period * np.sign(np.round(np.cos(w * t), 12))
+        return out
+
+
+@dataclass(frozen=True)
+class TrackingReference(Reference):
+    """Randomized mixtures of holds, steps, ramps, triangles and sines, with random load steps.
+
+    A new trajectory is drawn from the env's ``np_random`` at each reset: after a first hold at 0,
+    segments of random kind and length follow one another, continuous in position except at steps.
+
+    :param max_position: bound on ``|x_ref|`` [m]; default 2e-4.
+    :param max_step: largest step height [m]; default 1e-4.
+    :param max_speed: largest ramp or triangle slope [m/s]; default 2e-4.
+    :param max_load: largest ``|F_L|`` [N]; default 200.
+    :param segment: range of segment lengths [s]; default (0.15, 0.5).
+    """
+
+    max_position: float = 2e-4
+    max_step: float = 1e-4
+    max_speed: float = 2e-4
+    max_load: float = 200.0
+    segment: tuple[float, float] = (0.15, 0.5)
+    randomized = True
+
+    KINDS = ("hold", "step", "ramp", "triangle", "sine")
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+        if rng is None:
+            raise ValueError("TrackingReference needs a random generator (the env's np_random)")
+        n = len(t)
+        dt = float(t[1] - t[0]) if n > 1 else 1e-3
+        out = np.zeros((n, 4))
+        k = int(round(rng.uniform(0.05, 0.2) / dt))  # first hold at 0
+        level = 0.0
+        while k < n:
+            m = min(n - k, max(1, int(round(rng.uniform(*self.segment) / dt))))
+            tau = np.arange(m) * dt
+            kind = self.KINDS[int(rng.integers(len(self.KINDS)))]
+            x = np.full(m, level)
+            v = np.zeros(m)
+            a = np.zeros(m)
+            if kind == "step":
+                h = rng.uniform(0.1, 1.0) * self.max_step * rng.choice([-1.0, 1.0])
+                if abs(level + h) > self.max_position:
+                    h = -h
+                x += h
+            elif kind == "ramp":
+                s = rng.uniform(0.05, 1.0) * self.max_speed * rng.choice([-1.0, 1.0])
+                if abs(level + s * tau[-1]) > self.max_position:
+                    s = -s
+                x += s * tau
+                v[:] = s
+            elif kind == "triangle":
+                s = rng.uniform(0.1, 1.0) * self.max_speed
+                amp = rng.uniform(5e-6, 3e-5)
+                per = 4 * amp / s
+                w = 2 * np.pi / per
+                sgn = rng.choice([-1.0, 1.0])
+                x += sgn * 2 * amp / np.pi * np.arcsin(np.clip(np.sin(w * tau), -1.0, 1.0))
+                v[:] = sgn * s * np.sign(np.round(np.cos(w * tau), 12))
+            elif kind == "sine":
+                amp = rng.uniform(5e-6, 5e-5)
+                f = rng.uniform(0.5, 5.0)
+                w = 2 * np.pi * f
+                sgn = rng.choice([-1.0, 1.0])
+                x += sgn * amp * np.sin(w * tau)
+                v[:] = sgn * amp * w * np.cos(w * tau)
+                a[:] = -sgn * amp * w * w * np.sin(w * tau)
+            out[k : k + m, 0], out[k : k + m, 1], out[k : k + m, 2] = x, v, a
+            # the next segment starts where this one would continue
+            level = float(x[-1] + v[-1] * dt)
+            if abs(level) > self.max_position:
+                level = math.copysign(self.max_position, level)
+            k += m
+        # load: up to three steps at random times
+        for _ in range(int(rng.integers(0, 4))):
+            t_load = rng.uniform(0.1, t[-1] if n > 1 else 1.0)
+            out[t >= t_load, 3] = rng.uniform(-self.max_load, self.max_load)
+        return out
+
+
+#: The tasks by name, as used in ``DHCEnv(task=...)``.
+TASKS: dict[str, Reference] = {
+    "step": StepReference(),
+    "ramp": RampReference(),
+    "triangle": TriangleReference(),
+    "tracking": TrackingReference(),
+}

@@ -1,0 +1,51 @@
+"""``make demo``: the benchmark's main job, end to end, in about a minute.
+
+1. the paper's reproduction (Figures 4-7 and the section 5 table, :mod:`eval.reproduce`);
+2. a plot of every registered task under both baselines, the randomized tracking task included.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import dhc_env
+from agents.adaptive import AdaptiveController
+from agents.pid import PIDController
+from eval.reproduce import _plt, reproduce
+from eval.rollout import rollout
+
+__all__ = ["plot_tasks", "run_demo"]
+
+
+def plot_tasks(out: Path, seed: int = 0) -> Path:
+    """One panel per registered ID: reference, PID-B and adaptive; returns the PNG's path."""
+    plt = _plt()
+    ids = list(dhc_env.ENV_IDS)
+    fig, axes = plt.subplots(len(ids), 1, figsize=(8, 2.4 * len(ids)), sharex=True)
+    for ax, env_id in zip(axes, ids, strict=True):
+        for label, factory, style in (
+            ("PID-B", lambda env: PIDController(env), "C0"),
+            ("adaptive", lambda env: AdaptiveController(env), "C3"),
+        ):
+            ep = rollout(factory, env_id, seed=seed)
+            t = ep.column("t")
+            if label == "PID-B":
+                ax.plot(t, ep.column("x_ref") * 1e6, "k--", lw=1, label="reference")
+            ax.plot(t, ep.column("x") * 1e6, style, lw=1, label=label)
+        ax.set_title(f"{env_id} (seed {seed})", fontsize=9)
+        ax.set_ylabel("x [um]")
+        ax.legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    path = out / "tasks.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def run_demo(out: str | Path = "results") -> None:
+    """Run the demo and write everything under ``out``."""
+    out = Path(out)
+    reproduce(out / "reproduce")
+    path = plot_tasks(out)
+    print(f"task overview written to {path}")

@@ -65,7 +65,8 @@ def rollout(
     """
     kwargs = dict(env_kwargs or {})
     env = gym.make(env_id, **kwargs)
-    policy: Agent = agent if hasattr(agent, "predict") else agent(env)  # type: ignore[operator, assignment]
+    is_factory = isinstance(agent, type) or not hasattr(agent, "predict")
+    policy: Agent = agent(env) if is_factory else agent  # type: ignore[operator, assignment]
     obs, _ = env.reset(seed=seed)
     infos: list[dict[str, Any]] = []
     rec: dict[str, list[float]] = {}

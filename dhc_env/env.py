@@ -322,7 +322,13 @@ class DHCEnv(gym.Env):
         elif abs(s[2]) > self.cylinder.ps:
             reason = "pressure_limit"
         if reason:
-            obs = self._last_obs if reason == "non_finite" else self._observe()
+            if reason == "non_finite":
+                obs = self._last_obs
+            else:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    obs = self._observe()
+                if not np.all(np.isfinite(obs)):  # a diverged state overflows float32: keep obs finite
+                    obs = self._last_obs
             reward = -TERMINATION_PENALTY
         else:
             obs = self._observe()

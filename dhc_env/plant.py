@@ -133,50 +133,66 @@ def _rhs(x, v, p, z, theta, fl, prm, zfrozen):
     return v, dv, dp, dz, ff
 
 
+#: Largest ``a(v) h`` a substep of each explicit method takes (below its real-axis stability limit:
+#: RK4 2.785, Heun and Euler 2.0); a substep facing a stiffer bristle mode is split into equal parts.
+STIFF_LIMIT: tuple[float, float, float, float] = (2.5, math.inf, 1.8, 1.8)
+
+
+@nb.njit(cache=True, inline="always")
+def _substep(x, v, p, z, h, theta, fl, prm, method):
+    """One step of size h of the chosen method; returns the new ``(x, v, p, z)``."""
+    if method == 0 or method == 1:
+        frozen = method == 1
+        if frozen:
+            # exact update of the bristle state for frozen v (linear in z)
+            a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
+            if a > 0.0:
+                zss = v / a
+                z = zss + (z - zss) * math.exp(-a * h)
+            else:
+                z = z + v * h
+        k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, frozen)
+        k2x, k2v, k2p, k2z, _ = _rhs(x + 0.5 * h * k1x, v + 0.5 * h * k1v, p + 0.5 * h * k1p, z + 0.5 * h * k1z,
+                                     theta, fl, prm, frozen)
+        k3x, k3v, k3p, k3z, _ = _rhs(x + 0.5 * h * k2x, v + 0.5 * h * k2v, p + 0.5 * h * k2p, z + 0.5 * h * k2z,
+                                     theta, fl, prm, frozen)
+        k4x, k4v, k4p, k4z, _ = _rhs(x + h * k3x, v + h * k3v, p + h * k3p, z + h * k3z, theta, fl, prm, frozen)
+        c = h / 6.0
+        return (x + c * (k1x + 2.0 * k2x + 2.0 * k3x + k4x), v + c * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+                p + c * (k1p + 2.0 * k2p + 2.0 * k3p + k4p), z + c * (k1z + 2.0 * k2z + 2.0 * k3z + k4z))
+    if method == 2:
+        k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, False)
+        k2x, k2v, k2p, k2z, _ = _rhs(x + h * k1x, v + h * k1v, p + h * k1p, z + h * k1z, theta, fl, prm, False)
+        return x + 0.5 * h * (k1x + k2x), v + 0.5 * h * (k1v + k2v), p + 0.5 * h * (k1p + k2p), z + 0.5 * h * (k1z + k2z)
+    k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, False)
+    return x + h * k1x, v + h * k1v, p + h * k1p, z + h * k1z
+
+
 @nb.njit(cache=True)
 def _integrate_one(s, u, fl, prm, dt, nsub, method):
-    """Integrate one cylinder's state ``s`` (length 4, in place); return the final friction force."""
+    """Integrate one cylinder's state ``s`` (length 4, in place); return the final friction force.
+
+    ``nsub`` substeps of ``h = dt / nsub``; an explicit substep that would face a bristle mode
+    stiffer than :data:`STIFF_LIMIT` (``a(v) h`` too large: fast slips, above ~2.5 cm/s at the
+    default h = 50 us) is split into just enough equal parts, so the scheme stays stable at any
+    speed and costs nothing extra where the tasks run.
+    """
     theta = prm[I_K4] * u
     q = prm[I_QTHETA]
     if q > 0.0:
         theta = q * math.floor(theta / q + 0.5)
     h = dt / nsub
+    lim = STIFF_LIMIT[method]
     x, v, p, z = s[0], s[1], s[2], s[3]
     for _ in range(nsub):
-        if method == 0 or method == 1:
-            frozen = method == 1
-            if frozen:
-                # exact update of the bristle state for frozen v (linear in z)
-                a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
-                if a > 0.0:
-                    zss = v / a
-                    z = zss + (z - zss) * math.exp(-a * h)
-                else:
-                    z = z + v * h
-            k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, frozen)
-            k2x, k2v, k2p, k2z, _ = _rhs(x + 0.5 * h * k1x, v + 0.5 * h * k1v, p + 0.5 * h * k1p, z + 0.5 * h * k1z,
-                                         theta, fl, prm, frozen)
-            k3x, k3v, k3p, k3z, _ = _rhs(x + 0.5 * h * k2x, v + 0.5 * h * k2v, p + 0.5 * h * k2p, z + 0.5 * h * k2z,
-                                         theta, fl, prm, frozen)
-            k4x, k4v, k4p, k4z, _ = _rhs(x + h * k3x, v + h * k3v, p + h * k3p, z + h * k3z, theta, fl, prm, frozen)
-            c = h / 6.0
-            x += c * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-            v += c * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-            p += c * (k1p + 2.0 * k2p + 2.0 * k3p + k4p)
-            z += c * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
-        elif method == 2:
-            k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, False)
-            k2x, k2v, k2p, k2z, _ = _rhs(x + h * k1x, v + h * k1v, p + h * k1p, z + h * k1z, theta, fl, prm, False)
-            x += 0.5 * h * (k1x + k2x)
-            v += 0.5 * h * (k1v + k2v)
-            p += 0.5 * h * (k1p + k2p)
-            z += 0.5 * h * (k1z + k2z)
+        a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
+        if a * h > lim:
+            m = int(math.ceil(a * h / lim))
+            hm = h / m
+            for _j in range(m):
+                x, v, p, z = _substep(x, v, p, z, hm, theta, fl, prm, method)
         else:
-            k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, False)
-            x += h * k1x
-            v += h * k1v
-            p += h * k1p
-            z += h * k1z
+            x, v, p, z = _substep(x, v, p, z, h, theta, fl, prm, method)
     s[0], s[1], s[2], s[3] = x, v, p, z
     _, _, _, _, ff = _rhs(x, v, p, z, theta, fl, prm, False)
     return ff

@@ -22,7 +22,7 @@ class Episode:
     :param env_id: the Gymnasium ID.
     :param env_kwargs: the keyword arguments the env was made with.
     :param seed: the reset seed.
-    :param infos: the ``info`` dict of every step (SI truth), in order.
+    :param infos: the ``info`` dict of the reset, then of every step (SI truth, t = 0, dt, ...).
     :param total_reward: sum of rewards.
     :param terminated: whether the episode ended on the safe-range check.
     :param termination_reason: ``info["termination_reason"]`` if terminated, else ``""``.
@@ -67,8 +67,8 @@ def rollout(
     env = gym.make(env_id, **kwargs)
     is_factory = isinstance(agent, type) or not hasattr(agent, "predict")
     policy: Agent = agent(env) if is_factory else agent  # type: ignore[operator, assignment]
-    obs, _ = env.reset(seed=seed)
-    infos: list[dict[str, Any]] = []
+    obs, info0 = env.reset(seed=seed)
+    infos: list[dict[str, Any]] = [info0]
     rec: dict[str, list[float]] = {}
     total, terminated, reason = 0.0, False, ""
     start = True

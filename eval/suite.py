@@ -1,0 +1,215 @@
+"""The versioned evaluation suite: paper tasks x drift scenarios x evaluation seeds, in one place.
+
+A :class:`Suite` lists its cells ``(env ID, scenario, seed)`` and the env kwargs of each, and has a
+hash of its whole definition (IDs, env kwargs, the full drift specs behind the scenario names,
+the package version), stored with every result so that results of different suites are never
+mixed. :func:`run_suite` runs an agent on every cell, in parallel across local processes, with a
+progress bar; the result does not depend on the number of workers.
+
+Deterministic scenarios (``none``, ``warmup``, ``wear``) on the deterministic paper tasks give the
+same episode for every seed, so the suite runs them once (seed 0); the seeded ``random`` draws
+(friction scales and drifts drawn from the seed) run on :attr:`Suite.random_seeds`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import json
+import os
+from collections.abc import Iterable, Mapping
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_all_start_methods, get_context
+from typing import Any
+
+import numpy as np
+
+import dhc_env
+from dhc_env.drift import make_drift
+
+__all__ = ["SUITES", "Cell", "CellResult", "Suite", "get_suite", "run_cell", "run_suite"]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One episode of a suite: a registered ID, a drift scenario and a reset seed."""
+
+    env_id: str
+    scenario: str
+    seed: int
+
+    @property
+    def task(self) -> str:
+        """Task name of the ID (``"step"``, ``"ramp"``, ...)."""
+        return dhc_env.ENV_IDS[self.env_id]
+
+
+@dataclass(frozen=True)
+class Suite:
+    """An evaluation suite.
+
+    :param name: suite name.
+    :param version: bumped whenever the definition changes.
+    :param env_ids: registered IDs evaluated.
+    :param scenarios: drift scenario names.
+    :param random_seeds: reset seeds of the randomized scenarios (``random``).
+    :param env_kwargs: extra kwargs given to every env (noise, quantization, ...).
+    """
+
+    name: str
+    version: int
+    env_ids: tuple[str, ...] = dhc_env.PAPER_IDS
+    scenarios: tuple[str, ...] = ("none", "warmup", "wear", "random")
+    random_seeds: tuple[int, ...] = tuple(range(10))
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    def seeds_for(self, scenario: str) -> tuple[int, ...]:
+        """Seeds run for ``scenario``: all random seeds if it draws anything, else ``(0,)``."""
+        spec = make_drift(scenario)
+        randomized = any(
+            isinstance(getattr(p, f), tuple) or p.kind == "random_walk"
+            for p in spec.profiles.values()
+            for f in ("amplitude", "scale", "duration", "start")
+        )
+        return self.random_seeds if randomized else (0,)
+
+    def cells(self) -> list[Cell]:
+        """Every cell, in a fixed order."""
+        return [Cell(e, s, seed) for e in self.env_ids for s in self.scenarios for seed in self.seeds_for(s)]
+
+    def env_kwargs_for(self, cell: Cell) -> dict[str, Any]:
+        """The kwargs of ``gym.make`` for a cell."""
+        return {**dict(self.env_kwargs), "drift": cell.scenario}
+
+    def definition(self) -> dict[str, Any]:
+        """Everything that determines the results, as plain JSON data."""
+        return {
+            "name": self.name,
+            "version": self.version,
+            "package_version": dhc_env.__version__,
+            "env_ids": list(self.env_ids),
+            "scenarios": {s: make_drift(s).to_dict() for s in self.scenarios},
+            "random_seeds": list(self.random_seeds),
+            "env_kwargs": dict(self.env_kwargs),
+            "cells": [[c.env_id, c.scenario, c.seed] for c in self.cells()],
+        }
+
+    @property
+    def hash(self) -> str:
+        """SHA-256 (first 16 hex digits) of :meth:`definition` in canonical JSON."""
+        blob = json.dumps(self.definition(), sort_keys=True, separators=(",", ":"), default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+#: The suites by name. ``standard`` is the leaderboard's; ``quick`` is for smoke tests.
+SUITES: dict[str, Suite] = {
+    "standard": Suite("standard", 1),
+    "heldout": Suite("heldout", 1, scenarios=("warmup", "wear", "random")),
+    "quick": Suite("quick", 1, scenarios=("none", "warmup", "random"), random_seeds=(0, 1)),
+}
+
+
+def get_suite(name: str | Suite) -> Suite:
+    """Resolve a suite name; raise ``ValueError`` naming the allowed ones."""
+    if isinstance(name, Suite):
+        return name
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}; allowed: {sorted(SUITES)}")
+    return SUITES[name]
+
+
+@dataclass
+class CellResult:
+    """Metrics of one cell (SI units, :data:`eval.metrics.METRIC_UNITS`, plus ``final_abs_error`` [m])."""
+
+    env_id: str
+    task: str
+    scenario: str
+    seed: int
+    metrics: dict[str, float]
+    total_reward: float
+    terminated: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (NaN becomes ``None``)."""
+        clean = {k: (None if (v is None or not np.isfinite(v)) else float(v)) for k, v in self.metrics.items()}
+        return {
+            "env_id": self.env_id,
+            "task": self.task,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "metrics": clean,
+            "total_reward": self.total_reward,
+            "terminated": self.terminated,
+        }
+
+
+def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
+    """Run one cell with a freshly built agent (the unit of work of a worker process)."""
+    from agents.registry import make_agent
+    from eval.metrics import Trajectory, task_metrics
+    from eval.rollout import rollout
+
+    ep = rollout(lambda env: make_agent(agent_spec, env), cell.env_id, seed=cell.seed, env_kwargs=suite.env_kwargs_for(cell))
+    traj = Trajectory.from_infos(ep.infos, steps_per_rev=suite.env_kwargs.get("steps_per_rev"))
+    metrics = task_metrics(cell.task, traj)
+    metrics["final_abs_error"] = float(abs(traj.error[-1])) if np.isfinite(traj.error[-1]) else math.nan
+    return CellResult(cell.env_id, cell.task, cell.scenario, cell.seed, metrics, ep.total_reward, ep.terminated)
+
+
+def _worker_init() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
+
+
+def _run_chunk(args: tuple[str, Suite, list[Cell]]) -> list[CellResult]:
+    spec, suite, cells = args
+    return [run_cell(spec, suite, c) for c in cells]
+
+
+def run_suite(
+    agent_spec: str,
+    suite: str | Suite = "standard",
+    workers: int | None = None,
+    progress: bool = True,
+    cells: Iterable[Cell] | None = None,
+) -> list[CellResult]:
+    """Evaluate an agent on every cell of a suite.
+
+    :param agent_spec: agent name or saved-agent folder (:func:`agents.registry.make_agent`).
+    :param suite: a suite or its name.
+    :param workers: worker processes; default ``min(2, os.cpu_count())``; 1 runs in this process.
+    :param progress: show a progress bar.
+    :param cells: restrict to these cells (default: all).
+    :return: one :class:`CellResult` per cell, in the suite's cell order.
+    """
+    from tqdm.auto import tqdm
+
+    s = get_suite(suite)
+    todo = list(s.cells() if cells is None else cells)
+    n_workers = max(1, min(workers or min(2, os.cpu_count() or 1), len(todo)))
+    bar = tqdm(total=len(todo), desc=f"{agent_spec} on {s.name}", unit="ep", disable=not progress, leave=False)
+    results: list[CellResult] = []
+    if n_workers == 1:
+        for c in todo:
+            results.append(run_cell(agent_spec, s, c))
+            bar.update()
+    else:
+        chunks = [todo[i::n_workers * 4] for i in range(n_workers * 4)]
+        chunks = [c for c in chunks if c]
+        # fork where the platform has it (no main-module guard needed, no re-import); spawn elsewhere
+        method = "fork" if "fork" in get_all_start_methods() else "spawn"
+        with ProcessPoolExecutor(n_workers, mp_context=get_context(method), initializer=_worker_init) as pool:
+            for chunk_res in pool.map(_run_chunk, [(agent_spec, s, c) for c in chunks]):
+                results.extend(chunk_res)
+                bar.update(len(chunk_res))
+    bar.close()
+    order = {c: i for i, c in enumerate(todo)}
+    results.sort(key=lambda r: order[Cell(r.env_id, r.scenario, r.seed)])
+    return results

@@ -1,0 +1,42 @@
+"""Shared fixtures of the test suite.
+
+``env_id`` parametrizes a test over every registered environment ID (``dhc_env.ENV_IDS``), so a
+new registration is tested without editing the tests. Torch, when something imports it (SB3 does),
+must run on one thread on this 2-core machine: the environment variables below are set before any
+import of torch, and the fixture ``one_torch_thread`` is for tests that import it (e.g. through SB3).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import pytest
+
+import dhc_env
+
+#: Every registered ID, in registration order.
+ALL_ENV_IDS: tuple[str, ...] = tuple(dhc_env.ENV_IDS)
+
+
+@pytest.fixture(params=ALL_ENV_IDS)
+def env_id(request: pytest.FixtureRequest) -> str:
+    """One registered environment ID; a test using it runs once per ID."""
+    return request.param
+
+
+@pytest.fixture(scope="session")
+def all_env_ids() -> tuple[str, ...]:
+    """Every registered environment ID."""
+    return ALL_ENV_IDS
+
+
+@pytest.fixture
+def one_torch_thread() -> None:
+    """Import torch and restrict it to one thread (two threads are ~10x slower on this machine)."""
+    import torch
+
+    torch.set_num_threads(1)

@@ -1,16 +1,20 @@
 """``make demo``: the benchmark's main job, end to end, in about a minute.
 
 1. the paper's reproduction (Figures 4-7 and the section 5 table, :mod:`eval.reproduce`);
-2. a plot of every registered task under both baselines, the randomized tracking task included.
+2. a plot of every registered task under both baselines, the randomized tracking task included;
+3. the leaderboard of the shipped entries, rendered (Markdown and HTML with plots) into ``out``
+   (the repository's own ``leaderboard/`` is left as it is).
 """
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import dhc_env
 from agents.adaptive import AdaptiveController
 from agents.pid import PIDController
+from eval.leaderboard import render
 from eval.reproduce import _plt, reproduce
 from eval.rollout import rollout
 
@@ -43,9 +47,22 @@ def plot_tasks(out: Path, seed: int = 0) -> Path:
     return path
 
 
-def run_demo(out: str | Path = "results") -> None:
+#: The shipped leaderboard.
+LEADERBOARD = Path(__file__).resolve().parent.parent / "leaderboard"
+
+
+def run_demo(out: str | Path = "results", leaderboard: str | Path = LEADERBOARD) -> None:
     """Run the demo and write everything under ``out``."""
     out = Path(out)
     reproduce(out / "reproduce")
     path = plot_tasks(out)
     print(f"task overview written to {path}")
+    board = out / "leaderboard"
+    if (Path(leaderboard) / "entries").is_dir():
+        shutil.rmtree(board / "entries", ignore_errors=True)
+        shutil.copytree(Path(leaderboard) / "entries", board / "entries")
+        readme, errors = render(board)
+        for err in errors:
+            print(f"rejected leaderboard entry: {err}")
+        print(readme.read_text())
+        print(f"leaderboard rendered to {readme} and {board / 'index.html'}")

@@ -26,7 +26,7 @@ import numpy as np
 from agents.adaptive import AdaptiveController
 from agents.pid import PIDController
 from eval.metrics import Trajectory, limit_cycle_p2p, max_error, ramp_velocity_range, reversal_peak_error, rms_error
-from eval.metrics import reversal_rms_error, step_mean_error
+from eval.metrics import step_mean_error
 from eval.rollout import Episode, rollout
 
 __all__ = ["CONTROLLERS", "REFERENCE_TABLE", "ReproResult", "reproduce", "section5_metrics"]
@@ -66,12 +66,12 @@ REFERENCE_TABLE: dict[tuple[str, str, str], tuple[float, ...] | None] = {
     ("ramp: velocity range [mm/s]", "PID-A", "none"): (-0.45, 3.0),
     ("ramp: velocity range [mm/s]", "PID-B", "none"): (-3.8, 4.2),
     ("ramp: velocity range [mm/s]", "adaptive", "none"): (0.05, 0.05),
-    ("triangle: reversal RMS / peak error", "PID-A", "none"): (8.9, 20.0),
-    ("triangle: reversal RMS / peak error", "PID-B", "none"): (16.4, 20.9),
-    ("triangle: reversal RMS / peak error", "adaptive", "none"): (0.50, 0.74),
-    ("triangle: reversal RMS / peak error", "adaptive", "warmup"): (1.01, 3.46),
-    ("triangle: reversal RMS / peak error", "PID-B", "warmup"): (None, 28.0),
-    ("triangle: reversal RMS / peak error", "adaptive (adaptation off)", "none"): (None, 8.7),
+    ("triangle: RMS (whole run) / reversal peak error", "PID-A", "none"): (8.9, 20.0),
+    ("triangle: RMS (whole run) / reversal peak error", "PID-B", "none"): (16.4, 20.9),
+    ("triangle: RMS (whole run) / reversal peak error", "adaptive", "none"): (0.50, 0.74),
+    ("triangle: RMS (whole run) / reversal peak error", "adaptive", "warmup"): (1.01, 3.46),
+    ("triangle: RMS (whole run) / reversal peak error", "PID-B", "warmup"): (None, 28.0),
+    ("triangle: RMS (whole run) / reversal peak error", "adaptive (adaptation off)", "none"): (None, 8.7),
 }
 
 UM = 1e6
@@ -106,8 +106,8 @@ def section5_metrics(task: str, traj: Trajectory) -> dict[str, tuple[float, ...]
             "ramp: velocity range [mm/s]": (vmin * 1e3, vmax * 1e3),
         }
     return {
-        "triangle: reversal RMS / peak error": (
-            reversal_rms_error(traj, window=0.2) * UM,
+        "triangle: RMS (whole run) / reversal peak error": (
+            rms_error(traj, t_from=0.0) * UM,
             reversal_peak_error(traj, window=0.2) * UM,
         )
     }
@@ -268,8 +268,9 @@ def plot_estimates(res: ReproResult, path: Path) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
     for drift, style in (("none", "C3"), ("warmup", "C2")):
         ep = res.episodes[("adaptive", "step", drift)]
-        t = ep.column("t")
-        true = {n: np.array([i["friction"][n] for i in ep.infos]) for n in ("sigma0", "sigma1", "sigma2")}
+        n_rec = len(ep.extras["sigma0"])  # recorded at each decision: the samples t_0 .. t_{n-1}
+        t = ep.column("t")[:n_rec]
+        true = {n: np.array([i["friction"][n] for i in ep.infos[:n_rec]]) for n in ("sigma0", "sigma1", "sigma2")}
         for ax, n in zip(axes, ("sigma0", "sigma1", "sigma2"), strict=True):
             ax.plot(t, ep.extras[n], style, lw=1.2, label=f"estimate ({drift})")
             ax.plot(t, true[n], style, lw=0.8, ls="--", label=f"true ({drift})")

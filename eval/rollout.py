@@ -26,7 +26,8 @@ class Episode:
     :param total_reward: sum of rewards.
     :param terminated: whether the episode ended on the safe-range check.
     :param termination_reason: ``info["termination_reason"]`` if terminated, else ``""``.
-    :param extras: per-step values recorded by the ``record`` callback (e.g. estimates).
+    :param extras: per-step values recorded by the ``record`` callback (e.g. estimates), one per
+        decision: ``extras[k]`` belongs to the sample ``infos[k]`` the decision was made on.
     """
 
     env_id: str

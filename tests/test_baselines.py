@@ -80,9 +80,9 @@ def test_adaptation_matters(repro):
 
 def test_sigma0_estimate_converges_within_100ms(repro):
     ep = repro.episodes[("adaptive", "step", "none")]
-    t = ep.column("t")
     s0_hat = ep.extras["sigma0"]
-    s0 = np.array([i["friction"]["sigma0"] for i in ep.infos])
+    t = ep.column("t")[: len(s0_hat)]
+    s0 = np.array([i["friction"]["sigma0"] for i in ep.infos[: len(s0_hat)]])
     assert s0_hat[0] == pytest.approx(0.5 * s0[0], rel=1e-3)  # starts 50 % wrong
     late = t >= 0.1
     assert np.all(np.abs(s0_hat[late] / s0[late] - 1) <= 0.1)

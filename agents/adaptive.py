@@ -149,7 +149,9 @@ class AdaptiveController(Controller):
         base = gains or AdaptiveGains()
         unknown = sorted(set(overrides) - set(AdaptiveGains.__dataclass_fields__))
         if unknown:
-            raise ValueError(f"unknown AdaptiveController gain(s) {unknown}; allowed: {sorted(AdaptiveGains.__dataclass_fields__)}")
+            raise ValueError(
+                f"unknown AdaptiveController gain(s) {unknown}; allowed: {sorted(AdaptiveGains.__dataclass_fields__)}"
+            )
         self.gains = AdaptiveGains(**{**vars(base), **overrides})
         if parametrization not in ("design", "paper"):
             raise ValueError(f"parametrization must be 'design' or 'paper', got {parametrization!r}")
@@ -169,7 +171,9 @@ class AdaptiveController(Controller):
         self._cv = c.V0 / c.beta
         self._den = c.kq * c.k1 * c.k4
         self._kx = c.kq * c.k1 * c.k2
-        self.name = "adaptive" if (adapt and init_scale == 0.5) else f"adaptive({'on' if adapt else 'off'},{init_scale:g})"
+        self.name = (
+            "adaptive" if (adapt and init_scale == 0.5) else f"adaptive({'on' if adapt else 'off'},{init_scale:g})"
+        )
         self.last: AdaptiveState | None = None
 
     def _new_state(self) -> AdaptiveState:

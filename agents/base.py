@@ -136,7 +136,9 @@ class Controller:
         single = obs.ndim == 1
         rows = obs.reshape(1, -1) if single else obs
         if rows.ndim != 2 or rows.shape[1] != len(OBS_NAMES):
-            raise ValueError(f"observation must have shape ({len(OBS_NAMES)},) or (n, {len(OBS_NAMES)}), got {obs.shape}")
+            raise ValueError(
+                f"observation must have shape ({len(OBS_NAMES)},) or (n, {len(OBS_NAMES)}), got {obs.shape}"
+            )
         n = rows.shape[0]
         if len(self._states) != n:
             self._states = [self._new_state() for _ in range(n)]

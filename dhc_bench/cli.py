@@ -36,8 +36,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         args.agent, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet, root=args.root
     )
     sc = entry["scores"]
-    print(f"{entry['name']} on suite {entry['suite']['name']} (hash {entry['suite']['hash']}): "
-          f"score {sc['overall']['iqm']:.1f} [{sc['overall']['ci'][0]:.1f}, {sc['overall']['ci'][1]:.1f}]")
+    print(
+        f"{entry['name']} on suite {entry['suite']['name']} (hash {entry['suite']['hash']}): "
+        f"score {sc['overall']['iqm']:.1f} [{sc['overall']['ci'][0]:.1f}, {sc['overall']['ci'][1]:.1f}]"
+    )
     for task, agg in sc["per_task"].items():
         print(f"  {task:9s} {agg['iqm']:7.1f} [{agg['ci'][0]:.1f}, {agg['ci'][1]:.1f}]  (n={agg['n']})")
     if args.json:
@@ -84,7 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("evaluate", help="score agents on an evaluation suite (and submit to the leaderboard)")
-    p.add_argument("agent", nargs="+", help="pid, pid:A, adaptive, adaptive:fixed or saved-agent folders (one per training seed)")
+    p.add_argument(
+        "agent", nargs="+", help="pid, pid:A, adaptive, adaptive:fixed or saved-agent folders (one per training seed)"
+    )
     p.add_argument("--suite", default="standard", help="suite name: standard, heldout, quick (default: standard)")
     p.add_argument("--name", default=None, help="entry name (default: the agent's)")
     p.add_argument("--submit", action="store_true", help="write the entry to the leaderboard")

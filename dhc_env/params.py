@@ -42,8 +42,15 @@ __all__ = [
 FRICTION_FIELDS: tuple[str, ...] = ("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")
 
 
-def _check(name: str, value: float, *, low: float | None = None, high: float | None = None,
-           low_open: bool = True, allow_zero: bool = False) -> None:
+def _check(
+    name: str,
+    value: float,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = True,
+    allow_zero: bool = False,
+) -> None:
     """Raise a ValueError naming ``name`` unless ``value`` is finite and within range.
 
     :param name: field name, as the user spells it.
@@ -150,7 +157,8 @@ class CylinderParams:
         _check("kc", self.kc, low=0.0, low_open=False)
         _check("ctp", self.ctp, low=0.0, low_open=False)
         if self.steps_per_rev is not None and (
-            isinstance(self.steps_per_rev, bool) or not isinstance(self.steps_per_rev, (int, np.integer))
+            isinstance(self.steps_per_rev, bool)
+            or not isinstance(self.steps_per_rev, (int, np.integer))
             or self.steps_per_rev < 1
         ):
             raise ValueError(f"steps_per_rev must be None or an integer >= 1, got {self.steps_per_rev!r}")

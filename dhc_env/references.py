@@ -121,10 +121,10 @@ class TrackingReference(Reference):
         n = len(t)
         dt = float(t[1] - t[0]) if n > 1 else 1e-3
         out = np.zeros((n, 4))
-        k = int(round(rng.uniform(0.05, 0.2) / dt))  # first hold at 0
+        k = round(rng.uniform(0.05, 0.2) / dt)  # first hold at 0
         level = 0.0
         while k < n:
-            m = min(n - k, max(1, int(round(rng.uniform(*self.segment) / dt))))
+            m = min(n - k, max(1, round(rng.uniform(*self.segment) / dt)))
             tau = np.arange(m) * dt
             kind = self.KINDS[int(rng.integers(len(self.KINDS)))]
             x = np.full(m, level)

@@ -146,7 +146,8 @@ def compute_scores(
         "rows": per_row,
         "per_task": {t: aggregate(sc[[r["task"] == t for r in results]]).to_dict() for t in tasks},
         "per_scenario": {
-            f"{t}/{s}": aggregate(sc[[(r["task"], r["scenario"]) == (t, s) for r in results]]).to_dict() for t, s in scen
+            f"{t}/{s}": aggregate(sc[[(r["task"], r["scenario"]) == (t, s) for r in results]]).to_dict()
+            for t, s in scen
         },
         "overall": aggregate(sc).to_dict(),
     }
@@ -531,7 +532,8 @@ def render_html(entries: Sequence[LoadedEntry], errors: Sequence[EntryError], pl
     current = [e for e in entries if not e.stale]
     head = "".join(f"<th>{html.escape(h)}</th>" for _, h in COLUMNS)
     body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(row[k])}</td>" for k, _ in COLUMNS) + "</tr>" for row in _table_rows(current)
+        "<tr>" + "".join(f"<td>{html.escape(row[k])}</td>" for k, _ in COLUMNS) + "</tr>"
+        for row in _table_rows(current)
     )
     errs = "".join(f"<li><code>{html.escape(str(e))}</code></li>" for e in errors)
     imgs = "".join(f'<figure><img src="{html.escape(str(p.relative_to(root)))}" width="800"></figure>' for p in plots)

@@ -25,8 +25,15 @@ import numpy as np
 
 from agents.adaptive import AdaptiveController
 from agents.pid import PIDController
-from eval.metrics import Trajectory, limit_cycle_p2p, max_error, ramp_velocity_range, reversal_peak_error, rms_error
-from eval.metrics import step_mean_error
+from eval.metrics import (
+    Trajectory,
+    limit_cycle_p2p,
+    max_error,
+    ramp_velocity_range,
+    reversal_peak_error,
+    rms_error,
+    step_mean_error,
+)
 from eval.rollout import Episode, rollout
 
 __all__ = ["CONTROLLERS", "REFERENCE_TABLE", "ReproResult", "reproduce", "section5_metrics"]
@@ -102,7 +109,10 @@ def section5_metrics(task: str, traj: Trajectory) -> dict[str, tuple[float, ...]
     if task == "ramp":
         vmin, vmax = ramp_velocity_range(traj, t_from=0.2)
         return {
-            "ramp: RMS (whole run) / max error after 0.2 s": (rms_error(traj, t_from=0.0) * UM, max_error(traj, t_from=0.2) * UM),
+            "ramp: RMS (whole run) / max error after 0.2 s": (
+                rms_error(traj, t_from=0.0) * UM,
+                max_error(traj, t_from=0.2) * UM,
+            ),
             "ramp: velocity range [mm/s]": (vmin * 1e3, vmax * 1e3),
         }
     return {
@@ -304,7 +314,13 @@ def reproduce(out: str | Path = "results/reproduce", progress: bool = True) -> R
     md = table_markdown(res)
     (out / "metrics.md").write_text(md)
     payload = [
-        {"metric": r, "controller": c, "drift": d, "ours": list(v), "prototype": list(REFERENCE_TABLE.get((r, c, d)) or [])}
+        {
+            "metric": r,
+            "controller": c,
+            "drift": d,
+            "ours": list(v),
+            "prototype": list(REFERENCE_TABLE.get((r, c, d)) or []),
+        }
         for (r, c, d), v in res.table.items()
     ]
     (out / "metrics.json").write_text(json.dumps({"unit": "um (velocity rows mm/s)", "rows": payload}, indent=1))

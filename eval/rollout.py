@@ -88,4 +88,6 @@ def rollout(
             reason = info.get("termination_reason", "") if terminated else ""
             break
     env.close()
-    return Episode(env_id, kwargs, seed, infos, total, bool(terminated), reason, {k: np.array(v) for k, v in rec.items()})
+    return Episode(
+        env_id, kwargs, seed, infos, total, bool(terminated), reason, {k: np.array(v) for k, v in rec.items()}
+    )

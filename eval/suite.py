@@ -14,8 +14,8 @@ same episode for every seed, so the suite runs them once (seed 0); the seeded ``
 from __future__ import annotations
 
 import hashlib
-import math
 import json
+import math
 import os
 from collections.abc import Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor
@@ -151,7 +151,9 @@ def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
     from eval.metrics import Trajectory, task_metrics
     from eval.rollout import rollout
 
-    ep = rollout(lambda env: make_agent(agent_spec, env), cell.env_id, seed=cell.seed, env_kwargs=suite.env_kwargs_for(cell))
+    ep = rollout(
+        lambda env: make_agent(agent_spec, env), cell.env_id, seed=cell.seed, env_kwargs=suite.env_kwargs_for(cell)
+    )
     traj = Trajectory.from_infos(ep.infos, steps_per_rev=suite.env_kwargs.get("steps_per_rev"))
     metrics = task_metrics(cell.task, traj)
     metrics["final_abs_error"] = float(abs(traj.error[-1])) if np.isfinite(traj.error[-1]) else math.nan
@@ -201,7 +203,7 @@ def run_suite(
             results.append(run_cell(agent_spec, s, c))
             bar.update()
     else:
-        chunks = [todo[i::n_workers * 4] for i in range(n_workers * 4)]
+        chunks = [todo[i :: n_workers * 4] for i in range(n_workers * 4)]
         chunks = [c for c in chunks if c]
         # fork where the platform has it (no main-module guard needed, no re-import); spawn elsewhere
         method = "fork" if "fork" in get_all_start_methods() else "spawn"

@@ -174,9 +174,24 @@ def test_verify_passes_on_shipped_and_fails_on_tampered(tmp_path):
 
 def test_evaluate_cli_quick_suite(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "dhc_bench", "evaluate", "pid:A", "--suite", "quick", "--submit", "--root", str(tmp_path),
-         "--quiet", "--workers", "1"],
-        capture_output=True, text=True, check=True,
+        [
+            sys.executable,
+            "-m",
+            "dhc_bench",
+            "evaluate",
+            "pid:A",
+            "--suite",
+            "quick",
+            "--submit",
+            "--root",
+            str(tmp_path),
+            "--quiet",
+            "--workers",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     assert "PID-A on suite quick" in out.stdout
     entries, errors = load_entries(tmp_path)

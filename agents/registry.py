@@ -107,15 +107,27 @@ def agent_card(spec: str) -> dict[str, Any]:
         import json
 
         meta = json.loads((path / "agent.json").read_text())
-        base = meta.get("base")
+        res = meta.get("residual", {})
+        base = res.get("base")
+        base_spec = {"pid": "pid:B", "adaptive": "adaptive"}.get(base, base)
+        algo = str(meta.get("algo", "rl")).upper()
+        train = meta.get("training") or {}
+        trained = f"trained {train.get('timesteps', '?')} steps on {train.get('env_id', '?')}, drift {train.get('drift', '?')}"
+        if base in (None, "none"):
+            name, kind, base_name, knows = f"{algo} (plain RL)", "rl", None, f"nothing of the plant; {trained}"
+        else:
+            card = BUILTIN_AGENTS[base_spec]
+            name, kind, base_name = f"{algo} residual on {card['name']}", "residual", card["name"]
+            knows = f"what its base knows ({card['knows']}); {trained}"
+        observes = list(meta.get("obs_names", [])) + (["a_base"] if res.get("include_base_action") else [])
         return {
-            "name": meta.get("name", path.name),
-            "kind": "rl" if base in (None, "none") else "residual",
-            "base": None if base in (None, "none") else base,
-            "observes": meta.get("observes", ["all 8 observation entries"]),
-            "knows": meta.get("knows", "what its base knows, plus its training"),
+            "name": name,
+            "kind": kind,
+            "base": base_name,
+            "observes": observes,
+            "knows": knows,
             "spec": str(path),
             "model_hash": files_hash(path),
-            "training": meta.get("training"),
+            "training": {"algo": meta.get("algo"), **train, "residual": res},
         }
     raise ValueError(f"unknown agent {spec!r}: use one of {sorted(BUILTIN_AGENTS)} or a saved agent's folder")

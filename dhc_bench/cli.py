@@ -85,6 +85,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="fewer repeats")
     p.set_defaults(func=_cmd_bench)
 
+    from train.run import add_train_arguments
+
+    p = sub.add_parser("train", help="train a residual (or plain) RL agent with Stable-Baselines3")
+    add_train_arguments(p)
+
     p = sub.add_parser("evaluate", help="score agents on an evaluation suite (and submit to the leaderboard)")
     p.add_argument(
         "agent", nargs="+", help="pid, pid:A, adaptive, adaptive:fixed or saved-agent folders (one per training seed)"

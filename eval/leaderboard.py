@@ -207,6 +207,9 @@ def build_entry(
     refs = references if references is not None else reference_results(s, root=root, workers=workers)
     card = cards[0]
     train = dict(training) if training is not None else card.get("training")
+    if training is None and train is not None and len(cards) > 1:
+        train = {**train, "seeds": [(c.get("training") or {}).get("seed") for c in cards]}
+        train.pop("seed", None)
     entry = {
         "schema_version": SCHEMA_VERSION,
         "name": name or card["name"],

@@ -1,1 +1,7 @@
-"""train package."""
+"""Training of residual agents (floor 4: imports eval, agents, dhc_env).
+
+* :mod:`train.run` — ``dhc-bench train`` / ``python -m train.run``: one run folder per
+  (algo, task, base, seed), hyperparameters from ``train/hyperparams/{algo}.yml``.
+* :mod:`train.compare` — ``python -m train.compare RUN``: IAE of a shipped agent vs PID-B and the
+  adaptive law on the paper's tasks under held-out drift.
+"""

@@ -1,0 +1,548 @@
+r"""Residual reinforcement learning on top of a fixed controller (the base).
+
+A residual agent keeps a base controller (PID-B, the adaptive law, or nothing) in the loop at the
+env's 1 kHz and learns only a bounded correction:
+
+.. math:: a_k = \operatorname{clip}\left(a_{base,k} + s \, a_{res,j},\ -1,\ 1\right),
+          \qquad j = \lfloor k / d \rfloor
+
+with :math:`a_{res} \in [-1, 1]` the learned residual, :math:`s` = ``scale`` (in env action units:
+one action unit is ``ACTION_SCALE`` = 5e-5 of controller output u, a mechanical command of
+2.9 mm of piston), and :math:`d` = ``decision_period``: the residual acts every ``d`` env steps
+(``d`` ms) and is held in between, while the base runs at every step (Silver et al. 2018;
+Johannink et al. 2019).
+
+:class:`ResidualWrapper` turns a registered task into that residual task, for training;
+:class:`ResidualAgent` bundles a base and a trained policy behind SB3's ``predict`` on the
+*original* env's observations, so that the evaluation harness scores it like the PID.
+:func:`zero_init_residual` makes an SB3 model's deterministic action exactly 0 (the agent starts
+as its base).
+
+Default scales (:data:`DEFAULT_SCALES`), from the baselines' action magnitudes on the tasks
+(PID-B ~0.02-0.06, the adaptive law up to ~0.11 at the step onset, usually <= 0.06):
+
+=============  =======  =============================================================================
+base           scale    why
+=============  =======  =============================================================================
+``pid``        0.05     the residual can at most double or cancel the PID's typical output; 0.05
+                        action = 143 um of piston command, ~3x the mechanical loop's friction
+                        deadband (45 um, 0.016 action), enough to break stiction under +40 % drift
+``adaptive``   0.02     the adaptive law already compensates friction; 0.02 = 57 um of command
+                        (~1.3x the deadband) keeps a mistaken residual from spoiling it
+``none``       0.2      plain RL (the applied action is ``0.2 a``): covers the tracking task's
+                        references (up to 2e-4 m, action 0.07) plus friction, while keeping random
+                        exploration (0.57 mm at most) far from the 1 cm position limit
+=============  =======  =============================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dhc_env import OBS_NAMES
+
+from .base import Agent, PlantModel
+
+__all__ = [
+    "BASE_NAMES",
+    "DEFAULT_SCALES",
+    "ResidualAgent",
+    "ResidualSpec",
+    "ResidualWrapper",
+    "make_base",
+    "make_residual_env",
+    "residual_obs_names",
+    "zero_init_residual",
+]
+
+#: Names of the built-in bases.
+BASE_NAMES: tuple[str, ...] = ("pid", "adaptive", "none")
+
+#: Default ``scale`` per base [env action units per residual unit]; see the module docstring.
+DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.02, "none": 0.2}
+
+#: Number of env observation entries (``dhc_env.OBS_NAMES``).
+ENV_OBS_DIM: int = len(OBS_NAMES)
+
+BaseFactory = Callable[[Any], Agent]
+
+
+def make_base(base: str, env: gym.Env | PlantModel, **kwargs: Any) -> Agent | None:
+    """Build a named base controller for ``env``.
+
+    Parameters
+    ----------
+    base : {"pid", "adaptive", "none"}
+        ``"pid"``: :class:`~agents.pid.PIDController` (PID-B unless ``tuning="A"``);
+        ``"adaptive"``: :class:`~agents.adaptive.AdaptiveController`; ``"none"``: no base.
+    env : gymnasium.Env or PlantModel
+        The environment the base controls (its nominal model is used) or that model.
+    **kwargs
+        Keyword arguments of the controller's constructor (e.g. ``tuning="A"``).
+
+    Returns
+    -------
+    Agent or None
+        The controller, or ``None`` for ``"none"``.
+    """
+    if base == "pid":
+        from .pid import PIDController
+
+        return PIDController(env, **kwargs)
+    if base == "adaptive":
+        from .adaptive import AdaptiveController
+
+        return AdaptiveController(env, **kwargs)
+    if base == "none":
+        if kwargs:
+            raise ValueError(f"base_kwargs must be empty for base 'none', got {kwargs!r}")
+        return None
+    raise ValueError(f"unknown base {base!r}; allowed: {list(BASE_NAMES)} or a factory called with the env")
+
+
+def _check_scale(scale: Any) -> float:
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.floating, np.integer)):
+        raise ValueError(f"scale must be a number in (0, 1], got {scale!r}")
+    s = float(scale)
+    if not (math.isfinite(s) and 0.0 < s <= 1.0):
+        raise ValueError(f"scale must be in (0, 1] (env action units per residual unit), got {scale!r}")
+    return s
+
+
+def _check_period(decision_period: Any) -> int:
+    if isinstance(decision_period, bool) or not isinstance(decision_period, (int, np.integer)):
+        raise ValueError(f"decision_period must be an integer >= 1 (env steps), got {decision_period!r}")
+    if decision_period < 1:
+        raise ValueError(f"decision_period must be >= 1 (env steps), got {decision_period!r}")
+    return int(decision_period)
+
+
+@dataclass(frozen=True)
+class ResidualSpec:
+    """Everything that defines a residual task besides the env: stored in ``agent.json``.
+
+    Parameters
+    ----------
+    base : {"pid", "adaptive", "none"}
+        The base controller's name.
+    scale : float
+        Residual scale ``s`` in ``clip(a_base + s a_res, -1, 1)`` [env action units], in (0, 1].
+    decision_period : int
+        The residual acts every ``decision_period`` env steps (1 = every 1 ms step) [steps].
+    include_base_action : bool
+        Whether the agent observes the base action (as ``a_base / scale``, the last entry).
+    base_kwargs : dict
+        Keyword arguments of the base's constructor (e.g. ``{"tuning": "A"}``); JSON-serializable.
+    """
+
+    base: str = "pid"
+    scale: float = DEFAULT_SCALES["pid"]
+    decision_period: int = 1
+    include_base_action: bool = False
+    base_kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.base not in BASE_NAMES:
+            raise ValueError(f"unknown base {self.base!r}; allowed: {list(BASE_NAMES)}")
+        object.__setattr__(self, "scale", _check_scale(self.scale))
+        object.__setattr__(self, "decision_period", _check_period(self.decision_period))
+        if not isinstance(self.include_base_action, (bool, np.bool_)):
+            raise ValueError(f"include_base_action must be a bool, got {self.include_base_action!r}")
+        if self.include_base_action and self.base == "none":
+            raise ValueError("include_base_action=True needs a base; base is 'none'")
+        if not isinstance(self.base_kwargs, Mapping):
+            raise ValueError(f"base_kwargs must be a mapping, got {self.base_kwargs!r}")
+        object.__setattr__(self, "base_kwargs", dict(self.base_kwargs))
+
+    @property
+    def obs_dim(self) -> int:
+        """Size of the agent's observation."""
+        return ENV_OBS_DIM + int(self.include_base_action)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serializable form."""
+        return {
+            "base": self.base,
+            "base_kwargs": dict(self.base_kwargs),
+            "scale": self.scale,
+            "decision_period": self.decision_period,
+            "include_base_action": bool(self.include_base_action),
+        }
+
+
+def residual_obs_names(include_base_action: bool) -> tuple[str, ...]:
+    """Names of the agent's observation entries (the env's, then ``"base_action"`` if included)."""
+    return (*OBS_NAMES, "base_action") if include_base_action else tuple(OBS_NAMES)
+
+
+def _agent_obs(obs: np.ndarray, a_base: np.ndarray | None, include_base_action: bool, scale: float) -> np.ndarray:
+    """Rows ``(m, 8)`` of env observations (+ base actions ``(m, 1)``) -> agent observations, float32."""
+    if not include_base_action:
+        return np.asarray(obs, dtype=np.float32)
+    assert a_base is not None
+    return np.concatenate([obs, np.asarray(a_base, dtype=np.float64).reshape(-1, 1) / scale], axis=1).astype(np.float32)
+
+
+class ResidualWrapper(gym.Wrapper):
+    r"""Turn a DHC task and a base controller into the residual task an RL agent is trained on.
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)``: the residual :math:`a_{res}`. The env receives
+    ``clip(a_base + scale * a_res, -1, 1)`` at every 1 kHz step; with base ``"none"`` it receives
+    ``clip(scale * a_res, -1, 1)`` (plain RL).
+
+    ## Observation Space
+    ``Box(-inf, inf, (8,) or (9,), float32)``: the env's 8 scaled signals (``dhc_env.OBS_NAMES``)
+    and, with ``include_base_action=True``, ``a_base / scale`` [-] — the base's action for this
+    observation in residual units (so that ``a_res = -obs[8]`` would cancel the base).
+
+    ## Decision period
+    One ``step(a_res)`` runs ``decision_period`` env steps (``decision_period`` ms) holding
+    ``a_res``, with the base acting at every one of them; the reward is the **sum** of the env
+    rewards over the held steps, and the step returns the last observation and ``info``. An episode
+    that ends inside the period ends the step. ``info`` gains ``a_base``, ``a_res`` and
+    ``a_applied`` (of the last env step) and ``env_steps`` (env steps run in this call).
+
+    ## Base
+    The base is rebuilt state-free on every ``reset`` (a named base, or the factory's agent,
+    gets ``episode_start=True`` at the reset observation) and is called exactly once per env
+    observation, so a stateful base (integrator, observers) sees the same sequence as in a plain
+    rollout.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A DHC env, e.g. ``gym.make("DHC-Tracking-v0", drift="random")``.
+    base : {"pid", "adaptive", "none"} or callable
+        A named base (:func:`make_base`) or a factory called with ``env`` that returns an object
+        with SB3's ``predict``. Default ``"pid"`` (PID-B).
+    scale : float or None
+        Residual scale [env action units], in (0, 1]; default :data:`DEFAULT_SCALES` of the base
+        (0.05 for a factory).
+    decision_period : int
+        Env steps per agent step, >= 1 [steps]; default 1.
+    include_base_action : bool
+        Append ``a_base / scale`` to the observation; default False (RPL found it helped less than
+        expected). Needs a base.
+    base_kwargs : dict or None
+        Keyword arguments of a named base (e.g. ``{"tuning": "A"}``).
+
+    Examples
+    --------
+    >>> import gymnasium as gym
+    >>> import dhc_env
+    >>> env = ResidualWrapper(gym.make("DHC-Step-v0"), base="pid", decision_period=5)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.scale
+    ((8,), 0.05)
+    >>> obs, reward, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
+    >>> info["env_steps"], info["t"]
+    (5, 0.005)
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        base: str | BaseFactory = "pid",
+        scale: float | None = None,
+        decision_period: int = 1,
+        include_base_action: bool = False,
+        base_kwargs: Mapping[str, Any] | None = None,
+    ) -> None:
+        super().__init__(env)
+        if isinstance(base, str):
+            if base not in BASE_NAMES:
+                raise ValueError(f"unknown base {base!r}; allowed: {list(BASE_NAMES)} or a factory called with the env")
+            self.base_name: str | None = base
+            default_scale = DEFAULT_SCALES[base]
+        elif callable(base):
+            self.base_name = None
+            default_scale = DEFAULT_SCALES["pid"]
+        else:
+            raise ValueError(f"base must be one of {list(BASE_NAMES)} or a factory called with the env, got {base!r}")
+        self.scale = _check_scale(default_scale if scale is None else scale)
+        self.decision_period = _check_period(decision_period)
+        if not isinstance(include_base_action, (bool, np.bool_)):
+            raise ValueError(f"include_base_action must be a bool, got {include_base_action!r}")
+        if include_base_action and base == "none":
+            raise ValueError("include_base_action=True needs a base; base is 'none'")
+        self.include_base_action = bool(include_base_action)
+        self.base_kwargs = dict(base_kwargs or {})
+        if self.base_kwargs and not isinstance(base, str):
+            raise ValueError("base_kwargs are for a named base; pass a factory that builds the configured base instead")
+        self._base_arg = base
+        self.base: Agent | None = (
+            make_base(base, env, **self.base_kwargs) if isinstance(base, str) else base(env)  # type: ignore[operator]
+        )
+        if self.base is not None and not hasattr(self.base, "predict"):
+            raise ValueError(f"the base factory must return an object with SB3's predict, got {self.base!r}")
+        n_obs = ENV_OBS_DIM + int(self.include_base_action)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self._obs = np.zeros(ENV_OBS_DIM, dtype=np.float32)
+        self._a_base = np.zeros(1, dtype=np.float32)
+        self._start = True
+
+    @property
+    def spec_residual(self) -> ResidualSpec:
+        """The :class:`ResidualSpec` of this wrapper (a named base only)."""
+        if self.base_name is None:
+            raise ValueError("the residual spec needs a named base ('pid', 'adaptive' or 'none'), not a factory")
+        return ResidualSpec(
+            self.base_name, self.scale, self.decision_period, self.include_base_action, self.base_kwargs
+        )
+
+    def _base_action(self, obs: np.ndarray) -> np.ndarray:
+        if self.base is None:
+            return np.zeros(1, dtype=np.float32)
+        a, _ = self.base.predict(obs, episode_start=np.array([self._start]), deterministic=True)
+        self._start = False
+        return np.asarray(a, dtype=np.float32).reshape(1)
+
+    def _observation(self) -> np.ndarray:
+        a = self._a_base.reshape(1, 1) if self.include_base_action else None
+        return _agent_obs(self._obs.reshape(1, -1), a, self.include_base_action, self.scale)[0]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Reset the env and the base; return the agent's first observation."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        if self.base is not None and hasattr(self.base, "reset"):
+            self.base.reset()
+        self._start = True
+        self._obs = np.asarray(obs, dtype=np.float32)
+        self._a_base = self._base_action(self._obs)
+        return self._observation(), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Hold the residual ``action`` for ``decision_period`` env steps; sum their rewards."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (1,):
+            raise ValueError(f"action must have shape (1,), got {np.shape(action)}")
+        if not np.isfinite(a[0]):
+            raise ValueError(f"action must be finite, got {a[0]!r} (allowed range [-1, 1], clipped)")
+        a_res = min(1.0, max(-1.0, float(a[0])))
+        total = 0.0
+        terminated = truncated = False
+        info: dict[str, Any] = {}
+        n = 0
+        for _ in range(self.decision_period):
+            a_base = float(self._a_base[0])
+            applied = np.array([min(1.0, max(-1.0, a_base + self.scale * a_res))], dtype=np.float32)
+            obs, reward, terminated, truncated, info = self.env.step(applied)
+            n += 1
+            total += float(reward)
+            self._obs = np.asarray(obs, dtype=np.float32)
+            self._a_base = self._base_action(self._obs)
+            if terminated or truncated:
+                break
+        info = dict(info)
+        info.update(a_base=a_base, a_res=a_res, a_applied=float(applied[0]), env_steps=n)
+        return self._observation(), total, bool(terminated), bool(truncated), info
+
+
+def make_residual_env(
+    env_id: str,
+    base: str | BaseFactory = "pid",
+    env_kwargs: Mapping[str, Any] | None = None,
+    scale: float | None = None,
+    decision_period: int = 1,
+    include_base_action: bool = False,
+    base_kwargs: Mapping[str, Any] | None = None,
+) -> ResidualWrapper:
+    """``ResidualWrapper(gym.make(env_id, **env_kwargs), ...)``; see :class:`ResidualWrapper`.
+
+    Parameters
+    ----------
+    env_id : str
+        A registered ID, e.g. ``"DHC-Tracking-v0"``.
+    base, scale, decision_period, include_base_action, base_kwargs
+        As in :class:`ResidualWrapper`.
+    env_kwargs : dict or None
+        Keyword arguments of ``gym.make`` (e.g. ``{"drift": "random"}``).
+
+    Returns
+    -------
+    ResidualWrapper
+    """
+    import dhc_env  # noqa: F401  (registers the IDs)
+
+    env = gym.make(env_id, **dict(env_kwargs or {}))
+    return ResidualWrapper(env, base, scale, decision_period, include_base_action, base_kwargs)
+
+
+Policy = Callable[[np.ndarray, bool], np.ndarray]
+
+
+class ResidualAgent:
+    """A base controller plus a trained residual policy, behind SB3's ``predict`` on the env's obs.
+
+    The agent does internally what :class:`ResidualWrapper` does around the env: it calls the base
+    on every observation (1 kHz), queries the policy every ``decision_period`` calls and holds its
+    residual in between, and returns ``clip(a_base + scale a_res, -1, 1)``. A true
+    ``episode_start`` (per row of a batch) resets the base and the decision clock; so does a change
+    of batch size.
+
+    Parameters
+    ----------
+    base : Agent or None
+        The base controller (``None``: plain RL, applied action ``scale a_res``).
+    policy : callable
+        ``policy(obs, deterministic)`` maps agent observations ``(m, obs_dim)`` float32 to residuals
+        ``(m, 1)`` in [-1, 1] (e.g. :meth:`from_sb3`, or the actor of :func:`agents.loading.load_agent`).
+    spec : ResidualSpec
+        Scale, decision period, observation options and base name.
+
+    Examples
+    --------
+    >>> import numpy as np, dhc_env
+    >>> from agents.pid import PIDController
+    >>> from dhc_env import CylinderParams, LuGreParams
+    >>> model = PlantModel(CylinderParams(), LuGreParams(), 1e-3)
+    >>> agent = ResidualAgent(PIDController(model), lambda o, d: np.zeros((len(o), 1)), ResidualSpec("pid"))
+    >>> obs = np.zeros(8, dtype=np.float32); obs[0] = 1.0
+    >>> bool(np.array_equal(agent.predict(obs)[0], PIDController(model).predict(obs)[0]))
+    True
+    """
+
+    def __init__(self, base: Agent | None, policy: Policy, spec: ResidualSpec) -> None:
+        if not isinstance(spec, ResidualSpec):
+            raise ValueError(f"spec must be a ResidualSpec, got {type(spec).__name__}")
+        if (base is None) != (spec.base == "none"):
+            raise ValueError(
+                f"spec.base is {spec.base!r} but base is {'None' if base is None else type(base).__name__}"
+            )
+        self.base = base
+        self.policy = policy
+        self.spec = spec
+        self.name = f"residual-{spec.base}"
+        #: Provenance (the validated ``agent.json`` of a loaded agent; empty otherwise).
+        self.metadata: dict[str, Any] = {}
+        self._count = np.zeros(0, dtype=np.int64)
+        self._held = np.zeros((0, 1), dtype=np.float64)
+
+    @classmethod
+    def from_sb3(cls, model: Any, base: Agent | None, spec: ResidualSpec) -> ResidualAgent:
+        """Wrap an SB3 model (trained on ``ResidualWrapper`` with ``spec``) as a residual agent.
+
+        Parameters
+        ----------
+        model : stable_baselines3.common.base_class.BaseAlgorithm
+            The trained model; its ``predict`` gives the residual.
+        base : Agent or None
+            A fresh base controller for the env the agent will run on (:func:`make_base`).
+        spec : ResidualSpec
+            The residual task the model was trained on.
+
+        Returns
+        -------
+        ResidualAgent
+        """
+
+        def policy(obs: np.ndarray, deterministic: bool) -> np.ndarray:
+            a, _ = model.predict(obs, deterministic=deterministic)
+            return np.asarray(a, dtype=np.float64).reshape(-1, 1)
+
+        return cls(base, policy, spec)
+
+    def reset(self) -> None:
+        """Forget all internal states (base and decision clocks)."""
+        self._count = np.zeros(0, dtype=np.int64)
+        self._held = np.zeros((0, 1), dtype=np.float64)
+        if self.base is not None and hasattr(self.base, "reset"):
+            self.base.reset()
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | bool | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Action for one env observation ``(8,)`` or a batch ``(n, 8)``; SB3's signature.
+
+        Parameters
+        ----------
+        observation : numpy.ndarray
+            Observation(s) of a DHC env (the original env, not the wrapper).
+        state : Any
+            Unused (the internal state lives in the agent); returned as ``None``.
+        episode_start : numpy.ndarray, bool or None
+            Per-row flags; a true flag resets that row's base and decision clock.
+        deterministic : bool
+            Passed to the policy (the exported actor of :mod:`agents.loading` is deterministic).
+
+        Returns
+        -------
+        tuple
+            ``(action, None)``, action of shape ``(1,)`` or ``(n, 1)``, float32, in [-1, 1].
+        """
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        rows = obs.reshape(1, -1) if single else obs
+        if rows.ndim != 2 or rows.shape[1] != ENV_OBS_DIM:
+            raise ValueError(f"observation must have shape ({ENV_OBS_DIM},) or (n, {ENV_OBS_DIM}), got {obs.shape}")
+        n = rows.shape[0]
+        if len(self._count) != n:
+            self._count = np.zeros(n, dtype=np.int64)
+            self._held = np.zeros((n, 1), dtype=np.float64)
+            starts = np.ones(n, dtype=bool)
+        else:
+            starts = np.zeros(n, dtype=bool)
+        if episode_start is not None:
+            starts |= np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))
+        self._count[starts] = 0
+        if self.base is None:
+            a_base = np.zeros((n, 1), dtype=np.float32)
+        else:
+            a, _ = self.base.predict(rows, episode_start=starts, deterministic=True)
+            a_base = np.asarray(a, dtype=np.float32).reshape(n, 1)
+        due = self._count % self.spec.decision_period == 0
+        if due.any():
+            agent_obs = _agent_obs(rows[due], a_base[due], self.spec.include_base_action, self.spec.scale)
+            res = np.asarray(self.policy(agent_obs, deterministic), dtype=np.float64).reshape(-1, 1)
+            self._held[due] = np.clip(res, -1.0, 1.0)
+        self._count += 1
+        applied = np.clip(a_base.astype(np.float64) + self.spec.scale * self._held, -1.0, 1.0).astype(np.float32)
+        return (applied[0] if single else applied), None
+
+
+def zero_init_residual(model: Any) -> None:
+    """Make an SB3 model's deterministic action exactly 0 by zeroing its actor's last layer.
+
+    The residual agent then starts exactly as its base (Silver et al. 2018). The last linear layer
+    of the actor is zeroed (weights and bias): PPO/A2C's ``action_net`` (the Gaussian mean), SAC's
+    ``actor.mu`` (then ``tanh(0) = 0``), TD3's last linear of ``actor.mu`` (``tanh(0) = 0``; its
+    target actor is synchronized). Exploration noise is unchanged.
+
+    Parameters
+    ----------
+    model : stable_baselines3.common.base_class.BaseAlgorithm
+        A PPO, A2C, SAC or TD3 model with an MLP policy.
+    """
+    import torch
+    from torch import nn
+
+    policy = model.policy
+    if hasattr(policy, "action_net"):  # on-policy ActorCriticPolicy
+        last = policy.action_net
+    elif hasattr(policy, "actor") and hasattr(policy.actor, "mu"):
+        mu = policy.actor.mu
+        linears = [m for m in mu.modules() if isinstance(m, nn.Linear)] if isinstance(mu, nn.Sequential) else [mu]
+        last = linears[-1]
+    else:
+        raise ValueError(f"zero_init_residual: unsupported policy {type(policy).__name__}")
+    if not isinstance(last, nn.Linear):
+        raise ValueError(f"zero_init_residual: the actor's last layer is {type(last).__name__}, not Linear")
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.zero_()
+    target = getattr(policy, "actor_target", None)
+    if target is not None:
+        target.load_state_dict(policy.actor.state_dict())

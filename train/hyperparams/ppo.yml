@@ -1,0 +1,34 @@
+# PPO hyperparameters of `dhc-bench train --algo ppo`, keyed by env ID; `default` applies to all.
+# Step counts are AGENT steps (one agent step = residual.decision_period env steps of 1 ms).
+default:
+  n_timesteps: 300000          # agent steps = env steps at decision_period 1; 1.5 min here (3 with a 2nd run)
+  n_envs: 4                    # DummyVecEnv (one process)
+  policy: MlpPolicy
+  normalize_reward: true       # VecNormalize on rewards only (obs are already O(1)-scaled)
+  progress_bar: true
+  checkpoint_freq: 100000
+  residual:
+    scale: null                # null: the base's default (agents.residual.DEFAULT_SCALES: pid 0.05)
+    decision_period: 1         # the residual acts every 1 ms step, like the base (2 was ~20 % worse)
+    include_base_action: false
+  eval:                        # held-out: drift scenarios the training never sees, fixed references
+    env_id: DHC-Tracking-v0
+    scenarios: [warmup, wear]
+    seeds: [1000, 1001]
+    freq: 50000
+  model:
+    learning_rate: 3.0e-4
+    n_steps: 1024              # per env: 4096 agent steps per update
+    batch_size: 256
+    n_epochs: 10
+    gamma: 0.98
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    vf_coef: 0.5
+    max_grad_norm: 0.5
+    policy_kwargs:
+      net_arch: [64, 64]
+      activation_fn: tanh
+      log_std_init: -1.0       # residual noise std 0.37 x scale
+DHC-Tracking-v0: {}

@@ -1,0 +1,590 @@
+"""Training runs of residual agents: ``dhc-bench train`` (also ``python -m train.run``).
+
+One run trains one SB3 agent (``--algo``) on the residual task of one base (``--base``) on one
+task (``--task``, by default the randomized ``DHC-Tracking-v0``) under one drift scenario
+(``--drift``, by default ``random``) from one seed, and writes everything to
+``{out}/{algo}/{task}_{base}_{seed}/``:
+
+=========================  =====================================================================
+``config.yml``             the exact configuration it ran with (CLI arguments + YAML + overrides)
+``run_info.json``          wall time, steps/s, package versions, the config's SHA-256
+``tb/``                    TensorBoard logs (when ``tensorboard`` is installed)
+``evaluations.csv``        periodic evaluation on held-out drift scenarios (IAE per scenario/seed)
+``eval_final.json``        the same evaluation of the final model
+``checkpoints/``           SB3 checkpoints every ``checkpoint_freq`` agent steps
+``model.zip``              SB3's final model (pickled; for resuming training only)
+``vecnormalize.pkl``       the reward normalizer's statistics (resuming only; not used to act)
+``agent/``                 the shipped agent: ``agent.json`` + ``policy.safetensors``, loaded with
+                           :func:`agents.loading.load_agent` without unpickling
+=========================  =====================================================================
+
+Hyperparameters live in ``train/hyperparams/{algo}.yml``, keyed by env ID with a ``default``
+block; the env ID's block is merged over ``default`` (nested mappings key by key), then
+``--set key.sub=value`` overrides (values parsed as YAML) are applied. All step counts
+(``n_timesteps``, ``eval.freq``, ``checkpoint_freq``) are **agent** steps (SB3 ``total_timesteps``);
+one agent step is ``residual.decision_period`` env steps of 1 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import hashlib
+import json
+import math
+import platform
+import shutil
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "ALGOS",
+    "BASES",
+    "HYPERPARAMS_DIR",
+    "add_train_arguments",
+    "build_config",
+    "config_sha256",
+    "load_hyperparams",
+    "main",
+    "run_dir_for",
+    "run_train",
+    "train",
+]
+
+#: Algorithms ``--algo`` accepts.
+ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
+#: Bases ``--base`` accepts.
+BASES: tuple[str, ...] = ("pid", "adaptive", "none")
+#: Folder of the per-algorithm YAML files.
+HYPERPARAMS_DIR: Path = Path(__file__).resolve().parent / "hyperparams"
+
+#: Top-level keys of a configuration block and their types (``None``: any mapping).
+_TOP_KEYS: dict[str, Any] = {
+    "n_timesteps": int,
+    "n_envs": int,
+    "policy": str,
+    "normalize_reward": bool,
+    "residual": None,
+    "eval": None,
+    "checkpoint_freq": int,
+    "progress_bar": bool,
+    "model": None,
+}
+_RESIDUAL_KEYS = ("scale", "decision_period", "include_base_action")
+_EVAL_KEYS = ("env_id", "scenarios", "seeds", "freq")
+_RUN_KEYS = ("algo", "task", "base", "drift", "seed")
+_ACTIVATION_FNS = ("tanh", "relu", "elu", "leaky_relu")
+
+
+# ----- configuration -----------------------------------------------------------------------------
+def _deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(dict(base))
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``env_id``: the YAML's ``default`` block, then ``env_id``'s.
+
+    Parameters
+    ----------
+    algo : {"ppo", "sac", "td3"}
+        The algorithm (file ``train/hyperparams/{algo}.yml``).
+    env_id : str
+        The env ID whose block is merged over ``default`` (if the file has one).
+    path : str or Path, optional
+        Another YAML file of the same layout.
+
+    Returns
+    -------
+    dict
+        The merged block (validated by :func:`build_config` later).
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
+    p = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
+    data = yaml.safe_load(p.read_text())
+    if not isinstance(data, dict) or not isinstance(data.get("default"), dict):
+        raise ValueError(f"{p}: must be a mapping with a 'default' block")
+    block = data.get(env_id) or {}
+    if not isinstance(block, dict):
+        raise ValueError(f"{p}: block {env_id!r} must be a mapping")
+    return _deep_merge(data["default"], block)
+
+
+def _parse_set(items: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"--set needs KEY=VALUE (e.g. residual.decision_period=2), got {item!r}")
+        key, raw = item.split("=", 1)
+        parts = key.strip().split(".")
+        if not all(parts):
+            raise ValueError(f"--set: bad key {key!r}")
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"--set: {key!r} conflicts with another override")
+        node[parts[-1]] = yaml.safe_load(raw)
+    return out
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _validate(cfg: Mapping[str, Any]) -> None:
+    import dhc_env
+
+    for k in _RUN_KEYS:
+        if k not in cfg:
+            raise ValueError(f"config: missing field {k!r}")
+    if cfg["algo"] not in ALGOS:
+        raise ValueError(f"config: field 'algo' must be one of {list(ALGOS)}, got {cfg['algo']!r}")
+    if cfg["base"] not in BASES:
+        raise ValueError(f"config: field 'base' must be one of {list(BASES)}, got {cfg['base']!r}")
+    if cfg["task"] not in dhc_env.ENV_IDS:
+        raise ValueError(f"config: field 'task' must be a registered ID {list(dhc_env.ENV_IDS)}, got {cfg['task']!r}")
+    if cfg["drift"] not in dhc_env.SCENARIOS:
+        raise ValueError(f"config: field 'drift' must be one of {sorted(dhc_env.SCENARIOS)}, got {cfg['drift']!r}")
+    if not _is_int(cfg["seed"]) or cfg["seed"] < 0:
+        raise ValueError(f"config: field 'seed' must be an integer >= 0, got {cfg['seed']!r}")
+    unknown = sorted(set(cfg) - set(_TOP_KEYS) - set(_RUN_KEYS))
+    if unknown:
+        raise ValueError(f"config: unknown field(s) {unknown}; allowed: {sorted([*_TOP_KEYS, *_RUN_KEYS])}")
+    for k, typ in _TOP_KEYS.items():
+        if k not in cfg:
+            raise ValueError(f"config: missing field {k!r}")
+        v = cfg[k]
+        if typ is None:
+            if not isinstance(v, dict):
+                raise ValueError(f"config: field {k!r} must be a mapping, got {v!r}")
+        elif typ is int:
+            if not _is_int(v) or v < 0:
+                raise ValueError(f"config: field {k!r} must be an integer >= 0, got {v!r}")
+        elif not isinstance(v, typ):
+            raise ValueError(f"config: field {k!r} must be a {typ.__name__}, got {v!r}")
+    if cfg["n_timesteps"] < 1:
+        raise ValueError(f"config: field 'n_timesteps' must be >= 1 agent step, got {cfg['n_timesteps']}")
+    if cfg["n_envs"] < 1:
+        raise ValueError(f"config: field 'n_envs' must be >= 1, got {cfg['n_envs']}")
+    res = cfg["residual"]
+    bad = sorted(set(res) - set(_RESIDUAL_KEYS))
+    if bad:
+        raise ValueError(f"config: unknown field(s) {['residual.' + b for b in bad]}; allowed: {list(_RESIDUAL_KEYS)}")
+    for k in _RESIDUAL_KEYS:
+        if k not in res:
+            raise ValueError(f"config: missing field 'residual.{k}'")
+    ev = cfg["eval"]
+    bad = sorted(set(ev) - set(_EVAL_KEYS))
+    if bad:
+        raise ValueError(f"config: unknown field(s) {['eval.' + b for b in bad]}; allowed: {list(_EVAL_KEYS)}")
+    for k in _EVAL_KEYS:
+        if k not in ev:
+            raise ValueError(f"config: missing field 'eval.{k}'")
+    if ev["env_id"] not in dhc_env.ENV_IDS:
+        raise ValueError(f"config: field 'eval.env_id' must be a registered ID, got {ev['env_id']!r}")
+    if not (isinstance(ev["scenarios"], list) and all(s in dhc_env.SCENARIOS for s in ev["scenarios"])):
+        raise ValueError(
+            f"config: field 'eval.scenarios' must be a list of {sorted(dhc_env.SCENARIOS)}, got {ev['scenarios']!r}"
+        )
+    if not (isinstance(ev["seeds"], list) and all(_is_int(s) and s >= 0 for s in ev["seeds"])):
+        raise ValueError(f"config: field 'eval.seeds' must be a list of integers >= 0, got {ev['seeds']!r}")
+    if not _is_int(ev["freq"]) or ev["freq"] < 0:
+        raise ValueError(
+            f"config: field 'eval.freq' must be an integer >= 0 (agent steps; 0 = start and end only), "
+            f"got {ev['freq']!r}"
+        )
+    pk = cfg["model"].get("policy_kwargs", {}) or {}
+    if not isinstance(pk, dict):
+        raise ValueError(f"config: field 'model.policy_kwargs' must be a mapping, got {pk!r}")
+    act = pk.get("activation_fn")
+    if act is not None and act not in _ACTIVATION_FNS:
+        raise ValueError(
+            f"config: field 'model.policy_kwargs.activation_fn' must be one of {list(_ACTIVATION_FNS)}, got {act!r}"
+        )
+    for k in ("seed", "env", "policy", "tensorboard_log", "device"):
+        if k in cfg["model"]:
+            raise ValueError(f"config: field 'model.{k}' is set by the run, not by the hyperparameters")
+    try:
+        _spec(cfg)
+    except ValueError as exc:
+        raise ValueError(f"config: field 'residual': {exc}") from None
+
+
+def build_config(
+    algo: str,
+    task: str,
+    base: str,
+    drift: str,
+    seed: int,
+    timesteps: int | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    hyperparams: str | Path | None = None,
+) -> dict[str, Any]:
+    """The exact configuration of a run: YAML (default block + task block) + overrides, validated.
+
+    Parameters
+    ----------
+    algo : {"ppo", "sac", "td3"}
+        The algorithm.
+    task : str
+        Training env ID, e.g. ``"DHC-Tracking-v0"``.
+    base : {"pid", "adaptive", "none"}
+        The base controller.
+    drift : str
+        Drift scenario of the training env (``dhc_env.SCENARIOS``), e.g. ``"random"``.
+    seed : int
+        Training seed (SB3 model and env seeds).
+    timesteps : int, optional
+        Agent steps; overrides ``n_timesteps``.
+    overrides : mapping, optional
+        Nested overrides merged last (what ``--set`` gives).
+    hyperparams : str or Path, optional
+        A YAML file used instead of ``train/hyperparams/{algo}.yml``.
+
+    Returns
+    -------
+    dict
+        The configuration, as saved to ``config.yml``.
+    """
+    cfg = load_hyperparams(algo, task, hyperparams)
+    if overrides:
+        cfg = _deep_merge(cfg, overrides)
+    if timesteps is not None:
+        cfg["n_timesteps"] = timesteps
+    cfg = {"algo": algo, "task": task, "base": base, "drift": drift, "seed": seed, **cfg}
+    _validate(cfg)
+    if cfg["residual"]["scale"] is None:  # save the scale it runs with, not "the default"
+        cfg["residual"]["scale"] = _spec(cfg).scale
+    return cfg
+
+
+def config_sha256(cfg: Mapping[str, Any]) -> str:
+    """SHA-256 of a configuration's canonical JSON (sorted keys)."""
+    return hashlib.sha256(json.dumps(cfg, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def run_dir_for(cfg: Mapping[str, Any], out: str | Path) -> Path:
+    """``{out}/{algo}/{task}_{base}_{seed}``."""
+    return Path(out) / cfg["algo"] / f"{cfg['task']}_{cfg['base']}_{cfg['seed']}"
+
+
+# ----- the run -----------------------------------------------------------------------------------
+def _spec(cfg: Mapping[str, Any]) -> Any:
+    from agents.residual import DEFAULT_SCALES, ResidualSpec
+
+    r = cfg["residual"]
+    scale = DEFAULT_SCALES[cfg["base"]] if r["scale"] is None else r["scale"]
+    return ResidualSpec(cfg["base"], scale, r["decision_period"], r["include_base_action"])
+
+
+def _model_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    from torch import nn
+
+    kw = copy.deepcopy(dict(cfg["model"]))
+    pk = dict(kw.pop("policy_kwargs", {}) or {})
+    if "activation_fn" in pk:
+        pk["activation_fn"] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}[
+            pk["activation_fn"]
+        ]
+    if cfg["algo"] in ("sac", "td3") and "action_noise_std" in kw:
+        import numpy as np
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        std = float(kw.pop("action_noise_std"))
+        kw["action_noise"] = NormalActionNoise(np.zeros(1), std * np.ones(1))
+    if pk:
+        kw["policy_kwargs"] = pk
+    return kw
+
+
+def _evaluate(model: Any, spec: Any, eval_cfg: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Deterministic episodes of the model as a :class:`ResidualAgent` on the raw eval envs."""
+    from agents.residual import ResidualAgent, make_base
+    from eval.metrics import Trajectory, iae
+    from eval.rollout import rollout
+
+    rows = []
+    for scen in eval_cfg["scenarios"]:
+        for s in eval_cfg["seeds"]:
+            ep = rollout(
+                lambda env: ResidualAgent.from_sb3(model, make_base(spec.base, env, **spec.base_kwargs), spec),
+                eval_cfg["env_id"],
+                seed=s,
+                env_kwargs={"drift": scen},
+            )
+            rows.append(
+                {
+                    "env_id": eval_cfg["env_id"],
+                    "scenario": scen,
+                    "seed": s,
+                    "iae": iae(Trajectory.from_infos(ep.infos)),
+                    "total_reward": ep.total_reward,
+                    "terminated": int(ep.terminated),
+                }
+            )
+    return rows
+
+
+def _make_callbacks(cfg: Mapping[str, Any], spec: Any, run: Path) -> tuple[list[Any], Any]:
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+
+    class HeldOutEval(BaseCallback):
+        """Evaluate on held-out drift scenarios at the start, every ``freq`` agent steps, and at the end."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.freq = cfg["eval"]["freq"]
+            self.next_eval = 0
+            self.eval_time = 0.0
+            self.path = run / "evaluations.csv"
+            self.fields = ["timesteps", "env_id", "scenario", "seed", "iae", "total_reward", "terminated"]
+            with open(self.path, "w", newline="") as f:
+                csv.DictWriter(f, self.fields).writeheader()
+
+        def run_eval(self) -> list[dict[str, Any]]:
+            t0 = time.perf_counter()
+            rows = _evaluate(self.model, spec, cfg["eval"])
+            self.eval_time += time.perf_counter() - t0
+            with open(self.path, "a", newline="") as f:
+                w = csv.DictWriter(f, self.fields)
+                for r in rows:
+                    w.writerow({"timesteps": self.num_timesteps, **r})
+            for scen in cfg["eval"]["scenarios"]:
+                vals = [r["iae"] for r in rows if r["scenario"] == scen]
+                self.logger.record(f"eval/{scen}_iae_um_s", 1e6 * sum(vals) / len(vals))
+            return rows
+
+        def _on_training_start(self) -> None:
+            self.run_eval()
+            self.logger.dump(self.num_timesteps)
+            self.next_eval = self.freq if self.freq > 0 else math.inf
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                self.run_eval()
+                while self.next_eval <= self.num_timesteps:
+                    self.next_eval += self.freq
+            return True
+
+    evaluator = HeldOutEval()
+    callbacks: list[Any] = [evaluator]
+    if cfg["checkpoint_freq"] > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(1, cfg["checkpoint_freq"] // cfg["n_envs"]),
+                save_path=str(run / "checkpoints"),
+                name_prefix="model",
+                save_vecnormalize=cfg["normalize_reward"],
+            )
+        )
+    return callbacks, evaluator
+
+
+def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = False) -> Path:
+    """Run one training from a validated configuration (:func:`build_config`).
+
+    Parameters
+    ----------
+    cfg : mapping
+        The configuration.
+    out : str or Path
+        Root folder of the runs; the run goes to :func:`run_dir_for`.
+    overwrite : bool
+        Replace an existing, non-empty run folder (otherwise ``FileExistsError``).
+
+    Returns
+    -------
+    Path
+        The run folder.
+    """
+    import torch
+
+    torch.set_num_threads(1)  # two threads are ~10x slower on this 2-core machine (DESIGN §6)
+    import gymnasium
+    import numpy as np
+    import stable_baselines3
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import dhc_env
+    from agents.loading import export_agent
+    from agents.residual import ResidualWrapper, zero_init_residual
+
+    cfg = dict(cfg)
+    _validate(cfg)
+    run = run_dir_for(cfg, out)
+    if run.exists() and any(run.iterdir()):
+        if not overwrite:
+            raise FileExistsError(f"run folder {run} exists and is not empty; pass --overwrite to replace it")
+        shutil.rmtree(run)
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    digest = config_sha256(cfg)
+    spec = _spec(cfg)
+
+    def make_env() -> ResidualWrapper:
+        return ResidualWrapper(
+            gymnasium.make(cfg["task"], drift=cfg["drift"]),
+            spec.base,
+            spec.scale,
+            spec.decision_period,
+            spec.include_base_action,
+        )
+
+    venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])
+    if cfg["normalize_reward"]:
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg["model"].get("gamma", 0.99))
+    try:
+        import tensorboard  # noqa: F401
+
+        tb_log: str | None = str(run / "tb")
+    except ImportError:
+        tb_log = None
+    algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[cfg["algo"]]
+    model = algo_cls(
+        cfg["policy"], venv, seed=cfg["seed"], device="cpu", tensorboard_log=tb_log, verbose=0, **_model_kwargs(cfg)
+    )
+    zero_init_residual(model)
+    callbacks, evaluator = _make_callbacks(cfg, spec, run)
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=cfg["n_timesteps"], callback=callbacks, progress_bar=cfg["progress_bar"], tb_log_name="run"
+    )
+    learn_time = time.perf_counter() - t0
+    learn_eval_time = evaluator.eval_time  # evaluations during learn(), not the final one below
+    model.save(run / "model.zip")
+    if cfg["normalize_reward"]:
+        venv.save(str(run / "vecnormalize.pkl"))
+    final = evaluator.run_eval()
+    (run / "eval_final.json").write_text(json.dumps(final, indent=2) + "\n")
+    training = {
+        "env_id": cfg["task"],
+        "drift": cfg["drift"],
+        "seed": cfg["seed"],
+        "timesteps": int(model.num_timesteps),
+        "config_sha256": digest,
+    }
+    export_agent(model, run / "agent", spec, cfg["algo"], training)
+    venv.close()
+    agent_steps = int(model.num_timesteps)
+    train_time = max(learn_time - learn_eval_time, 1e-9)
+    info = {
+        "config_sha256": digest,
+        "agent_steps": agent_steps,
+        "env_steps_approx": agent_steps * spec.decision_period,
+        "decision_period": spec.decision_period,
+        "learn_wall_time_s": round(learn_time, 3),
+        "eval_wall_time_s": round(evaluator.eval_time, 3),
+        "train_wall_time_s": round(train_time, 3),
+        "total_wall_time_s": round(time.perf_counter() - t0, 3),
+        "agent_steps_per_s": round(agent_steps / train_time, 1),
+        "env_steps_per_s": round(agent_steps * spec.decision_period / train_time, 1),
+        "final_eval_mean_iae": float(np.mean([r["iae"] for r in final])) if final else None,
+        "torch_threads": torch.get_num_threads(),
+        "versions": {
+            "python": platform.python_version(),
+            "dhc_env": dhc_env.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+            "gymnasium": gymnasium.__version__,
+            "numpy": np.__version__,
+        },
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    (run / "run_info.json").write_text(json.dumps(info, indent=2) + "\n")
+    return run
+
+
+# ----- command line ------------------------------------------------------------------------------
+def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the arguments of ``dhc-bench train`` to ``parser`` (and set ``func`` to :func:`run_train`).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        E.g. ``sub.add_parser("train")``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The same parser.
+    """
+    parser.add_argument("--algo", choices=ALGOS, default="ppo", help="SB3 algorithm (default: ppo)")
+    parser.add_argument(
+        "--base", choices=BASES, default="pid", help="base controller; 'none' = plain RL (default: pid)"
+    )
+    parser.add_argument("--task", default="DHC-Tracking-v0", help="training env ID (default: DHC-Tracking-v0)")
+    parser.add_argument("--drift", default="random", help="drift scenario of the training env (default: random)")
+    parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    parser.add_argument("--timesteps", type=int, default=None, help="agent steps (default: the YAML's n_timesteps)")
+    parser.add_argument("--out", default="runs", help="root of the run folders (default: runs)")
+    parser.add_argument("--hyperparams", default=None, help="YAML file instead of train/hyperparams/{algo}.yml")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a hyperparameter, e.g. --set residual.decision_period=2 --set model.learning_rate=1e-4",
+    )
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    parser.set_defaults(func=_cmd_train)
+    return parser
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    run_train(args)
+    return 0
+
+
+def run_train(args: argparse.Namespace) -> Path:
+    """Build the configuration from parsed ``dhc-bench train`` arguments and run it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by a parser set up with :func:`add_train_arguments`.
+
+    Returns
+    -------
+    Path
+        The run folder.
+    """
+    cfg = build_config(
+        args.algo,
+        args.task,
+        args.base,
+        args.drift,
+        args.seed,
+        timesteps=args.timesteps,
+        overrides=_parse_set(getattr(args, "overrides", []) or []),
+        hyperparams=getattr(args, "hyperparams", None),
+    )
+    run = train(cfg, args.out, overwrite=getattr(args, "overwrite", False))
+    print(f"run folder: {run}")
+    return run
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m train.run`` (the same arguments as ``dhc-bench train``)."""
+    parser = argparse.ArgumentParser(prog="python -m train.run", description="Train a residual agent.")
+    add_train_arguments(parser)
+    run_train(parser.parse_args(argv))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

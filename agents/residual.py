@@ -27,8 +27,10 @@ base           scale    why
 ``pid``        0.05     the residual can at most double or cancel the PID's typical output; 0.05
                         action = 143 um of piston command, ~3x the mechanical loop's friction
                         deadband (45 um, 0.016 action), enough to break stiction under +40 % drift
-``adaptive``   0.02     the adaptive law already compensates friction; 0.02 = 57 um of command
-                        (~1.3x the deadband) keeps a mistaken residual from spoiling it
+``adaptive``   0.005    the adaptive law already holds the tasks to ~0.01 um, and its force loop turns
+                        a steady residual bias into a position error (an action bias of 1e-3 gives
+                        ~1 um); at 0.02 the trained residuals cost 1 % of the step score, at 0.005
+                        (14 um of command) none scored below the adaptive law on any task
 ``none``       0.2      plain RL (the applied action is ``0.2 a``): covers the tracking task's
                         references (up to 2e-4 m, action 0.07) plus friction, while keeping random
                         exploration (0.57 mm at most) far from the 1 cm position limit
@@ -66,7 +68,7 @@ __all__ = [
 BASE_NAMES: tuple[str, ...] = ("pid", "adaptive", "none")
 
 #: Default ``scale`` per base [env action units per residual unit]; see the module docstring.
-DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.02, "none": 0.2}
+DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.005, "none": 0.2}
 
 #: Number of env observation entries (``dhc_env.OBS_NAMES``).
 ENV_OBS_DIM: int = len(OBS_NAMES)

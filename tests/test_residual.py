@@ -164,9 +164,9 @@ def test_plain_rl_applies_scaled_residual():
 
 
 def test_default_scales_bound_the_residual_relative_to_the_bases():
-    assert DEFAULT_SCALES["pid"] == 0.05 and DEFAULT_SCALES["adaptive"] == 0.02
+    assert DEFAULT_SCALES["pid"] == 0.05 and DEFAULT_SCALES["adaptive"] == 0.005
     assert make_residual_env("DHC-Step-v0", "pid").scale == 0.05
-    assert make_residual_env("DHC-Step-v0", "adaptive").scale == 0.02
+    assert make_residual_env("DHC-Step-v0", "adaptive").scale == 0.005
 
 
 @pytest.mark.parametrize("bad", [0, 0.0, -0.05, 1.5, math.nan, math.inf, "0.05", True, None])

@@ -12,6 +12,10 @@ ID                        task
 ========================  ============================================================
 
 ``gymnasium.make("dhc_env:DHC-Step-v0")`` works without importing the package first.
+``gymnasium.make_vec(ID, num_envs=N)`` gives the native vector env
+:class:`~dhc_env.vector.DHCVectorEnv` (all N cylinders in one kernel call; ``vectorization_mode=
+"sync"`` still gives Gymnasium's ``SyncVectorEnv``); :mod:`dhc_env.sb3` adapts it to
+Stable-Baselines3 (imported on demand: this package does not import Stable-Baselines3).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from gymnasium.envs.registration import register, registry
 from .drift import SCENARIOS, DriftSpec, Profile, make_drift
 from .env import ACTION_SCALE, OBS_NAMES, OBS_SCALES, OBS_UNITS, DHCEnv
 from .params import FRICTION_FIELDS, CylinderParams, LuGreParams, paper_preset
+from .vector import DHCVectorEnv
 
 __all__ = [
     "ACTION_SCALE",
@@ -32,6 +37,7 @@ __all__ = [
     "SCENARIOS",
     "CylinderParams",
     "DHCEnv",
+    "DHCVectorEnv",
     "DriftSpec",
     "LuGreParams",
     "Profile",
@@ -54,4 +60,10 @@ PAPER_IDS: tuple[str, ...] = ("DHC-Step-v0", "DHC-Ramp-v0", "DHC-Triangle-v0")
 
 for _id, _task in ENV_IDS.items():
     if _id not in registry:
-        register(id=_id, entry_point="dhc_env.env:DHCEnv", kwargs={"task": _task}, max_episode_steps=2000)
+        register(
+            id=_id,
+            entry_point="dhc_env.env:DHCEnv",
+            vector_entry_point="dhc_env.vector:DHCVectorEnv",
+            kwargs={"task": _task},
+            max_episode_steps=2000,
+        )

@@ -114,6 +114,13 @@ class Profile:
         """True when the factor is 1 at all times."""
         return self.scale == 1.0 and (self.kind == "constant" or self.amplitude == 0.0)
 
+    @property
+    def randomized(self) -> bool:
+        """True when :meth:`factors` draws from the generator: a ``(low, high)`` field or a random walk."""
+        return self.kind == "random_walk" or any(
+            isinstance(getattr(self, f), tuple) for f in ("amplitude", "scale", "duration", "start")
+        )
+
     def factors(self, t: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
         """Factor at times ``t`` [s] (increasing, evenly spaced), drawing random fields from ``rng``."""
         scale = _draw("scale", self.scale, rng)
@@ -174,6 +181,11 @@ class DriftSpec:
     def is_identity(self) -> bool:
         """True when no parameter ever changes."""
         return all(p.is_identity for p in self.profiles.values())
+
+    @property
+    def randomized(self) -> bool:
+        """True when :meth:`table` draws from the generator (a new draw at each reset)."""
+        return any(not p.is_identity and p.randomized for p in self.profiles.values())
 
     def table(self, nominal: LuGreParams, t: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
         """Drifted friction parameters at times ``t``.

@@ -4,7 +4,12 @@ This module has no Gymnasium import. It packs :class:`~dhc_env.params.CylinderPa
 (possibly drifted) :class:`~dhc_env.params.LuGreParams` of each cylinder into one row of a float64
 array, and integrates the states ``(x, v, p, z)`` of ``N`` cylinders over one zero-order-hold
 control period with a fixed inner step, in a numba-compiled loop. A single environment is a batch
-of one; a vector environment is the same call with ``N`` rows.
+of one; a vector environment is the same call with ``N`` rows (:mod:`dhc_env.core` compiles the
+environment step around :func:`integrate_rows`).
+
+Speed: RK4 advances :data:`LANES` cylinders side by side (:func:`integrate_rows`), bit for bit as
+one at a time but about 3x faster per core; batches from :data:`PARALLEL_MIN_BATCH` rows run in
+chunks on a small thread pool (:func:`run_chunks`; the kernels release the GIL).
 
 Integrators (``method``):
 
@@ -37,6 +42,10 @@ Right-hand side (paper eqs. 1-5, corrected; see :mod:`dhc_env.params`)::
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -44,12 +53,16 @@ import numpy as np
 from .params import CylinderParams, LuGreParams
 
 __all__ = [
+    "FRICTION_COLS",
+    "LANES",
     "METHODS",
     "NPARAM",
-    "FRICTION_COLS",
     "STATE_FIELDS",
     "friction_force",
+    "integrate_rows",
+    "num_threads",
     "pack_params",
+    "run_chunks",
     "step_batch",
 ]
 
@@ -133,6 +146,56 @@ def _rhs(x, v, p, z, theta, fl, prm, zfrozen):
     return v, dv, dp, dz, ff
 
 
+@nb.njit(cache=True, inline="always")
+def _theta(u, prm):
+    """Stepper angle ``k4 u`` [rad], quantized to ``2 pi / steps_per_rev`` if set."""
+    theta = prm[I_K4] * u
+    q = prm[I_QTHETA]
+    if q > 0.0:
+        theta = q * math.floor(theta / q + 0.5)
+    return theta
+
+
+@nb.njit(cache=True, inline="always")
+def _rhs_a(x, v, p, z, a, theta, fl, prm):
+    """``(dv, dp, dz)`` of :func:`_rhs` given the bristle rate ``a = a(v)`` (same arithmetic)."""
+    xv = prm[I_K1] * (theta - prm[I_K2] * x)
+    xvmax = prm[I_XVMAX]
+    if xv > xvmax:
+        xv = xvmax
+    elif xv < -xvmax:
+        xv = -xvmax
+    dz = v - a * z
+    ff = prm[I_S0] * z + prm[I_S1] * dz + prm[I_S2] * v
+    dv = (prm[I_A] * p - ff - fl) / prm[I_M]
+    dp = prm[I_BETA] / prm[I_V0] * (prm[I_KQ] * xv - prm[I_KCE] * p - prm[I_A] * v)
+    return dv, dp, dz
+
+
+@nb.njit(cache=True, inline="always")
+def _rate(v, prm):
+    return _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
+
+
+@nb.njit(cache=True, inline="always")
+def _rk4(x, v, p, z, a, h, theta, fl, prm):
+    """Classic RK4 step of size h, given ``a = a(v)`` of the first stage; returns the new ``(x, v, p, z)``."""
+    k1v, k1p, k1z = _rhs_a(x, v, p, z, a, theta, fl, prm)
+    x2, v2, p2, z2 = x + 0.5 * h * v, v + 0.5 * h * k1v, p + 0.5 * h * k1p, z + 0.5 * h * k1z
+    k2v, k2p, k2z = _rhs_a(x2, v2, p2, z2, _rate(v2, prm), theta, fl, prm)
+    x3, v3, p3, z3 = x + 0.5 * h * v2, v + 0.5 * h * k2v, p + 0.5 * h * k2p, z + 0.5 * h * k2z
+    k3v, k3p, k3z = _rhs_a(x3, v3, p3, z3, _rate(v3, prm), theta, fl, prm)
+    x4, v4, p4, z4 = x + h * v3, v + h * k3v, p + h * k3p, z + h * k3z
+    k4v, k4p, k4z = _rhs_a(x4, v4, p4, z4, _rate(v4, prm), theta, fl, prm)
+    c = h / 6.0
+    return (
+        x + c * (v + 2.0 * v2 + 2.0 * v3 + v4),
+        v + c * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+        p + c * (k1p + 2.0 * k2p + 2.0 * k3p + k4p),
+        z + c * (k1z + 2.0 * k2z + 2.0 * k3z + k4z),
+    )
+
+
 #: Largest ``a(v) h`` a substep of each explicit method takes (below its real-axis stability limit:
 #: RK4 2.785, Heun and Euler 2.0); a substep facing a stiffer bristle mode is split into equal parts.
 STIFF_LIMIT: tuple[float, float, float, float] = (2.5, math.inf, 1.8, 1.8)
@@ -141,29 +204,40 @@ STIFF_LIMIT: tuple[float, float, float, float] = (2.5, math.inf, 1.8, 1.8)
 @nb.njit(cache=True, inline="always")
 def _substep(x, v, p, z, h, theta, fl, prm, method):
     """One step of size h of the chosen method; returns the new ``(x, v, p, z)``."""
-    if method == 0 or method == 1:
-        frozen = method == 1
-        if frozen:
-            # exact update of the bristle state for frozen v (linear in z)
-            a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
-            if a > 0.0:
-                zss = v / a
-                z = zss + (z - zss) * math.exp(-a * h)
-            else:
-                z = z + v * h
-        k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, frozen)
-        k2x, k2v, k2p, k2z, _ = _rhs(x + 0.5 * h * k1x, v + 0.5 * h * k1v, p + 0.5 * h * k1p, z + 0.5 * h * k1z,
-                                     theta, fl, prm, frozen)
-        k3x, k3v, k3p, k3z, _ = _rhs(x + 0.5 * h * k2x, v + 0.5 * h * k2v, p + 0.5 * h * k2p, z + 0.5 * h * k2z,
-                                     theta, fl, prm, frozen)
-        k4x, k4v, k4p, k4z, _ = _rhs(x + h * k3x, v + h * k3v, p + h * k3p, z + h * k3z, theta, fl, prm, frozen)
+    if method == 0:
+        return _rk4(x, v, p, z, _rate(v, prm), h, theta, fl, prm)
+    if method == 1:
+        # exact update of the bristle state for frozen v (linear in z), then RK4 with z frozen
+        a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
+        if a > 0.0:
+            zss = v / a
+            z = zss + (z - zss) * math.exp(-a * h)
+        else:
+            z = z + v * h
+        k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, True)
+        k2x, k2v, k2p, k2z, _ = _rhs(
+            x + 0.5 * h * k1x, v + 0.5 * h * k1v, p + 0.5 * h * k1p, z + 0.5 * h * k1z, theta, fl, prm, True
+        )
+        k3x, k3v, k3p, k3z, _ = _rhs(
+            x + 0.5 * h * k2x, v + 0.5 * h * k2v, p + 0.5 * h * k2p, z + 0.5 * h * k2z, theta, fl, prm, True
+        )
+        k4x, k4v, k4p, k4z, _ = _rhs(x + h * k3x, v + h * k3v, p + h * k3p, z + h * k3z, theta, fl, prm, True)
         c = h / 6.0
-        return (x + c * (k1x + 2.0 * k2x + 2.0 * k3x + k4x), v + c * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
-                p + c * (k1p + 2.0 * k2p + 2.0 * k3p + k4p), z + c * (k1z + 2.0 * k2z + 2.0 * k3z + k4z))
+        return (
+            x + c * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+            v + c * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+            p + c * (k1p + 2.0 * k2p + 2.0 * k3p + k4p),
+            z + c * (k1z + 2.0 * k2z + 2.0 * k3z + k4z),
+        )
     if method == 2:
         k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, False)
         k2x, k2v, k2p, k2z, _ = _rhs(x + h * k1x, v + h * k1v, p + h * k1p, z + h * k1z, theta, fl, prm, False)
-        return x + 0.5 * h * (k1x + k2x), v + 0.5 * h * (k1v + k2v), p + 0.5 * h * (k1p + k2p), z + 0.5 * h * (k1z + k2z)
+        return (
+            x + 0.5 * h * (k1x + k2x),
+            v + 0.5 * h * (k1v + k2v),
+            p + 0.5 * h * (k1p + k2p),
+            z + 0.5 * h * (k1z + k2z),
+        )
     k1x, k1v, k1p, k1z, _ = _rhs(x, v, p, z, theta, fl, prm, False)
     return x + h * k1x, v + h * k1v, p + h * k1p, z + h * k1z
 
@@ -177,20 +251,19 @@ def _integrate_one(s, u, fl, prm, dt, nsub, method):
     default h = 50 us) is split into just enough equal parts, so the scheme stays stable at any
     speed and costs nothing extra where the tasks run.
     """
-    theta = prm[I_K4] * u
-    q = prm[I_QTHETA]
-    if q > 0.0:
-        theta = q * math.floor(theta / q + 0.5)
+    theta = _theta(u, prm)
     h = dt / nsub
     lim = STIFF_LIMIT[method]
     x, v, p, z = s[0], s[1], s[2], s[3]
     for _ in range(nsub):
         a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
         if a * h > lim:
-            m = int(math.ceil(a * h / lim))
+            m = math.ceil(a * h / lim)
             hm = h / m
             for _j in range(m):
                 x, v, p, z = _substep(x, v, p, z, hm, theta, fl, prm, method)
+        elif method == 0:  # the rate of the check is the first stage's
+            x, v, p, z = _rk4(x, v, p, z, a, h, theta, fl, prm)
         else:
             x, v, p, z = _substep(x, v, p, z, h, theta, fl, prm, method)
     s[0], s[1], s[2], s[3] = x, v, p, z
@@ -198,20 +271,204 @@ def _integrate_one(s, u, fl, prm, dt, nsub, method):
     return ff
 
 
+#: Cylinders integrated side by side by the RK4 kernel (:func:`integrate_rows`).
+LANES = 8
+
+# Rows of the scratch array of integrate_rows, one column per lane: state, per-lane constants, stages.
+(_X, _V, _P, _Z, _TH, _FL, _K1, _K2, _XM, _FC, _DF, _VS, _S0, _S1, _S2, _A, _M, _BV, _KQ, _KCE) = range(20)
+(_RATE, _EXP, _XS, _VST, _PS, _ZS, _V2, _V3) = range(20, 28)  # bristle rate, exp term, stage state, v2, v3
+_D1, _D2, _D3, _D4 = 28, 31, 34, 37  # each: dv, dp, dz of a stage
+_NSCRATCH = 40
+
+
+@nb.njit(cache=True, inline="always")
+def _lanes_rate(S, vrow):
+    """``a(v)`` of :func:`_bristle_rate` for every lane, ``v`` in scratch row ``vrow`` (same arithmetic).
+
+    The exponentials have a loop of their own, so that the arithmetic loops around them have no
+    calls and the compiler can vectorize them across lanes.
+    """
+    for j in range(LANES):
+        q = S[vrow, j] / S[_VS, j]
+        S[_EXP, j] = -(q * q)
+    for j in range(LANES):
+        S[_EXP, j] = math.exp(S[_EXP, j])
+    for j in range(LANES):
+        gnum = S[_FC, j] + S[_DF, j] * S[_EXP, j]
+        S[_RATE, j] = 0.0 if gnum <= 0.0 else abs(S[vrow, j]) * S[_S0, j] / gnum
+
+
+@nb.njit(cache=True, inline="always")
+def _lanes_rhs(S, xr, vr, pr, zr, d):
+    """``(dv, dp, dz)`` of :func:`_rhs_a` for every lane into scratch rows ``d, d + 1, d + 2``."""
+    for j in range(LANES):
+        xv = S[_K1, j] * (S[_TH, j] - S[_K2, j] * S[xr, j])
+        xvmax = S[_XM, j]
+        xv = xvmax if xv > xvmax else (-xvmax if xv < -xvmax else xv)
+        v, p, z = S[vr, j], S[pr, j], S[zr, j]
+        dz = v - S[_RATE, j] * z
+        ff = S[_S0, j] * z + S[_S1, j] * dz + S[_S2, j] * v
+        S[d, j] = (S[_A, j] * p - ff - S[_FL, j]) / S[_M, j]
+        S[d + 1, j] = S[_BV, j] * (S[_KQ, j] * xv - S[_KCE, j] * p - S[_A, j] * v)
+        S[d + 2, j] = dz
+
+
 @nb.njit(cache=True)
-def _step_serial(state, u, fl, prm, dt, nsub, method, ff_out):
-    for i in range(state.shape[0]):
-        ff_out[i] = _integrate_one(state[i], u[i], fl[i], prm[i], dt, nsub, method)
+def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
+    """Integrate the cylinders ``rows[:nrows]`` (at most :data:`LANES`) over one period, in place.
+
+    The same arithmetic as :func:`_integrate_one` row by row, so the result is bit-identical to it.
+    RK4 (``method`` 0) on three or more rows advances :data:`LANES` of them side by side, stage by
+    stage, from a scratch array with one column per lane: their dependency chains (exp,
+    divisions) are independent, so the CPU overlaps them, and the arithmetic between the
+    exponentials vectorizes across lanes (about 3x the throughput of one row at a time). The
+    ``a(v)`` of the stiffness check is reused as the first stage's; a substep in which any row
+    needs splitting (see :data:`STIFF_LIMIT`) is taken row by row with :func:`_substep`.
+
+    :param state: ``(N, 4)`` states, rows ``rows[:nrows]`` overwritten.
+    :param u: ``(N,)`` controller outputs.
+    :param fl: ``(N,)`` load forces [N].
+    :param prm: ``(N, NPARAM)`` packed parameters.
+    :param rows: row indices (int64), at least ``nrows`` of them.
+    :param nrows: number of rows to integrate, ``<= LANES``.
+    :param dt: control period [s].
+    :param nsub: substeps per period.
+    :param method: integrator code.
+    :param ff_out: ``(N,)``; receives the friction force at the end of the period [N].
+    """
+    if method != 0 or nrows <= 2:  # too few rows to interleave: the scalar loop
+        for j in range(nrows):
+            i = rows[j]
+            ff_out[i] = _integrate_one(state[i], u[i], fl[i], prm[i], dt, nsub, method)
+        return
+    h = dt / nsub
+    c = h / 6.0
+    lim = STIFF_LIMIT[0]
+    S = np.empty((_NSCRATCH, LANES))
+    for j in range(LANES):  # lanes beyond nrows repeat row 0 (computed, never stored)
+        i = rows[j] if j < nrows else rows[0]
+        pi = prm[i]
+        S[_X, j], S[_V, j], S[_P, j], S[_Z, j] = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
+        S[_TH, j], S[_FL, j] = _theta(u[i], pi), fl[i]
+        S[_K1, j], S[_K2, j], S[_XM, j] = pi[I_K1], pi[I_K2], pi[I_XVMAX]
+        S[_FC, j], S[_DF, j], S[_VS, j] = pi[I_FC], pi[I_FS] - pi[I_FC], pi[I_VS]
+        S[_S0, j], S[_S1, j], S[_S2, j] = pi[I_S0], pi[I_S1], pi[I_S2]
+        S[_A, j], S[_M, j], S[_BV, j] = pi[I_A], pi[I_M], pi[I_BETA] / pi[I_V0]
+        S[_KQ, j], S[_KCE, j] = pi[I_KQ], pi[I_KCE]
+    for _ in range(nsub):
+        _lanes_rate(S, _V)
+        split = False
+        for j in range(nrows):
+            if S[_RATE, j] * h > lim:
+                split = True
+        if split:  # rare (fast slips): the scalar path of _integrate_one, row by row
+            for j in range(nrows):
+                i = rows[j]
+                x, v, p, z = S[_X, j], S[_V, j], S[_P, j], S[_Z, j]
+                a = S[_RATE, j]
+                if a * h > lim:
+                    m = math.ceil(a * h / lim)
+                    hm = h / m
+                    for _j in range(m):
+                        x, v, p, z = _substep(x, v, p, z, hm, S[_TH, j], fl[i], prm[i], 0)
+                else:
+                    x, v, p, z = _substep(x, v, p, z, h, S[_TH, j], fl[i], prm[i], 0)
+                S[_X, j], S[_V, j], S[_P, j], S[_Z, j] = x, v, p, z
+            continue
+        # RK4 stage by stage on all lanes: the arithmetic of _rk4
+        _lanes_rhs(S, _X, _V, _P, _Z, _D1)
+        for j in range(LANES):
+            S[_XS, j] = S[_X, j] + 0.5 * h * S[_V, j]
+            S[_VST, j] = S[_V, j] + 0.5 * h * S[_D1, j]
+            S[_PS, j] = S[_P, j] + 0.5 * h * S[_D1 + 1, j]
+            S[_ZS, j] = S[_Z, j] + 0.5 * h * S[_D1 + 2, j]
+            S[_V2, j] = S[_VST, j]
+        _lanes_rate(S, _VST)
+        _lanes_rhs(S, _XS, _VST, _PS, _ZS, _D2)
+        for j in range(LANES):
+            S[_XS, j] = S[_X, j] + 0.5 * h * S[_V2, j]
+            S[_VST, j] = S[_V, j] + 0.5 * h * S[_D2, j]
+            S[_PS, j] = S[_P, j] + 0.5 * h * S[_D2 + 1, j]
+            S[_ZS, j] = S[_Z, j] + 0.5 * h * S[_D2 + 2, j]
+            S[_V3, j] = S[_VST, j]
+        _lanes_rate(S, _VST)
+        _lanes_rhs(S, _XS, _VST, _PS, _ZS, _D3)
+        for j in range(LANES):
+            S[_XS, j] = S[_X, j] + h * S[_V3, j]
+            S[_VST, j] = S[_V, j] + h * S[_D3, j]
+            S[_PS, j] = S[_P, j] + h * S[_D3 + 1, j]
+            S[_ZS, j] = S[_Z, j] + h * S[_D3 + 2, j]
+        _lanes_rate(S, _VST)
+        _lanes_rhs(S, _XS, _VST, _PS, _ZS, _D4)
+        for j in range(LANES):
+            x, v, p, z = S[_X, j], S[_V, j], S[_P, j], S[_Z, j]
+            S[_X, j] = x + c * (v + 2.0 * S[_V2, j] + 2.0 * S[_V3, j] + S[_VST, j])
+            S[_V, j] = v + c * (S[_D1, j] + 2.0 * S[_D2, j] + 2.0 * S[_D3, j] + S[_D4, j])
+            S[_P, j] = p + c * (S[_D1 + 1, j] + 2.0 * S[_D2 + 1, j] + 2.0 * S[_D3 + 1, j] + S[_D4 + 1, j])
+            S[_Z, j] = z + c * (S[_D1 + 2, j] + 2.0 * S[_D2 + 2, j] + 2.0 * S[_D3 + 2, j] + S[_D4 + 2, j])
+    for j in range(nrows):
+        i = rows[j]
+        x, v, p, z = S[_X, j], S[_V, j], S[_P, j], S[_Z, j]
+        state[i, 0], state[i, 1], state[i, 2], state[i, 3] = x, v, p, z
+        ff_out[i] = _rhs(x, v, p, z, S[_TH, j], fl[i], prm[i], False)[4]
 
 
-@nb.njit(cache=True, parallel=True)
-def _step_parallel(state, u, fl, prm, dt, nsub, method, ff_out):
-    for i in nb.prange(state.shape[0]):
-        ff_out[i] = _integrate_one(state[i], u[i], fl[i], prm[i], dt, nsub, method)
+@nb.njit(cache=True, nogil=True)
+def _step_serial(state, u, fl, prm, dt, nsub, method, ff_out, r0, r1):
+    """Rows ``[r0, r1)`` in blocks of :data:`LANES` (releases the GIL: chunks run on threads)."""
+    if r1 - r0 == 1:  # a batch of one: integrate_rows would call _integrate_one
+        ff_out[r0] = _integrate_one(state[r0], u[r0], fl[r0], prm[r0], dt, nsub, method)
+        return
+    rows = np.empty(LANES, dtype=np.int64)
+    for b0 in range(r0, r1, LANES):
+        nr = min(LANES, r1 - b0)
+        for j in range(nr):
+            rows[j] = b0 + j
+        integrate_rows(state, u, fl, prm, rows, nr, dt, nsub, method, ff_out)
 
 
-#: Batch size from which the kernel runs its rows on all cores.
+#: Batch size from which the kernels run their rows on all threads (:func:`run_chunks`).
 PARALLEL_MIN_BATCH = 256
+
+_POOL: tuple[int, int, ThreadPoolExecutor] | None = None  # (pid, workers, pool)
+
+
+def num_threads() -> int:
+    """Threads the kernels use on a large batch: ``numba.get_num_threads()`` (``NUMBA_NUM_THREADS``)."""
+    return max(1, int(nb.get_num_threads()))
+
+
+def run_chunks(kernel: Callable[..., Any], n: int, args: tuple, threads: int | None = None) -> None:
+    """Call ``kernel(*args, r0, r1)`` on contiguous chunks of rows ``[0, n)``, one per thread.
+
+    The kernels are numba functions compiled with ``nogil=True``: the chunks run truly in parallel
+    on a small thread pool (the calling thread takes the first). Unlike numba's ``prange`` under
+    OpenMP, whose spinning threads slow a loaded machine down several-fold, a busy machine simply
+    runs the chunks one after another. Batches below :data:`PARALLEL_MIN_BATCH` (or one thread)
+    run in the calling thread.
+
+    :param kernel: ``kernel(*args, r0, r1)`` processes rows ``[r0, r1)``.
+    :param n: number of rows.
+    :param args: the kernel's leading arguments.
+    :param threads: number of chunks; default :func:`num_threads`.
+    """
+    global _POOL
+    if n < PARALLEL_MIN_BATCH:
+        kernel(*args, 0, n)
+        return
+    t = num_threads() if threads is None else max(1, int(threads))
+    if t == 1:
+        kernel(*args, 0, n)
+        return
+    blocks = (n + LANES - 1) // LANES
+    bounds = [min(n, (blocks * j // t) * LANES) for j in range(t + 1)]
+    pid = os.getpid()
+    if _POOL is None or _POOL[0] != pid or _POOL[1] < t - 1:  # (a forked child needs its own threads)
+        _POOL = (pid, t - 1, ThreadPoolExecutor(max_workers=t - 1, thread_name_prefix="dhc_env"))
+    futures = [_POOL[2].submit(kernel, *args, bounds[j], bounds[j + 1]) for j in range(1, t)]
+    kernel(*args, bounds[0], bounds[1])
+    for f in futures:
+        f.result()
 
 
 def step_batch(
@@ -235,10 +492,11 @@ def step_batch(
     :param method: integrator code, a value of :data:`METHODS`.
     :param ff_out: ``(N,)`` float64; receives the friction force F_f [N] at the end of the period.
     """
-    if state.shape[0] >= PARALLEL_MIN_BATCH:
-        _step_parallel(state, u, load, prm, dt, substeps, method, ff_out)
+    n = state.shape[0]
+    if n < PARALLEL_MIN_BATCH:
+        _step_serial(state, u, load, prm, dt, substeps, method, ff_out, 0, n)
     else:
-        _step_serial(state, u, load, prm, dt, substeps, method, ff_out)
+        run_chunks(_step_serial, n, (state, u, load, prm, dt, substeps, method, ff_out))
 
 
 def friction_force(state: np.ndarray, prm: np.ndarray) -> np.ndarray:

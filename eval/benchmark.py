@@ -17,6 +17,14 @@ Sections
 3. ``integrators``: for each integrator option, the worst position error against Radau IIA
    (rtol 1e-10, :func:`eval.radau.simulate_reference`) over closed-loop runs of the paper's tasks
    under PID-B and PID-A, and the kernel's cost per 1 ms control step at batch 1.
+4. ``vector_env``: env-steps per second of the native vector env
+   (``gym.make_vec("DHC-Step-v0", N, vectorization_mode="vector_entry_point")``) at N = 1, 64 and
+   1024 (and 1024 on one thread), against Gymnasium's ``SyncVectorEnv`` of ``gym.make`` envs.
+5. ``predict``: cost of one ``predict`` call of the PID and the adaptive controller, one
+   observation and a batch of 64.
+6. ``ppo``: SB3 PPO training steps per second on the vector env (:mod:`dhc_env.sb3`) against
+   SB3's ``DummyVecEnv`` of single envs, same number of envs, one torch thread; total, and the
+   rollout (collection) phase alone.
 
 All times are wall-clock on this machine with one process; the Radau references of section 3 run
 in two worker processes before that section's timings start.
@@ -46,6 +54,9 @@ __all__ = [
     "bench_env_step",
     "bench_integrators",
     "bench_kernel",
+    "bench_ppo",
+    "bench_predict",
+    "bench_vector_env",
     "print_report",
     "run_benchmark",
 ]
@@ -234,6 +245,7 @@ def bench_env_step(ctx: BenchContext) -> Section:
             )
     ratio = data["DHC-Step-v0 (gym.make)"]["median"] / data["Pendulum-v1 (gym.make)"]["median"]
     data["ratio_dhc_over_pendulum"] = ratio
+    ctx.cache["env_step_median"] = data["DHC-Step-v0 (gym.make)"]["median"]
     return Section(
         key="env_step",
         title=f"1. env.step time ({repeats} repeats x {n_steps} steps, median per call)",
@@ -478,8 +490,425 @@ def bench_integrators(ctx: BenchContext) -> Section:
     )
 
 
+# ----------------------------------------------------------------------------------------------
+# section 4: vector env throughput
+# ----------------------------------------------------------------------------------------------
+#: Goal of the vector env at N = 1024 on this machine's 2 cores [env-steps/s].
+VECTOR_GOAL: float = 1e6
+
+
+def _vector_timer(env: Any, steps: int) -> Callable[[int], float]:
+    """A function ``repeat -> time per env.step [s]`` over ``steps`` steps (constant action 0.01).
+
+    Each repeat starts from ``reset(seed=repeat)``; a warm-up (and compilation) runs first.
+    """
+    action = np.full(env.action_space.shape, 0.01, dtype=np.float32)
+    env.reset(seed=0)
+    for _ in range(max(3, steps // 10)):
+        env.step(action)
+
+    def run(r: int) -> float:
+        env.reset(seed=r)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        return (time.perf_counter() - t0) / steps
+
+    return run
+
+
+def bench_vector_env(ctx: BenchContext) -> Section:
+    """Env-steps per second of the native vector env at N = 1, 64, 1024 (and of ``SyncVectorEnv``).
+
+    Each repeat steps ``DHC-Step-v0`` from rest with a constant action for a fixed number of vector
+    steps (no episode end within a repeat); the cases run round-robin, so that load from other
+    processes hits them alike. The kernel alone (:func:`dhc_env.plant.step_batch` on one thread,
+    the cylinders of section 2) gives the RK4-substep rate of one core; a last row times one whole
+    2000-step episode of 1024 sub-envs including their autoreset.
+
+    Parameters
+    ----------
+    ctx : BenchContext
+        ``quick`` selects 3 repeats of fewer steps (and a 200-step episode).
+
+    Returns
+    -------
+    Section
+        Rows per case: median time per vector step [us], env-steps/s (median and spread over
+        repeats); for the kernel, cylinder-substeps/s.
+    """
+    import gymnasium as gym
+    import numba
+
+    import dhc_env  # noqa: F401  (registers the DHC environments)
+    from dhc_env.plant import METHODS, num_threads
+
+    repeats = 3 if ctx.quick else 7
+    scale = 0.25 if ctx.quick else 1.0
+    cases = [
+        ("vector_entry_point", 1, None, 4000),
+        ("vector_entry_point", 64, None, 1000),
+        ("vector_entry_point", 1024, None, 200),
+        ("vector_entry_point", 1024, 1, 200),
+        ("sync", 64, None, 100),
+    ]
+    threads = num_threads()
+    timers: dict[str, Callable[[int], float]] = {}
+    envs = []
+    for mode, n, nthreads, steps in cases:
+        label = f"{mode} N={n}" + ("" if nthreads is None else f" threads={nthreads}")
+        kwargs = {} if nthreads is None else {"num_threads": nthreads}
+        env = gym.make_vec("DHC-Step-v0", num_envs=n, vectorization_mode=mode, **kwargs)
+        envs.append(env)
+        timers[label] = _vector_timer(env, max(20, int(steps * scale)))
+    kernel_calls = max(20, int(100 * scale))
+
+    def kernel_one_thread(_r: int) -> float:
+        saved = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            return _time_kernel(1024, METHODS["rk4"], 20, kernel_calls, 1)[0]
+        finally:
+            numba.set_num_threads(saved)
+
+    timers["kernel"] = kernel_one_thread
+    times: dict[str, list[float]] = {label: [] for label in timers}
+    for r in range(repeats):
+        for label, run in timers.items():
+            ctx.log(f"vector env: {label}, repeat {r}")
+            times[label].append(run(r))
+    for env in envs:
+        env.close()
+
+    data: dict[str, Any] = {"repeats": repeats, "threads": threads, "cases": {}}
+    rows = []
+    for (mode, n, nthreads, _), label in zip(cases, timers, strict=False):
+        s = _summary(times[label])
+        rate = n / s["median"]
+        data["cases"][label] = {
+            **s,
+            "num_envs": n,
+            "env_steps_per_s": rate,
+            "env_steps_per_s_min": n / s["max"],
+            "env_steps_per_s_max": n / s["min"],
+        }
+        rows.append(
+            [
+                "native DHCVectorEnv" if mode == "vector_entry_point" else "SyncVectorEnv (gym.make)",
+                str(n),
+                str((threads if nthreads is None else nthreads) if n >= 256 else 1),
+                _us(s["median"]),
+                f"{rate:,.0f}",
+                f"{n / s['max']:,.0f} - {n / s['min']:,.0f}",
+            ]
+        )
+    ks = _summary(times["kernel"])
+    kernel_rate = 1024 * 20 / ks["median"]
+    data["kernel_one_thread"] = {**ks, "batch": 1024, "substeps": 20, "substeps_per_s": kernel_rate}
+    rows.append(
+        [
+            "kernel alone (step_batch, RK4 x 20)",
+            "1024",
+            "1",
+            _us(ks["median"]),
+            f"{1024 / ks['median']:,.0f}",
+            f"{kernel_rate:.3g} substeps/s",
+        ]
+    )
+    # one whole 2000-step episode of 1024 sub-envs, with the next-step autoreset of all of them
+    n_ep = 1024
+    env = gym.make_vec(
+        "DHC-Step-v0",
+        num_envs=n_ep,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=200 if ctx.quick else 2000,
+    )
+    action = np.full((n_ep, 1), 0.01, dtype=np.float32)
+    env.reset(seed=0)
+    steps = env.unwrapped.max_episode_steps + 1
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    wall = time.perf_counter() - t0
+    env.close()
+    ep_rate = n_ep * (steps - 1) / wall  # env-steps (the autoreset step is no env-step)
+    data["episode_with_autoreset"] = {"num_envs": n_ep, "steps": steps, "wall_time": wall, "env_steps_per_s": ep_rate}
+    rows.append(
+        ["native, whole episode + autoreset", str(n_ep), str(threads), _us(wall / steps), f"{ep_rate:,.0f}", "1 run"]
+    )
+    best = data["cases"]["vector_entry_point N=1024"]["env_steps_per_s"]
+    notes = [
+        f"N = 1024: {best:,.0f} env-steps/s on {threads} threads; goal >= {VECTOR_GOAL:,.0f}: "
+        f"{'met' if best >= VECTOR_GOAL else 'MISSED'}.",
+        f"kernel on one core: {kernel_rate:.3g} RK4-substeps/s "
+        f"(goal >= 1e7: {'met' if kernel_rate >= 1e7 else 'MISSED'}).",
+        "one vector step = one kernel call (rows side by side, RK4 x 20) + action checks + info arrays; a loaded "
+        "machine (see the load average) takes the second core away.",
+    ]
+    single = ctx.cache.get("env_step_median")
+    if single:
+        notes.append(f"single env through gym.make: {1.0 / single:,.0f} steps/s (section 1).")
+    return Section(
+        key="vector_env",
+        title=f"4. Vector env throughput, DHC-Step-v0 from rest, constant action ({repeats} round-robin repeats)",
+        columns=["vectorization", "N", "threads", "per vector step [us]", "env-steps/s", "spread [env-steps/s]"],
+        rows=rows,
+        data=data,
+        notes=notes,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# section 5: controller predict cost
+# ----------------------------------------------------------------------------------------------
+def _recorded_observations(n: int) -> np.ndarray:
+    """``n`` observations of DHC-Step-v0 under PID-B (realistic inputs for the controllers)."""
+    import gymnasium as gym
+
+    from agents.pid import PIDController
+
+    env = gym.make("DHC-Step-v0")
+    ctrl = PIDController(env)
+    obs, _ = env.reset(seed=0)
+    out = np.empty((n, obs.shape[0]), dtype=np.float32)
+    start = True
+    for k in range(n):
+        out[k] = obs
+        action, _ = ctrl.predict(obs, episode_start=np.array([start]))
+        start = False
+        obs, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            obs, _ = env.reset()
+            start = True
+    return out
+
+
+def bench_predict(ctx: BenchContext) -> Section:
+    """Cost of one ``predict`` call of the PID (:class:`~agents.pid.PIDController`) and the adaptive law.
+
+    The inputs are observations recorded on DHC-Step-v0 under PID-B; each call passes one
+    observation ``(8,)`` (or a batch ``(64, 8)``) with ``episode_start`` false.
+
+    Parameters
+    ----------
+    ctx : BenchContext
+        ``quick`` selects 3 repeats instead of 7.
+
+    Returns
+    -------
+    Section
+        Rows per controller and batch: median time per call and per row [us], calls/s.
+    """
+    import gymnasium as gym
+
+    import dhc_env  # noqa: F401  (registers the DHC environments)
+    from agents.adaptive import AdaptiveController
+    from agents.pid import PIDController
+
+    repeats = 3 if ctx.quick else 7
+    n_obs = 500 if ctx.quick else 2000
+    obs = _recorded_observations(n_obs)
+    env = gym.make("DHC-Step-v0")
+    data: dict[str, Any] = {"repeats": repeats, "observations": n_obs}
+    rows = []
+    for name, factory in (("PID-B", lambda: PIDController(env)), ("adaptive", lambda: AdaptiveController(env))):
+        for batch in (1, 64):
+            ctrl = factory()
+            no_start = np.zeros(batch, dtype=bool)
+            inputs = (
+                [obs[k] for k in range(n_obs)]
+                if batch == 1
+                else [obs[(np.arange(batch) + k) % n_obs] for k in range(0, n_obs, 8)]
+            )
+            ctrl.predict(inputs[0], episode_start=np.ones(batch, dtype=bool))
+            res = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                for x in inputs:
+                    ctrl.predict(x, episode_start=no_start)
+                res.append((time.perf_counter() - t0) / len(inputs))
+            s = _summary(res)
+            data[f"{name} batch {batch}"] = {**s, "per_row": s["median"] / batch}
+            rows.append(
+                [
+                    name,
+                    str(batch),
+                    _us(s["median"]),
+                    f"{_us(s['min'])} - {_us(s['max'])}",
+                    f"{s['median'] / batch * 1e6:.2f}",
+                    f"{1.0 / s['median']:,.0f}",
+                ]
+            )
+    env.close()
+    notes = ["predict() loops over rows in Python (one internal state per row); the env step is in section 1."]
+    single = ctx.cache.get("env_step_median")
+    if single:
+        notes.append(f"for scale: one DHC-Step-v0 step through gym.make is {single * 1e6:.2f} us (section 1).")
+    return Section(
+        key="predict",
+        title=f"5. Controller predict() cost ({repeats} repeats over {n_obs} recorded observations)",
+        columns=["controller", "batch", "per call [us]", "spread [us]", "per row [us]", "calls/s"],
+        rows=rows,
+        data=data,
+        notes=notes,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# section 6: PPO training throughput
+# ----------------------------------------------------------------------------------------------
+#: Cases of section 6: (label, number of envs, PPO keyword arguments). The first is the headline:
+#: PPO's defaults with a short rollout on 8 envs; the others are collection-bound (one epoch, one
+#: minibatch per rollout), on 8 and on 64 envs.
+PPO_CASES: tuple[tuple[str, int, dict[str, Any]], ...] = (
+    ("defaults, n_steps 64", 8, {"n_steps": 64, "batch_size": 64}),
+    ("n_steps 64, 1 epoch, batch 512", 8, {"n_steps": 64, "batch_size": 512, "n_epochs": 1}),
+    ("n_steps 64, 1 epoch, batch 4096", 64, {"n_steps": 64, "batch_size": 4096, "n_epochs": 1}),
+)
+
+
+def _time_ppo(make_venv: Callable[[], Any], config: dict[str, Any], total: int) -> dict[str, float]:
+    """Wall time of ``learn(total)`` and of its rollout phases, after one warm-up rollout and update.
+
+    The model is built, and learns one rollout (torch's and the env's first calls), outside the timing.
+    """
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _RolloutClock(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.collect = 0.0
+            self._t0 = 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._t0 = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.collect += time.perf_counter() - self._t0
+
+        def _on_step(self) -> bool:
+            return True
+
+    venv = make_venv()
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", **config)
+    model.learn(config["n_steps"] * venv.num_envs)  # warm-up
+    start = model.num_timesteps
+    clock = _RolloutClock()
+    t0 = time.perf_counter()
+    model.learn(total, callback=clock, reset_num_timesteps=False)
+    wall = time.perf_counter() - t0
+    venv.close()
+    steps = model.num_timesteps - start
+    return {
+        "steps": steps,
+        "wall": wall,
+        "collect": clock.collect,
+        "steps_per_s": steps / wall,
+        "collect_steps_per_s": steps / clock.collect,
+    }
+
+
+def bench_ppo(ctx: BenchContext) -> Section:
+    """SB3 PPO training steps per second: native vector env (SB3 adapter) vs ``DummyVecEnv``.
+
+    Both train ``MlpPolicy`` on DHC-Step-v0, seed 0, one torch thread, in each case of
+    :data:`PPO_CASES` (the same number of envs for both); ``DummyVecEnv`` holds ``gym.make`` envs
+    in SB3's ``Monitor`` (``make_vec_env``), the adapter is wrapped in ``VecMonitor``
+    (:func:`dhc_env.sb3.make_sb3_vec_env`). A callback clocks the rollout (collection) phases.
+
+    Parameters
+    ----------
+    ctx : BenchContext
+        ``quick`` selects 1 repeat of 8 rollouts (1 on 64 envs) instead of 3 of 8 (2 on 64 envs).
+
+    Returns
+    -------
+    Section
+        Rows per case and vectorization: training steps/s over ``learn`` (total) and over the
+        rollout phases only, with the ratio native / DummyVecEnv.
+    """
+    import torch
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import dhc_env  # noqa: F401  (registers the DHC environments)
+    from dhc_env.sb3 import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+    repeats = 1 if ctx.quick else 3
+    data: dict[str, Any] = {"repeats": repeats, "cases": {}}
+    rows = []
+    for label, n, config in PPO_CASES:
+        rollout = config["n_steps"] * n
+        total = rollout * (8 if n <= 8 else (1 if ctx.quick else 2))
+        makers = {
+            "DummyVecEnv": lambda n=n: make_vec_env("DHC-Step-v0", n_envs=n, seed=0),
+            "native (dhc_env.sb3)": lambda n=n: make_sb3_vec_env("DHC-Step-v0", n_envs=n, seed=0),
+        }
+        res: dict[str, dict[str, Any]] = {}
+        for vname, make in makers.items():
+            ctx.log(f"ppo: {label}, {n} envs, {vname}")
+            runs = [_time_ppo(make, config, total) for _ in range(repeats)]
+            res[vname] = {
+                "runs": runs,
+                "steps_per_s": _summary([r["steps_per_s"] for r in runs]),
+                "collect_steps_per_s": _summary([r["collect_steps_per_s"] for r in runs]),
+            }
+        base = res["DummyVecEnv"]
+        for vname, r in res.items():
+            tot, col = r["steps_per_s"], r["collect_steps_per_s"]
+            rows.append(
+                [
+                    label,
+                    str(n),
+                    vname,
+                    f"{tot['median']:,.0f}",
+                    f"{tot['min']:,.0f} - {tot['max']:,.0f}",
+                    f"{tot['median'] / base['steps_per_s']['median']:.2f}",
+                    f"{col['median']:,.0f}",
+                    f"{col['median'] / base['collect_steps_per_s']['median']:.2f}",
+                ]
+            )
+        data["cases"][f"{label}, {n} envs"] = {"n_envs": n, "config": config, "total_timesteps": total, **res}
+
+    def ratio(case: dict[str, Any], key: str) -> float:
+        return case["native (dhc_env.sb3)"][key]["median"] / case["DummyVecEnv"][key]["median"]
+
+    cases = list(data["cases"].values())
+    return Section(
+        key="ppo",
+        title=f"6. PPO training throughput on DHC-Step-v0, torch 1 thread ({repeats} repeats)",
+        columns=[
+            "PPO config",
+            "envs",
+            "vectorization",
+            "steps/s (learn)",
+            "spread",
+            "x Dummy",
+            "steps/s (rollouts)",
+            "x Dummy (rollouts)",
+        ],
+        rows=rows,
+        data=data,
+        notes=[
+            f"goal >= 2x: PPO defaults, 8 envs: {ratio(cases[0], 'steps_per_s'):.2f}x over learn(); "
+            f"collection-bound: {ratio(cases[1], 'steps_per_s'):.2f}x on 8 envs, "
+            f"{ratio(cases[2], 'steps_per_s'):.2f}x on 64 envs.",
+            "rollouts: policy forward, env steps, buffer; the rest of learn() is the gradient phase, which the "
+            "env does not touch. DummyVecEnv also deep-copies every info dict each step.",
+        ],
+    )
+
+
 #: The report, in order. Append a function ``(BenchContext) -> Section`` to add a section.
-SECTIONS: list[Callable[[BenchContext], Section]] = [bench_env_step, bench_kernel, bench_integrators]
+SECTIONS: list[Callable[[BenchContext], Section]] = [
+    bench_env_step,
+    bench_kernel,
+    bench_integrators,
+    bench_vector_env,
+    bench_predict,
+    bench_ppo,
+]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,0 +1,366 @@
+"""A native Gymnasium vector environment: N cylinders stepped by one kernel call."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .core import (
+    B_FRIC,
+    B_REASON,
+    B_REWARD,
+    INFO_SCALARS,
+    OBS_NAMES,
+    TERMINATION_REASONS,
+    Batch,
+    EnvConfig,
+)
+from .drift import DriftSpec
+from .params import FRICTION_FIELDS, CylinderParams, LuGreParams
+from .references import Reference
+
+__all__ = ["DHCVectorEnv"]
+
+
+class DHCVectorEnv(VectorEnv):
+    r"""``num_envs`` independent digital hydraulic cylinders, stepped together by one kernel call.
+
+    The vector form of :class:`~dhc_env.env.DHCEnv`: sub-env ``i`` behaves exactly (bit for bit:
+    observations, rewards, terminations, truncations, infos) as ``gym.make(ID)`` of the same ID and
+    keyword arguments, reset with the seed Gymnasium's ``SyncVectorEnv`` would give it, and stepped
+    with the same actions. Each sub-env has its own generator, hence its own reference (tracking
+    task), drift draw, initial state and sensor noise. The time limit (``max_episode_steps``,
+    2000 steps by the registration) is applied inside.
+
+    ```python
+    >>> import gymnasium as gym
+    >>> import numpy as np
+    >>> import dhc_env
+    >>> envs = gym.make_vec("DHC-Step-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    >>> obs, infos = envs.reset(seed=0)
+    >>> obs.shape, infos["x"].shape
+    ((4, 8), (4,))
+    >>> obs, rewards, terminations, truncations, infos = envs.step(np.zeros((4, 1), dtype=np.float32))
+    >>> rewards.shape, bool(terminations.any()), bool(truncations.any())
+    ((4,), False, False)
+
+    ```
+
+    ## Spaces
+    ``action_space`` is ``Box(-1, 1, (num_envs, 1), float32)`` (actions of shape ``(num_envs,)``
+    are refused: the single env's action has shape ``(1,)``); ``observation_space`` is
+    ``Box(-inf, inf, (num_envs, 8), float32)``. See :class:`~dhc_env.env.DHCEnv` for the entries.
+
+    ## Seeding
+    ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i``; a list gives each sub-env its seed;
+    ``None`` keeps each sub-env's generator (drawing a fresh one the first time), as
+    ``SyncVectorEnv`` does. ``options`` apply to every sub-env reset by the call;
+    ``options["reset_mask"]`` (bool, shape ``(num_envs,)``) resets only those sub-envs.
+
+    ## Autoreset
+    ``autoreset_mode`` as in Gymnasium 1.x (``metadata["autoreset_mode"]``):
+
+    * ``NEXT_STEP`` (default, as ``SyncVectorEnv``): the step after a sub-env's episode ended
+      resets it instead of stepping it (its action is ignored); that step returns the reset
+      observation and info, reward 0 and ``terminated = truncated = False``.
+    * ``SAME_STEP``: an ended sub-env is reset in the same step; the returned observation and
+      info are the reset's, and ``info["final_obs"]`` / ``info["final_info"]`` hold the last ones.
+    * ``DISABLED``: no autoreset; reset ended sub-envs with ``options={"reset_mask": ...}``.
+
+    ## Info
+    Gymnasium's vector format, a dict of arrays with a boolean mask ``"_key"`` per key (as
+    ``SyncVectorEnv`` builds it from the sub-envs' info dicts): ``t, x, v, p, z, F_f, u, x_ref,
+    v_ref, F_L`` (float64 arrays), ``friction`` (a dict of arrays, one per LuGre parameter) and,
+    for terminated sub-envs, ``termination_reason`` (an object array).
+
+    ## Arguments
+    ``num_envs`` (>= 1), ``max_episode_steps`` (the time limit; ``None`` for none), ``autoreset_mode``,
+    ``num_threads`` (threads of a step from :data:`~dhc_env.plant.PARALLEL_MIN_BATCH` sub-envs on;
+    default ``numba.get_num_threads()``) and every keyword argument of :class:`~dhc_env.env.DHCEnv`
+    except ``render_mode`` (no rendering). Memory: the tracking task and random drift tabulate each
+    sub-env's episode, 32 and 48 bytes per sub-env and control step (0.16 MB per sub-env at 2 s
+    with both); fixed references and drifts share one table. Sensor noise adds a Python call per
+    sub-env and step (each sub-env draws from its own generator).
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        task: str | Reference = "step",
+        cylinder: CylinderParams | Mapping[str, Any] | None = None,
+        friction: LuGreParams | Mapping[str, Any] | None = None,
+        preset: str = "default",
+        drift: str | DriftSpec | Mapping[str, Any] | None = "none",
+        sensor_noise: Mapping[str, float] | None = None,
+        steps_per_rev: int | None = None,
+        integrator: str = "rk4",
+        substeps: int = 20,
+        dt: float = 1e-3,
+        duration: float = 2.0,
+        random_init: bool = False,
+        max_episode_steps: int | None = 2000,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        num_threads: int | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r}")
+        try:
+            mode = autoreset_mode if isinstance(autoreset_mode, AutoresetMode) else AutoresetMode(autoreset_mode)
+        except ValueError:
+            allowed = [m.value for m in AutoresetMode]
+            raise ValueError(
+                f"autoreset_mode must be an AutoresetMode or one of {allowed}, got {autoreset_mode!r}"
+            ) from None
+        if num_threads is not None and (
+            isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or num_threads < 1
+        ):
+            raise ValueError(f"num_threads must be None or an integer >= 1, got {num_threads!r}")
+        if render_mode is not None:
+            raise ValueError(f"render_mode must be None (DHCVectorEnv does not render), got {render_mode!r}")
+        self.config = EnvConfig.create(
+            task=task,
+            cylinder=cylinder,
+            friction=friction,
+            preset=preset,
+            drift=drift,
+            sensor_noise=sensor_noise,
+            steps_per_rev=steps_per_rev,
+            integrator=integrator,
+            substeps=substeps,
+            dt=dt,
+            duration=duration,
+            random_init=random_init,
+        )
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.render_mode = None
+        # what controllers and tools read from a single env
+        c = self.config
+        self.task_name, self.reference, self.cylinder, self.friction, self.drift = (
+            c.task_name,
+            c.reference,
+            c.cylinder,
+            c.friction,
+            c.drift,
+        )
+        self.integrator, self.substeps, self.dt, self.duration = c.integrator, c.substeps, c.dt, c.duration
+
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBS_NAMES),), dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+
+        n = self.num_envs
+        self._batch = Batch(self.config, n, num_threads)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds: list[int | None] = [None] * n
+        self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._all = np.ones(n, dtype=np.bool_)
+        self._actions = np.zeros(n)  # clipped actions of the current step
+        self._all_read_only = np.ones(n, dtype=np.bool_)
+        self._all_read_only.flags.writeable = False
+        self._k_bound = 0  # >= every sub-env's step count (tables are extended when it reaches their end)
+        self._never_reset = np.ones(n, dtype=np.bool_)
+
+    # ----- seeding ------------------------------------------------------------------------------
+    @property
+    def np_random(self) -> tuple[np.random.Generator, ...]:
+        """The sub-envs' generators (drawn from fresh entropy where not seeded yet)."""
+        for i, rng in enumerate(self._rngs):
+            if rng is None:
+                self._rngs[i], self._seeds[i] = seeding.np_random()
+        return tuple(self._rngs)  # type: ignore[arg-type]
+
+    @property
+    def np_random_seed(self) -> tuple[int | None, ...]:
+        """The sub-envs' seeds (``-1`` where unknown), as ``SyncVectorEnv`` reports them."""
+        self.np_random  # noqa: B018  (draws the missing generators)
+        return tuple(self._seeds)
+
+    # ----- reset ----------------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all sub-envs (or those of ``options["reset_mask"]``); see the class docstring."""
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)  # type: ignore[arg-type]
+            if len(seeds) != n:
+                raise ValueError(f"seed: a list of seeds must have num_envs = {n} entries, got {len(seeds)}")
+        options = dict(options) if options else {}
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            rows = np.arange(n)
+        else:
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,):
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},), got {mask!r}")
+            if not mask.any():
+                raise ValueError("options['reset_mask'] must select at least one sub-env")
+            rows = np.flatnonzero(mask)
+        self._reset_rows(rows, seeds, options)
+        if mask is None:
+            self._k_bound = 0
+        return self._batch.obs.copy(), self._infos(None if mask is None else mask)
+
+    def _reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None], options: Mapping[str, Any] | None) -> None:
+        """Reset ``rows`` (``seeds`` indexed by sub-env), as ``DHCEnv.reset`` would each."""
+        for i in rows:
+            s = seeds[i]
+            if s is not None:
+                self._rngs[i], self._seeds[i] = seeding.np_random(int(s))
+            elif self._rngs[i] is None:
+                self._rngs[i], self._seeds[i] = seeding.np_random()
+        self._batch.reset_rows(rows, [self._rngs[i] for i in rows], options)  # type: ignore[misc]
+        self._autoreset[rows] = False
+        if self._never_reset is not None:
+            self._never_reset[rows] = False
+            if not self._never_reset.any():
+                self._never_reset = None
+
+    # ----- step -----------------------------------------------------------------------------------
+    def _clip_actions(self, actions: Any, active: np.ndarray | None) -> np.ndarray:
+        """Validate ``actions`` (shape ``(num_envs, 1)``, finite where stepped) and clip them to [-1, 1]."""
+        a = np.asarray(actions, dtype=np.float64)
+        n = self.num_envs
+        if a.shape != (n, 1):
+            raise ValueError(f"actions must have shape ({n}, 1), got shape {a.shape}")
+        a = a.reshape(n)
+        finite = np.isfinite(a)
+        if not finite.all():
+            bad = ~finite if active is None else ~finite & active
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"actions must be finite, got {float(a[i])!r} for sub-env {i} (allowed range [-1, 1], clipped)"
+                )
+        out = self._actions
+        np.maximum(a, -1.0, out=out)
+        return np.minimum(out, 1.0, out=out)
+
+    def _advance(self, actions: Any, active: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Step the ``active`` sub-envs (all if ``None``); return views ``(reward, terminated, truncated)``.
+
+        Inactive rows' entries of the returned arrays are meaningless.
+        """
+        if self._never_reset is not None:
+            raise ResetNeeded(
+                f"reset() the vector env before step(): sub-envs {np.flatnonzero(self._never_reset).tolist()} "
+                "were never reset"
+            )
+        a = self._clip_actions(actions, active)
+        b = self._batch
+        if self._k_bound + 2 > b.n_rows:  # a step reads table row k + 1: extend past the horizon if needed
+            self._k_bound = int(b.k.max() if active is None else b.k[active].max(initial=0))
+            b.ensure_rows(self._k_bound)
+        b.step(a, self._all if active is None else active, self._rngs)
+        self._k_bound += 1
+        terminated = b.buf[B_REASON] != 0.0
+        if self.max_episode_steps is None:
+            truncated = np.zeros(self.num_envs, dtype=np.bool_)
+        else:
+            truncated = b.k >= self.max_episode_steps
+        return b.buf[B_REWARD], terminated, truncated
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env with its action (autoresetting as ``autoreset_mode`` says)."""
+        mode = self.autoreset_mode
+        ended = self._autoreset
+        if mode is AutoresetMode.DISABLED and ended.any():
+            raise RuntimeError(
+                f"sub-envs {np.flatnonzero(ended).tolist()} ended their episodes; with autoreset_mode DISABLED, "
+                "reset them first: reset(options={'reset_mask': mask})"
+            )
+        resetting = mode is AutoresetMode.NEXT_STEP and ended.any()
+        active = ~ended if resetting else None
+        reward, terminated, truncated = self._advance(actions, active)
+        rewards = reward.copy()
+        if resetting:
+            rows = np.flatnonzero(ended)
+            terminated[rows] = False
+            truncated[rows] = False
+            rewards[rows] = 0.0
+            self._reset_rows(rows, [None] * self.num_envs, None)
+        done = terminated | truncated
+        if mode is AutoresetMode.SAME_STEP and done.any():  # the last obs and info go to final_*
+            rows = np.flatnonzero(done)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in rows:
+                final_obs[i] = self._batch.obs[i].copy()
+            infos = {
+                "final_obs": final_obs,
+                "_final_obs": done.copy(),
+                "final_info": self._infos(done, terminated),
+                "_final_info": done.copy(),
+            }
+            self._reset_rows(rows, [None] * self.num_envs, None)
+            infos.update(self._infos(None))
+        else:
+            infos = self._infos(None, terminated)
+            if mode is not AutoresetMode.SAME_STEP:
+                self._autoreset = done
+        return self._batch.obs.copy(), rewards, terminated, truncated, infos
+
+    # ----- infos ----------------------------------------------------------------------------------
+    def _infos(self, mask: np.ndarray | None, terminated: np.ndarray | None = None) -> dict[str, Any]:
+        """Gymnasium's vector info dict of the rows in ``mask`` (all if ``None``) from the info buffer.
+
+        The values of the rows without info are 0, as ``SyncVectorEnv`` leaves them. One read-only
+        mask array serves every key of the dict.
+        """
+        buf = self._batch.buf
+        n = self.num_envs
+        ncol = len(INFO_SCALARS) + len(FRICTION_FIELDS)
+        if mask is None:
+            vals = buf[:ncol].copy()
+            have = self._all_read_only
+        else:
+            vals = np.where(mask, buf[:ncol], 0.0)
+            have = mask.copy()
+            have.flags.writeable = False
+        info: dict[str, Any] = {}
+        for j, key in enumerate(INFO_SCALARS):
+            info[key] = vals[j]
+            info["_" + key] = have
+        fric: dict[str, Any] = {}
+        for j, key in enumerate(FRICTION_FIELDS):
+            fric[key] = vals[B_FRIC + j]
+            fric["_" + key] = have
+        info["friction"] = fric
+        info["_friction"] = have
+        if terminated is not None:
+            term = terminated if mask is None else terminated & mask
+            if term.any():
+                reasons = np.full(n, None, dtype=object)
+                for i in np.flatnonzero(term):
+                    reasons[i] = TERMINATION_REASONS[int(buf[B_REASON, i])]
+                info["termination_reason"] = reasons
+                info["_termination_reason"] = term.copy()
+        return info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release."""

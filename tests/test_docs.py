@@ -1,0 +1,87 @@
+"""Documentation checks: every parameter documented with its unit, and the docstring examples run."""
+
+from __future__ import annotations
+
+import dataclasses
+import doctest
+import importlib
+import inspect
+import re
+
+import pytest
+
+import dhc_env
+from agents.adaptive import AdaptiveGains
+from dhc_env.drift import Profile
+from dhc_env.params import CylinderParams, LuGreParams
+
+DOCTEST_MODULES = ["dhc_env.params", "dhc_env.env", "dhc_env.drift", "dhc_env.references"]
+
+
+@pytest.mark.parametrize("cls", [CylinderParams, LuGreParams])
+def test_every_physical_parameter_has_unit_default_and_source(cls):
+    doc = inspect.getdoc(cls)
+    for f in dataclasses.fields(cls):
+        m = re.search(rf"^{f.name} : .*?\n((?:    .*\n?)+)", doc, flags=re.M)
+        assert m, f"{cls.__name__}.{f.name} is not documented"
+        text = m.group(1)
+        assert "[" in text and "]" in text, f"{cls.__name__}.{f.name}: no unit in brackets"
+        assert "Default" in text, f"{cls.__name__}.{f.name}: no default"
+
+
+@pytest.mark.parametrize("cls", [AdaptiveGains, Profile])
+def test_every_option_is_documented(cls):
+    doc = inspect.getdoc(cls)
+    for f in dataclasses.fields(cls):
+        assert re.search(rf"(:param {f.name}:|^{f.name} :)", doc, flags=re.M), f"{cls.__name__}.{f.name} undocumented"
+
+
+@pytest.mark.parametrize("name", DOCTEST_MODULES)
+def test_docstring_examples_run(name):
+    mod = importlib.import_module(name)
+    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0
+
+
+def test_env_docstring_is_its_spec():
+    doc = inspect.getdoc(dhc_env.DHCEnv)
+    for section in (
+        "## Description",
+        "## Action Space",
+        "## Observation Space",
+        "## Rewards",
+        "## Starting State",
+        "## Episode End",
+        "## Arguments",
+        "## Version History",
+    ):
+        assert section in doc
+    for name in dhc_env.OBS_NAMES:
+        assert f"| {name}" in doc
+    assert doctest.testmod(importlib.import_module("dhc_env.env")).attempted >= 1
+
+
+def test_public_functions_have_docstrings():
+    missing = []
+    for modname in [
+        "dhc_env.params",
+        "dhc_env.plant",
+        "dhc_env.drift",
+        "dhc_env.references",
+        "dhc_env.env",
+        "agents.base",
+        "agents.pid",
+        "agents.adaptive",
+        "agents.registry",
+        "eval.metrics",
+        "eval.scores",
+        "eval.suite",
+        "eval.leaderboard",
+        "eval.rollout",
+    ]:
+        mod = importlib.import_module(modname)
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name)
+            if (inspect.isfunction(obj) or inspect.isclass(obj)) and not inspect.getdoc(obj):
+                missing.append(f"{modname}.{name}")
+    assert not missing, missing

@@ -112,7 +112,8 @@ def agent_card(spec: str) -> dict[str, Any]:
         base_spec = {"pid": "pid:B", "adaptive": "adaptive"}.get(base, base)
         algo = str(meta.get("algo", "rl")).upper()
         train = meta.get("training") or {}
-        trained = f"trained {train.get('timesteps', '?')} steps on {train.get('env_id', '?')}, drift {train.get('drift', '?')}"
+        steps, env_id, drift = train.get("timesteps", "?"), train.get("env_id", "?"), train.get("drift", "?")
+        trained = f"trained {steps} steps on {env_id}, drift {drift}"
         if base in (None, "none"):
             name, kind, base_name, knows = f"{algo} (plain RL)", "rl", None, f"nothing of the plant; {trained}"
         else:

@@ -19,7 +19,9 @@ Integrators (``method``):
 ``"rk4_expz"``
     Lie splitting: the bristle state z is advanced by its exact solution for frozen v (the equation
     is linear in z, ``z(t+h) = z_ss + (z - z_ss) exp(-|v| h / g(v))``, ``z_ss = sign(v) g(v)``),
-    then ``(x, v, p)`` by RK4 with z frozen. Removes the stiff z mode of fast slips.
+    then ``(x, v, p)`` by RK4 with z frozen. Removes the stiff z mode of fast slips, but splits
+    the strongly coupled stick oscillation: about 50x less accurate than ``rk4`` at equal cost
+    (``dhc-bench bench``); not recommended.
 ``"heun"``
     Second-order Heun (explicit trapezoid).
 ``"euler"``
@@ -105,7 +107,7 @@ def pack_params(cyl: CylinderParams, fric: LuGreParams | np.ndarray, n: int = 1)
     :param fric: friction parameters, or an array of shape ``(6,)`` or ``(n, 6)`` in
         :data:`~dhc_env.params.FRICTION_FIELDS` order.
     :param n: number of rows (cylinders).
-    :return: the packed array; columns as in :class:`P`.
+    :return: the packed array; columns ``I_A`` ... ``I_S2`` (``NPARAM`` in all).
     """
     row = np.empty(NPARAM, dtype=np.float64)
     row[I_A], row[I_V0], row[I_BETA], row[I_M] = cyl.A, cyl.V0, cyl.beta, cyl.m

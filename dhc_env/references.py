@@ -163,9 +163,10 @@ class TrackingReference(Reference):
             if abs(level) > self.max_position:
                 level = math.copysign(self.max_position, level)
             k += m
-        # load: up to three steps at random times
+        # load: up to three steps at random times (after 0.1 s, or half of a shorter episode)
+        t_end = float(t[-1]) if n > 1 else 1.0
         for _ in range(int(rng.integers(0, 4))):
-            t_load = rng.uniform(0.1, t[-1] if n > 1 else 1.0)
+            t_load = rng.uniform(min(0.1, 0.5 * t_end), t_end)
             out[t >= t_load, 3] = rng.uniform(-self.max_load, self.max_load)
         return out
 

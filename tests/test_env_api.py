@@ -310,3 +310,13 @@ def test_uniform_random_actions_do_not_diverge() -> None:
                 break
     assert "non_finite" not in reasons, reasons
     assert all(np.isfinite(env.unwrapped.state))
+
+
+@pytest.mark.parametrize("duration", [0.001, 0.05, 0.15])
+def test_tracking_task_with_a_short_duration(duration):
+    env = gym.make("DHC-Tracking-v0", duration=duration)
+    obs, _ = env.reset(seed=0)
+    assert np.all(np.isfinite(obs))
+    for _ in range(20):
+        obs, *_ = env.step(np.zeros(1, dtype=np.float32))
+        assert np.all(np.isfinite(obs))

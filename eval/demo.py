@@ -1,7 +1,8 @@
 """``make demo``: the benchmark's main job, end to end, in about a minute.
 
 1. the paper's reproduction (Figures 4-7 and the section 5 table, :mod:`eval.reproduce`);
-2. a plot of every registered task under both baselines, the randomized tracking task included;
+2. a plot of every registered task under both baselines and a shipped residual agent, the
+   randomized tracking task included;
 3. the leaderboard of the shipped entries, rendered (Markdown and HTML with plots) into ``out``
    (the repository's own ``leaderboard/`` is left as it is).
 """
@@ -14,6 +15,7 @@ from pathlib import Path
 import dhc_env
 from agents.adaptive import AdaptiveController
 from agents.pid import PIDController
+from agents.registry import make_agent
 from eval.leaderboard import render
 from eval.reproduce import _plt, reproduce
 from eval.rollout import rollout
@@ -21,16 +23,23 @@ from eval.rollout import rollout
 __all__ = ["plot_tasks", "run_demo"]
 
 
+#: A shipped residual agent drawn beside the baselines (if present).
+RESIDUAL_AGENT = Path(__file__).resolve().parent.parent / "agents" / "zoo" / "ppo_pid_s0"
+
+
 def plot_tasks(out: Path, seed: int = 0) -> Path:
-    """One panel per registered ID: reference, PID-B and adaptive; returns the PNG's path."""
+    """One panel per registered ID: reference, PID-B, adaptive and a residual agent; returns the PNG's path."""
     plt = _plt()
     ids = list(dhc_env.ENV_IDS)
     fig, axes = plt.subplots(len(ids), 1, figsize=(8, 2.4 * len(ids)), sharex=True)
+    agents = [
+        ("PID-B", lambda env: PIDController(env), "C0"),
+        ("adaptive", lambda env: AdaptiveController(env), "C3"),
+    ]
+    if (RESIDUAL_AGENT / "agent.json").is_file():
+        agents.append(("PPO residual on PID-B", lambda env: make_agent(str(RESIDUAL_AGENT), env), "C2"))
     for ax, env_id in zip(axes, ids, strict=True):
-        for label, factory, style in (
-            ("PID-B", lambda env: PIDController(env), "C0"),
-            ("adaptive", lambda env: AdaptiveController(env), "C3"),
-        ):
+        for label, factory, style in agents:
             ep = rollout(factory, env_id, seed=seed)
             t = ep.column("t")
             if label == "PID-B":

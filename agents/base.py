@@ -21,7 +21,7 @@ import numpy as np
 
 from dhc_env import ACTION_SCALE, OBS_NAMES, OBS_SCALES, CylinderParams, DHCEnv, LuGreParams
 
-__all__ = ["Agent", "Controller", "PlantModel", "Signals", "plant_model"]
+__all__ = ["Agent", "Controller", "PlantModel", "Signals", "as_obs_batch", "episode_starts", "plant_model"]
 
 
 @runtime_checkable
@@ -88,6 +88,26 @@ class Signals:
 assert tuple(Signals.__dataclass_fields__) == OBS_NAMES
 
 
+def as_obs_batch(observation: np.ndarray, dim: int = len(OBS_NAMES)) -> tuple[np.ndarray, bool]:
+    """View one observation ``(dim,)`` or a batch ``(n, dim)`` as rows; also say whether it was single.
+
+    :raises ValueError: for any other shape.
+    """
+    obs = np.asarray(observation)
+    single = obs.ndim == 1
+    rows = obs.reshape(1, -1) if single else obs
+    if rows.ndim != 2 or rows.shape[1] != dim:
+        raise ValueError(f"observation must have shape ({dim},) or (n, {dim}), got {obs.shape}")
+    return rows, single
+
+
+def episode_starts(episode_start: np.ndarray | bool | None, n: int) -> np.ndarray:
+    """SB3's ``episode_start`` (None, a flag or per-row flags) as ``n`` booleans."""
+    if episode_start is None:
+        return np.zeros(n, dtype=bool)
+    return np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,)).copy()
+
+
 class Controller:
     """Base class of the model-based controllers: SB3's ``predict`` over per-row internal states.
 
@@ -105,7 +125,6 @@ class Controller:
         self.model = plant_model(env)
         self._states: list[Any] = []
         self.saturated_steps = 0
-        self.max_abs_action = 0.0
 
     def reset(self) -> None:
         """Forget all internal states (the next call starts fresh episodes)."""
@@ -150,8 +169,6 @@ class Controller:
         scale = self.model.action_scale
         for i in range(n):
             a = self._control(self._states[i], Signals.from_obs(rows[i])) / scale
-            if abs(a) > self.max_abs_action:
-                self.max_abs_action = abs(a)
             if a > 1.0 or a < -1.0:
                 self.saturated_steps += 1
                 a = 1.0 if a > 1.0 else -1.0

@@ -50,7 +50,7 @@ from gymnasium import spaces
 
 from dhc_env import OBS_NAMES
 
-from .base import Agent, PlantModel
+from .base import Agent, PlantModel, as_obs_batch, episode_starts
 
 __all__ = [
     "BASE_NAMES",
@@ -485,20 +485,13 @@ class ResidualAgent:
         tuple
             ``(action, None)``, action of shape ``(1,)`` or ``(n, 1)``, float32, in [-1, 1].
         """
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        rows = obs.reshape(1, -1) if single else obs
-        if rows.ndim != 2 or rows.shape[1] != ENV_OBS_DIM:
-            raise ValueError(f"observation must have shape ({ENV_OBS_DIM},) or (n, {ENV_OBS_DIM}), got {obs.shape}")
+        rows, single = as_obs_batch(np.asarray(observation, dtype=np.float32), ENV_OBS_DIM)
         n = rows.shape[0]
+        starts = episode_starts(episode_start, n)
         if len(self._count) != n:
             self._count = np.zeros(n, dtype=np.int64)
             self._held = np.zeros((n, 1), dtype=np.float64)
-            starts = np.ones(n, dtype=bool)
-        else:
-            starts = np.zeros(n, dtype=bool)
-        if episode_start is not None:
-            starts |= np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))
+            starts[:] = True
         self._count[starts] = 0
         if self.base is None:
             a_base = np.zeros((n, 1), dtype=np.float32)

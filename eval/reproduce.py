@@ -27,6 +27,7 @@ from agents.adaptive import AdaptiveController
 from agents.pid import PIDController
 from eval.metrics import (
     Trajectory,
+    detect_reversals,
     limit_cycle_p2p,
     max_error,
     ramp_velocity_range,
@@ -220,56 +221,48 @@ def plot_step(res: ReproResult, path: Path, drift: str = "none") -> None:
     plt.close(fig)
 
 
-def plot_ramp(res: ReproResult, path: Path, drift: str = "none") -> None:
-    """Fig. 5: ramp displacement, tracking error and velocity (stick-slip creep under PID)."""
+def _plot_tracking(
+    res: ReproResult, path: Path, task: str, drift: str, title: str, legend: str, vlim: float | None = None
+) -> None:
+    """Displacement, tracking error and velocity of PID-A, PID-B and adaptive on one task."""
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
-    ref = _series(res.episodes[("adaptive", "ramp", drift)])
+    ref = _series(res.episodes[("adaptive", task, drift)])
     axes[0].plot(ref["t"], ref["x_ref"] * UM, "k--", lw=1, label="reference")
     axes[2].plot(ref["t"], ref["v_ref"] * 1e3, "k--", lw=1, label="reference")
     for name, style in (("PID-A", "C1"), ("PID-B", "C0"), ("adaptive", "C3")):
-        s = _series(res.episodes[(name, "ramp", drift)])
+        s = _series(res.episodes[(name, task, drift)])
         axes[0].plot(s["t"], s["x"] * UM, style, lw=1.1, label=name)
         axes[1].plot(s["t"], (s["x_ref"] - s["x"]) * UM, style, lw=1.1, label=name)
         axes[2].plot(s["t"], s["v"] * 1e3, style, lw=0.9, label=name)
+    if task == "triangle":
+        for r in detect_reversals(ref["t"], ref["v_ref"]):
+            for a in axes:
+                a.axvline(r, color="0.75", lw=0.6, ls=":")
     axes[0].set_ylabel("x [um]")
     axes[1].set_ylabel("error x_ref - x [um]")
     axes[2].set_ylabel("velocity [mm/s]")
+    if vlim is not None:
+        axes[2].set_ylim(-vlim, vlim)
     axes[2].set_xlabel("t [s]")
-    axes[0].set_title(f"Fig. 5 - low-speed ramp, 50 um/s (drift: {drift}): stick-slip creep under PID", fontsize=9)
+    axes[0].set_title(title, fontsize=9)
     for a in axes:
-        a.legend(fontsize=8, loc="upper left")
+        a.legend(fontsize=8, loc=legend)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def plot_ramp(res: ReproResult, path: Path, drift: str = "none") -> None:
+    """Fig. 5: ramp displacement, tracking error and velocity (stick-slip creep under PID)."""
+    title = f"Fig. 5 - low-speed ramp, 50 um/s (drift: {drift}): stick-slip creep under PID"
+    _plot_tracking(res, path, "ramp", drift, title, legend="upper left")
 
 
 def plot_triangle(res: ReproResult, path: Path, drift: str = "none") -> None:
     """Fig. 6: triangle displacement, error and velocity: truncation and dead zone at reversals."""
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
-    ref = _series(res.episodes[("adaptive", "triangle", drift)])
-    axes[0].plot(ref["t"], ref["x_ref"] * UM, "k--", lw=1, label="reference")
-    axes[2].plot(ref["t"], ref["v_ref"] * 1e3, "k--", lw=1, label="reference")
-    for name, style in (("PID-A", "C1"), ("PID-B", "C0"), ("adaptive", "C3")):
-        s = _series(res.episodes[(name, "triangle", drift)])
-        axes[0].plot(s["t"], s["x"] * UM, style, lw=1.1, label=name)
-        axes[1].plot(s["t"], (s["x_ref"] - s["x"]) * UM, style, lw=1.1, label=name)
-        axes[2].plot(s["t"], s["v"] * 1e3, style, lw=0.9, label=name)
-    for r in (0.2, 0.6, 1.0, 1.4, 1.8):
-        for a in axes:
-            a.axvline(r, color="0.75", lw=0.6, ls=":")
-    axes[0].set_ylabel("x [um]")
-    axes[1].set_ylabel("error [um]")
-    axes[2].set_ylabel("velocity [mm/s]")
-    axes[2].set_ylim(-1.0, 1.0)
-    axes[2].set_xlabel("t [s]")
-    axes[0].set_title(f"Fig. 6 - triangle +-10 um (drift: {drift}): truncation at reversals under PID", fontsize=9)
-    for a in axes:
-        a.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    title = f"Fig. 6 - triangle +-10 um (drift: {drift}): truncation at reversals under PID"
+    _plot_tracking(res, path, "triangle", drift, title, legend="upper right", vlim=1.0)
 
 
 def plot_estimates(res: ReproResult, path: Path) -> None:

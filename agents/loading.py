@@ -7,7 +7,7 @@ A shipped agent is a folder with two files:
     ``activation``, ``output``), ``obs_dim`` and ``obs_names`` (the env's scaled signals, then
     ``base_action`` = a_base / scale if observed; informational), ``action_dim``, the
     ``residual`` spec (base, scale, decision period, observation options;
-    :class:`~agents.residual.ResidualSpec`), the training ``algo``, the ``weights`` file name and
+    :class:`~dhc_bench.agents.residual.ResidualSpec`), the training ``algo``, the ``weights`` file name and
     its SHA-256, and ``training`` provenance (env ID, drift, seed, config hash, package versions).
 ``policy.safetensors``
     The actor's weights in the `safetensors <https://github.com/huggingface/safetensors>`_ format
@@ -234,7 +234,7 @@ class MLPActor:
     def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         """Deterministic actions ``(m, action_dim)`` in [-1, 1] for observations ``(m, obs_dim)``.
 
-        ``deterministic`` is accepted for the :class:`~agents.residual.ResidualAgent` policy
+        ``deterministic`` is accepted for the :class:`~dhc_bench.agents.residual.ResidualAgent` policy
         signature; the exported actor has no noise model, so the action is always the mode.
         """
         import torch
@@ -320,7 +320,7 @@ def export_agent(
     Parameters
     ----------
     model : stable_baselines3.PPO, SAC or TD3
-        The trained model (trained on :class:`~agents.residual.ResidualWrapper` with ``spec``).
+        The trained model (trained on :class:`~dhc_bench.agents.residual.ResidualWrapper` with ``spec``).
     folder : str or Path
         Output folder (created); receives ``agent.json`` and ``policy.safetensors``.
     spec : ResidualSpec
@@ -546,8 +546,8 @@ def load_agent(path: str | Path, env: gym.Env | PlantModel | None = None) -> Res
 
     Examples
     --------
-    >>> from agents.loading import load_agent          # doctest: +SKIP
-    >>> from eval.rollout import rollout               # doctest: +SKIP
+    >>> from dhc_bench.agents.loading import load_agent          # doctest: +SKIP
+    >>> from dhc_bench.eval.rollout import rollout               # doctest: +SKIP
     >>> agent = load_agent("agents/trained/ppo_pid")   # doctest: +SKIP
     >>> episode = rollout(lambda env: load_agent("agents/trained/ppo_pid", env), "DHC-Step-v0")  # doctest: +SKIP
     """

@@ -3,9 +3,9 @@
 ============================  ==============================================================
 spec                          agent
 ============================  ==============================================================
-``pid`` / ``pid:B``           :class:`~agents.pid.PIDController`, PID-B gains (the 0 reference)
+``pid`` / ``pid:B``           :class:`~dhc_bench.agents.pid.PIDController`, PID-B gains (the 0 reference)
 ``pid:A``                     PID-A gains
-``adaptive``                  :class:`~agents.adaptive.AdaptiveController` (the 100 reference)
+``adaptive``                  :class:`~dhc_bench.agents.adaptive.AdaptiveController` (the 100 reference)
 ``adaptive:fixed``            the adaptive law with adaptation off (estimates fixed at 0.5x)
 a folder path                 a saved agent (``agent.json`` + weights), loaded without unpickling
 ============================  ==============================================================

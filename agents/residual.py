@@ -82,8 +82,8 @@ def make_base(base: str, env: gym.Env | PlantModel, **kwargs: Any) -> Agent | No
     Parameters
     ----------
     base : {"pid", "adaptive", "none"}
-        ``"pid"``: :class:`~agents.pid.PIDController` (PID-B unless ``tuning="A"``);
-        ``"adaptive"``: :class:`~agents.adaptive.AdaptiveController`; ``"none"``: no base.
+        ``"pid"``: :class:`~dhc_bench.agents.pid.PIDController` (PID-B unless ``tuning="A"``);
+        ``"adaptive"``: :class:`~dhc_bench.agents.adaptive.AdaptiveController`; ``"none"``: no base.
     env : gymnasium.Env or PlantModel
         The environment the base controls (its nominal model is used) or that model.
     **kwargs
@@ -397,14 +397,14 @@ class ResidualAgent:
         The base controller (``None``: plain RL, applied action ``scale a_res``).
     policy : callable
         ``policy(obs, deterministic)`` maps agent observations ``(m, obs_dim)`` float32 to residuals
-        ``(m, 1)`` in [-1, 1] (e.g. :meth:`from_sb3`, or the actor of :func:`agents.loading.load_agent`).
+        ``(m, 1)`` in [-1, 1] (e.g. :meth:`from_sb3`, or the actor of :func:`dhc_bench.agents.loading.load_agent`).
     spec : ResidualSpec
         Scale, decision period, observation options and base name.
 
     Examples
     --------
     >>> import numpy as np, dhc_env
-    >>> from agents.pid import PIDController
+    >>> from dhc_bench.agents.pid import PIDController
     >>> from dhc_env import CylinderParams, LuGreParams
     >>> model = PlantModel(CylinderParams(), LuGreParams(), 1e-3)
     >>> agent = ResidualAgent(PIDController(model), lambda o, d: np.zeros((len(o), 1)), ResidualSpec("pid"))
@@ -478,7 +478,7 @@ class ResidualAgent:
         episode_start : numpy.ndarray, bool or None
             Per-row flags; a true flag resets that row's base and decision clock.
         deterministic : bool
-            Passed to the policy (the exported actor of :mod:`agents.loading` is deterministic).
+            Passed to the policy (the exported actor of :mod:`dhc_bench.agents.loading` is deterministic).
 
         Returns
         -------

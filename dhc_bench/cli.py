@@ -7,21 +7,21 @@ from collections.abc import Sequence
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from eval.demo import run_demo
+    from dhc_bench.eval.demo import run_demo
 
     run_demo(out=args.out)
     return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from eval.reproduce import reproduce
+    from dhc_bench.eval.reproduce import reproduce
 
     reproduce(out=args.out)
     return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from eval.benchmark import run_benchmark
+    from dhc_bench.eval.benchmark import run_benchmark
 
     run_benchmark(quick=args.quick)
     return 0
@@ -30,7 +30,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import json
 
-    from eval.leaderboard import build_entry, submit
+    from dhc_bench.eval.leaderboard import build_entry, submit
 
     entry = build_entry(
         args.agent, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet, root=args.root
@@ -52,7 +52,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
-    from eval.leaderboard import render, verify_entry
+    from dhc_bench.eval.leaderboard import render, verify_entry
 
     if args.action == "verify":
         if not args.entry:
@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="fewer repeats")
     p.set_defaults(func=_cmd_bench)
 
-    from train.run import add_train_arguments
+    from dhc_bench.train.run import add_train_arguments
 
     p = sub.add_parser("train", help="train a residual (or plain) RL agent with Stable-Baselines3")
     add_train_arguments(p)

@@ -1,6 +1,6 @@
 """Speed and accuracy benchmark of the environment and of its plant kernel.
 
-``python -m eval.benchmark [--quick] [--json PATH]`` prints the report; :func:`run_benchmark`
+``python -m dhc_bench.eval.benchmark [--quick] [--json PATH]`` prints the report; :func:`run_benchmark`
 returns it as a dict. The report is a list of sections, :data:`SECTIONS`; each is a function
 ``section(ctx: BenchContext) -> Section`` that measures one thing and returns a table (formatted
 rows for the report, raw numbers in ``data``). A later measurement (vector env, controller
@@ -15,7 +15,7 @@ Sections
 2. ``kernel``: throughput of :func:`dhc_env.plant.step_batch` in cylinder-substeps per second at
    batch 1 and batch 1024 (RK4, 20 substeps).
 3. ``integrators``: for each integrator option, the worst position error against Radau IIA
-   (rtol 1e-10, :func:`eval.radau.simulate_reference`) over closed-loop runs of the paper's tasks
+   (rtol 1e-10, :func:`dhc_bench.eval.radau.simulate_reference`) over closed-loop runs of the paper's tasks
    under PID-B and PID-A, and the kernel's cost per 1 ms control step at batch 1.
 4. ``vector_env``: env-steps per second of the native vector env
    (``gym.make_vec("DHC-Step-v0", N, vectorization_mode="vector_entry_point")``) at N = 1, 64 and
@@ -353,7 +353,7 @@ def bench_kernel(ctx: BenchContext) -> Section:
 # ----------------------------------------------------------------------------------------------
 def _reference_worker(args: tuple[str, str, int]) -> tuple[str, str, dict[str, Any]]:
     """Radau reference of one (task, controller) closed loop (runs in a worker process)."""
-    from eval.radau import pid_policy, simulate_reference
+    from dhc_bench.eval.radau import pid_policy, simulate_reference
 
     task, ctrl, n_steps = args
     res = simulate_reference({"task": task}, pid_policy(**CONTROLLERS[ctrl]), n_steps)
@@ -368,7 +368,7 @@ def _radau_references(ctx: BenchContext, cases: list[tuple[str, str]], n_steps: 
         ctx.log(f"Radau references: {len(todo)} closed loops of {n_steps} steps")
         workers = min(len(todo), max(1, min(2, os.cpu_count() or 1)))
         # by its importable name, so that it pickles also when this module runs as __main__
-        from eval.benchmark import _reference_worker as worker
+        from dhc_bench.eval.benchmark import _reference_worker as worker
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
             for task, ctrl, res in pool.map(worker, todo):
@@ -381,7 +381,7 @@ def bench_integrators(ctx: BenchContext) -> Section:
 
     Every option of :data:`INTEGRATOR_OPTIONS` runs the closed loops of :data:`TASKS` x
     :data:`CONTROLLERS` (2 s each; 0.3 s and PID-B only when ``quick``) through
-    :func:`eval.radau.simulate_kernel`; its error is the largest ``|x - x_Radau|`` at the control
+    :func:`dhc_bench.eval.radau.simulate_kernel`; its error is the largest ``|x - x_Radau|`` at the control
     instants. The cost is the median time of one ``step_batch`` call at batch 1.
 
     Parameters
@@ -396,7 +396,7 @@ def bench_integrators(ctx: BenchContext) -> Section:
         :data:`ACCURACY_BOUND`, cost [us per 1 ms step] and cost relative to RK4 x 20.
     """
     from dhc_env.plant import METHODS
-    from eval.radau import pid_policy, simulate_kernel
+    from dhc_bench.eval.radau import pid_policy, simulate_kernel
 
     n_steps = 300 if ctx.quick else 2000
     ctrls = ["PID-B"] if ctx.quick else list(CONTROLLERS)
@@ -665,7 +665,7 @@ def _recorded_observations(n: int) -> np.ndarray:
     """``n`` observations of DHC-Step-v0 under PID-B (realistic inputs for the controllers)."""
     import gymnasium as gym
 
-    from agents.pid import PIDController
+    from dhc_bench.agents.pid import PIDController
 
     env = gym.make("DHC-Step-v0")
     ctrl = PIDController(env)
@@ -684,7 +684,7 @@ def _recorded_observations(n: int) -> np.ndarray:
 
 
 def bench_predict(ctx: BenchContext) -> Section:
-    """Cost of one ``predict`` call of the PID (:class:`~agents.pid.PIDController`) and the adaptive law.
+    """Cost of one ``predict`` call of the PID (:class:`~dhc_bench.agents.pid.PIDController`) and the adaptive law.
 
     The inputs are observations recorded on DHC-Step-v0 under PID-B; each call passes one
     observation ``(8,)`` (or a batch ``(64, 8)``) with ``episode_start`` false.
@@ -702,8 +702,8 @@ def bench_predict(ctx: BenchContext) -> Section:
     import gymnasium as gym
 
     import dhc_env  # noqa: F401  (registers the DHC environments)
-    from agents.adaptive import AdaptiveController
-    from agents.pid import PIDController
+    from dhc_bench.agents.adaptive import AdaptiveController
+    from dhc_bench.agents.pid import PIDController
 
     repeats = 3 if ctx.quick else 7
     n_obs = 500 if ctx.quick else 2000
@@ -990,8 +990,8 @@ def run_benchmark(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m eval.benchmark [--quick] [--json PATH] [-v]``."""
-    parser = argparse.ArgumentParser(prog="python -m eval.benchmark", description=__doc__.splitlines()[0])
+    """``python -m dhc_bench.eval.benchmark [--quick] [--json PATH] [-v]``."""
+    parser = argparse.ArgumentParser(prog="python -m dhc_bench.eval.benchmark", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs, fewer repeats")
     parser.add_argument("--json", metavar="PATH", help="also write the result as JSON")
     parser.add_argument("-v", "--verbose", action="store_true", help="progress messages on stderr")

@@ -1,6 +1,6 @@
 """``make demo``: the benchmark's main job, end to end, in about a minute.
 
-1. the paper's reproduction (Figures 4-7 and the section 5 table, :mod:`eval.reproduce`);
+1. the paper's reproduction (Figures 4-7 and the section 5 table, :mod:`dhc_bench.eval.reproduce`);
 2. a plot of every registered task under both baselines and a shipped residual agent, the
    randomized tracking task included;
 3. the leaderboard of the shipped entries, rendered (Markdown and HTML with plots) into ``out``
@@ -13,12 +13,12 @@ import shutil
 from pathlib import Path
 
 import dhc_env
-from agents.adaptive import AdaptiveController
-from agents.pid import PIDController
-from agents.registry import make_agent
-from eval.leaderboard import render
-from eval.reproduce import _plt, reproduce
-from eval.rollout import rollout
+from dhc_bench.agents.adaptive import AdaptiveController
+from dhc_bench.agents.pid import PIDController
+from dhc_bench.agents.registry import make_agent
+from dhc_bench.eval.leaderboard import render
+from dhc_bench.eval.reproduce import _plt, reproduce
+from dhc_bench.eval.rollout import rollout
 
 __all__ = ["plot_tasks", "run_demo"]
 

@@ -34,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from eval.scores import aggregate, normalized_score
-from eval.suite import Cell, CellResult, Suite, get_suite, run_suite
+from dhc_bench.eval.scores import aggregate, normalized_score
+from dhc_bench.eval.suite import Cell, CellResult, Suite, get_suite, run_suite
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -191,7 +191,7 @@ def build_entry(
     :param progress: progress bars.
     :param root: leaderboard folder whose reference entries (PID-B, adaptive) may be reused.
     """
-    from agents.registry import agent_card
+    from dhc_bench.agents.registry import agent_card
 
     s = get_suite(suite)
     specs = list(agent_specs)
@@ -381,7 +381,7 @@ def verify_entry(
     :param rtol: relative tolerance on each metric.
     :param atol: absolute tolerance on each metric [SI].
     """
-    from agents.registry import files_hash
+    from dhc_bench.agents.registry import files_hash
 
     path = Path(path)
     entry = json.loads(path.read_text())
@@ -502,8 +502,8 @@ def _plot_tasks(entries: Sequence[LoadedEntry], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.registry import make_agent
-    from eval.rollout import rollout
+    from dhc_bench.agents.registry import make_agent
+    from dhc_bench.eval.rollout import rollout
 
     out.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -36,7 +36,7 @@ Right-hand side (see :mod:`dhc_env.plant`)::
 
 Examples
 --------
->>> from eval.radau import pid_policy, simulate_kernel, simulate_reference
+>>> from dhc_bench.eval.radau import pid_policy, simulate_kernel, simulate_reference
 >>> ref = simulate_reference({"task": "step"}, pid_policy(), 300)      # doctest: +SKIP
 >>> fix = simulate_kernel({"task": "step"}, pid_policy(), 300)         # doctest: +SKIP
 >>> abs(ref["x"] - fix["x"]).max() < 1e-8                               # doctest: +SKIP

@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.adaptive import AdaptiveController
-from agents.pid import PIDController
-from eval.metrics import (
+from dhc_bench.agents.adaptive import AdaptiveController
+from dhc_bench.agents.pid import PIDController
+from dhc_bench.eval.metrics import (
     Trajectory,
     detect_reversals,
     limit_cycle_p2p,
@@ -35,7 +35,7 @@ from eval.metrics import (
     rms_error,
     step_mean_error,
 )
-from eval.rollout import Episode, rollout
+from dhc_bench.eval.rollout import Episode, rollout
 
 __all__ = ["CONTROLLERS", "REFERENCE_TABLE", "ReproResult", "reproduce", "section5_metrics"]
 

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 import dhc_env  # noqa: F401  (registers the IDs)
-from agents.base import Agent
+from dhc_bench.agents.base import Agent
 
 __all__ = ["Episode", "rollout"]
 

@@ -121,7 +121,7 @@ def get_suite(name: str | Suite) -> Suite:
 
 @dataclass
 class CellResult:
-    """Metrics of one cell (SI units, :data:`eval.metrics.METRIC_UNITS`, plus ``final_abs_error`` [m])."""
+    """Metrics of one cell (SI units, :data:`dhc_bench.eval.metrics.METRIC_UNITS`, plus ``final_abs_error`` [m])."""
 
     env_id: str
     task: str
@@ -147,9 +147,9 @@ class CellResult:
 
 def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
     """Run one cell with a freshly built agent (the unit of work of a worker process)."""
-    from agents.registry import make_agent
-    from eval.metrics import Trajectory, task_metrics
-    from eval.rollout import rollout
+    from dhc_bench.agents.registry import make_agent
+    from dhc_bench.eval.metrics import Trajectory, task_metrics
+    from dhc_bench.eval.rollout import rollout
 
     ep = rollout(
         lambda env: make_agent(agent_spec, env), cell.env_id, seed=cell.seed, env_kwargs=suite.env_kwargs_for(cell)
@@ -184,7 +184,7 @@ def run_suite(
 ) -> list[CellResult]:
     """Evaluate an agent on every cell of a suite.
 
-    :param agent_spec: agent name or saved-agent folder (:func:`agents.registry.make_agent`).
+    :param agent_spec: agent name or saved-agent folder (:func:`dhc_bench.agents.registry.make_agent`).
     :param suite: a suite or its name.
     :param workers: worker processes; default ``min(2, os.cpu_count())``; 1 runs in this process.
     :param progress: show a progress bar.

@@ -13,12 +13,12 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
 import dhc_env
-from agents.adaptive import AdaptiveController
-from agents.base import PlantModel, plant_model
-from agents.pid import PIDController
-from eval.metrics import Trajectory, limit_cycle_p2p, max_error, reversal_peak_error, step_mean_error
-from eval.reproduce import run_all
-from eval.rollout import rollout
+from dhc_bench.agents.adaptive import AdaptiveController
+from dhc_bench.agents.base import PlantModel, plant_model
+from dhc_bench.agents.pid import PIDController
+from dhc_bench.eval.metrics import Trajectory, limit_cycle_p2p, max_error, reversal_peak_error, step_mean_error
+from dhc_bench.eval.reproduce import run_all
+from dhc_bench.eval.rollout import rollout
 
 UM = 1e-6
 

@@ -11,7 +11,7 @@ import re
 import pytest
 
 import dhc_env
-from agents.adaptive import AdaptiveGains
+from dhc_bench.agents.adaptive import AdaptiveGains
 from dhc_env.drift import Profile
 from dhc_env.params import CylinderParams, LuGreParams
 
@@ -69,15 +69,15 @@ def test_public_functions_have_docstrings():
         "dhc_env.drift",
         "dhc_env.references",
         "dhc_env.env",
-        "agents.base",
-        "agents.pid",
-        "agents.adaptive",
-        "agents.registry",
-        "eval.metrics",
-        "eval.scores",
-        "eval.suite",
-        "eval.leaderboard",
-        "eval.rollout",
+        "dhc_bench.agents.base",
+        "dhc_bench.agents.pid",
+        "dhc_bench.agents.adaptive",
+        "dhc_bench.agents.registry",
+        "dhc_bench.eval.metrics",
+        "dhc_bench.eval.scores",
+        "dhc_bench.eval.suite",
+        "dhc_bench.eval.leaderboard",
+        "dhc_bench.eval.rollout",
     ]:
         mod = importlib.import_module(modname)
         for name in getattr(mod, "__all__", []):

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval.leaderboard import EntryError, load_entries, render, submit, validate_entry, verify_entry
-from eval.scores import aggregate, bootstrap_ci, iqm, normalized_score
-from eval.suite import SUITES, Cell, Suite, get_suite, run_suite
+from dhc_bench.eval.leaderboard import EntryError, load_entries, render, submit, validate_entry, verify_entry
+from dhc_bench.eval.scores import aggregate, bootstrap_ci, iqm, normalized_score
+from dhc_bench.eval.suite import SUITES, Cell, Suite, get_suite, run_suite
 
 ROOT = Path(__file__).resolve().parent.parent / "leaderboard"
 

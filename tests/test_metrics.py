@@ -1,4 +1,4 @@
-"""Tests of eval.metrics: every metric on hand-built trajectories with known answers."""
+"""Tests of dhc_bench.eval.metrics: every metric on hand-built trajectories with known answers."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import eval.metrics as M
-from eval.metrics import (
+import dhc_bench.eval.metrics as M
+from dhc_bench.eval.metrics import (
     METRIC_DESCRIPTIONS,
     METRIC_UNITS,
     PRIMARY_METRICS,
@@ -468,5 +468,5 @@ def test_docstrings_carry_units():
 
 
 def test_no_gymnasium_import():
-    code = "import sys, eval.metrics; sys.exit('gymnasium' in sys.modules)"
+    code = "import sys, dhc_bench.eval.metrics; sys.exit('gymnasium' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], cwd=str(Path(__file__).parents[1])).returncode == 0

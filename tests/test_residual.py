@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import dhc_env
-from agents.adaptive import AdaptiveController
-from agents.base import PlantModel
-from agents.loading import (
+from dhc_bench.agents.adaptive import AdaptiveController
+from dhc_bench.agents.base import PlantModel
+from dhc_bench.agents.loading import (
     MLPActor,
     export_agent,
     load_actor,
@@ -23,8 +23,8 @@ from agents.loading import (
     read_safetensors,
     write_safetensors,
 )
-from agents.pid import PIDController
-from agents.residual import (
+from dhc_bench.agents.pid import PIDController
+from dhc_bench.agents.residual import (
     DEFAULT_SCALES,
     ResidualAgent,
     ResidualSpec,
@@ -33,7 +33,7 @@ from agents.residual import (
     make_residual_env,
     zero_init_residual,
 )
-from eval.rollout import rollout
+from dhc_bench.eval.rollout import rollout
 
 BASE_CLASSES = {"pid": PIDController, "adaptive": AdaptiveController}
 NOMINAL = PlantModel(dhc_env.CylinderParams(), dhc_env.LuGreParams(), 1e-3)

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import yaml
 
-from train.run import ALGOS, BASES, add_train_arguments, build_config, config_sha256, load_hyperparams, train
+from dhc_bench.train.run import ALGOS, BASES, add_train_arguments, build_config, config_sha256, load_hyperparams, train
 
 REPO = Path(__file__).resolve().parents[1]
-CMD = ["-m", "train.run", "--algo", "ppo", "--base", "pid", "--task", "DHC-Tracking-v0", "--drift", "random"]
+CMD = ["-m", "dhc_bench.train.run", "--algo", "ppo", "--base", "pid", "--task", "DHC-Tracking-v0", "--drift", "random"]
 RUN = Path("ppo") / "DHC-Tracking-v0_pid_0"
 
 
@@ -85,7 +85,7 @@ def test_cli_run_folder_contents(two_runs):
 def test_shipped_agent_acts_like_the_sb3_model(two_runs, one_torch_thread):
     from stable_baselines3 import PPO
 
-    from agents.loading import load_actor
+    from dhc_bench.agents.loading import load_actor
 
     run = two_runs[0]
     model = PPO.load(run / "model.zip", device="cpu")
@@ -111,7 +111,7 @@ def test_same_seed_trains_identical_weights(two_runs, one_torch_thread):
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_off_policy_algorithms_train_and_export(tmp_path, one_torch_thread, algo):
-    from agents.loading import load_agent
+    from dhc_bench.agents.loading import load_agent
 
     overrides = {"eval": {"seeds": [0], "scenarios": ["wear"]}, "model": {"learning_starts": 16}, "progress_bar": False}
     cfg = build_config(algo, "DHC-Tracking-v0", "pid", "random", 1, timesteps=48, overrides=overrides)
@@ -163,7 +163,7 @@ def test_bad_run_arguments():
     with pytest.raises(SystemExit):
         parser.parse_args(["--algo", "dqn"])
     args = parser.parse_args(["--set", "residual.decision_period=3", "--set", "model.learning_rate=1.0e-4"])
-    from train.run import _parse_set
+    from dhc_bench.train.run import _parse_set
 
     assert _parse_set(args.overrides) == {"residual": {"decision_period": 3}, "model": {"learning_rate": 1e-4}}
     with pytest.raises(ValueError, match="KEY=VALUE"):

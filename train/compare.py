@@ -1,11 +1,11 @@
 """Compare a trained residual agent with PID-B (and the adaptive law) on the paper's tasks.
 
-``python -m train.compare RUN_OR_AGENT_FOLDER [--drifts warmup wear] [--seeds 0 1 2 3 4]`` loads
+``python -m dhc_bench.train.compare RUN_OR_AGENT_FOLDER [--drifts warmup wear] [--seeds 0 1 2 3 4]`` loads
 the shipped agent (``agent/`` of a run folder, without unpickling), runs it and the references
-with :func:`eval.rollout.rollout` on ``DHC-Step-v0``, ``DHC-Ramp-v0`` and ``DHC-Triangle-v0``
+with :func:`dhc_bench.eval.rollout.rollout` on ``DHC-Step-v0``, ``DHC-Ramp-v0`` and ``DHC-Triangle-v0``
 under each drift and seed, and prints the IAE [um s] per task and drift (mean over seeds), the
 relative change against PID-B and the normalized score ``100 (J_PID - J) / (J_PID - J_adaptive)``,
-and the same for each task's primary metric (:func:`eval.metrics.primary_metric`) [um].
+and the same for each task's primary metric (:func:`dhc_bench.eval.metrics.primary_metric`) [um].
 The numbers are written to ``compare.json`` beside the agent folder.
 """
 
@@ -27,8 +27,8 @@ PAPER_IDS: tuple[str, ...] = ("DHC-Step-v0", "DHC-Ramp-v0", "DHC-Triangle-v0")
 def _metrics_of(factory: Callable[[Any], Any], env_id: str, drift: str, seed: int) -> tuple[float, float]:
     """(IAE [m s], the task's primary metric [m]) of one episode; nan if it terminated."""
     import dhc_env
-    from eval.metrics import Trajectory, iae, primary_metric, task_metrics
-    from eval.rollout import rollout
+    from dhc_bench.eval.metrics import Trajectory, iae, primary_metric, task_metrics
+    from dhc_bench.eval.rollout import rollout
 
     ep = rollout(factory, env_id, seed=seed, env_kwargs={"drift": drift})
     if ep.terminated:
@@ -65,9 +65,9 @@ def compare(
     import torch
 
     torch.set_num_threads(1)
-    from agents.adaptive import AdaptiveController
-    from agents.loading import load_agent
-    from agents.pid import PIDController
+    from dhc_bench.agents.adaptive import AdaptiveController
+    from dhc_bench.agents.loading import load_agent
+    from dhc_bench.agents.pid import PIDController
 
     p = Path(folder)
     agent_dir = p / "agent" if (p / "agent" / "agent.json").is_file() else p
@@ -100,8 +100,8 @@ def compare(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m train.compare FOLDER``: print the comparison and write ``compare.json``."""
-    ap = argparse.ArgumentParser(prog="python -m train.compare", description=__doc__.splitlines()[0])
+    """``python -m dhc_bench.train.compare FOLDER``: print the comparison and write ``compare.json``."""
+    ap = argparse.ArgumentParser(prog="python -m dhc_bench.train.compare", description=__doc__.splitlines()[0])
     ap.add_argument("folder", help="run folder or agent folder")
     ap.add_argument("--drifts", nargs="+", default=["warmup", "wear"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])

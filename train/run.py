@@ -1,4 +1,4 @@
-"""Training runs of residual agents: ``dhc-bench train`` (also ``python -m train.run``).
+"""Training runs of residual agents: ``dhc-bench train`` (also ``python -m dhc_bench.train.run``).
 
 One run trains one SB3 agent (``--algo``) on the residual task of one base (``--base``) on one
 task (``--task``, by default the randomized ``DHC-Tracking-v0``) under one drift scenario
@@ -15,7 +15,7 @@ task (``--task``, by default the randomized ``DHC-Tracking-v0``) under one drift
 ``model.zip``              SB3's final model (pickled; for resuming training only)
 ``vecnormalize.pkl``       the reward normalizer's statistics (resuming only; not used to act)
 ``agent/``                 the shipped agent: ``agent.json`` + ``policy.safetensors``, loaded with
-                           :func:`agents.loading.load_agent` without unpickling
+                           :func:`dhc_bench.agents.loading.load_agent` without unpickling
 =========================  =====================================================================
 
 Hyperparameters live in ``train/hyperparams/{algo}.yml``, keyed by env ID with a ``default``
@@ -282,7 +282,7 @@ def run_dir_for(cfg: Mapping[str, Any], out: str | Path) -> Path:
 
 # ----- the run -----------------------------------------------------------------------------------
 def _spec(cfg: Mapping[str, Any]) -> Any:
-    from agents.residual import DEFAULT_SCALES, ResidualSpec
+    from dhc_bench.agents.residual import DEFAULT_SCALES, ResidualSpec
 
     r = cfg["residual"]
     scale = DEFAULT_SCALES[cfg["base"]] if r["scale"] is None else r["scale"]
@@ -311,9 +311,9 @@ def _model_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
 
 def _evaluate(model: Any, spec: Any, eval_cfg: Mapping[str, Any]) -> list[dict[str, Any]]:
     """Deterministic episodes of the model as a :class:`ResidualAgent` on the raw eval envs."""
-    from agents.residual import ResidualAgent, make_base
-    from eval.metrics import Trajectory, iae
-    from eval.rollout import rollout
+    from dhc_bench.agents.residual import ResidualAgent, make_base
+    from dhc_bench.eval.metrics import Trajectory, iae
+    from dhc_bench.eval.rollout import rollout
 
     rows = []
     for scen in eval_cfg["scenarios"]:
@@ -420,8 +420,8 @@ def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = Fa
     from stable_baselines3.common.vec_env import VecNormalize
 
     import dhc_env
-    from agents.loading import export_agent
-    from agents.residual import ResidualWrapper, zero_init_residual
+    from dhc_bench.agents.loading import export_agent
+    from dhc_bench.agents.residual import ResidualWrapper, zero_init_residual
 
     cfg = dict(cfg)
     _validate(cfg)
@@ -579,8 +579,8 @@ def run_train(args: argparse.Namespace) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m train.run`` (the same arguments as ``dhc-bench train``)."""
-    parser = argparse.ArgumentParser(prog="python -m train.run", description="Train a residual agent.")
+    """``python -m dhc_bench.train.run`` (the same arguments as ``dhc-bench train``)."""
+    parser = argparse.ArgumentParser(prog="python -m dhc_bench.train.run", description="Train a residual agent.")
     add_train_arguments(parser)
     run_train(parser.parse_args(argv))
     return 0

@@ -8,7 +8,7 @@ default:
   progress_bar: true
   checkpoint_freq: 100000
   residual:
-    scale: null                # null: the base's default (agents.residual.DEFAULT_SCALES: pid 0.05, adaptive 0.005)
+    scale: null                # null: the base's default (dhc_bench.agents.residual.DEFAULT_SCALES: pid 0.05, adaptive 0.005)
     decision_period: 1         # the residual acts every 1 ms step, like the base (2 was ~20 % worse)
     include_base_action: false
   eval:                        # held-out: drift scenarios the training never sees, fixed references

@@ -10,7 +10,7 @@ default:
   progress_bar: true
   checkpoint_freq: 20000
   residual:
-    scale: null                # null: the base's default (agents.residual.DEFAULT_SCALES: pid 0.05)
+    scale: null                # null: the base's default (dhc_bench.agents.residual.DEFAULT_SCALES: pid 0.05)
     decision_period: 2
     include_base_action: false
   eval:

@@ -395,8 +395,8 @@ def bench_integrators(ctx: BenchContext) -> Section:
         One row per option: substep [us], worst error [m] overall and per task, whether it meets
         :data:`ACCURACY_BOUND`, cost [us per 1 ms step] and cost relative to RK4 x 20.
     """
-    from dhc_env.plant import METHODS
     from dhc_bench.eval.radau import pid_policy, simulate_kernel
+    from dhc_env.plant import METHODS
 
     n_steps = 300 if ctx.quick else 2000
     ctrls = ["PID-B"] if ctx.quick else list(CONTROLLERS)

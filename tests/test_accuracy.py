@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import dhc_env  # noqa: F401  (registers the environments)
-from dhc_env import ACTION_SCALE
 from dhc_bench.eval.radau import DEFAULT_ATOL, pid_policy, proportional_policy, simulate_kernel, simulate_reference
+from dhc_env import ACTION_SCALE
 
 #: Largest allowed position error of the default integrator against Radau [m].
 BOUND = 1e-8

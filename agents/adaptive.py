@@ -130,6 +130,8 @@ class AdaptiveController(Controller):
         Add the nonlinear damping term (paper eq. 23). Default True.
     parametrization : {"design", "paper"}
         Estimate ``(sigma2, sigma0, sigma1)`` (default) or the paper's ``(sigma1 + sigma2, sigma0, sigma1)``.
+    model : PlantModel, optional
+        A model supplied on purpose instead of the env's nominal one (recorded in the card).
     **overrides
         Any field of :class:`AdaptiveGains`.
     """
@@ -143,9 +145,10 @@ class AdaptiveController(Controller):
         load_feedforward: bool = True,
         robust: bool = True,
         parametrization: str = "design",
+        model: PlantModel | None = None,
         **overrides: float,
     ) -> None:
-        super().__init__(env)
+        super().__init__(env, model)
         base = gains or AdaptiveGains()
         unknown = sorted(set(overrides) - set(AdaptiveGains.__dataclass_fields__))
         if unknown:
@@ -174,7 +177,6 @@ class AdaptiveController(Controller):
         self.name = (
             "adaptive" if (adapt and init_scale == 0.5) else f"adaptive({'on' if adapt else 'off'},{init_scale:g})"
         )
-        self.last: AdaptiveState | None = None
 
     def _new_state(self) -> AdaptiveState:
         return AdaptiveState(theta=[self.init_scale * t for t in self.theta_nominal])
@@ -239,5 +241,5 @@ class AdaptiveController(Controller):
             "robust": self.robust,
             "parametrization": self.parametrization,
             "observes": ["x", "v", "p", "F_L", "x_ref", "v_ref", "a_ref"],
-            "knows": "nominal hydraulic and LuGre parameters",
+            "knows": self.knowledge,
         }

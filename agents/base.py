@@ -19,9 +19,18 @@ from typing import Any, Protocol, runtime_checkable
 import gymnasium as gym
 import numpy as np
 
-from dhc_env import ACTION_SCALE, OBS_NAMES, OBS_SCALES, CylinderParams, DHCEnv, LuGreParams
+from dhc_env import ACTION_SCALE, OBS_NAMES, OBS_SCALES, DHCEnv, DHCVectorEnv, PlantModel
 
-__all__ = ["Agent", "Controller", "PlantModel", "Signals", "as_obs_batch", "episode_starts", "plant_model"]
+__all__ = [
+    "Agent",
+    "Controller",
+    "PlantModel",
+    "Signals",
+    "actual_model",
+    "as_obs_batch",
+    "episode_starts",
+    "plant_model",
+]
 
 
 @runtime_checkable
@@ -39,30 +48,74 @@ class Agent(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class PlantModel:
-    """What a model-based controller is told: the nominal parameters and the env's constants.
+def plant_model(source: Any) -> PlantModel:
+    """The nominal (catalogue) model a controller built from ``source`` is told.
 
-    :param cylinder: nominal cylinder parameters.
-    :param friction: nominal LuGre parameters (never the drifted ones).
-    :param dt: control period [s].
-    :param action_scale: controller output u at action +1.
+    The nominal-model rule: whatever the source, a controller learns the registered task's
+    catalogue model (``env.unwrapped.nominal``: the preset's cylinder and friction, the version's
+    sensing and delay), never the environment's actual, mismatched or drifted parameters. A
+    designer who deliberately gives a controller more knowledge passes a :class:`PlantModel`
+    explicitly (e.g. :func:`actual_model`), and the controller's card says so.
+
+    Parameters
+    ----------
+    source : gymnasium.Env, gymnasium.vector.VectorEnv, SB3 VecEnv or PlantModel
+        A DHC environment through any wrappers, a DHC vector environment (native, or adapted to
+        Stable-Baselines3), or a model.
+
+    Returns
+    -------
+    PlantModel
+        The nominal model.
+
+    Raises
+    ------
+    TypeError
+        When ``source`` is none of these.
     """
-
-    cylinder: CylinderParams
-    friction: LuGreParams
-    dt: float
-    action_scale: float = ACTION_SCALE
-
-
-def plant_model(source: gym.Env | DHCEnv | PlantModel) -> PlantModel:
-    """The nominal model of an env (through any wrappers), or ``source`` itself if already a model."""
     if isinstance(source, PlantModel):
         return source
-    env = source.unwrapped if isinstance(source, gym.Env) else source
-    if not isinstance(env, DHCEnv):
-        raise TypeError(f"expected a DHC environment or a PlantModel, got {type(env).__name__}")
-    return PlantModel(env.cylinder, env.friction, env.dt)
+    env = _dhc_env_of(source)
+    return env.nominal
+
+
+def actual_model(source: Any) -> PlantModel:
+    """The environment's actual plant before drift: more than the nominal rule allows, on purpose.
+
+    For a designer who deliberately tells a controller the true (mismatched) cylinder, friction,
+    sensing and delay: pass the result as the controller's ``model=`` argument; its card then
+    records ``"knows": "designer-supplied model"``.
+
+    Parameters
+    ----------
+    source : gymnasium.Env, gymnasium.vector.VectorEnv or SB3 VecEnv
+        A DHC environment.
+
+    Returns
+    -------
+    PlantModel
+        The environment's own parameters (drift excluded: nothing knows the drift).
+    """
+    env = _dhc_env_of(source)
+    return PlantModel(env.cylinder, env.friction, env.dt, ACTION_SCALE, env.sensing, env.delay[1])
+
+
+def _dhc_env_of(source: Any) -> Any:
+    """The :class:`~dhc_env.DHCEnv` or :class:`~dhc_env.DHCVectorEnv` under ``source``'s wrappers."""
+    env = source
+    for _ in range(32):  # SB3 VecEnv wrappers (.venv), the SB3 adapter (.venv), Gymnasium wrappers (.unwrapped)
+        if isinstance(env, (DHCEnv, DHCVectorEnv)):
+            return env
+        if isinstance(env, (gym.Env, gym.vector.VectorEnv)) and env.unwrapped is not env:
+            env = env.unwrapped
+        elif hasattr(env, "venv"):
+            env = env.venv
+        else:
+            break
+    raise TypeError(
+        f"expected a DHC environment (through wrappers), a DHC vector environment or a PlantModel, "
+        f"got {type(source).__name__}"
+    )
 
 
 @dataclass
@@ -115,14 +168,25 @@ class Controller:
     :meth:`_control` (the controller output u for one row). Actions are ``u / action_scale``,
     clipped to [-1, 1]; :attr:`saturated_steps` counts the calls where clipping was needed.
 
-    :param env: the environment (through any wrappers) or a :class:`PlantModel`.
+    Parameters
+    ----------
+    env : gymnasium.Env, vector env or PlantModel
+        The environment (through any wrappers), a vector environment, or a model; the controller
+        is told its nominal model (:func:`plant_model`).
+    model : PlantModel, optional
+        A model the designer supplies on purpose instead (e.g. :func:`actual_model`); recorded in
+        :attr:`knowledge`.
     """
 
     #: Name used in results and the leaderboard.
     name: str = "controller"
 
-    def __init__(self, env: gym.Env | PlantModel) -> None:
-        self.model = plant_model(env)
+    def __init__(self, env: Any, model: PlantModel | None = None) -> None:
+        if model is not None and not isinstance(model, PlantModel):
+            raise TypeError(f"model must be a PlantModel or None, got {type(model).__name__}")
+        self.model = plant_model(env) if model is None else model
+        #: What the controller was told: the catalogue, or a model its designer supplied.
+        self.knowledge = "nominal (catalogue) model" if model is None else "designer-supplied model"
         self._states: list[Any] = []
         self.saturated_steps = 0
 
@@ -145,25 +209,28 @@ class Controller:
     ) -> tuple[np.ndarray, Any]:
         """Action for one observation ``(8,)`` or a batch ``(n, 8)``; SB3's signature.
 
-        :param observation: observation(s) of a DHC env.
-        :param state: unused (the internal state lives in the controller); returned as ``None``.
-        :param episode_start: per-row flags; a true flag resets that row's internal state.
-        :param deterministic: unused (the controllers are deterministic).
-        :return: ``(action, None)``, action of shape ``(1,)`` or ``(n, 1)``, float32.
+        Parameters
+        ----------
+        observation : numpy.ndarray
+            Observation(s) of a DHC env.
+        state : Any
+            Unused (the internal state lives in the controller); returned as ``None``.
+        episode_start : numpy.ndarray or bool, optional
+            Per-row flags; a true flag resets that row's internal state.
+        deterministic : bool
+            Unused (the controllers are deterministic).
+
+        Returns
+        -------
+        tuple
+            ``(action, None)``, action of shape ``(1,)`` or ``(n, 1)``, float32.
         """
-        obs = np.asarray(observation)
-        single = obs.ndim == 1
-        rows = obs.reshape(1, -1) if single else obs
-        if rows.ndim != 2 or rows.shape[1] != len(OBS_NAMES):
-            raise ValueError(
-                f"observation must have shape ({len(OBS_NAMES)},) or (n, {len(OBS_NAMES)}), got {obs.shape}"
-            )
+        rows, single = as_obs_batch(observation)
         n = rows.shape[0]
         if len(self._states) != n:
             self._states = [self._new_state() for _ in range(n)]
         if episode_start is not None:
-            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))
-            for i in np.flatnonzero(starts):
+            for i in np.flatnonzero(episode_starts(episode_start, n)):
                 self._states[i] = self._new_state()
         out = np.empty((n, 1), dtype=np.float32)
         scale = self.model.action_scale

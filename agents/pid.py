@@ -57,6 +57,9 @@ class PIDController(Controller):
         Named gains: PID-B (default, Ms <= 1.4) or PID-A (Ms <= 1.2).
     Kp, Ki, Kd : float, optional
         Override the tuning's gains [u/m, u/(m s), u s/m].
+    model : PlantModel, optional
+        A model supplied on purpose instead of the env's nominal one (the PID uses only ``k3``,
+        ``dt`` and the action scale).
     """
 
     def __init__(
@@ -66,8 +69,9 @@ class PIDController(Controller):
         Kp: float | None = None,
         Ki: float | None = None,
         Kd: float | None = None,
+        model: PlantModel | None = None,
     ) -> None:
-        super().__init__(env)
+        super().__init__(env, model)
         if tuning not in TUNINGS:
             raise ValueError(f"unknown PID tuning {tuning!r}; allowed: {sorted(TUNINGS)}")
         g = TUNINGS[tuning]
@@ -97,4 +101,9 @@ class PIDController(Controller):
 
     def describe(self) -> dict[str, Any]:
         """Gains and knowledge, for results and the leaderboard."""
-        return {"name": self.name, "gains": vars(self.gains), "observes": ["x", "v", "x_ref", "v_ref"]}
+        return {
+            "name": self.name,
+            "gains": vars(self.gains),
+            "observes": ["x", "v", "x_ref", "v_ref"],
+            "knows": self.knowledge,
+        }

@@ -9,6 +9,9 @@ ID                        task
 ``DHC-Ramp-v0``           5e-5 m/s low-speed ramp (paper Fig. 5)
 ``DHC-Triangle-v0``       +-10 um triangle, period 0.8 s (paper Fig. 6)
 ``DHC-Tracking-v0``       randomized steps, ramps, triangles, sines and loads
+``DHC-Step-v1`` ...       the same four tasks on the v1 plant: realistic sensors, one period
+                          of actuation delay (``DHC-Ramp-v1``, ``DHC-Triangle-v1``,
+                          ``DHC-Tracking-v1``)
 ========================  ============================================================
 
 ``gymnasium.make("dhc_env:DHC-Step-v0")`` works without importing the package first.
@@ -22,9 +25,10 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from .core import PlantModel
 from .drift import SCENARIOS, DriftSpec, Profile, make_drift
 from .env import ACTION_SCALE, OBS_NAMES, OBS_SCALES, OBS_UNITS, DHCEnv
-from .params import FRICTION_FIELDS, CylinderParams, LuGreParams, paper_preset
+from .params import FRICTION_FIELDS, SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, paper_preset
 from .vector import DHCVectorEnv
 
 __all__ = [
@@ -34,29 +38,33 @@ __all__ = [
     "OBS_NAMES",
     "OBS_SCALES",
     "OBS_UNITS",
+    "PAPER_IDS",
     "SCENARIOS",
+    "SENSING_PROFILES",
+    "V1_IDS",
     "CylinderParams",
     "DHCEnv",
     "DHCVectorEnv",
     "DriftSpec",
     "LuGreParams",
+    "PlantModel",
     "Profile",
+    "SensingParams",
     "make_drift",
     "paper_preset",
 ]
 
 __version__ = "0.1.0"
 
-#: Registered IDs and their task names.
-ENV_IDS: dict[str, str] = {
-    "DHC-Step-v0": "step",
-    "DHC-Ramp-v0": "ramp",
-    "DHC-Triangle-v0": "triangle",
-    "DHC-Tracking-v0": "tracking",
-}
+_TASK_NAMES = {"Step": "step", "Ramp": "ramp", "Triangle": "triangle", "Tracking": "tracking"}
 
-#: The three tasks of the paper (the tracking task is for training).
+#: Registered IDs and their task names: the v0 (ideal, the paper's) and v1 (realistic) plants.
+ENV_IDS: dict[str, str] = {f"DHC-{name}-v{ver}": task for ver in (0, 1) for name, task in _TASK_NAMES.items()}
+
+#: The three tasks of the paper on the v0 plant (the tracking task is for training).
 PAPER_IDS: tuple[str, ...] = ("DHC-Step-v0", "DHC-Ramp-v0", "DHC-Triangle-v0")
+#: The same three tasks on the v1 plant.
+V1_IDS: tuple[str, ...] = ("DHC-Step-v1", "DHC-Ramp-v1", "DHC-Triangle-v1")
 
 for _id, _task in ENV_IDS.items():
     if _id not in registry:
@@ -64,6 +72,6 @@ for _id, _task in ENV_IDS.items():
             id=_id,
             entry_point="dhc_env.env:DHCEnv",
             vector_entry_point="dhc_env.vector:DHCVectorEnv",
-            kwargs={"task": _task},
+            kwargs={"task": _task, "version": int(_id[-1])},
             max_episode_steps=2000,
         )

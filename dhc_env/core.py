@@ -2,29 +2,37 @@
 
 This module has no Gymnasium import. :class:`EnvConfig` resolves and validates the environment's
 keyword arguments; :class:`Batch` holds the arrays of ``N`` episodes (states, packed parameters,
-reference and drift tables, step counters, observations, an info buffer) and advances them with one
-numba call per control step. :class:`~dhc_env.env.DHCEnv` is a batch of one,
-:class:`~dhc_env.vector.DHCVectorEnv` a batch of ``N``; both only validate actions and build
-Gymnasium's return values from the arrays.
+reference and drift tables, step counters, sensor and actuator states, observations, an info
+buffer) and advances them with one numba call per control step. :class:`~dhc_env.env.DHCEnv` is a
+batch of one, :class:`~dhc_env.vector.DHCVectorEnv` a batch of ``N``; both only validate actions
+and build Gymnasium's return values from the arrays.
 
 One control step of a row, in one compiled pass (:func:`_step_rows`):
 
-1. friction parameters of period ``k`` from the row's drift table (held after its end);
-2. ``u = ACTION_SCALE * a``, load ``F_L`` of period ``k``; the plant integrated over ``dt``
+1. parameters of period ``k`` from the row's drift table (held after its end): friction,
+   hydraulics (then ``kq`` and ``Kce`` are recomputed from ``ps``, ``kc``, ``ctp``) and sensing;
+2. the actuation delay: the action enters the row's queue and the one given ``delay`` periods
+   earlier leaves it (zeros fill the queue at a reset);
+3. ``u = ACTION_SCALE * a``, load ``F_L`` of period ``k``; the plant integrated over ``dt``
    (:func:`dhc_env.plant.integrate_rows`, rows side by side);
-3. ``k += 1``; termination: non-finite state, then ``|x| > x_limit``, then ``|p| > ps``;
-4. observation (SI signals over :data:`OBS_SCALES`, float32; the previous one when the state is
-   not finite or the observation would overflow), reward, and the info values of the step.
+4. ``k += 1``; termination: non-finite state, the integration limit, then ``|x| > x_limit``, then
+   ``|p| > ps``;
+5. the sensors (:class:`~dhc_env.params.SensingParams`; their noise from a counter-based
+   generator keyed by a seed each row draws from its ``np_random`` at reset), the observation
+   (SI signals over :data:`OBS_SCALES`, float32; the previous one when the state is not finite or
+   the observation would overflow), reward, and the info values of the step.
 
-With sensor noise the pass stops after 3; the caller draws the noise from the row's generator
-(only for rows whose state is finite, as the single env always did) and :func:`_observe_rows`
-finishes. A reset draws, from the row's generator and in this order: the reference table, the
-drift table, the initial position (``random_init``), the observation noise.
+The v0 option ``sensor_noise`` (Gaussian noise on the exact signals) stops the pass after 4; the
+caller draws that noise from the row's generator (only for rows whose state is finite, as the
+single env always did) and :func:`_observe_rows` finishes. A reset draws, from the row's generator
+and in this order: the reference table, the drift table, the initial position (``random_init``),
+the v0 observation noise, the sensor seed (non-ideal sensing), the delay (when it is a range).
 
 Info buffer layout: ``buf[j, i]`` is value ``j`` of row ``i``, ``j`` in :data:`INFO_COLUMNS`
 (``t, x, v, p, z, F_f, u, x_ref, v_ref, F_L``, then the friction parameters in
-:data:`~dhc_env.params.FRICTION_FIELDS` order), then the reward, the termination code, the clipped
-action, the applied load and three noise draws.
+:data:`~dhc_env.params.FRICTION_FIELDS` order, then the hydraulic ones in
+:data:`~dhc_env.drift.HYDRAULIC_FIELDS` order), then the reward, the termination code, the
+clipped action, the applied load and three noise draws.
 """
 
 from __future__ import annotations
@@ -40,13 +48,30 @@ import numba as nb
 import numpy as np
 
 from . import plant as _plant
-from .drift import DriftSpec, make_drift
-from .params import FRICTION_FIELDS, CylinderParams, LuGreParams, paper_preset
+from .drift import HYDRAULIC_FIELDS, SENSING_DRIFT_FIELDS, DriftSpec, make_drift
+from .params import FRICTION_FIELDS, SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, paper_preset
 from .plant import (
+    I_CDW,
+    I_CTP,
     I_FC,
+    I_FN,
+    I_FO,
+    I_KC,
+    I_KCE,
+    I_KQ,
+    I_OA,
+    I_OB,
+    I_PN,
+    I_PQ,
+    I_PS,
+    I_RHO,
+    I_XN,
+    I_XQ,
     LANES,
     METHODS,
+    PARAM_COLUMNS,
     _integrate_one,
+    friction_at,
     friction_force,
     integrate_rows,
     pack_params,
@@ -57,6 +82,8 @@ from .references import TASKS, Reference
 __all__ = [
     "ACTION_SCALE",
     "INFO_COLUMNS",
+    "MAX_DELAY",
+    "MAX_TABLE_ROWS",
     "OBS_NAMES",
     "OBS_SCALES",
     "OBS_UNITS",
@@ -64,8 +91,10 @@ __all__ = [
     "REWARD_ERROR_SCALE",
     "TERMINATION_PENALTY",
     "TERMINATION_REASONS",
+    "VERSIONS",
     "Batch",
     "EnvConfig",
+    "PlantModel",
 ]
 
 #: Controller output u at action +1 [u]. One action unit is a mechanical command of
@@ -85,45 +114,122 @@ REWARD_ACTION_WEIGHT = 1e-3
 TERMINATION_PENALTY = 1e4
 
 #: ``info["termination_reason"]`` by termination code (0: the episode goes on).
-TERMINATION_REASONS: tuple[str, ...] = ("", "non_finite", "position_limit", "pressure_limit")
+TERMINATION_REASONS: tuple[str, ...] = ("", "non_finite", "position_limit", "pressure_limit", "integration_limit")
 
 #: Scalar info keys, in the order of the info dict and of the rows of the info buffer.
 INFO_SCALARS: tuple[str, ...] = ("t", "x", "v", "p", "z", "F_f", "u", "x_ref", "v_ref", "F_L")
-#: Rows of the info buffer that are reported: the scalars, then ``info["friction"]``.
-INFO_COLUMNS: tuple[str, ...] = INFO_SCALARS + FRICTION_FIELDS
+#: Rows of the info buffer that are reported: the scalars, ``info["friction"]``, ``info["hydraulics"]``.
+INFO_COLUMNS: tuple[str, ...] = INFO_SCALARS + FRICTION_FIELDS + HYDRAULIC_FIELDS
+
+#: Longest actuation delay [control periods].
+MAX_DELAY = 50
+#: Most rows of a reference or drift table (``duration / dt + 1``): 200 s at 1 kHz.
+MAX_TABLE_ROWS = 200_001
+
+#: What each plant version is by default: its sensing profile and actuation delay [periods].
+VERSIONS: dict[int, tuple[str, int]] = {0: ("ideal", 0), 1: ("realistic", 1)}
 
 # rows of the info buffer (module constants: literals for numba)
 B_T, B_X, B_V, B_P, B_Z, B_FF, B_U, B_XREF, B_VREF, B_FL = range(10)
 B_FRIC = 10  # .. 15
-B_REWARD = 16
-B_REASON = 17
-B_ACTION = 18
-B_LOAD = 19
-B_NOISE = 20  # .. 22
-NBUF = 23
+B_HYD = 16  # .. 20: beta, kc, ctp, ps, m
+B_REWARD = 21
+B_REASON = 22
+B_ACTION = 23
+B_LOAD = 24
+B_NOISE = 25  # .. 27
+NBUF = 28
 
 # entries of the config array
 C_DT, C_NSUB, C_METHOD, C_XLIM, C_PS, C_DRIFT, C_NOISE = range(7)
-C_STD = 7  # .. 9: noise standard deviations of x, v, p
-NCFG = 10
+C_STD = 7  # .. 9: v0 noise standard deviations of x, v, p
+C_SENSE = 10  # sensors modelled (non-ideal sensing)
+C_HYDRIFT = 11  # hydraulic fields drift: recompute kq and Kce
+NCFG = 12
 
-_R_NON_FINITE, _R_POSITION, _R_PRESSURE = 1, 2, 3
+_R_NON_FINITE, _R_POSITION, _R_PRESSURE, _R_INTEGRATION = 1, 2, 3, 4
 _NFRIC = len(FRICTION_FIELDS)
+_HYD_COLS = (_plant.I_BETA, I_KC, I_CTP, I_PS, _plant.I_M)
+_H0, _H1, _H2, _H3, _H4 = _HYD_COLS
 _OBS_SCALES = tuple(float(s) for s in OBS_SCALES)
-_S0, _S1, _S2, _S3, _S4, _S5, _S6, _S7 = _OBS_SCALES
+_OS0, _OS1, _OS2, _OS3, _OS4, _OS5, _OS6, _OS7 = _OBS_SCALES
+_GAMMA = np.uint64(0x9E3779B97F4A7C15)  # splitmix64's increment
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+# ----------------------------------------------------------------------------------------------
+# what controllers are told
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlantModel:
+    """The nominal (catalogue) model of a registered task: what a model-based controller is told.
+
+    A controller built from an environment is told this model, never the environment's actual,
+    mismatched or drifted parameters (see :attr:`EnvConfig.nominal`).
+
+    Parameters
+    ----------
+    cylinder : CylinderParams
+        Nominal cylinder parameters.
+    friction : LuGreParams
+        Nominal LuGre parameters.
+    dt : float
+        Control period [s].
+    action_scale : float
+        Controller output u at action +1 [u].
+    sensing : SensingParams
+        The sensors of the catalogue (their specifications, as a data sheet gives them).
+    delay : int
+        Nominal actuation delay [control periods].
+    """
+
+    cylinder: CylinderParams
+    friction: LuGreParams
+    dt: float
+    action_scale: float = ACTION_SCALE
+    sensing: SensingParams = SENSING_PROFILES["ideal"]
+    delay: int = 0
 
 
 # ----------------------------------------------------------------------------------------------
 # configuration
 # ----------------------------------------------------------------------------------------------
-def _coerce(kind: type, value: Any, name: str) -> Any:
+def _coerce(kind: type, value: Any, name: str, base: Any = None) -> Any:
+    """``value`` as a ``kind`` dataclass: itself, ``base`` (or the default) with a dict's fields changed."""
     if value is None:
-        return kind()
+        return kind() if base is None else base
     if isinstance(value, kind):
         return value
     if isinstance(value, Mapping):
-        return kind().replace(**dict(value))
+        bad = [k for k in value if not isinstance(k, str)]
+        if bad:
+            raise ValueError(f"{name}: field names must be strings, got {bad[0]!r}")
+        return (kind() if base is None else base).replace(**dict(value))
     raise ValueError(f"{name} must be a {kind.__name__}, a dict of its fields or None, got {type(value).__name__}")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+def _is_real(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _delay_range(delay: Any) -> tuple[int, int]:
+    """``delay=`` as ``(low, high)`` periods: an integer, or a pair drawn uniformly at each reset."""
+    if _is_int(delay):
+        lo = hi = int(delay)
+    elif isinstance(delay, (tuple, list)) and len(delay) == 2 and all(_is_int(d) for d in delay):
+        lo, hi = int(delay[0]), int(delay[1])
+    else:
+        raise ValueError(
+            f"delay must be an integer in [0, {MAX_DELAY}] control periods or a (low, high) pair, got {delay!r}"
+        )
+    if not 0 <= lo <= hi <= MAX_DELAY:
+        raise ValueError(f"delay must lie in [0, {MAX_DELAY}] control periods with low <= high, got {delay!r}")
+    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -133,17 +239,38 @@ class EnvConfig:
     Build it with :meth:`create` from the keyword arguments documented in
     :class:`~dhc_env.env.DHCEnv`.
 
-    :param task_name: task name, or the class name of a custom reference.
-    :param reference: the reference generator.
-    :param cylinder: cylinder parameters.
-    :param friction: nominal friction parameters (what controllers are told).
-    :param drift: the drift specification.
-    :param noise: sensor-noise standard deviations of ``(x, v, p)`` [m, m/s, Pa].
-    :param integrator: integrator name, a key of :data:`~dhc_env.plant.METHODS`.
-    :param substeps: integration steps per control period.
-    :param dt: control period [s].
-    :param duration: episode length over which references and drift are tabulated [s].
-    :param random_init: whether the initial position is drawn.
+    Parameters
+    ----------
+    task_name : str
+        Task name, or the class name of a custom reference.
+    reference : Reference
+        The reference generator.
+    cylinder : CylinderParams
+        Cylinder parameters of the plant.
+    friction : LuGreParams
+        Friction parameters of the plant, before drift.
+    drift : DriftSpec
+        The drift specification.
+    noise : tuple of float
+        v0 sensor-noise standard deviations of ``(x, v, p)`` [m, m/s, Pa].
+    integrator : str
+        Integrator name, a key of :data:`~dhc_env.plant.METHODS`.
+    substeps : int
+        Integration steps per control period.
+    dt : float
+        Control period [s].
+    duration : float
+        Episode length over which references and drift are tabulated [s].
+    random_init : bool
+        Whether the initial position is drawn.
+    sensing : SensingParams
+        The plant's sensors.
+    delay : tuple of int
+        Actuation delay range ``(low, high)`` [control periods]; equal ends for a fixed delay.
+    version : int
+        The plant version whose catalogue is the nominal model (:data:`VERSIONS`).
+    nominal : PlantModel
+        What controllers are told: the catalogue of the preset and version, whatever the plant is.
     """
 
     task_name: str
@@ -157,6 +284,10 @@ class EnvConfig:
     dt: float
     duration: float
     random_init: bool
+    sensing: SensingParams
+    delay: tuple[int, int]
+    version: int
+    nominal: PlantModel
 
     @classmethod
     def create(
@@ -173,10 +304,16 @@ class EnvConfig:
         dt: float = 1e-3,
         duration: float = 2.0,
         random_init: bool = False,
+        sensing: str | SensingParams | Mapping[str, Any] | None = None,
+        delay: int | tuple[int, int] | None = None,
+        version: int = 0,
     ) -> EnvConfig:
         """Resolve and validate the environment's keyword arguments (see :class:`~dhc_env.env.DHCEnv`).
 
-        :raises ValueError: naming the offending argument.
+        Raises
+        ------
+        ValueError
+            Naming the offending argument and its allowed range.
         """
         if isinstance(task, str):
             if task not in TASKS:
@@ -186,35 +323,55 @@ class EnvConfig:
             task_name, reference = type(task).__name__, task
         else:
             raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {task!r}")
-        if preset not in ("default", "paper"):
+        if not (_is_int(version) and int(version) in VERSIONS):
+            raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {version!r}")
+        version = int(version)
+        if not isinstance(preset, str) or preset not in ("default", "paper"):
             raise ValueError(f"preset must be 'default' or 'paper', got {preset!r}")
         base_cyl, base_fric = paper_preset() if preset == "paper" else (CylinderParams(), LuGreParams())
-        cyl = base_cyl if cylinder is None else _coerce(CylinderParams, cylinder, "cylinder")
+        cyl = _coerce(CylinderParams, cylinder, "cylinder", base_cyl)
         if steps_per_rev is not None:
             cyl = cyl.replace(steps_per_rev=steps_per_rev)
-        fric = (
-            base_fric
-            if friction is None
-            else (
-                base_fric.replace(**dict(friction))
-                if isinstance(friction, Mapping)
-                else _coerce(LuGreParams, friction, "friction")
-            )
-        )
-        if integrator not in METHODS:
+        fric = _coerce(LuGreParams, friction, "friction", base_fric)
+        if not isinstance(integrator, str) or integrator not in METHODS:
             raise ValueError(f"unknown integrator {integrator!r}; allowed: {sorted(METHODS)}")
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= 100000:
-            raise ValueError(f"substeps must be an integer in [1, 100000], got {substeps!r}")
-        if not (isinstance(dt, (int, float)) and 0 < dt <= 0.1):
-            raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
-        if not (isinstance(duration, (int, float)) and duration >= dt):
-            raise ValueError(f"duration must be >= dt = {dt} s, got {duration!r}")
+        if not _is_int(substeps) or not 1 <= substeps <= 1000:
+            raise ValueError(f"substeps must be an integer in [1, 1000], got {substeps!r}")
+        if not (_is_real(dt) and 1e-5 <= dt <= 0.1):
+            raise ValueError(f"dt must be in [1e-05, 0.1] s, got {dt!r}")
+        if not (_is_real(duration) and dt <= duration and round(duration / dt) + 1 <= MAX_TABLE_ROWS):
+            raise ValueError(
+                f"duration must be in [dt, {(MAX_TABLE_ROWS - 1) * dt:g}] s (at most {MAX_TABLE_ROWS - 1} "
+                f"control periods), got {duration!r}"
+            )
+        if sensor_noise is not None and not isinstance(sensor_noise, Mapping):
+            raise ValueError(f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {sensor_noise!r}")
         noise = dict(sensor_noise or {})
+        limits = {"x": 1e-3, "v": 1.0, "p": 1e7}
         for k, std in noise.items():
-            if k not in ("x", "v", "p"):
+            if k not in limits:
                 raise ValueError(f"unknown sensor_noise channel {k!r}; allowed: ['p', 'v', 'x']")
-            if not (isinstance(std, (int, float)) and np.isfinite(std) and std >= 0):
-                raise ValueError(f"sensor_noise[{k!r}] must be a finite standard deviation >= 0, got {std!r}")
+            if not (_is_real(std) and math.isfinite(std) and 0 <= std <= limits[k]):
+                raise ValueError(
+                    f"sensor_noise[{k!r}] must be a finite standard deviation in [0, {limits[k]:g}], got {std!r}"
+                )
+        default_sensing, default_delay = VERSIONS[version]
+        if isinstance(sensing, str):
+            if sensing not in SENSING_PROFILES:
+                raise ValueError(f"unknown sensing profile {sensing!r}; allowed: {sorted(SENSING_PROFILES)}")
+            sens = SENSING_PROFILES[sensing]
+        else:
+            sens = _coerce(SensingParams, sensing, "sensing", SENSING_PROFILES[default_sensing])
+        sens.observer_gains(float(dt))  # refuses an unstable observer
+        if noise and not sens.is_ideal:
+            raise ValueError(
+                "sensor_noise is the v0 option for ideal sensing; with sensing models set their noise fields instead, "
+                "e.g. sensing={'x_noise': 5e-8, 'p_noise': 1e4}"
+            )
+        delays = _delay_range(default_delay if delay is None else delay)
+        nominal = PlantModel(
+            base_cyl, base_fric, float(dt), ACTION_SCALE, SENSING_PROFILES[default_sensing], default_delay
+        )
         return cls(
             task_name=task_name,
             reference=reference,
@@ -227,6 +384,10 @@ class EnvConfig:
             dt=float(dt),
             duration=float(duration),
             random_init=bool(random_init),
+            sensing=sens,
+            delay=delays,
+            version=version,
+            nominal=nominal,
         )
 
     @property
@@ -236,34 +397,57 @@ class EnvConfig:
 
     @property
     def has_noise(self) -> bool:
-        """Whether observations carry sensor noise (and draw from the generator)."""
+        """Whether observations carry the v0 sensor noise (drawn by the caller from the generator)."""
         return any(s != 0.0 for s in self.noise)
+
+    @property
+    def models_sensors(self) -> bool:
+        """Whether the sensor models run (non-ideal sensing, or a drift of a sensing field)."""
+        return not self.sensing.is_ideal or any(k in SENSING_DRIFT_FIELDS for k in self.drift.columns)
+
+    def drift_nominal(self) -> dict[str, float]:
+        """The plant's values of every field a drift may name (before drift) [SI]."""
+        return {**self.friction.to_dict(), **self.cylinder.to_dict(), **self.sensing.to_dict()}
 
 
 # ----------------------------------------------------------------------------------------------
 # compiled step
 # ----------------------------------------------------------------------------------------------
 @nb.njit(cache=True, inline="always")
-def _begin_row(i, state, prm, ref, drift, kk, buf, cfg):
-    """Friction row, controller output and load of period ``k`` of row ``i`` (before integration)."""
+def _begin_row(i, prm, ref, drift, dcols, kk, buf, cfg, queue, dly):
+    """Parameters, delayed controller output and load of period ``k`` of row ``i`` (before integration)."""
     k = kk[i]
     if cfg[C_DRIFT] != 0.0:
         di = i if drift.shape[0] > 1 else 0
         kd = min(k, drift.shape[1] - 1)
-        for j in range(_NFRIC):
-            prm[i, I_FC + j] = drift[di, kd, j]
-    buf[B_U, i] = ACTION_SCALE * buf[B_ACTION, i]
+        for j in range(dcols.shape[0]):
+            prm[i, dcols[j]] = drift[di, kd, j]
+        if cfg[C_HYDRIFT] != 0.0:
+            prm[i, I_KQ] = prm[i, I_CDW] * math.sqrt(prm[i, I_PS] / prm[i, I_RHO])
+            prm[i, I_KCE] = prm[i, I_KC] + prm[i, I_CTP]
+    a = buf[B_ACTION, i]
+    d = dly[i]
+    if d > 0:  # the queue holds the last d actions, newest first
+        applied = queue[i, d - 1]
+        for j in range(d - 1, 0, -1):
+            queue[i, j] = queue[i, j - 1]
+        queue[i, 0] = a
+        a = applied
+    buf[B_U, i] = ACTION_SCALE * a
     buf[B_LOAD, i] = ref[i if ref.shape[0] > 1 else 0, k, 3]
 
 
 @nb.njit(cache=True, inline="always")
-def _end_row(i, state, kk, buf, cfg):
+def _end_row(i, state, prm, kk, buf, cfg):
     """``k += 1`` and the termination code of row ``i`` after integration."""
     kk[i] += 1
     x, v, p, z = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
     reason = 0
     if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(p) and math.isfinite(z)):
         reason = _R_NON_FINITE
+    elif math.isnan(buf[B_FF, i]):  # the integrator stopped (dhc_env.plant.MAX_SPLIT)
+        reason = _R_INTEGRATION
+        buf[B_FF, i] = friction_at(v, z, prm[i])
     elif abs(x) > cfg[C_XLIM]:
         reason = _R_POSITION
     elif abs(p) > cfg[C_PS]:
@@ -272,7 +456,63 @@ def _end_row(i, state, kk, buf, cfg):
 
 
 @nb.njit(cache=True, inline="always")
-def _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg):
+def _mix64(z):
+    """splitmix64's output function: a bijective avalanche of a 64-bit word."""
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@nb.njit(cache=True, inline="always")
+def _normals(seed, counter):
+    """Two independent standard normal draws number ``counter`` of the stream ``seed`` (Box-Muller).
+
+    The words are splitmix64's outputs ``mix(seed + j gamma)`` for ``j = 2 counter + 1, 2 counter + 2``:
+    a counter-based generator, so that a row's noise depends only on its seed and step.
+    """
+    j = np.uint64(2) * np.uint64(counter)
+    w1 = _mix64(seed + (j + np.uint64(1)) * _GAMMA)
+    w2 = _mix64(seed + (j + np.uint64(2)) * _GAMMA)
+    u1 = (float(w1 >> np.uint64(11)) + 1.0) * 1.1102230246251565e-16  # (0, 1]
+    u2 = float(w2 >> np.uint64(11)) * 1.1102230246251565e-16  # [0, 1)
+    r = math.sqrt(-2.0 * math.log(u1))
+    return r * math.cos(2.0 * math.pi * u2), r * math.sin(2.0 * math.pi * u2)
+
+
+@nb.njit(cache=True, inline="always")
+def _quantize(value, q):
+    """``q round(value / q)``, or ``value`` when ``q = 0``."""
+    if q > 0.0:
+        return q * math.floor(value / q + 0.5)
+    return value
+
+
+@nb.njit(cache=True, inline="always")
+def _sense(i, k, x, v, p, load, prm, sens, seeds, dt):
+    """Measured ``(x, v, p, F_L)`` of row ``i`` at step ``k`` (:class:`~dhc_env.params.SensingParams`)."""
+    nx, npr = _normals(seeds[i], 2 * k)
+    nf, _ = _normals(seeds[i], 2 * k + 1)
+    mx = _quantize(x + prm[i, I_XN] * nx, prm[i, I_XQ])
+    alpha = prm[i, I_OA]
+    if alpha > 0.0:  # the drive's tracking observer on the encoder reading
+        if k == 0:
+            sens[i, 0] = mx
+            sens[i, 1] = 0.0
+        else:
+            xp = sens[i, 0] + sens[i, 1] * dt
+            r = mx - xp
+            sens[i, 0] = xp + alpha * r
+            sens[i, 1] = sens[i, 1] + prm[i, I_OB] * r
+        mv = sens[i, 1]
+    else:
+        mv = v
+    mp = _quantize(p + prm[i, I_PN] * npr, prm[i, I_PQ])
+    mf = load + prm[i, I_FO] + prm[i, I_FN] * nf
+    return mx, mv, mp, mf
+
+
+@nb.njit(cache=True, inline="always")
+def _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seeds):
     """Observation, reward and info values of row ``i`` at its step ``k`` (termination code in buf)."""
     k = kk[i]
     ri = i if ref.shape[0] > 1 else 0
@@ -283,19 +523,21 @@ def _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg):
         for j in range(8):
             obs[i, j] = last_obs[i, j]
     else:
-        mx, mv, mp = x, v, p
+        mx, mv, mp, mf = x, v, p, r3
         if cfg[C_NOISE] != 0.0:
             mx = x + cfg[C_STD] * buf[B_NOISE, i]
             mv = v + cfg[C_STD + 1] * buf[B_NOISE + 1, i]
             mp = p + cfg[C_STD + 2] * buf[B_NOISE + 2, i]
-        obs[i, 0] = (r0 - mx) / _S0
-        obs[i, 1] = r0 / _S1
-        obs[i, 2] = r1 / _S2
-        obs[i, 3] = r2 / _S3
-        obs[i, 4] = mx / _S4
-        obs[i, 5] = mv / _S5
-        obs[i, 6] = mp / _S6
-        obs[i, 7] = r3 / _S7
+        if cfg[C_SENSE] != 0.0:
+            mx, mv, mp, mf = _sense(i, k, x, v, p, r3, prm, sens, seeds, cfg[C_DT])
+        obs[i, 0] = (r0 - mx) / _OS0
+        obs[i, 1] = r0 / _OS1
+        obs[i, 2] = r1 / _OS2
+        obs[i, 3] = r2 / _OS3
+        obs[i, 4] = mx / _OS4
+        obs[i, 5] = mv / _OS5
+        obs[i, 6] = mp / _OS6
+        obs[i, 7] = mf / _OS7
         if reason != 0:  # a diverged state overflows float32: keep the observation finite
             finite = True
             for j in range(8):
@@ -316,10 +558,32 @@ def _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg):
     buf[B_XREF, i], buf[B_VREF, i], buf[B_FL, i] = r0, r1, r3
     for j in range(_NFRIC):
         buf[B_FRIC + j, i] = prm[i, I_FC + j]
+    buf[B_HYD, i], buf[B_HYD + 1, i], buf[B_HYD + 2, i] = prm[i, _H0], prm[i, _H1], prm[i, _H2]
+    buf[B_HYD + 3, i], buf[B_HYD + 4, i] = prm[i, _H3], prm[i, _H4]
 
 
 @nb.njit(cache=True, nogil=True)
-def _step_rows(actions, active, state, prm, ref, drift, kk, buf, obs, last_obs, cfg, observe, r0, r1):
+def _step_rows(
+    actions,
+    active,
+    state,
+    prm,
+    ref,
+    drift,
+    dcols,
+    kk,
+    buf,
+    obs,
+    last_obs,
+    cfg,
+    sens,
+    seeds,
+    queue,
+    dly,
+    observe,
+    r0,
+    r1,
+):
     """Step the active rows of ``[r0, r1)`` with clipped actions ``actions``; see the module docstring.
 
     Rows go through the plant in blocks of up to :data:`~dhc_env.plant.LANES` active rows
@@ -331,7 +595,7 @@ def _step_rows(actions, active, state, prm, ref, drift, kk, buf, obs, last_obs, 
     for i in range(r0, r1 + 1):
         if i < r1 and active[i]:
             buf[B_ACTION, i] = actions[i]
-            _begin_row(i, state, prm, ref, drift, kk, buf, cfg)
+            _begin_row(i, prm, ref, drift, dcols, kk, buf, cfg, queue, dly)
             rows[nr] = i
             nr += 1
         if nr == LANES or (i == r1 and nr > 0):
@@ -339,33 +603,33 @@ def _step_rows(actions, active, state, prm, ref, drift, kk, buf, obs, last_obs, 
                 state, buf[B_U], buf[B_LOAD], prm, rows, nr, cfg[C_DT], int(cfg[C_NSUB]), int(cfg[C_METHOD]), buf[B_FF]
             )
             for j in range(nr):
-                _end_row(rows[j], state, kk, buf, cfg)
+                _end_row(rows[j], state, prm, kk, buf, cfg)
                 if observe:
-                    _observe_row(rows[j], state, prm, ref, kk, buf, obs, last_obs, cfg)
+                    _observe_row(rows[j], state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seeds)
             nr = 0
 
 
 @nb.njit(cache=True)
-def _step_one(a0, state, prm, ref, drift, kk, buf, obs, last_obs, cfg, observe):
+def _step_one(a0, state, prm, ref, drift, dcols, kk, buf, obs, last_obs, cfg, sens, seeds, queue, dly, observe):
     """Step a batch of one with clipped action ``a0``; return the termination code."""
     buf[B_ACTION, 0] = a0
-    _begin_row(0, state, prm, ref, drift, kk, buf, cfg)
+    _begin_row(0, prm, ref, drift, dcols, kk, buf, cfg, queue, dly)
     # integrate_rows of one row is _integrate_one
     buf[B_FF, 0] = _integrate_one(
         state[0], buf[B_U, 0], buf[B_LOAD, 0], prm[0], cfg[C_DT], int(cfg[C_NSUB]), int(cfg[C_METHOD])
     )
-    _end_row(0, state, kk, buf, cfg)
+    _end_row(0, state, prm, kk, buf, cfg)
     if observe:
-        _observe_row(0, state, prm, ref, kk, buf, obs, last_obs, cfg)
+        _observe_row(0, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seeds)
     return int(buf[B_REASON, 0])
 
 
 @nb.njit(cache=True)
-def _observe_rows(mask, state, prm, ref, kk, buf, obs, last_obs, cfg):
+def _observe_rows(mask, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seeds):
     """Observation, reward and info values of the rows where ``mask`` is true."""
     for i in range(state.shape[0]):
         if mask[i]:
-            _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg)
+            _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seeds)
 
 
 def _refresh_cache(dispatchers: Sequence[Any], dependencies: Sequence[str]) -> None:
@@ -422,15 +686,22 @@ def _entry_point(dispatcher: Any, args: tuple) -> Any:
 class Batch:
     """``N`` episodes of one :class:`EnvConfig`, advanced together.
 
-    Arrays (row ``i`` is episode ``i``): ``state (N, 4)``, ``prm (N, NPARAM)`` (the friction
+    Arrays (row ``i`` is episode ``i``): ``state (N, 4)``, ``prm (N, NPARAM)`` (the drifting
     columns hold the parameters of the current period), ``k (N,)`` steps since the reset,
-    ``obs (N, 8)`` float32, ``buf (NBUF, N)`` the info buffer (module docstring). Reference and
-    drift tables are ``(M, T, C)``: one table per row when they are random (``M = N``), else one
-    shared table (``M = 1``), drawn once.
+    ``obs (N, 8)`` float32, ``buf (NBUF, N)`` the info buffer (module docstring), ``sens (N, 2)``
+    the velocity observer's state, ``seeds (N,)`` the sensor-noise keys, ``queue (N, D)`` the
+    actions in flight and ``dly (N,)`` each row's delay. Reference and drift tables are
+    ``(M, T, C)``: one table per row when they are random (``M = N``), else one shared table
+    (``M = 1``), drawn once; ``dcols`` names the packed column of each drift column.
 
-    :param config: the configuration.
-    :param n: number of rows.
-    :param threads: threads of a large batch's step; default :func:`~dhc_env.plant.num_threads`.
+    Parameters
+    ----------
+    config : EnvConfig
+        The configuration.
+    n : int
+        Number of rows.
+    threads : int, optional
+        Threads of a large batch's step; default :func:`~dhc_env.plant.num_threads`.
     """
 
     def __init__(self, config: EnvConfig, n: int = 1, threads: int | None = None) -> None:
@@ -441,7 +712,7 @@ class Batch:
         self.n_table = c.n_table
         self._t = np.arange(self.n_table) * c.dt
         self.state = np.zeros((n, 4))
-        self.prm = pack_params(c.cylinder, c.friction, n)
+        self.prm = pack_params(c.cylinder, c.friction, n, c.sensing, c.dt)
         self.k = np.zeros(n, dtype=np.int64)
         self.buf = np.zeros((NBUF, n))
         self.obs = np.zeros((n, len(OBS_NAMES)), dtype=np.float32)
@@ -454,7 +725,16 @@ class Batch:
         self.has_noise = c.has_noise
         self.cfg[C_NOISE] = float(self.has_noise)
         self.cfg[C_STD : C_STD + 3] = c.noise
-        self._noise = np.array(c.noise)
+        self.models_sensors = c.models_sensors
+        self.cfg[C_SENSE] = float(self.models_sensors)
+        columns = c.drift.columns if self.has_drift else ()
+        self.cfg[C_HYDRIFT] = float(any(k in HYDRAULIC_FIELDS for k in columns))
+        self.dcols = np.array([PARAM_COLUMNS[k] for k in columns], dtype=np.int64)
+        self.sens = np.zeros((n, 2))
+        self.seeds = np.zeros(n, dtype=np.uint64)
+        self.delay_random = c.delay[0] != c.delay[1]
+        self.dly = np.full(n, c.delay[1], dtype=np.int64)
+        self.queue = np.zeros((n, max(1, c.delay[1])))
         self.ref_random = bool(c.reference.randomized)
         self.drift_random = self.has_drift and c.drift.randomized
         # tables (a fixed reference or drift does not draw: one shared table, computed here)
@@ -462,25 +742,53 @@ class Batch:
             self.ref = np.zeros((n, self.n_table, 4))
         else:
             self.ref = np.ascontiguousarray(c.reference.table(self._t, None)).reshape(1, self.n_table, 4)
+        self._drift_nominal = c.drift_nominal()
         if not self.has_drift:
-            self.drift = np.zeros((1, 1, len(FRICTION_FIELDS)))
+            self.drift = np.zeros((1, 1, 1))
         elif self.drift_random:
-            self.drift = np.zeros((n, self.n_table, len(FRICTION_FIELDS)))
+            self.drift = np.zeros((n, self.n_table, len(columns)))
         else:
-            self.drift = c.drift.table(c.friction, self._t, None).reshape(1, self.n_table, len(FRICTION_FIELDS))
+            self.drift = c.drift.table(self._drift_nominal, self._t, None).reshape(1, self.n_table, len(columns))
         self._k0 = 0  # k of row 0, mirrored in Python for the batch of one
         self._bind()
 
     def _bind(self) -> None:
         """Prebuilt kernel arguments and row-0 views (rebuilt when a table is replaced or unpickled)."""
-        self._args = (self.state, self.prm, self.ref, self.drift, self.k, self.buf, self.obs, self.last_obs, self.cfg)
+        self._args = (
+            self.state,
+            self.prm,
+            self.ref,
+            self.drift,
+            self.dcols,
+            self.k,
+            self.buf,
+            self.obs,
+            self.last_obs,
+            self.cfg,
+            self.sens,
+            self.seeds,
+            self.queue,
+            self.dly,
+        )
+        self._obs_args = (
+            self.state,
+            self.prm,
+            self.ref,
+            self.k,
+            self.buf,
+            self.obs,
+            self.last_obs,
+            self.cfg,
+            self.sens,
+            self.seeds,
+        )
         self._buf0 = self.buf[:, 0]
         self._obs0 = self.obs[0]
         self._step_one = _entry_point(_step_one, (0.0, *self._args, True)) if self.n == 1 else _step_one
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()
-        for key in ("_args", "_buf0", "_obs0", "_step_one"):  # views (they would unpickle as copies), a closure
+        for key in ("_args", "_obs_args", "_buf0", "_obs0", "_step_one"):  # views (would unpickle as copies)
             del d[key]
         return d
 
@@ -499,6 +807,11 @@ class Batch:
 
         Past the tabulated horizon a randomized reference holds its last position at rest; a fixed
         one is evaluated at each further instant (as :class:`~dhc_env.env.DHCEnv` always did).
+
+        Parameters
+        ----------
+        k_max : int
+            The largest step count about to be stepped.
         """
         need = k_max + 2
         if need <= self.n_rows:
@@ -527,31 +840,45 @@ class Batch:
     ) -> None:
         """Start new episodes in ``rows``, drawing from ``rngs`` (one generator per row, same order).
 
-        Fills the rows' tables, state, observation and info values (``u = 0``, ``F_f`` at the
-        initial state, termination code 0).
+        Fills the rows' tables, state, sensor and actuator states, observation and info values
+        (``u = 0``, ``F_f`` at the initial state, termination code 0).
 
-        :param rows: row indices.
-        :param rngs: each row's generator (the env's ``np_random``).
-        :param options: reset options; ``options["state"]`` sets the initial state ``(x, v, p, z)``.
-        :raises ValueError: for a malformed ``options["state"]``.
+        Parameters
+        ----------
+        rows : sequence of int
+            Row indices.
+        rngs : sequence of numpy.random.Generator
+            Each row's generator (the env's ``np_random``).
+        options : mapping, optional
+            Reset options; ``options["state"]`` sets the initial state ``(x, v, p, z)``.
+
+        Raises
+        ------
+        ValueError
+            For a malformed or out-of-range ``options["state"]``, or unknown options.
         """
         c = self.config
         s0 = None
-        if options and "state" in options:
-            s0 = np.asarray(options["state"], dtype=np.float64)
-            if s0.shape != (4,) or not np.all(np.isfinite(s0)):
-                raise ValueError(f"options['state'] must be 4 finite numbers (x, v, p, z), got {options['state']!r}")
+        if options:
+            if not isinstance(options, Mapping):
+                raise ValueError(f"options must be a dict, got {type(options).__name__}")
+            if "state" in options:
+                s0 = _initial_state(options["state"])
         rows = [int(i) for i in rows]
         for i, rng in zip(rows, rngs, strict=True):
-            # fixed draw order: reference, drift, initial state (same seed, same episode)
+            # fixed draw order: reference, drift, initial state, v0 noise, sensor seed, delay
             if self.ref_random:
                 self.ref[i, : self.n_table] = c.reference.table(self._t, rng)
                 if self.n_rows > self.n_table:
                     self.ref[i, self.n_table :] = self._hold_rows(self.ref[i, self.n_table - 1])
             if self.drift_random:
-                self.drift[i] = c.drift.table(c.friction, self._t, rng)
+                self.drift[i] = c.drift.table(self._drift_nominal, self._t, rng)
             if self.has_drift:
-                self.prm[i, I_FC : I_FC + len(FRICTION_FIELDS)] = self.drift[i if self.drift_random else 0, 0]
+                self.prm[i, self.dcols] = self.drift[i if self.drift_random else 0, 0]
+                if self.cfg[C_HYDRIFT]:
+                    pi = self.prm[i]
+                    pi[I_KQ] = pi[I_CDW] * math.sqrt(pi[I_PS] / pi[I_RHO])
+                    pi[I_KCE] = pi[I_KC] + pi[I_CTP]
             self.state[i] = 0.0
             if c.random_init:
                 self.state[i, 0] = rng.uniform(-5e-6, 5e-6)
@@ -559,27 +886,40 @@ class Batch:
                 self.state[i] = s0
             if self.has_noise:
                 self.buf[B_NOISE : B_NOISE + 3, i] = rng.standard_normal(3)
+            if self.models_sensors:
+                self.seeds[i] = rng.integers(0, 2**64, dtype=np.uint64)
+            if self.delay_random:
+                self.dly[i] = rng.integers(c.delay[0], c.delay[1] + 1)
         idx = np.array(rows, dtype=np.int64)
         self.k[idx] = 0
         if 0 in rows:
             self._k0 = 0
+        self.sens[idx] = 0.0
+        self.queue[idx] = 0.0
         self.buf[B_ACTION, idx] = 0.0
         self.buf[B_U, idx] = 0.0
         self.buf[B_REASON, idx] = 0.0
         self.buf[B_LOAD, idx] = self.ref[idx if self.ref_random else 0, 0, 3]
-        for i in rows:  # row by row, as a batch of one computes it
-            self.buf[B_FF, i] = friction_force(self.state[i : i + 1], self.prm[i : i + 1])[0]
+        self.buf[B_FF, idx] = friction_force(self.state[idx], self.prm[idx])
         mask = np.zeros(self.n, dtype=np.bool_)
         mask[idx] = True
-        _observe_rows(mask, self.state, self.prm, self.ref, self.k, self.buf, self.obs, self.last_obs, self.cfg)
+        _observe_rows(mask, *self._obs_args)
 
     # ----- step ---------------------------------------------------------------------------------
     def step_one(self, a0: float, rng: np.random.Generator | None) -> tuple[np.ndarray, float, int, dict[str, Any]]:
         """Step a batch of one with the clipped action ``a0``.
 
-        :param a0: action in [-1, 1].
-        :param rng: the env's generator (used for sensor noise only).
-        :return: ``(observation, reward, termination code, info)``.
+        Parameters
+        ----------
+        a0 : float
+            Action in [-1, 1].
+        rng : numpy.random.Generator or None
+            The env's generator (used for the v0 sensor noise only).
+
+        Returns
+        -------
+        tuple
+            ``(observation, reward, termination code, info)``.
         """
         k = self._k0
         if k + 2 > self.ref.shape[1]:
@@ -592,17 +932,7 @@ class Batch:
             if reason != _R_NON_FINITE:
                 assert rng is not None
                 self.buf[B_NOISE : B_NOISE + 3, 0] = rng.standard_normal(3)
-            _observe_rows(
-                np.ones(1, dtype=np.bool_),
-                self.state,
-                self.prm,
-                self.ref,
-                self.k,
-                self.buf,
-                self.obs,
-                self.last_obs,
-                self.cfg,
-            )
+            _observe_rows(np.ones(1, dtype=np.bool_), *self._obs_args)
         v = self._buf0.tolist()
         return self._obs0.copy(), v[B_REWARD], reason, _info_dict(v)
 
@@ -611,9 +941,14 @@ class Batch:
 
         The caller makes sure the tables reach far enough (:meth:`ensure_rows`).
 
-        :param actions: clipped actions, one per row (inactive rows' are ignored).
-        :param active: bool mask of the rows to step.
-        :param rngs: each row's generator (used for sensor noise only).
+        Parameters
+        ----------
+        actions : numpy.ndarray
+            Clipped actions, one per row (inactive rows' are ignored).
+        active : numpy.ndarray
+            Bool mask of the rows to step.
+        rngs : sequence of numpy.random.Generator or None
+            Each row's generator (used for the v0 sensor noise only).
         """
         run_chunks(_step_rows, self.n, (actions, active, *self._args, not self.has_noise), self.threads)
         if not self.has_noise:
@@ -621,7 +956,7 @@ class Batch:
         for i in np.flatnonzero(active):
             if self.buf[B_REASON, i] != _R_NON_FINITE:
                 self.buf[B_NOISE : B_NOISE + 3, i] = rngs[i].standard_normal(3)  # type: ignore[union-attr]
-        _observe_rows(active, self.state, self.prm, self.ref, self.k, self.buf, self.obs, self.last_obs, self.cfg)
+        _observe_rows(active, *self._obs_args)
 
     # ----- results ------------------------------------------------------------------------------
     def info(self, i: int = 0) -> dict[str, Any]:
@@ -632,6 +967,25 @@ class Batch:
         """The info dicts of ``rows``."""
         cols = self.buf[:, rows].T.tolist()
         return [_info_dict(v) for v in cols]
+
+
+#: Largest magnitudes of a reset state ``(x, v, p, z)`` [m, m/s, Pa, m]: generous physical bounds (a state
+#: beyond ``x_limit`` or ``ps`` terminates at the first step), small enough for a finite observation.
+STATE_LIMITS = {"x": 1.0, "v": 10.0, "p": 1e9, "z": 1e-2}
+
+
+def _initial_state(value: Any) -> np.ndarray:
+    """``options["state"]`` as 4 floats inside the safe range, or a ValueError naming the entry and range."""
+    try:
+        s0 = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        s0 = None
+    if s0 is None or s0.shape != (4,) or not np.all(np.isfinite(s0)):
+        raise ValueError(f"options['state'] must be 4 finite numbers (x, v, p, z), got {value!r}")
+    for name, val, bound in zip("xvpz", s0, STATE_LIMITS.values(), strict=True):
+        if abs(val) > bound:
+            raise ValueError(f"options['state'] {name} must be in [-{bound:g}, {bound:g}] (SI), got {val!r}")
+    return s0
 
 
 def _info_dict(v: list[float]) -> dict[str, Any]:
@@ -648,10 +1002,12 @@ def _info_dict(v: list[float]) -> dict[str, Any]:
         "v_ref": v[8],
         "F_L": v[9],
         "friction": {"Fc": v[10], "Fs": v[11], "vs": v[12], "sigma0": v[13], "sigma1": v[14], "sigma2": v[15]},
+        "hydraulics": {"beta": v[16], "kc": v[17], "ctp": v[18], "ps": v[19], "m": v[20]},
     }
     if v[B_REASON]:
         info["termination_reason"] = TERMINATION_REASONS[int(v[B_REASON])]
     return info
 
 
-assert FRICTION_FIELDS == ("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")  # the literal dict of _info_dict
+assert FRICTION_FIELDS == ("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")  # the literal dicts of _info_dict
+assert HYDRAULIC_FIELDS == ("beta", "kc", "ctp", "ps", "m")

@@ -1,7 +1,7 @@
-"""Friction drift: how the LuGre parameters change with temperature and wear.
+"""Drift: how the plant's parameters change with temperature, wear and payload.
 
-A :class:`DriftSpec` gives, per friction parameter (``Fc, Fs, vs, sigma0, sigma1, sigma2``), a
-:class:`Profile`: a multiplicative factor over the time of an episode,
+A :class:`DriftSpec` gives, per parameter, a :class:`Profile`: a multiplicative factor over the
+time of an episode,
 
     theta(t) = theta_nominal * scale * (1 + amplitude * shape(t)),
 
@@ -10,8 +10,18 @@ where ``shape`` is one of :data:`PROFILE_KINDS`. Any numeric field of a profile 
 across-episode randomization used for training. Draws come from the generator the environment
 passes in (its ``np_random``), so a seed fixes them.
 
+The parameters that can drift (:data:`DRIFT_FIELDS`, in the order of their draws):
+
+* friction, :data:`~dhc_env.params.FRICTION_FIELDS`: ``Fc, Fs, vs, sigma0, sigma1, sigma2``;
+* hydraulics, :data:`HYDRAULIC_FIELDS`: ``beta`` (effective bulk modulus), ``kc`` and ``ctp``
+  (valve flow-pressure coefficient and cylinder leakage), ``ps`` (supply pressure) and ``m``
+  (moving mass) of :class:`~dhc_env.params.CylinderParams`;
+* sensing, :data:`SENSING_DRIFT_FIELDS`: the noise levels and the load-cell offset of
+  :class:`~dhc_env.params.SensingParams`.
+
 After drifting, ``Fs`` is kept ``>= Fc`` (stiction never falls below Coulomb friction) and every
-parameter stays positive (factors are floored at 1 % of nominal).
+parameter stays positive (factors are floored at 1 % of nominal). The termination limit
+``|p| <= ps`` stays at the nominal supply pressure.
 
 Named scenarios (:data:`SCENARIOS`), for reproducible evaluation:
 
@@ -23,8 +33,22 @@ Named scenarios (:data:`SCENARIOS`), for reproducible evaluation:
     A worn seal: Coulomb friction +30 %, stiction +15 % (the Stribeck excess shrinks), bristles
     30 % softer, viscous friction +50 %, constant over the episode.
 ``random``
-    Training randomization: every parameter's scale drawn in [0.7, 1.4] (vs in [0.5, 2]) and a
-    linear drift of Fc, Fs and sigma0 of -10 %..+40 % over 2 s, drawn at each reset.
+    Training randomization of friction: every parameter's scale drawn in [0.7, 1.4] (vs in
+    [0.5, 2]) and a linear drift of Fc, Fs and sigma0 of -10 %..+40 % over 2 s, drawn at each reset.
+``oil_warmup``
+    The oil warms up: effective bulk modulus -30 % (entrained air, temperature) and the laminar
+    leakages ``kc`` and ``ctp`` x2.5 (viscosity roughly halves per 15-20 K), linear over 2 s.
+``payload``
+    A heavier payload: moving mass +50 %, constant.
+``supply_sag``
+    Supply pressure sagging under flow demand: ``ps`` -15 %, constant.
+``randomized``
+    Training randomization of everything at once: the ``random`` friction draws, bulk modulus
+    x[0.65, 1.05], leakages x[1, 3], supply pressure x[0.8, 1.05], mass x[0.9, 1.6], and the sensor
+    noise levels x[0.5, 2] and load-cell offset x[0, 2] of the env's sensing profile.
+
+The drift time scale is compressed: a real warm-up takes minutes to hours, here it runs within a
+2-s episode so that one episode shows it (see ``docs/parameters.md``).
 
 This module has no Gymnasium import.
 """
@@ -40,7 +64,23 @@ import numpy as np
 
 from .params import FRICTION_FIELDS, LuGreParams
 
-__all__ = ["PROFILE_KINDS", "SCENARIOS", "DriftSpec", "Profile", "make_drift"]
+__all__ = [
+    "DRIFT_FIELDS",
+    "HYDRAULIC_FIELDS",
+    "PROFILE_KINDS",
+    "SCENARIOS",
+    "SENSING_DRIFT_FIELDS",
+    "DriftSpec",
+    "Profile",
+    "make_drift",
+]
+
+#: Cylinder fields that can drift (:class:`~dhc_env.params.CylinderParams`).
+HYDRAULIC_FIELDS: tuple[str, ...] = ("beta", "kc", "ctp", "ps", "m")
+#: Sensing fields that can drift (:class:`~dhc_env.params.SensingParams`).
+SENSING_DRIFT_FIELDS: tuple[str, ...] = ("x_noise", "p_noise", "load_noise", "load_offset")
+#: Every parameter a drift spec may name, in the order of its draws (friction first, as in v0).
+DRIFT_FIELDS: tuple[str, ...] = FRICTION_FIELDS + HYDRAULIC_FIELDS + SENSING_DRIFT_FIELDS
 
 #: Shapes ``shape(t)`` of a profile; ``T`` is its ``duration`` [s], ``t0`` its ``start`` [s].
 PROFILE_KINDS: dict[str, str] = {
@@ -55,7 +95,7 @@ PROFILE_KINDS: dict[str, str] = {
 Number = float | tuple[float, float]
 
 
-def _draw(name: str, value: Number, rng: np.random.Generator | None) -> float:
+def _draw(value: Number, rng: np.random.Generator | None) -> float:
     if isinstance(value, tuple):
         lo, hi = value
         if rng is None:
@@ -66,7 +106,7 @@ def _draw(name: str, value: Number, rng: np.random.Generator | None) -> float:
 
 @dataclass(frozen=True)
 class Profile:
-    """Multiplicative drift of one friction parameter over an episode.
+    """Multiplicative drift of one parameter over an episode.
 
     ``factor(t) = scale * (1 + amplitude * shape(t))``; ``shape`` per :data:`PROFILE_KINDS`.
 
@@ -123,10 +163,10 @@ class Profile:
 
     def factors(self, t: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
         """Factor at times ``t`` [s] (increasing, evenly spaced), drawing random fields from ``rng``."""
-        scale = _draw("scale", self.scale, rng)
-        amp = _draw("amplitude", self.amplitude, rng)
-        T = _draw("duration", self.duration, rng)
-        t0 = _draw("start", self.start, rng)
+        scale = _draw(self.scale, rng)
+        amp = _draw(self.amplitude, rng)
+        T = _draw(self.duration, rng)
+        t0 = _draw(self.start, rng)
         tau = t - t0
         if self.kind == "constant":
             shape = np.zeros_like(t)
@@ -156,12 +196,12 @@ class Profile:
 
 @dataclass(frozen=True)
 class DriftSpec:
-    """Drift of every friction parameter; parameters not named keep their nominal value.
+    """Drift of the plant's parameters; parameters not named keep their nominal value.
 
     Parameters
     ----------
     profiles : mapping of str to Profile
-        Keys among :data:`~dhc_env.params.FRICTION_FIELDS`.
+        Keys among :data:`DRIFT_FIELDS` (friction, hydraulic and sensing fields).
     name : str
         A label carried into ``info`` and results. Default ``"custom"``.
     """
@@ -170,11 +210,17 @@ class DriftSpec:
     name: str = "custom"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.profiles, Mapping):
+            raise ValueError(
+                f"drift profiles must be a dict of parameter name to profile, got {type(self.profiles).__name__}"
+            )
         for k, prof in self.profiles.items():
-            if k not in FRICTION_FIELDS:
-                raise ValueError(f"unknown friction parameter {k!r} in drift spec; allowed: {list(FRICTION_FIELDS)}")
+            if k not in DRIFT_FIELDS:
+                raise ValueError(f"unknown drift parameter {k!r} in drift spec; allowed: {list(DRIFT_FIELDS)}")
             if not isinstance(prof, Profile):
                 raise ValueError(f"drift profile for {k!r} must be a Profile, got {type(prof).__name__}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"drift name must be a string, got {self.name!r}")
         object.__setattr__(self, "profiles", dict(self.profiles))
 
     @property
@@ -187,20 +233,45 @@ class DriftSpec:
         """True when :meth:`table` draws from the generator (a new draw at each reset)."""
         return any(not p.is_identity and p.randomized for p in self.profiles.values())
 
-    def table(self, nominal: LuGreParams, t: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
-        """Drifted friction parameters at times ``t``.
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The fields :meth:`table` tabulates, in :data:`DRIFT_FIELDS` order.
 
-        :param nominal: the nominal friction parameters.
-        :param t: times [s], shape ``(n,)``, evenly spaced.
-        :param rng: generator for the random fields (``np_random`` of the env).
-        :return: ``(n, 6)`` array in :data:`~dhc_env.params.FRICTION_FIELDS` order [SI].
+        All six friction fields when any of them drifts (so that ``Fs >= Fc`` can be kept), then
+        each drifting hydraulic or sensing field.
         """
-        out = np.tile(nominal.as_array(), (len(t), 1))
-        for j, name in enumerate(FRICTION_FIELDS):  # fixed order: same draws for the same seed
+        moving = {k for k, p in self.profiles.items() if not p.is_identity}
+        fric = FRICTION_FIELDS if moving & set(FRICTION_FIELDS) else ()
+        return fric + tuple(k for k in HYDRAULIC_FIELDS + SENSING_DRIFT_FIELDS if k in moving)
+
+    def table(
+        self, nominal: LuGreParams | Mapping[str, float], t: np.ndarray, rng: np.random.Generator | None
+    ) -> np.ndarray:
+        """Drifted parameters at times ``t``, one column per field of :attr:`columns`.
+
+        Parameters
+        ----------
+        nominal : LuGreParams or mapping of str to float
+            The nominal values of (at least) the fields of :attr:`columns` [SI].
+        t : numpy.ndarray
+            Times [s], shape ``(n,)``, evenly spaced.
+        rng : numpy.random.Generator or None
+            Generator for the random fields (``np_random`` of the env).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, len(columns))`` array [SI].
+        """
+        values = nominal.to_dict() if isinstance(nominal, LuGreParams) else nominal
+        cols = self.columns
+        out = np.tile(np.array([float(values[k]) for k in cols], dtype=np.float64), (len(t), 1))
+        for j, name in enumerate(cols):  # fixed order: same draws for the same seed
             prof = self.profiles.get(name)
             if prof is not None and not prof.is_identity:
                 out[:, j] *= np.maximum(prof.factors(t, rng), 0.01)
-        out[:, 1] = np.maximum(out[:, 1], out[:, 0])  # Fs >= Fc
+        if cols[:1] == ("Fc",):
+            out[:, 1] = np.maximum(out[:, 1], out[:, 0])  # Fs >= Fc
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -209,12 +280,46 @@ class DriftSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> DriftSpec:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`; errors name the offending field.
 
-        def prof(d: Mapping[str, Any]) -> Profile:
+        Parameters
+        ----------
+        data : mapping
+            ``{"name": str, "profiles": {field: {"kind": ..., "scale": ..., ...}}}``.
+
+        Returns
+        -------
+        DriftSpec
+            The spec.
+
+        Raises
+        ------
+        ValueError
+            For a malformed dict.
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"drift must be a dict with 'profiles', got {type(data).__name__}")
+        unknown = sorted(set(map(str, data)) - {"name", "profiles"})
+        if unknown:
+            raise ValueError(f"unknown drift key(s) {unknown}; allowed: ['name', 'profiles']")
+        profiles = data.get("profiles", {})
+        if not isinstance(profiles, Mapping):
+            raise ValueError(
+                f"drift['profiles'] must be a dict of parameter name to profile dict, got {type(profiles).__name__}"
+            )
+        allowed = [f.name for f in fields(Profile)]
+
+        def prof(key: Any, d: Any) -> Profile:
+            if isinstance(d, Profile):
+                return d
+            if not isinstance(d, Mapping):
+                raise ValueError(f"drift['profiles'][{key!r}] must be a dict of {allowed}, got {d!r}")
+            bad = sorted(str(k) for k in d if k not in allowed)
+            if bad:
+                raise ValueError(f"unknown field(s) {bad} in drift['profiles'][{key!r}]; allowed: {allowed}")
             return Profile(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
 
-        return cls({k: prof(v) for k, v in data.get("profiles", {}).items()}, name=data.get("name", "custom"))
+        return cls({k: prof(k, v) for k, v in profiles.items()}, name=data.get("name", "custom"))
 
 
 SCENARIOS: dict[str, DriftSpec] = {
@@ -247,7 +352,32 @@ SCENARIOS: dict[str, DriftSpec] = {
         },
         name="random",
     ),
+    "oil_warmup": DriftSpec(
+        {
+            "beta": Profile("linear", amplitude=-0.3, duration=2.0),
+            "kc": Profile("linear", amplitude=1.5, duration=2.0),
+            "ctp": Profile("linear", amplitude=1.5, duration=2.0),
+        },
+        name="oil_warmup",
+    ),
+    "payload": DriftSpec({"m": Profile("constant", scale=1.5)}, name="payload"),
+    "supply_sag": DriftSpec({"ps": Profile("constant", scale=0.85)}, name="supply_sag"),
 }
+SCENARIOS["randomized"] = DriftSpec(
+    {
+        **SCENARIOS["random"].profiles,
+        "beta": Profile("constant", scale=(0.65, 1.05)),
+        "kc": Profile("constant", scale=(1.0, 3.0)),
+        "ctp": Profile("constant", scale=(1.0, 3.0)),
+        "ps": Profile("constant", scale=(0.8, 1.05)),
+        "m": Profile("constant", scale=(0.9, 1.6)),
+        "x_noise": Profile("constant", scale=(0.5, 2.0)),
+        "p_noise": Profile("constant", scale=(0.5, 2.0)),
+        "load_noise": Profile("constant", scale=(0.5, 2.0)),
+        "load_offset": Profile("constant", scale=(0.01, 2.0)),
+    },
+    name="randomized",
+)
 
 
 def make_drift(drift: str | DriftSpec | Mapping[str, Any] | None) -> DriftSpec:

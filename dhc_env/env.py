@@ -20,9 +20,10 @@ from .core import (
     TERMINATION_PENALTY,
     Batch,
     EnvConfig,
+    PlantModel,
 )
 from .drift import DriftSpec
-from .params import CylinderParams, LuGreParams
+from .params import CylinderParams, LuGreParams, SensingParams
 from .references import Reference
 
 __all__ = [
@@ -43,37 +44,51 @@ class DHCEnv(gym.Env):
     ## Description
     A stepper motor turns a feedback nut on the ball screw of a hydraulic cylinder; the nut moves
     a spool valve that meters oil into the control chamber until the piston, which turns the screw,
-    has followed the motor (paper eqs. 1-5). Friction follows the LuGre model (eq. 2) and its
-    parameters drift as the machine warms up and wears. The agent commands the stepper angle
-    (the paper's controller output u) at 1 kHz to make the piston track a reference.
+    has followed the motor (paper eqs. 1-5). Friction follows the LuGre model (eq. 2) and the
+    plant's parameters drift as the machine warms up and wears. The agent commands the stepper
+    angle (the paper's controller output u) at 1 kHz to make the piston track a reference.
 
     Tasks (``task=``): ``"step"`` (1e-4 m step, 100 N load step at 0.5 s), ``"ramp"`` (5e-5 m/s
     creep), ``"triangle"`` (+-10 um, period 0.8 s), ``"tracking"`` (randomized mixtures drawn from
-    ``np_random`` at each reset). Registered as ``DHC-Step-v0``, ``DHC-Ramp-v0``,
-    ``DHC-Triangle-v0`` and ``DHC-Tracking-v0``; ``gym.make_vec(ID, num_envs=N)`` steps N of them
-    in one kernel call, bit for bit as N of these (:class:`~dhc_env.vector.DHCVectorEnv`).
+    ``np_random`` at each reset). Two plant versions are registered for each:
+
+    * ``DHC-Step-v0``, ``DHC-Ramp-v0``, ``DHC-Triangle-v0``, ``DHC-Tracking-v0``: the paper's
+      ideal plant (exact signals, no delay), kept bit for bit;
+    * ``DHC-Step-v1``, ``DHC-Ramp-v1``, ``DHC-Triangle-v1``, ``DHC-Tracking-v1``: the benchmark's
+      plant, with realistic sensors (``sensing="realistic"``) and one control period of actuation
+      delay.
+
+    ``gym.make_vec(ID, num_envs=N)`` steps N of them in one kernel call, bit for bit as N of these
+    (:class:`~dhc_env.vector.DHCVectorEnv`).
 
     ## Action Space
     ``Box(-1, 1, (1,), float32)``; the controller output is ``u = ACTION_SCALE * clip(a, -1, 1)``
     with ``ACTION_SCALE = 5e-5`` (``theta_v = k4 u`` rad, a mechanical command of 2.9 mm of
     piston at a = 1). Actions outside [-1, 1] are clipped; a NaN or infinite action, or one of the
-    wrong shape, raises ``ValueError``.
+    wrong shape, raises ``ValueError``. With an actuation delay of ``d`` periods (v1: 1) the action
+    given at step k acts during period ``k + d``; the actions in flight are zeros after a reset.
 
     ## Observation Space
-    ``Box(-inf, inf, (8,), float32)``; each entry is an SI signal divided by its scale:
+    ``Box(-inf, inf, (8,), float32)``; each entry is a measured SI signal divided by its scale:
 
-    | Num | Name  | Signal                                  | Scale   | Unit  |
-    |-----|-------|-----------------------------------------|---------|-------|
-    | 0   | error | x_ref - x (measured)                    | 1e-5    | m     |
-    | 1   | x_ref | reference position                      | 1e-4    | m     |
-    | 2   | v_ref | reference velocity                      | 1e-4    | m/s   |
-    | 3   | a_ref | reference acceleration                  | 1e-2    | m/s^2 |
-    | 4   | x     | measured piston position                | 1e-4    | m     |
-    | 5   | v     | measured piston velocity                | 1e-3    | m/s   |
-    | 6   | p     | measured control-chamber pressure       | 1e6     | Pa    |
-    | 7   | F_L   | load force (known, as in the paper)     | 100     | N     |
+    | Num | Name  | Signal                                          | Scale   | Unit  |
+    |-----|-------|-------------------------------------------------|---------|-------|
+    | 0   | error | x_ref - x_m (x_m the measured position)         | 1e-5    | m     |
+    | 1   | x_ref | reference position                              | 1e-4    | m     |
+    | 2   | v_ref | reference velocity                              | 1e-4    | m/s   |
+    | 3   | a_ref | reference acceleration                          | 1e-2    | m/s^2 |
+    | 4   | x     | measured piston position (encoder)              | 1e-4    | m     |
+    | 5   | v     | piston velocity (v0 exact; v1 estimated)        | 1e-3    | m/s   |
+    | 6   | p     | measured control-chamber pressure (transducer)  | 1e6     | Pa    |
+    | 7   | F_L   | load force (v0 exact; v1 load cell)             | 100     | N     |
 
-    Measured signals carry Gaussian sensor noise when ``sensor_noise`` is set (none by default).
+    ``sensing`` says how each signal is measured (:class:`~dhc_env.params.SensingParams`). v0
+    (``"ideal"``): the exact values. v1 (``"realistic"``): a 0.1 um linear encoder with 0.05 um
+    of noise; a velocity that is not measured but estimated from the encoder by the drive's
+    tracking observer (bandwidth 300 rad/s, the same for every agent); a pressure transducer with
+    1e4 Pa of noise and a 16-bit ADC; a load cell with 1 N of noise and a 2 N offset. The
+    observation does not show the actions in flight of the actuation delay. The v0 option
+    ``sensor_noise`` adds Gaussian noise to the exact signals.
 
     ## Rewards
     ``r = -|x_ref - x| / 1e-5 - 1e-3 a^2`` on the true position after the step (an IAE-aligned
@@ -82,47 +97,68 @@ class DHCEnv(gym.Env):
 
     ## Starting State
     At rest, ``x = v = p = z = 0`` (the paper's tasks). ``random_init=True`` draws
-    ``x ~ U(-5, 5) um``; ``reset(options={"state": (x, v, p, z)})`` sets it exactly.
+    ``x ~ U(-5, 5) um``; ``reset(options={"state": (x, v, p, z)})`` sets it exactly (within
+    ``|x| <= 1`` m, ``|v| <= 10`` m/s, ``|p| <= 1e9`` Pa, ``|z| <= 0.01`` m).
 
     ## Episode End
     Termination when the state leaves its safe range, with ``info["termination_reason"]``:
-    ``"position_limit"`` (``|x| > x_limit``, 1 cm), ``"pressure_limit"`` (``|p| > ps``) or
-    ``"non_finite"``; the observation stays finite. Truncation after 2000 steps (2 s) by the
-    ``TimeLimit`` of the registration.
+    ``"position_limit"`` (``|x| > x_limit``, 1 cm), ``"pressure_limit"`` (``|p| > ps``),
+    ``"non_finite"``, or ``"integration_limit"`` (a bristle mode too stiff for the integrator's
+    bounded work per step, :data:`~dhc_env.plant.MAX_SPLIT`); the observation stays finite.
+    Truncation after 2000 steps (2 s) by the ``TimeLimit`` of the registration.
 
     ## Info
     The SI truth at the end of the step: ``t`` [s], ``x`` [m], ``v`` [m/s], ``p`` [Pa], ``z`` [m],
-    ``F_f`` (friction force) [N], ``u`` (controller output applied), ``x_ref`` [m], ``v_ref`` [m/s],
-    ``F_L`` [N] and ``friction``, the dict of current (drifted) LuGre parameters [SI].
+    ``F_f`` (friction force) [N], ``u`` (controller output applied, after the delay), ``x_ref``
+    [m], ``v_ref`` [m/s], ``F_L`` [N] (the true load), ``friction`` (the current, drifted LuGre
+    parameters [SI]) and ``hydraulics`` (the current ``beta, kc, ctp, ps, m`` [SI]).
+
+    ## What controllers are told
+    ``env.unwrapped.nominal`` (a :class:`~dhc_env.core.PlantModel`) is the registered task's
+    catalogue: the preset's cylinder and friction, the version's sensing and delay. Controllers
+    built from the env are told it, never the env's actual parameters: ``cylinder=``,
+    ``friction=``, ``sensing=``, ``delay=`` and ``drift=`` change the plant, not the catalogue.
 
     ## Arguments
     ```python
     >>> import gymnasium as gym
     >>> import dhc_env
-    >>> env = gym.make("DHC-Step-v0", drift="warmup")
+    >>> env = gym.make("DHC-Step-v1", drift="oil_warmup")
     >>> obs, info = env.reset(seed=0)
-    >>> obs.shape, info["x"]
-    ((8,), 0.0)
+    >>> obs.shape, info["x"], env.unwrapped.delay
+    ((8,), 0.0, (1, 1))
 
     ```
     * ``task``: ``"step"``, ``"ramp"``, ``"triangle"``, ``"tracking"`` or a
       :class:`~dhc_env.references.Reference`.
     * ``cylinder``: :class:`~dhc_env.params.CylinderParams` or a dict of fields to change.
-    * ``friction``: nominal :class:`~dhc_env.params.LuGreParams` or a dict of fields to change.
+    * ``friction``: :class:`~dhc_env.params.LuGreParams` or a dict of fields to change.
     * ``preset``: ``"default"`` (corrected) or ``"paper"`` (vs = 0.1 m/s as printed).
-    * ``drift``: a scenario name (``"none"``, ``"warmup"``, ``"wear"``, ``"random"``), a
-      :class:`~dhc_env.drift.DriftSpec` or its dict form.
-    * ``sensor_noise``: dict of standard deviations ``{"x": m, "v": m/s, "p": Pa}``; default none.
+    * ``drift``: a scenario name (``"none"``, ``"warmup"``, ``"wear"``, ``"random"``,
+      ``"oil_warmup"``, ``"payload"``, ``"supply_sag"``, ``"randomized"``), a
+      :class:`~dhc_env.drift.DriftSpec` or its dict form, e.g.
+      ``{"profiles": {"beta": {"kind": "constant", "scale": 0.7}}}``.
+    * ``sensing``: ``"ideal"``, ``"realistic"``, a :class:`~dhc_env.params.SensingParams` or a dict
+      of fields to change; default the version's (v0 ideal, v1 realistic).
+    * ``delay``: actuation delay in control periods, an integer in [0, 50] or a ``(low, high)``
+      pair drawn at each reset; default the version's (v0 0, v1 1).
+    * ``version``: 0 or 1, the plant version whose catalogue is the nominal model (set by the ID).
+    * ``sensor_noise``: v0 option, dict of standard deviations ``{"x": m, "v": m/s, "p": Pa}``
+      added to exact signals (ideal sensing only); default none.
     * ``steps_per_rev``: stepper quantization (overrides ``cylinder.steps_per_rev``).
     * ``integrator``: ``"rk4"`` (default), ``"rk4_expz"``, ``"heun"``, ``"euler"``.
-    * ``substeps``: integration steps per 1 ms control period; default 20.
-    * ``dt``: control period [s]; default 1e-3.
-    * ``duration``: episode length for which references and drift are tabulated [s]; default 2.
+    * ``substeps``: integration steps per control period, in [1, 1000]; default 20.
+    * ``dt``: control period [s], in [1e-5, 0.1]; default 1e-3.
+    * ``duration``: episode length for which references and drift are tabulated [s]; default 2,
+      at most 200 000 control periods.
     * ``random_init``: randomize the initial position.
     * ``render_mode``: ``None`` or ``"rgb_array"``.
 
     ## Version History
-    * v0: initial release.
+    * v1: realistic sensors (encoder, estimated velocity, pressure transducer, load cell),
+      one period of actuation delay, hydraulic drift scenarios; controllers are told the catalogue
+      model only.
+    * v0: initial release, the paper's ideal plant (unchanged since).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -141,6 +177,9 @@ class DHCEnv(gym.Env):
         dt: float = 1e-3,
         duration: float = 2.0,
         random_init: bool = False,
+        sensing: str | SensingParams | Mapping[str, Any] | None = None,
+        delay: int | tuple[int, int] | None = None,
+        version: int = 0,
         render_mode: str | None = None,
     ) -> None:
         config = EnvConfig.create(
@@ -156,6 +195,9 @@ class DHCEnv(gym.Env):
             dt=dt,
             duration=duration,
             random_init=random_init,
+            sensing=sensing,
+            delay=delay,
+            version=version,
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -163,7 +205,11 @@ class DHCEnv(gym.Env):
         self.config = config
         self.task_name, self.reference = config.task_name, config.reference
         self.cylinder: CylinderParams = config.cylinder
-        self.friction: LuGreParams = config.friction  # nominal: what controllers are told
+        self.friction: LuGreParams = config.friction  # the plant's, before drift
+        self.sensing: SensingParams = config.sensing
+        self.delay: tuple[int, int] = config.delay
+        self.version: int = config.version
+        self.nominal: PlantModel = config.nominal  # what controllers are told
         self.drift: DriftSpec = config.drift
         self.integrator, self.substeps, self.dt, self.duration = (
             config.integrator,
@@ -179,7 +225,6 @@ class DHCEnv(gym.Env):
 
         self._batch = Batch(config, 1)  # the shared step: this env is a batch of one
         self._history: list[tuple[float, float, float, float, float]] = []
-        self._renderer: Any = None
 
     # ----- helpers ------------------------------------------------------------------------------
     @property
@@ -229,8 +274,3 @@ class DHCEnv(gym.Env):
         from .rendering import render_history
 
         return render_history(self._history, title=f"DHC {self.task_name} (drift: {self.drift.name})")
-
-    def __getstate__(self) -> dict[str, Any]:
-        d = self.__dict__.copy()
-        d["_renderer"] = None
-        return d

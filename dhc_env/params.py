@@ -33,8 +33,10 @@ import numpy as np
 
 __all__ = [
     "FRICTION_FIELDS",
+    "SENSING_PROFILES",
     "CylinderParams",
     "LuGreParams",
+    "SensingParams",
     "paper_preset",
 ]
 
@@ -379,3 +381,122 @@ def paper_preset() -> tuple[CylinderParams, LuGreParams]:
     0.1
     """
     return CylinderParams(), LuGreParams(vs=0.1)
+
+
+@dataclass(frozen=True)
+class SensingParams:
+    """The sensors of the axis and the drive's velocity estimate (benchmark v1).
+
+    Every measured signal of the observation comes from one of these models; ``ideal()`` is the
+    v0 plant's perfect sensing (exact position, velocity, pressure and load).
+
+    Parameters
+    ----------
+    x_resolution : float
+        Resolution of the linear encoder [m]; the reading is ``q round(x_noisy / q)``; 0 for none.
+        Realistic default 1e-7 (0.1 um: an interpolated optical linear encoder, e.g. 20 um grating
+        period with 200-fold interpolation, typical of precision machine axes).
+    x_noise : float
+        Standard deviation of the encoder's position noise, before quantization [m]. Realistic
+        default 5e-8 (interpolation error and electrical noise of such an encoder).
+    v_bandwidth : float
+        Bandwidth ``w_o`` of the drive's velocity estimator [rad/s]; 0 passes the true velocity
+        (ideal). Realistic default 300. The velocity is not measured: it is estimated from the
+        encoder reading ``x_m`` by the second-order tracking observer (alpha-beta filter) that
+        servo drives run on encoder counts, with a double pole at ``-w_o``::
+
+            x_pred = x_hat + v_hat dt
+            r      = x_m - x_pred
+            x_hat  = x_pred + 2 w_o dt r
+            v_hat  = v_hat + w_o^2 dt r
+
+        At 300 rad/s it turns the 0.1 um counts of a 50 um/s creep (raw differencing: 8e-5 m/s of
+        noise, more than the speed) into an estimate with about 5e-6 m/s of noise, and it has no
+        lag at constant velocity.
+    p_resolution : float
+        Resolution of the pressure transducer's ADC [Pa]; 0 for none. Realistic default 305
+        (16 bits over +-10 MPa).
+    p_noise : float
+        Standard deviation of the pressure reading [Pa]. Realistic default 1e4 (0.1 % of a
+        10 MPa transducer's range, a typical accuracy class).
+    load_noise : float
+        Standard deviation of the load cell's reading [N]. Realistic default 1.0.
+    load_offset : float
+        Calibration offset of the load cell [N] (added to every reading). Realistic default 2.0.
+
+    Notes
+    -----
+    Measured signals at control step ``k`` (``n_*`` independent standard normal draws)::
+
+        x_m = q_x round((x + sigma_x n_x) / q_x)
+        p_m = q_p round((p + sigma_p n_p) / q_p)
+        F_m = F_L + offset + sigma_F n_F
+
+    and ``v_hat`` from the observer above. The adaptive law's load feed-forward and every other
+    controller see only these signals.
+    """
+
+    x_resolution: float = 1e-7
+    x_noise: float = 5e-8
+    v_bandwidth: float = 300.0
+    p_resolution: float = 305.0
+    p_noise: float = 1e4
+    load_noise: float = 1.0
+    load_offset: float = 2.0
+
+    def __post_init__(self) -> None:
+        _check("x_resolution", self.x_resolution, low=0.0, low_open=False, high=1e-3)
+        _check("x_noise", self.x_noise, low=0.0, low_open=False, high=1e-3)
+        _check("v_bandwidth", self.v_bandwidth, low=0.0, low_open=False, high=1e5)
+        _check("p_resolution", self.p_resolution, low=0.0, low_open=False, high=1e7)
+        _check("p_noise", self.p_noise, low=0.0, low_open=False, high=1e7)
+        _check("load_noise", self.load_noise, low=0.0, low_open=False, high=1e5)
+        _check("load_offset", self.load_offset, low=-1e5, low_open=False, high=1e5)
+
+    @classmethod
+    def ideal(cls) -> SensingParams:
+        """Perfect sensing (the v0 plant): exact position, velocity, pressure and load."""
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when every signal is exact."""
+        return self == SensingParams.ideal()
+
+    def observer_gains(self, dt: float) -> tuple[float, float]:
+        """Gains ``(alpha, beta / dt)`` of the velocity observer at control period ``dt`` [s].
+
+        Parameters
+        ----------
+        dt : float
+            Control period [s].
+
+        Returns
+        -------
+        tuple of float
+            ``alpha = 2 w_o dt`` [-] and ``w_o^2 dt`` [1/s].
+
+        Raises
+        ------
+        ValueError
+            When the discrete observer would be unstable (``w_o dt >= 1``).
+        """
+        w = self.v_bandwidth
+        if w * dt >= 1.0:
+            raise ValueError(
+                f"sensing.v_bandwidth must be < 1/dt = {1.0 / dt:g} rad/s for a stable velocity observer, got {w!r}"
+            )
+        return 2.0 * w * dt, w * w * dt
+
+    def replace(self, **changes: Any) -> SensingParams:
+        """Return a copy with ``changes`` applied (validated)."""
+        _reject_unknown(self, changes)
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain-dict form (JSON-serializable)."""
+        return asdict(self)
+
+
+#: Named sensing profiles: ``"ideal"`` (the v0 plant) and ``"realistic"`` (the v1 default).
+SENSING_PROFILES: dict[str, SensingParams] = {"ideal": SensingParams.ideal(), "realistic": SensingParams()}

@@ -52,13 +52,15 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from .params import CylinderParams, LuGreParams
+from .params import CylinderParams, LuGreParams, SensingParams
 
 __all__ = [
     "FRICTION_COLS",
     "LANES",
+    "MAX_SPLIT",
     "METHODS",
     "NPARAM",
+    "PARAM_COLUMNS",
     "STATE_FIELDS",
     "friction_force",
     "integrate_rows",
@@ -95,25 +97,87 @@ I_S1 = 15
 I_S2 = 16
 #: Columns of the friction parameters, in FRICTION_FIELDS order.
 FRICTION_COLS = slice(I_FC, I_S2 + 1)
+# raw hydraulic fields (read only when they drift: kq and Kce are then recomputed from them)
+I_KC = 17
+I_CTP = 18
+I_PS = 19
+I_CDW = 20  # Cd w [m]
+I_RHO = 21
+# sensing (dhc_env.params.SensingParams) and the velocity observer's gains
+I_XQ = 22
+I_XN = 23
+I_PQ = 24
+I_PN = 25
+I_FN = 26
+I_FO = 27
+I_OA = 28  # alpha = 2 w_o dt [-]
+I_OB = 29  # w_o^2 dt [1/s]
+
+NPARAM = 30
+
+#: Packed column of every parameter a drift spec may name (:data:`dhc_env.drift.DRIFT_FIELDS`).
+PARAM_COLUMNS: dict[str, int] = {
+    "Fc": I_FC,
+    "Fs": I_FS,
+    "vs": I_VS,
+    "sigma0": I_S0,
+    "sigma1": I_S1,
+    "sigma2": I_S2,
+    "beta": I_BETA,
+    "kc": I_KC,
+    "ctp": I_CTP,
+    "ps": I_PS,
+    "m": I_M,
+    "x_noise": I_XN,
+    "p_noise": I_PN,
+    "load_noise": I_FN,
+    "load_offset": I_FO,
+}
 
 
-NPARAM = I_S2 + 1
-
-
-def pack_params(cyl: CylinderParams, fric: LuGreParams | np.ndarray, n: int = 1) -> np.ndarray:
+def pack_params(
+    cyl: CylinderParams,
+    fric: LuGreParams | np.ndarray,
+    n: int = 1,
+    sensing: SensingParams | None = None,
+    dt: float = 1e-3,
+) -> np.ndarray:
     """Pack parameters into the kernel's ``(n, NPARAM)`` float64 layout.
 
-    :param cyl: cylinder parameters.
-    :param fric: friction parameters, or an array of shape ``(6,)`` or ``(n, 6)`` in
+    Parameters
+    ----------
+    cyl : CylinderParams
+        Cylinder parameters.
+    fric : LuGreParams or numpy.ndarray
+        Friction parameters, or an array of shape ``(6,)`` or ``(n, 6)`` in
         :data:`~dhc_env.params.FRICTION_FIELDS` order.
-    :param n: number of rows (cylinders).
-    :return: the packed array; columns ``I_A`` ... ``I_S2`` (``NPARAM`` in all).
+    n : int
+        Number of rows (cylinders).
+    sensing : SensingParams, optional
+        Sensor models (default ideal).
+    dt : float
+        Control period [s] (for the velocity observer's gains).
+
+    Returns
+    -------
+    numpy.ndarray
+        The packed array, columns ``I_A`` ... (``NPARAM`` in all).
     """
-    row = np.empty(NPARAM, dtype=np.float64)
+    row = np.zeros(NPARAM, dtype=np.float64)
     row[I_A], row[I_V0], row[I_BETA], row[I_M] = cyl.A, cyl.V0, cyl.beta, cyl.m
     row[I_KQ], row[I_KCE], row[I_K1], row[I_K2], row[I_K4] = cyl.kq, cyl.Kce, cyl.k1, cyl.k2, cyl.k4
     row[I_XVMAX] = cyl.x_v_max
     row[I_QTHETA] = 0.0 if cyl.steps_per_rev is None else 2.0 * math.pi / cyl.steps_per_rev
+    row[I_KC], row[I_CTP], row[I_PS], row[I_CDW], row[I_RHO] = cyl.kc, cyl.ctp, cyl.ps, cyl.Cd * cyl.w, cyl.rho
+    if sensing is not None:
+        row[I_XQ], row[I_XN], row[I_PQ], row[I_PN] = (
+            sensing.x_resolution,
+            sensing.x_noise,
+            sensing.p_resolution,
+            sensing.p_noise,
+        )
+        row[I_FN], row[I_FO] = sensing.load_noise, sensing.load_offset
+        row[I_OA], row[I_OB] = sensing.observer_gains(dt)
     out = np.tile(row, (n, 1))
     f = fric.as_array() if isinstance(fric, LuGreParams) else np.asarray(fric, dtype=np.float64)
     out[:, FRICTION_COLS] = f
@@ -129,20 +193,65 @@ def _bristle_rate(v: float, fc: float, fs: float, vs: float, s0: float) -> float
     return abs(v) * s0 / gnum
 
 
+# The right-hand side, each formula once, as scalar helpers inlined into every integrator path
+# (the scalar RK4, the other methods and the 8-lane RK4 of integrate_rows).
+@nb.njit(cache=True, inline="always")
+def _spool(theta, x, k1, k2, xvmax):
+    """Spool opening ``x_v = clip(k1 (theta_v - k2 x), -x_v_max, x_v_max)`` [m] (nut and screw, eq. 1)."""
+    xv = k1 * (theta - k2 * x)
+    if xv > xvmax:
+        return xvmax
+    if xv < -xvmax:
+        return -xvmax
+    return xv
+
+
+@nb.njit(cache=True, inline="always")
+def _lugre(v, z, a, s0, s1, s2):
+    """``(F_f, dz/dt)``: ``dz/dt = v - a z``, ``F_f = sigma0 z + sigma1 dz/dt + sigma2 v`` (paper eq. 2)."""
+    dz = v - a * z
+    return s0 * z + s1 * dz + s2 * v, dz
+
+
+@nb.njit(cache=True, inline="always")
+def _accel(p, ff, fl, area, m):
+    """``dv/dt = (A p - F_f - F_L) / m`` [m/s^2] (force balance, paper eq. 5)."""
+    return (area * p - ff - fl) / m
+
+
+@nb.njit(cache=True, inline="always")
+def _pressure_rate(xv, p, v, bv, kq, kce, area):
+    """``dp/dt = (beta/V0) (kq x_v - Kce p - A v)`` [Pa/s], ``bv = beta/V0`` (valve eq. 3, continuity eq. 4)."""
+    return bv * (kq * xv - kce * p - area * v)
+
+
+@nb.njit(cache=True, inline="always")
+def friction_at(v, z, prm):
+    """LuGre friction force F_f [N] at velocity ``v`` [m/s] and bristle state ``z`` [m] (paper eq. 2)."""
+    a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
+    return _lugre(v, z, a, prm[I_S0], prm[I_S1], prm[I_S2])[0]
+
+
+@nb.njit(cache=True, inline="always")
+def _rate(v, prm):
+    """``a(v)`` of the packed row ``prm``."""
+    return _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
+
+
+@nb.njit(cache=True, inline="always")
+def _rhs_a(x, v, p, z, a, theta, fl, prm):
+    """``(dv, dp, dz, F_f)`` at one state given the bristle rate ``a = a(v)``."""
+    xv = _spool(theta, x, prm[I_K1], prm[I_K2], prm[I_XVMAX])
+    ff, dz = _lugre(v, z, a, prm[I_S0], prm[I_S1], prm[I_S2])
+    dv = _accel(p, ff, fl, prm[I_A], prm[I_M])
+    dp = _pressure_rate(xv, p, v, prm[I_BETA] / prm[I_V0], prm[I_KQ], prm[I_KCE], prm[I_A])
+    return dv, dp, dz, ff
+
+
 @nb.njit(cache=True, inline="always")
 def _rhs(x, v, p, z, theta, fl, prm, zfrozen):
     """Time derivatives ``(dx, dv, dp, dz)`` and the friction force at one state."""
-    xv = prm[I_K1] * (theta - prm[I_K2] * x)
-    xvmax = prm[I_XVMAX]
-    if xv > xvmax:
-        xv = xvmax
-    elif xv < -xvmax:
-        xv = -xvmax
-    a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
-    dz = v - a * z
-    ff = prm[I_S0] * z + prm[I_S1] * dz + prm[I_S2] * v
-    dv = (prm[I_A] * p - ff - fl) / prm[I_M]
-    dp = prm[I_BETA] / prm[I_V0] * (prm[I_KQ] * xv - prm[I_KCE] * p - prm[I_A] * v)
+    dv, dp, dz, ff = _rhs_a(x, v, p, z, _rate(v, prm), theta, fl, prm)
     if zfrozen:
         dz = 0.0
     return v, dv, dp, dz, ff
@@ -159,36 +268,15 @@ def _theta(u, prm):
 
 
 @nb.njit(cache=True, inline="always")
-def _rhs_a(x, v, p, z, a, theta, fl, prm):
-    """``(dv, dp, dz)`` of :func:`_rhs` given the bristle rate ``a = a(v)`` (same arithmetic)."""
-    xv = prm[I_K1] * (theta - prm[I_K2] * x)
-    xvmax = prm[I_XVMAX]
-    if xv > xvmax:
-        xv = xvmax
-    elif xv < -xvmax:
-        xv = -xvmax
-    dz = v - a * z
-    ff = prm[I_S0] * z + prm[I_S1] * dz + prm[I_S2] * v
-    dv = (prm[I_A] * p - ff - fl) / prm[I_M]
-    dp = prm[I_BETA] / prm[I_V0] * (prm[I_KQ] * xv - prm[I_KCE] * p - prm[I_A] * v)
-    return dv, dp, dz
-
-
-@nb.njit(cache=True, inline="always")
-def _rate(v, prm):
-    return _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
-
-
-@nb.njit(cache=True, inline="always")
 def _rk4(x, v, p, z, a, h, theta, fl, prm):
     """Classic RK4 step of size h, given ``a = a(v)`` of the first stage; returns the new ``(x, v, p, z)``."""
-    k1v, k1p, k1z = _rhs_a(x, v, p, z, a, theta, fl, prm)
+    k1v, k1p, k1z, _ = _rhs_a(x, v, p, z, a, theta, fl, prm)
     x2, v2, p2, z2 = x + 0.5 * h * v, v + 0.5 * h * k1v, p + 0.5 * h * k1p, z + 0.5 * h * k1z
-    k2v, k2p, k2z = _rhs_a(x2, v2, p2, z2, _rate(v2, prm), theta, fl, prm)
+    k2v, k2p, k2z, _ = _rhs_a(x2, v2, p2, z2, _rate(v2, prm), theta, fl, prm)
     x3, v3, p3, z3 = x + 0.5 * h * v2, v + 0.5 * h * k2v, p + 0.5 * h * k2p, z + 0.5 * h * k2z
-    k3v, k3p, k3z = _rhs_a(x3, v3, p3, z3, _rate(v3, prm), theta, fl, prm)
+    k3v, k3p, k3z, _ = _rhs_a(x3, v3, p3, z3, _rate(v3, prm), theta, fl, prm)
     x4, v4, p4, z4 = x + h * v3, v + h * k3v, p + h * k3p, z + h * k3z
-    k4v, k4p, k4z = _rhs_a(x4, v4, p4, z4, _rate(v4, prm), theta, fl, prm)
+    k4v, k4p, k4z, _ = _rhs_a(x4, v4, p4, z4, _rate(v4, prm), theta, fl, prm)
     c = h / 6.0
     return (
         x + c * (v + 2.0 * v2 + 2.0 * v3 + v4),
@@ -201,6 +289,12 @@ def _rk4(x, v, p, z, a, h, theta, fl, prm):
 #: Largest ``a(v) h`` a substep of each explicit method takes (below its real-axis stability limit:
 #: RK4 2.785, Heun and Euler 2.0); a substep facing a stiffer bristle mode is split into equal parts.
 STIFF_LIMIT: tuple[float, float, float, float] = (2.5, math.inf, 1.8, 1.8)
+#: Most parts a substep is split into. A state whose bristle mode is stiffer still (``a(v) h`` above
+#: ``MAX_SPLIT`` times the limit: sliding faster than ~6 m/s at the defaults, or a config with
+#: almost no Coulomb friction) is not integrated further: the period ends there and the episode
+#: terminates with ``integration_limit``. It bounds the work of a period at ``MAX_SPLIT`` times a
+#: normal one.
+MAX_SPLIT = 256
 
 
 @nb.njit(cache=True, inline="always")
@@ -260,6 +354,9 @@ def _integrate_one(s, u, fl, prm, dt, nsub, method):
     for _ in range(nsub):
         a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
         if a * h > lim:
+            if not a * h <= lim * MAX_SPLIT:
+                s[0], s[1], s[2], s[3] = x, v, p, z
+                return math.nan  # the integration limit (see MAX_SPLIT)
             m = math.ceil(a * h / lim)
             hm = h / m
             for _j in range(m):
@@ -304,14 +401,11 @@ def _lanes_rate(S, vrow):
 def _lanes_rhs(S, xr, vr, pr, zr, d):
     """``(dv, dp, dz)`` of :func:`_rhs_a` for every lane into scratch rows ``d, d + 1, d + 2``."""
     for j in range(LANES):
-        xv = S[_K1, j] * (S[_TH, j] - S[_K2, j] * S[xr, j])
-        xvmax = S[_XM, j]
-        xv = xvmax if xv > xvmax else (-xvmax if xv < -xvmax else xv)
-        v, p, z = S[vr, j], S[pr, j], S[zr, j]
-        dz = v - S[_RATE, j] * z
-        ff = S[_S0, j] * z + S[_S1, j] * dz + S[_S2, j] * v
-        S[d, j] = (S[_A, j] * p - ff - S[_FL, j]) / S[_M, j]
-        S[d + 1, j] = S[_BV, j] * (S[_KQ, j] * xv - S[_KCE, j] * p - S[_A, j] * v)
+        xv = _spool(S[_TH, j], S[xr, j], S[_K1, j], S[_K2, j], S[_XM, j])
+        v, p = S[vr, j], S[pr, j]
+        ff, dz = _lugre(v, S[zr, j], S[_RATE, j], S[_S0, j], S[_S1, j], S[_S2, j])
+        S[d, j] = _accel(p, ff, S[_FL, j], S[_A, j], S[_M, j])
+        S[d + 1, j] = _pressure_rate(xv, p, v, S[_BV, j], S[_KQ, j], S[_KCE, j], S[_A, j])
         S[d + 2, j] = dz
 
 
@@ -347,6 +441,7 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
     c = h / 6.0
     lim = STIFF_LIMIT[0]
     S = np.empty((_NSCRATCH, LANES))
+    stopped = np.zeros(LANES, dtype=np.bool_)  # rows past MAX_SPLIT: held, F_f NaN (integration_limit)
     for j in range(LANES):  # lanes beyond nrows repeat row 0 (computed, never stored)
         i = rows[j] if j < nrows else rows[0]
         pi = prm[i]
@@ -368,7 +463,12 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
                 i = rows[j]
                 x, v, p, z = S[_X, j], S[_V, j], S[_P, j], S[_Z, j]
                 a = S[_RATE, j]
+                if stopped[j]:
+                    continue
                 if a * h > lim:
+                    if not a * h <= lim * MAX_SPLIT:
+                        stopped[j] = True
+                        continue
                     m = math.ceil(a * h / lim)
                     hm = h / m
                     for _j in range(m):
@@ -412,7 +512,7 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
         i = rows[j]
         x, v, p, z = S[_X, j], S[_V, j], S[_P, j], S[_Z, j]
         state[i, 0], state[i, 1], state[i, 2], state[i, 3] = x, v, p, z
-        ff_out[i] = _rhs(x, v, p, z, S[_TH, j], fl[i], prm[i], False)[4]
+        ff_out[i] = math.nan if stopped[j] else _rhs(x, v, p, z, S[_TH, j], fl[i], prm[i], False)[4]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -501,10 +601,14 @@ def step_batch(
         run_chunks(_step_serial, n, (state, u, load, prm, dt, substeps, method, ff_out))
 
 
+@nb.njit(cache=True)
+def _friction_rows(state, prm, out):
+    for i in range(state.shape[0]):
+        out[i] = friction_at(state[i, 1], state[i, 3], prm[i])
+
+
 def friction_force(state: np.ndarray, prm: np.ndarray) -> np.ndarray:
-    """LuGre friction force F_f [N] at states ``(N, 4)`` with packed parameters ``(N, NPARAM)``."""
-    v, z = state[:, 1], state[:, 3]
-    fc, fs, vs, s0, s1, s2 = (prm[:, I_FC], prm[:, I_FS], prm[:, I_VS], prm[:, I_S0], prm[:, I_S1], prm[:, I_S2])
-    gnum = fc + (fs - fc) * np.exp(-((v / vs) ** 2))
-    a = np.where(gnum > 0, np.abs(v) * s0 / np.where(gnum > 0, gnum, 1.0), 0.0)
-    return s0 * z + s1 * (v - a * z) + s2 * v
+    """LuGre friction force F_f [N] at states ``(N, 4)`` with packed parameters ``(N, NPARAM)`` (paper eq. 2)."""
+    out = np.empty(state.shape[0])
+    _friction_rows(np.ascontiguousarray(state, dtype=np.float64), np.ascontiguousarray(prm, dtype=np.float64), out)
+    return out

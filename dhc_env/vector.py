@@ -14,6 +14,7 @@ from gymnasium.vector.utils import batch_space
 
 from .core import (
     B_FRIC,
+    B_HYD,
     B_REASON,
     B_REWARD,
     INFO_SCALARS,
@@ -22,8 +23,8 @@ from .core import (
     Batch,
     EnvConfig,
 )
-from .drift import DriftSpec
-from .params import FRICTION_FIELDS, CylinderParams, LuGreParams
+from .drift import HYDRAULIC_FIELDS, DriftSpec
+from .params import FRICTION_FIELDS, CylinderParams, LuGreParams, SensingParams
 from .references import Reference
 
 __all__ = ["DHCVectorEnv"]
@@ -110,6 +111,9 @@ class DHCVectorEnv(VectorEnv):
         dt: float = 1e-3,
         duration: float = 2.0,
         random_init: bool = False,
+        sensing: str | SensingParams | Mapping[str, Any] | None = None,
+        delay: int | tuple[int, int] | None = None,
+        version: int = 0,
         max_episode_steps: int | None = 2000,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         num_threads: int | None = None,
@@ -149,6 +153,9 @@ class DHCVectorEnv(VectorEnv):
             dt=dt,
             duration=duration,
             random_init=random_init,
+            sensing=sensing,
+            delay=delay,
+            version=version,
         )
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
@@ -165,6 +172,7 @@ class DHCVectorEnv(VectorEnv):
             c.drift,
         )
         self.integrator, self.substeps, self.dt, self.duration = c.integrator, c.substeps, c.dt, c.duration
+        self.sensing, self.delay, self.version, self.nominal = c.sensing, c.delay, c.version, c.nominal
 
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBS_NAMES),), dtype=np.float32)
@@ -334,7 +342,7 @@ class DHCVectorEnv(VectorEnv):
         """
         buf = self._batch.buf
         n = self.num_envs
-        ncol = len(INFO_SCALARS) + len(FRICTION_FIELDS)
+        ncol = len(INFO_SCALARS) + len(FRICTION_FIELDS) + len(HYDRAULIC_FIELDS)
         if mask is None:
             vals = buf[:ncol].copy()
             have = self._all_read_only
@@ -352,6 +360,12 @@ class DHCVectorEnv(VectorEnv):
             fric["_" + key] = have
         info["friction"] = fric
         info["_friction"] = have
+        hyd: dict[str, Any] = {}
+        for j, key in enumerate(HYDRAULIC_FIELDS):
+            hyd[key] = vals[B_HYD + j]
+            hyd["_" + key] = have
+        info["hydraulics"] = hyd
+        info["_hydraulics"] = have
         if terminated is not None:
             term = terminated if mask is None else terminated & mask
             if term.any():

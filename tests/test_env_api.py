@@ -21,9 +21,9 @@ import dhc_env
 from dhc_env import ACTION_SCALE, FRICTION_FIELDS, OBS_NAMES, OBS_SCALES
 
 #: Keys documented in the class docstring's "Info" section.
-INFO_KEYS = frozenset({"t", "x", "v", "p", "z", "F_f", "u", "x_ref", "v_ref", "F_L", "friction"})
+INFO_KEYS = frozenset({"t", "x", "v", "p", "z", "F_f", "u", "x_ref", "v_ref", "F_L", "friction", "hydraulics"})
 #: Documented termination reasons ("Episode End").
-TERMINATION_REASONS = frozenset({"position_limit", "pressure_limit", "non_finite"})
+TERMINATION_REASONS = frozenset({"position_limit", "pressure_limit", "non_finite", "integration_limit"})
 
 #: Warnings of gymnasium's checker that are allowed, each with the reason.
 ALLOWED_GYM_WARNINGS = (
@@ -107,24 +107,32 @@ def test_spaces(env_id: str) -> None:
 def test_info_keys_and_si_truth(env_id: str) -> None:
     env = gym.make(env_id)
     obs, info = env.reset(seed=3)
+    sensing, delay = env.unwrapped.sensing, env.unwrapped.delay[1]
     assert INFO_KEYS <= info.keys()
-    for a in _small_actions(3, 20):
+    actions = _small_actions(3, 20)
+    for k, a in enumerate(actions):
         obs, _, term, trunc, info = env.step(a)
         assert not term and not trunc
         assert INFO_KEYS <= info.keys()
         assert "termination_reason" not in info
         assert set(info["friction"]) == set(FRICTION_FIELDS)
-        for k in INFO_KEYS - {"friction"}:
-            assert isinstance(info[k], float), k
-        # the observation is the SI truth divided by its documented scale (no noise by default)
+        assert set(info["hydraulics"]) == set(dhc_env.drift.HYDRAULIC_FIELDS)
+        for key in INFO_KEYS - {"friction", "hydraulics"}:
+            assert isinstance(info[key], float), key
         named = dict(zip(OBS_NAMES, obs.astype(np.float64) * OBS_SCALES, strict=True))
-        np.testing.assert_allclose(named["x"], info["x"], rtol=1e-6, atol=1e-12)
-        np.testing.assert_allclose(named["v"], info["v"], rtol=1e-6, atol=1e-12)
-        np.testing.assert_allclose(named["p"], info["p"], rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(named["x_ref"], info["x_ref"], rtol=1e-6, atol=1e-12)
-        np.testing.assert_allclose(named["error"], info["x_ref"] - info["x"], rtol=1e-6, atol=1e-12)
-        np.testing.assert_allclose(named["F_L"], info["F_L"], rtol=1e-6, atol=1e-9)
-        assert info["u"] == ACTION_SCALE * float(a[0])
+        np.testing.assert_allclose(named["error"], info["x_ref"] - named["x"], rtol=1e-5, atol=1e-11)
+        if sensing.is_ideal:  # the observation is the SI truth divided by its documented scale
+            np.testing.assert_allclose(named["x"], info["x"], rtol=1e-6, atol=1e-12)
+            np.testing.assert_allclose(named["v"], info["v"], rtol=1e-6, atol=1e-12)
+            np.testing.assert_allclose(named["p"], info["p"], rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(named["F_L"], info["F_L"], rtol=1e-6, atol=1e-9)
+        else:  # the sensor models: resolution plus 6 sigma of noise, the load cell's offset
+            assert abs(named["x"] - info["x"]) <= sensing.x_resolution / 2 + 6 * sensing.x_noise + 1e-12
+            assert abs(named["p"] - info["p"]) <= sensing.p_resolution / 2 + 6 * sensing.p_noise + 1.0
+            assert abs(named["F_L"] - info["F_L"] - sensing.load_offset) <= 6 * sensing.load_noise + 1e-4
+        applied = float(actions[k - delay][0]) if k >= delay else 0.0
+        assert info["u"] == ACTION_SCALE * applied  # the action acts after the documented delay
     assert info["t"] == pytest.approx(20e-3)
 
 
@@ -196,7 +204,7 @@ def test_constant_full_action_terminates(env_id: str, integrator: str) -> None:
     # ~2.6 cm/s and the fake friction stalls the piston (test_physics.py::test_full_command_*).
     if integrator == "rk4_expz":
         assert info["termination_reason"] == "position_limit"
-        assert steps == 10 and info["x"] > 1e-3
+        assert steps == 10 + env.unwrapped.delay[1] and info["x"] > 1e-3  # the action acts after the delay
 
 
 def test_position_limit_from_reset_state(env_id: str) -> None:
@@ -218,8 +226,10 @@ def test_position_limit_from_reset_state(env_id: str) -> None:
 DETERMINISM_KWARGS = [
     pytest.param({}, id="defaults"),
     pytest.param(
-        {"drift": "random", "sensor_noise": {"x": 1e-7, "v": 1e-5, "p": 1e3}, "random_init": True}, id="randomized"
+        {"drift": "random", "sensor_noise": {"x": 1e-7, "v": 1e-5, "p": 1e3}, "random_init": True, "version": 0},
+        id="randomized-v0",
     ),
+    pytest.param({"drift": "randomized", "random_init": True, "delay": (0, 2), "version": 1}, id="randomized-v1"),
 ]
 
 

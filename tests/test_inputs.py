@@ -32,7 +32,8 @@ def test_wrong_action_shape(env: gym.Env, shape: tuple[int, ...]) -> None:
 
 
 def test_out_of_range_action_is_clipped_not_refused(env: gym.Env) -> None:
-    _, _, _, _, info = env.step(np.array([3.0], dtype=np.float32))
+    for _ in range(env.unwrapped.delay[1] + 1):  # the action acts after the delay
+        _, _, _, _, info = env.step(np.array([3.0], dtype=np.float32))
     assert info["u"] == pytest.approx(5e-5)  # ACTION_SCALE * 1
 
 
@@ -161,9 +162,9 @@ def test_unknown_profile_kind() -> None:
 
 
 def test_unknown_friction_field_in_drift_spec() -> None:
-    with pytest.raises(ValueError, match=r"unknown friction parameter 'mu' in drift spec"):
+    with pytest.raises(ValueError, match=r"unknown drift parameter 'mu' in drift spec"):
         DriftSpec({"mu": Profile("linear", amplitude=0.1)})
-    with pytest.raises(ValueError, match=r"unknown friction parameter 'mu' in drift spec"):
+    with pytest.raises(ValueError, match=r"unknown drift parameter 'mu' in drift spec"):
         gym.make("DHC-Step-v0", drift={"profiles": {"mu": {"kind": "linear"}}})
 
 

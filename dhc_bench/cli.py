@@ -21,7 +21,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from dhc_bench.eval.benchmark import run_benchmark
+    from dhc_bench.bench import run_benchmark
 
     run_benchmark(quick=args.quick)
     return 0

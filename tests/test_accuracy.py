@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 import dhc_env  # noqa: F401  (registers the environments)
-from dhc_bench.eval.radau import DEFAULT_ATOL, pid_policy, proportional_policy, simulate_kernel, simulate_reference
+from dhc_bench.bench.policies import pid_policy, proportional_policy
 from dhc_env import ACTION_SCALE
+from dhc_env.validation import DEFAULT_ATOL, simulate_kernel, simulate_reference
 
 #: Largest allowed position error of the default integrator against Radau [m].
 BOUND = 1e-8

@@ -1,12 +1,18 @@
-"""High-accuracy reference simulation of the closed loop, and the same loop through the plant kernel.
+"""Check simulator of the environment's numerics: a Radau reference of the closed loop, and the kernel loop.
+
+Two functions run one closed loop (controller at the control instants, zero-order hold on the
+controller output ``u`` and on the load force ``F_L`` in between) and return the sampled states:
 
 Two functions run one closed loop (controller at the control instants, zero-order hold on the
 controller output ``u`` and on the load force ``F_L`` in between) and return the sampled states:
 
 * :func:`simulate_reference` integrates the plant with :func:`scipy.integrate.solve_ivp`
   (``method="Radau"``, ``rtol=1e-10``, per-state ``atol``, analytic Jacobian) from one control
-  instant to the next. Its right-hand side is written here again in plain Python/NumPy from the
-  equations (paper eqs. 1-5 as corrected in the design notes), independent of the numba kernel.
+  instant to the next. Its right-hand side (:func:`plant_rhs`, :func:`plant_jacobian`,
+  :func:`friction_force`, the Stribeck curve included) is written here again, on purpose, in
+  plain Python/NumPy from the equations (paper eqs. 1-5 as corrected in ``docs/model.md`` and
+  ``docs/corrections.md``), independent of the numba kernel of :mod:`dhc_env.plant` and of
+  :meth:`dhc_env.params.LuGreParams.g`: a check that shared the code it checks would check nothing.
 * :func:`simulate_kernel` runs the same loop through :func:`dhc_env.plant.step_batch` (a batch of
   one) with a chosen fixed-step integrator, exactly as :class:`dhc_env.env.DHCEnv` does.
 
@@ -21,7 +27,8 @@ measured at the control instant (no sensor noise), ``ref = (x_ref [m], v_ref [m/
 F_L [N])`` the reference row of that instant, and ``u`` the paper's controller output (``theta_v =
 k4 u`` [rad]; not the normalized action). If the policy has a ``reset()`` method it is called at
 the start of every simulation. The applied ``u`` is clipped to ``+-ACTION_SCALE`` as the
-environment clips its action.
+environment clips its action. The caller brings the policy: this module knows no controller (the
+benchmark's PID baselines in this form live with the benchmark, in ``dhc_bench.bench.policies``).
 
 Right-hand side (see :mod:`dhc_env.plant`)::
 
@@ -36,10 +43,12 @@ Right-hand side (see :mod:`dhc_env.plant`)::
 
 Examples
 --------
->>> from dhc_bench.eval.radau import pid_policy, simulate_kernel, simulate_reference
->>> ref = simulate_reference({"task": "step"}, pid_policy(), 300)      # doctest: +SKIP
->>> fix = simulate_kernel({"task": "step"}, pid_policy(), 300)         # doctest: +SKIP
->>> abs(ref["x"] - fix["x"]).max() < 1e-8                               # doctest: +SKIP
+>>> from dhc_env.validation import simulate_kernel, simulate_reference
+>>> def hold(meas, ref):  # any callable (meas, ref) -> u; here a proportional law [u]
+...     return 0.01 * (ref[0] - meas[0])
+>>> ref = simulate_reference({"task": "step"}, hold, 300)      # doctest: +SKIP
+>>> fix = simulate_kernel({"task": "step"}, hold, 300)         # doctest: +SKIP
+>>> abs(ref["x"] - fix["x"]).max() < 1e-8                       # doctest: +SKIP
 True
 """
 
@@ -67,10 +76,8 @@ __all__ = [
     "Policy",
     "Problem",
     "friction_force",
-    "pid_policy",
     "plant_jacobian",
     "plant_rhs",
-    "proportional_policy",
     "resolve_problem",
     "simulate_kernel",
     "simulate_reference",
@@ -211,96 +218,6 @@ def resolve_problem(env_kwargs: Mapping[str, Any] | None, n_steps: int, seed: in
 
 
 # ----------------------------------------------------------------------------------------------
-# controllers
-# ----------------------------------------------------------------------------------------------
-class _PID:
-    """PID on the sensor error with conditional-integration anti-windup (see :func:`pid_policy`)."""
-
-    def __init__(self, kp: float, ki: float, kd: float, k3: float, dt: float, u_max: float) -> None:
-        self.kp, self.ki, self.kd, self.k3, self.dt, self.u_max = kp, ki, kd, k3, dt, u_max
-        self.integral = 0.0
-
-    def reset(self) -> None:
-        """Clear the integral of the error."""
-        self.integral = 0.0
-
-    def __call__(self, meas: np.ndarray, ref: np.ndarray) -> float:
-        e = self.k3 * (ref[0] - meas[0])
-        de = self.k3 * (ref[1] - meas[1])
-        integ = self.integral + e * self.dt
-        u = self.kp * e + self.ki * integ + self.kd * de
-        if abs(u) >= self.u_max and u * e > 0:  # do not integrate further into saturation
-            u = self.kp * e + self.ki * self.integral + self.kd * de
-        else:
-            self.integral = integ
-        return float(u)
-
-
-def pid_policy(
-    kp: float = 0.009,
-    ki: float = 3.75,
-    kd: float = 1e-4,
-    *,
-    k3: float = 0.5,
-    dt: float = 1e-3,
-    u_max: float = ACTION_SCALE,
-) -> Policy:
-    """PID on the sensor error ``e = k3 (x_ref - x)``; the defaults are the design's PID-B.
-
-    ``u = kp e + ki I + kd de/dt`` with ``I_k = I_{k-1} + e_k dt`` (frozen while ``|u| >= u_max``
-    and ``e`` pushes further) and ``de/dt = k3 (v_ref - v)`` from the measured velocity.
-
-    Parameters
-    ----------
-    kp : float
-        Proportional gain [u/m]. Default 0.009 (PID-B).
-    ki : float
-        Integral gain [u/(m s)]. Default 3.75 (PID-B).
-    kd : float
-        Derivative gain [u s/m]. Default 1e-4 (PID-B).
-    k3 : float
-        Position-sensor gain [-]; default 0.5 (the default cylinder's).
-    dt : float
-        Control period [s]; default 1e-3.
-    u_max : float
-        Output bound for the anti-windup [u]; default ``ACTION_SCALE``.
-
-    Returns
-    -------
-    Policy
-        A callable ``policy(meas, ref) -> u`` with a ``reset()`` method.
-    """
-    return _PID(float(kp), float(ki), float(kd), float(k3), float(dt), float(u_max))
-
-
-def proportional_policy(kp: float = 0.009, ki: float = 3.75, *, k3: float = 0.5, dt: float = 1e-3) -> Policy:
-    """Proportional control on the sensor error ``e = k3 (x_ref - x)``, with integral action.
-
-    ``u = kp e + ki integral(e dt)``. Proportional action alone leaves the piston far short of
-    the reference (the loop gain ``kp k3 k4 / k2`` is 0.26 at ``kp = 0.009``) and mostly inside
-    the friction deadband; the integral action (default ``ki = 3.75``, PID-B's) pushes it through
-    stiction, so that stick-slip occurs. Pass ``ki=0`` for pure proportional control.
-
-    Parameters
-    ----------
-    kp : float
-        Proportional gain [u/m]. Default 0.009 (PID-B's Kp).
-    ki : float
-        Integral gain [u/(m s)]. Default 3.75 (PID-B's Ki).
-    k3 : float
-        Position-sensor gain [-]; default 0.5.
-    dt : float
-        Control period [s]; default 1e-3.
-
-    Returns
-    -------
-    Policy
-        A callable ``policy(meas, ref) -> u`` with a ``reset()`` method.
-    """
-    return pid_policy(kp, ki, 0.0, k3=k3, dt=dt)
-
-
-# ----------------------------------------------------------------------------------------------
 # the plant in plain Python
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -424,6 +341,22 @@ def plant_jacobian(s: Sequence[float], theta: float, c: PlantConstants, fr: Sequ
 
     At ``v = 0`` the one-sided derivative of ``|v|`` is taken as 0 (the right-hand side has a kink
     there; Radau's error control handles it).
+
+    Parameters
+    ----------
+    s : sequence of float
+        State ``(x [m], v [m/s], p [Pa], z [m])``.
+    theta : float
+        Stepper angle ``theta_v`` [rad] (held).
+    c : PlantConstants
+        Cylinder constants.
+    fr : sequence of float
+        Friction parameters in :data:`~dhc_env.params.FRICTION_FIELDS` order [SI].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(4, 4)`` Jacobian ``d(dx/dt, dv/dt, dp/dt, dz/dt) / d(x, v, p, z)`` [SI].
     """
     x, v, z = s[0], s[1], s[3]
     xv = c.k1 * (theta - c.k2 * x)
@@ -453,6 +386,11 @@ def friction_force(v: np.ndarray, z: np.ndarray, fric_rows: np.ndarray) -> np.nd
         ``(n,)`` velocities [m/s] and bristle deflections [m].
     fric_rows : numpy.ndarray
         ``(n, 6)`` friction parameters in force [SI].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n,)`` friction forces [N].
     """
     fc, fs, vs, s0, s1, s2 = (fric_rows[:, j] for j in range(6))
     gnum = fc + (fs - fc) * np.exp(-((v / vs) ** 2))

@@ -7,14 +7,14 @@ from collections.abc import Sequence
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from dhc_bench.eval.demo import run_demo
+    from dhc_bench.reports.demo import run_demo
 
     run_demo(out=args.out)
     return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from dhc_bench.eval.reproduce import reproduce
+    from dhc_bench.reports.reproduce import reproduce
 
     reproduce(out=args.out)
     return 0
@@ -30,7 +30,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import json
 
-    from dhc_bench.eval.leaderboard import build_entry, submit
+    from dhc_bench.eval.entries import submit
+    from dhc_bench.eval.submission import build_entry
 
     entry = build_entry(
         args.agent, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet, root=args.root
@@ -52,7 +53,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
-    from dhc_bench.eval.leaderboard import render, verify_entry
+    from dhc_bench.eval.verify import verify_entry
+    from dhc_bench.reports.leaderboard import render
 
     if args.action == "verify":
         if not args.entry:

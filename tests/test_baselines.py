@@ -17,8 +17,8 @@ from dhc_bench.agents.adaptive import AdaptiveController
 from dhc_bench.agents.base import PlantModel, plant_model
 from dhc_bench.agents.pid import PIDController
 from dhc_bench.eval.metrics import Trajectory, limit_cycle_p2p, max_error, reversal_peak_error, step_mean_error
-from dhc_bench.eval.reproduce import run_all
 from dhc_bench.eval.rollout import rollout
+from dhc_bench.reports.reproduce import run_all
 
 UM = 1e-6
 

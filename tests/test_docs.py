@@ -76,7 +76,10 @@ def test_public_functions_have_docstrings():
         "dhc_bench.eval.metrics",
         "dhc_bench.eval.scores",
         "dhc_bench.eval.suite",
-        "dhc_bench.eval.leaderboard",
+        "dhc_bench.eval.entries",
+        "dhc_bench.eval.submission",
+        "dhc_bench.eval.verify",
+        "dhc_bench.eval.render",
         "dhc_bench.eval.rollout",
     ]:
         mod = importlib.import_module(modname)

@@ -1,6 +1,6 @@
 """``make demo``: the benchmark's main job, end to end, in about a minute.
 
-1. the paper's reproduction (Figures 4-7 and the section 5 table, :mod:`dhc_bench.eval.reproduce`);
+1. the paper's reproduction (Figures 4-7 and the validation table, :mod:`dhc_bench.reports.reproduce`);
 2. a plot of every registered task under both baselines and a shipped residual agent, the
    randomized tracking task included;
 3. the leaderboard of the shipped entries, rendered (Markdown and HTML with plots) into ``out``
@@ -16,9 +16,10 @@ import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveController
 from dhc_bench.agents.pid import PIDController
 from dhc_bench.agents.registry import make_agent
-from dhc_bench.eval.leaderboard import render
-from dhc_bench.eval.reproduce import _plt, reproduce
 from dhc_bench.eval.rollout import rollout
+from dhc_bench.reports.figures import pyplot
+from dhc_bench.reports.leaderboard import render
+from dhc_bench.reports.reproduce import reproduce
 
 __all__ = ["plot_tasks", "run_demo"]
 
@@ -28,8 +29,21 @@ RESIDUAL_AGENT = Path(__file__).resolve().parent.parent / "agents" / "zoo" / "pp
 
 
 def plot_tasks(out: Path, seed: int = 0) -> Path:
-    """One panel per registered ID: reference, PID-B, adaptive and a residual agent; returns the PNG's path."""
-    plt = _plt()
+    """One panel per registered ID: reference, PID-B, adaptive and a residual agent.
+
+    Parameters
+    ----------
+    out : Path
+        Output folder.
+    seed : int
+        Reset seed of every episode [-].
+
+    Returns
+    -------
+    Path
+        The PNG, ``out / "tasks.png"`` (positions in um over t in s).
+    """
+    plt = pyplot()
     ids = list(dhc_env.ENV_IDS)
     fig, axes = plt.subplots(len(ids), 1, figsize=(8, 2.4 * len(ids)), sharex=True)
     agents = [
@@ -61,7 +75,15 @@ LEADERBOARD = Path(__file__).resolve().parent.parent / "leaderboard"
 
 
 def run_demo(out: str | Path = "results", leaderboard: str | Path = LEADERBOARD) -> None:
-    """Run the demo and write everything under ``out``."""
+    """Run the demo and write everything under ``out``.
+
+    Parameters
+    ----------
+    out : str or Path
+        Output folder: ``reproduce/``, ``tasks.png`` and ``leaderboard/``.
+    leaderboard : str or Path
+        The leaderboard whose ``entries/`` are copied and rendered into ``out``.
+    """
     out = Path(out)
     reproduce(out / "reproduce")
     path = plot_tasks(out)

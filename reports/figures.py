@@ -1,0 +1,129 @@
+"""Figures of the reproduction (the paper's Figs. 4-6 and the adaptive law's estimates), and the plotting back end.
+
+:func:`pyplot` gives matplotlib's ``pyplot`` on the non-interactive Agg back end; every report
+draws through it. The ``plot_*`` functions draw the episodes of a
+:class:`~dhc_bench.reports.reproduce.ReproResult`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from dhc_bench.eval.metrics import detect_reversals
+from dhc_bench.eval.rollout import Episode
+
+if TYPE_CHECKING:
+    from dhc_bench.reports.reproduce import ReproResult
+
+__all__ = ["UM", "plot_estimates", "plot_ramp", "plot_step", "plot_triangle", "pyplot"]
+
+#: Micrometres per metre [um/m].
+UM = 1e6
+
+
+def pyplot() -> Any:
+    """Matplotlib's ``pyplot`` on the Agg back end (files only, no display) [-]."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _series(ep: Episode) -> dict[str, np.ndarray]:
+    return {k: ep.column(k) for k in ("t", "x", "x_ref", "v", "v_ref", "F_L", "F_f")}
+
+
+def plot_step(res: ReproResult, path: Path, drift: str = "none") -> None:
+    """Fig. 4: step response with the load step, PID-B and PID-A vs adaptive, and an enlarged view."""
+    plt = pyplot()
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.1, 1]})
+    ref = _series(res.episodes[("adaptive", "step", drift)])
+    for axis in (ax, zoom):
+        axis.plot(ref["t"], ref["x_ref"] * UM, "k--", lw=1, label="reference")
+        for name, style in (("PID-A", "C1"), ("PID-B", "C0"), ("adaptive", "C3")):
+            s = _series(res.episodes[(name, "step", drift)])
+            axis.plot(s["t"], s["x"] * UM, style, lw=1.1, label=name)
+        axis.axvline(0.5, color="0.6", lw=0.8, ls=":")
+        axis.set_xlabel("t [s]")
+    ax.set_ylabel("piston displacement x [um]")
+    ax.set_title(f"Fig. 4 - step of 100 um, 100 N load step at 0.5 s (drift: {drift})", fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    zoom.set_xlim(0.3, 2.0)
+    zoom.set_ylim(70, 130)
+    zoom.set_title("enlarged: limit cycle of the PID, none under adaptive compensation", fontsize=9)
+    zoom.annotate("load step", xy=(0.5, 126), fontsize=8, color="0.4")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _plot_tracking(
+    res: ReproResult, path: Path, task: str, drift: str, title: str, legend: str, vlim: float | None = None
+) -> None:
+    """Displacement, tracking error and velocity of PID-A, PID-B and adaptive on one task."""
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    ref = _series(res.episodes[("adaptive", task, drift)])
+    axes[0].plot(ref["t"], ref["x_ref"] * UM, "k--", lw=1, label="reference")
+    axes[2].plot(ref["t"], ref["v_ref"] * 1e3, "k--", lw=1, label="reference")
+    for name, style in (("PID-A", "C1"), ("PID-B", "C0"), ("adaptive", "C3")):
+        s = _series(res.episodes[(name, task, drift)])
+        axes[0].plot(s["t"], s["x"] * UM, style, lw=1.1, label=name)
+        axes[1].plot(s["t"], (s["x_ref"] - s["x"]) * UM, style, lw=1.1, label=name)
+        axes[2].plot(s["t"], s["v"] * 1e3, style, lw=0.9, label=name)
+    if task == "triangle":
+        for r in detect_reversals(ref["t"], ref["v_ref"]):
+            for a in axes:
+                a.axvline(r, color="0.75", lw=0.6, ls=":")
+    axes[0].set_ylabel("x [um]")
+    axes[1].set_ylabel("error x_ref - x [um]")
+    axes[2].set_ylabel("velocity [mm/s]")
+    if vlim is not None:
+        axes[2].set_ylim(-vlim, vlim)
+    axes[2].set_xlabel("t [s]")
+    axes[0].set_title(title, fontsize=9)
+    for a in axes:
+        a.legend(fontsize=8, loc=legend)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_ramp(res: ReproResult, path: Path, drift: str = "none") -> None:
+    """Fig. 5: ramp displacement, tracking error and velocity (stick-slip creep under PID)."""
+    title = f"Fig. 5 - low-speed ramp, 50 um/s (drift: {drift}): stick-slip creep under PID"
+    _plot_tracking(res, path, "ramp", drift, title, legend="upper left")
+
+
+def plot_triangle(res: ReproResult, path: Path, drift: str = "none") -> None:
+    """Fig. 6: triangle displacement, error and velocity: truncation and dead zone at reversals."""
+    title = f"Fig. 6 - triangle +-10 um (drift: {drift}): truncation at reversals under PID"
+    _plot_tracking(res, path, "triangle", drift, title, legend="upper right", vlim=1.0)
+
+
+def plot_estimates(res: ReproResult, path: Path) -> None:
+    """Convergence of sigma0-hat, sigma1-hat, sigma2-hat on the step, with and without drift."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+    for drift, style in (("none", "C3"), ("warmup", "C2")):
+        ep = res.episodes[("adaptive", "step", drift)]
+        n_rec = len(ep.extras["sigma0"])  # recorded at each decision: the samples t_0 .. t_{n-1}
+        t = ep.column("t")[:n_rec]
+        true = {n: np.array([i["friction"][n] for i in ep.infos[:n_rec]]) for n in ("sigma0", "sigma1", "sigma2")}
+        for ax, n in zip(axes, ("sigma0", "sigma1", "sigma2"), strict=True):
+            ax.plot(t, ep.extras[n], style, lw=1.2, label=f"estimate ({drift})")
+            ax.plot(t, true[n], style, lw=0.8, ls="--", label=f"true ({drift})")
+    for ax, n, unit in zip(axes, ("sigma0", "sigma1", "sigma2"), ("N/m", "N s/m", "N s/m"), strict=True):
+        ax.set_title(f"{n} [{unit}]", fontsize=9)
+        ax.set_xscale("symlog", linthresh=0.01)
+        ax.set_xlabel("t [s] (log beyond 10 ms)")
+        ax.legend(fontsize=7)
+    fig.suptitle("Adaptive LuGre compensation: estimates on the step task (start at 0.5x nominal)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

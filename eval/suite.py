@@ -121,7 +121,7 @@ def get_suite(name: str | Suite) -> Suite:
 
 @dataclass
 class CellResult:
-    """Metrics of one cell (SI units, :data:`dhc_bench.eval.metrics.METRIC_UNITS`, plus ``final_abs_error`` [m])."""
+    """Metrics of one cell (SI units, :data:`dhc_bench.eval.metrics.METRICS`, plus ``final_abs_error`` [m])."""
 
     env_id: str
     task: str

@@ -19,15 +19,25 @@ __all__ = ["Episode", "rollout"]
 class Episode:
     """One episode's record.
 
-    :param env_id: the Gymnasium ID.
-    :param env_kwargs: the keyword arguments the env was made with.
-    :param seed: the reset seed.
-    :param infos: the ``info`` dict of the reset, then of every step (SI truth, t = 0, dt, ...).
-    :param total_reward: sum of rewards.
-    :param terminated: whether the episode ended on the safe-range check.
-    :param termination_reason: ``info["termination_reason"]`` if terminated, else ``""``.
-    :param extras: per-step values recorded by the ``record`` callback (e.g. estimates), one per
-        decision: ``extras[k]`` belongs to the sample ``infos[k]`` the decision was made on.
+    Attributes
+    ----------
+    env_id : str
+        The Gymnasium ID.
+    env_kwargs : dict
+        The keyword arguments the env was made with.
+    seed : int
+        The reset seed.
+    infos : list of dict
+        The ``info`` dict of the reset, then of every step (SI truth, t = 0, dt, ...).
+    total_reward : float
+        Sum of rewards.
+    terminated : bool
+        Whether the episode ended on the safe-range check.
+    termination_reason : str
+        ``info["termination_reason"]`` if terminated, else ``""``.
+    extras : dict of str to numpy.ndarray
+        Per-step values recorded by the ``record`` callback (e.g. estimates), one per decision:
+        ``extras[k]`` belongs to the sample ``infos[k]`` the decision was made on.
     """
 
     env_id: str
@@ -54,15 +64,27 @@ def rollout(
 ) -> Episode:
     """Run ``agent`` on a fresh ``gym.make(env_id, **env_kwargs)`` for one episode.
 
-    :param agent: an object with SB3's ``predict``, or a factory called with the env (so that
-        controllers are built from the env they control).
-    :param env_id: registered ID, e.g. ``"DHC-Step-v0"``.
-    :param seed: seed of ``reset``.
-    :param env_kwargs: env options (drift, parameters, noise, ...).
-    :param record: optional callback run after every ``predict``; its values are stacked into
-        :attr:`Episode.extras` (e.g. ``lambda c: c.estimates``).
-    :param max_steps: stop after this many steps (default: the registration's time limit).
-    :return: the :class:`Episode`.
+    Parameters
+    ----------
+    agent : Agent or callable
+        An object with SB3's ``predict``, or a factory called with the env (so that controllers
+        are built from the env they control).
+    env_id : str
+        Registered ID, e.g. ``"DHC-Step-v0"``.
+    seed : int
+        Seed of ``reset``.
+    env_kwargs : mapping, optional
+        Env options (drift, parameters, noise, ...).
+    record : callable, optional
+        Callback run after every ``predict``; its values are stacked into :attr:`Episode.extras`
+        (e.g. ``lambda c: c.estimates``).
+    max_steps : int, optional
+        Stop after this many steps (default: the registration's time limit).
+
+    Returns
+    -------
+    Episode
+        The episode's record (SI truth per sample).
     """
     kwargs = dict(env_kwargs or {})
     env = gym.make(env_id, **kwargs)

@@ -49,12 +49,20 @@ class Cell:
 class Suite:
     """An evaluation suite.
 
-    :param name: suite name.
-    :param version: bumped whenever the definition changes.
-    :param env_ids: registered IDs evaluated.
-    :param scenarios: drift scenario names.
-    :param random_seeds: reset seeds of the randomized scenarios (``random``).
-    :param env_kwargs: extra kwargs given to every env (noise, quantization, ...).
+    Attributes
+    ----------
+    name : str
+        Suite name.
+    version : int
+        Bumped whenever the definition changes.
+    env_ids : tuple of str
+        Registered IDs evaluated; default the paper's (:data:`dhc_env.PAPER_IDS`).
+    scenarios : tuple of str
+        Drift scenario names.
+    random_seeds : tuple of int
+        Reset seeds of the randomized scenarios (``random``).
+    env_kwargs : mapping
+        Extra kwargs given to every env (noise, quantization, ...).
     """
 
     name: str
@@ -146,7 +154,22 @@ class CellResult:
 
 
 def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
-    """Run one cell with a freshly built agent (the unit of work of a worker process)."""
+    """Run one cell with a freshly built agent (the unit of work of a worker process).
+
+    Parameters
+    ----------
+    agent_spec : str
+        Agent name or saved-agent folder.
+    suite : Suite
+        The suite (its env kwargs).
+    cell : Cell
+        The cell.
+
+    Returns
+    -------
+    CellResult
+        The cell's metrics [SI], total reward and termination flag.
+    """
     from dhc_bench.agents.registry import make_agent
     from dhc_bench.eval.metrics import Trajectory, task_metrics
     from dhc_bench.eval.rollout import rollout
@@ -184,12 +207,23 @@ def run_suite(
 ) -> list[CellResult]:
     """Evaluate an agent on every cell of a suite.
 
-    :param agent_spec: agent name or saved-agent folder (:func:`dhc_bench.agents.registry.make_agent`).
-    :param suite: a suite or its name.
-    :param workers: worker processes; default ``min(2, os.cpu_count())``; 1 runs in this process.
-    :param progress: show a progress bar.
-    :param cells: restrict to these cells (default: all).
-    :return: one :class:`CellResult` per cell, in the suite's cell order.
+    Parameters
+    ----------
+    agent_spec : str
+        Agent name or saved-agent folder (:func:`dhc_bench.agents.registry.make_agent`).
+    suite : str or Suite
+        A suite or its name.
+    workers : int, optional
+        Worker processes; default ``min(2, os.cpu_count())``; 1 runs in this process.
+    progress : bool
+        Show a progress bar.
+    cells : iterable of Cell, optional
+        Restrict to these cells (default: all).
+
+    Returns
+    -------
+    list of CellResult
+        One result per cell, in the suite's cell order (metrics in SI units).
     """
     from tqdm.auto import tqdm
 

@@ -83,6 +83,14 @@ def compare(
                 ):
                     row[name], row[f"{name}_primary"] = _metrics_of(factory, env_id, drift, s)
                 rows.append(row)
+    from dhc_bench.eval.scores import normalized_score
+
+    def score(c: dict[str, float]) -> float:  # nan where a terminated episode left no reference cost
+        try:
+            return normalized_score(c["agent"], c["pid"], c["adaptive"])
+        except ValueError:
+            return float("nan")
+
     summary: dict[str, Any] = {}
     for env_id in env_ids:
         for drift in drifts:
@@ -92,9 +100,9 @@ def compare(
             summary[f"{env_id}/{drift}"] = {
                 **j,
                 "change_vs_pid": j["agent"] / j["pid"] - 1.0,
-                "score": 100.0 * (j["pid"] - j["agent"]) / (j["pid"] - j["adaptive"]),
+                "score": score(j),
                 "primary": pm,
-                "primary_score": 100.0 * (pm["pid"] - pm["agent"]) / (pm["pid"] - pm["adaptive"]),
+                "primary_score": score(pm),
             }
     return {"agent": str(agent_dir), "rows": rows, "summary": summary}
 

@@ -31,7 +31,8 @@ import gymnasium as gym
 
 import dhc_env  # noqa: F401  (registers the IDs)
 from dhc_bench.agents.registry import make_agent
-from dhc_bench.eval.leaderboard import build_entry, load_entries, submit
+from dhc_bench.eval.entries import load_entries, submit
+from dhc_bench.eval.submission import build_entry
 from dhc_bench.eval.suite import Suite, get_suite, run_suite
 
 #: The agents evaluated: the two references of the score.

@@ -10,7 +10,9 @@ then writes to ``DIR``:
 * ``fig6_triangle.png``: displacement, error and velocity of the triangle, both controllers;
 * ``fig7_estimates.png``: convergence of the adaptive controller's estimates on the step;
 * ``metrics.md`` and ``metrics.json``: the validation table, with the prototype's figures beside
-  ours (the table and its metrics: ``docs/scoring.md``).
+  ours (the table and its metrics: ``docs/scoring.md``);
+* ``metrics_v1.md``: PID-B and the adaptive law on the v1 plant (realistic sensors, one period of
+  actuation delay: ``DHC-*-v1``) next to the v0 plant, with the same rows plus the IAE.
 
 The figures are drawn by :mod:`dhc_bench.reports.figures`; every number of the table is a metric of
 :func:`dhc_bench.eval.metrics.task_metrics`, under its key and with its windows.
@@ -36,9 +38,19 @@ from dhc_bench.eval.metrics import (
 )
 from dhc_bench.eval.rollout import Episode, rollout
 from dhc_bench.reports.figures import UM, plot_estimates, plot_ramp, plot_step, plot_triangle
-from dhc_env import ENV_IDS, PAPER_IDS
+from dhc_env import ENV_IDS, PAPER_IDS, V1_IDS
 
-__all__ = ["CONTROLLERS", "REFERENCE_TABLE", "ROWS", "ReproResult", "reproduce", "run_all", "section5_metrics"]
+__all__ = [
+    "CONTROLLERS",
+    "REFERENCE_TABLE",
+    "ROWS",
+    "ReproResult",
+    "plants_markdown",
+    "reproduce",
+    "run_all",
+    "run_plants",
+    "section5_metrics",
+]
 
 #: Controllers of the reproduction, by column name: factories called with the env.
 CONTROLLERS: dict[str, Callable[[Any], Any]] = {
@@ -224,6 +236,62 @@ def table_markdown(res: ReproResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The controllers compared on both plants.
+V1_CONTROLLERS: tuple[str, ...] = ("PID-B", "adaptive")
+
+
+def run_plants(seed: int = 0) -> dict[tuple[str, str, str], tuple[float, ...]]:
+    """The validation rows and the IAE of :data:`V1_CONTROLLERS` on the v0 and v1 plants (no drift).
+
+    Parameters
+    ----------
+    seed : int
+        Reset seed [-] (the v1 sensors' noise is drawn from it).
+
+    Returns
+    -------
+    dict
+        ``(row, controller, plant) -> values`` [um, mm/s, um s]; ``plant`` is ``"v0"`` or ``"v1"``.
+    """
+    out: dict[tuple[str, str, str], tuple[float, ...]] = {}
+    for name in V1_CONTROLLERS:
+        for plant, ids in (("v0", PAPER_IDS), ("v1", V1_IDS)):
+            for env_id in ids:
+                task = ENV_IDS[env_id]
+                ep = rollout(CONTROLLERS[name], env_id, seed=seed)
+                traj = Trajectory.from_infos(ep.infos)
+                for row, vals in section5_metrics(task, traj).items():
+                    out[(row, name, plant)] = vals
+                out[(f"{task}: IAE [um s]", name, plant)] = (task_metrics(task, traj)["iae"] * UM,)
+    return out
+
+
+def plants_markdown(rows: dict[tuple[str, str, str], tuple[float, ...]]) -> str:
+    """The table of :func:`run_plants` in Markdown, v0 and v1 side by side per controller.
+
+    Parameters
+    ----------
+    rows : dict
+        The output of :func:`run_plants`.
+
+    Returns
+    -------
+    str
+        The table and a note on the plants.
+    """
+    cols = [(c, p) for c in V1_CONTROLLERS for p in ("v0", "v1")]
+    labels = list(dict.fromkeys(k[0] for k in rows))
+    lines = ["| metric (um) | " + " | ".join(f"{c}, {p}" for c, p in cols) + " |", "|" + "---|" * (len(cols) + 1)]
+    for r in labels:
+        lines.append(f"| {r} | " + " | ".join(_fmt(rows.get((r, c, p))) for c, p in cols) + " |")
+    lines.append("")
+    lines.append(
+        "v0: the paper's ideal plant (exact signals, no delay). v1: realistic sensors (0.1 um encoder, velocity "
+        "from the drive's observer, pressure transducer, load cell) and one control period of actuation delay."
+    )
+    return "\n".join(lines) + "\n"
+
+
 def reproduce(out: str | Path = "results/reproduce", progress: bool = True) -> ReproResult:
     """Run the reproduction and write its figures and tables to ``out``.
 
@@ -260,8 +328,16 @@ def reproduce(out: str | Path = "results/reproduce", progress: bool = True) -> R
         }
         for (r, c, d), v in res.table.items()
     ]
-    (out / "metrics.json").write_text(json.dumps({"unit": "um (velocity rows mm/s)", "rows": payload}, indent=1))
+    plants = run_plants()
+    md_plants = plants_markdown(plants)
+    (out / "metrics_v1.md").write_text(md_plants)
+    v1_rows = [{"metric": r, "controller": c, "plant": p, "ours": list(v)} for (r, c, p), v in plants.items()]
+    (out / "metrics.json").write_text(
+        json.dumps({"unit": "um (velocity rows mm/s)", "rows": payload, "plants": v1_rows}, indent=1)
+    )
     if progress:
         print(md)
+        print("Both plants:\n")
+        print(md_plants)
         print(f"figures and tables written to {out}/ (runs took {res.wall_time:.1f} s)")
     return res

@@ -1,4 +1,4 @@
-"""Section 1: median time of one ``env.step``, DHC-Step-v0 against Pendulum-v1 in the same process."""
+"""Section 1: median time of one ``env.step``, DHC-Step-v0 and -v1 against Pendulum-v1 in the same process."""
 
 from __future__ import annotations
 
@@ -59,6 +59,7 @@ def bench_env_step(ctx: BenchContext) -> Section:
     n_steps, repeats = (1000, 3) if ctx.quick else (2000, 7)
     cases = [
         ("DHC-Step-v0", "gym.make", np.array([0.01], dtype=np.float32)),
+        ("DHC-Step-v1", "gym.make", np.array([0.01], dtype=np.float32)),
         ("Pendulum-v1", "gym.make", np.array([0.5], dtype=np.float32)),
     ]
     data: dict[str, Any] = {"n_steps": n_steps, "repeats": repeats}
@@ -86,6 +87,8 @@ def bench_env_step(ctx: BenchContext) -> Section:
             )
     ratio = data["DHC-Step-v0 (gym.make)"]["median"] / data["Pendulum-v1 (gym.make)"]["median"]
     data["ratio_dhc_over_pendulum"] = ratio
+    ratio_v1 = data["DHC-Step-v1 (gym.make)"]["median"] / data["Pendulum-v1 (gym.make)"]["median"]
+    data["ratio_dhc_v1_over_pendulum"] = ratio_v1
     ctx.cache["env_step_median"] = data["DHC-Step-v0 (gym.make)"]["median"]
     return Section(
         key="env_step",
@@ -96,5 +99,7 @@ def bench_env_step(ctx: BenchContext) -> Section:
         notes=[
             f"DHC-Step-v0 / Pendulum-v1 through gym.make: {ratio:.2f}x "
             "(DHC: RK4 x 20 substeps per 1 ms step, numba kernel; constant action 0.01).",
+            f"DHC-Step-v1 (realistic sensors, 1 period of delay) / Pendulum-v1: {ratio_v1:.2f}x "
+            f"(goal <= 1.0: {'met' if ratio_v1 <= 1.0 else 'MISSED'}).",
         ],
     )

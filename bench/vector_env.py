@@ -67,19 +67,21 @@ def bench_vector_env(ctx: BenchContext) -> Section:
     repeats = 3 if ctx.quick else 7
     scale = 0.25 if ctx.quick else 1.0
     cases = [
-        ("vector_entry_point", 1, None, 4000),
-        ("vector_entry_point", 64, None, 1000),
-        ("vector_entry_point", 1024, None, 200),
-        ("vector_entry_point", 1024, 1, 200),
-        ("sync", 64, None, 100),
+        ("vector_entry_point", 1, None, 4000, "DHC-Step-v0"),
+        ("vector_entry_point", 64, None, 1000, "DHC-Step-v0"),
+        ("vector_entry_point", 1024, None, 200, "DHC-Step-v0"),
+        ("vector_entry_point", 1024, 1, 200, "DHC-Step-v0"),
+        ("vector_entry_point", 1024, None, 200, "DHC-Step-v1"),
+        ("sync", 64, None, 100, "DHC-Step-v0"),
     ]
     threads = num_threads()
     timers: dict[str, Callable[[int], float]] = {}
     envs = []
-    for mode, n, nthreads, steps in cases:
+    for mode, n, nthreads, steps, env_id in cases:
         label = f"{mode} N={n}" + ("" if nthreads is None else f" threads={nthreads}")
+        label += "" if env_id == "DHC-Step-v0" else f" {env_id}"
         kwargs = {} if nthreads is None else {"num_threads": nthreads}
-        env = gym.make_vec("DHC-Step-v0", num_envs=n, vectorization_mode=mode, **kwargs)
+        env = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
         envs.append(env)
         timers[label] = vector_timer(env, max(20, int(steps * scale)))
     kernel_calls = max(20, int(100 * scale))
@@ -103,7 +105,7 @@ def bench_vector_env(ctx: BenchContext) -> Section:
 
     data: dict[str, Any] = {"repeats": repeats, "threads": threads, "cases": {}}
     rows = []
-    for (mode, n, nthreads, _), label in zip(cases, timers, strict=False):
+    for (mode, n, nthreads, _, env_id), label in zip(cases, timers, strict=False):
         s = summary(times[label])
         rate = n / s["median"]
         data["cases"][label] = {
@@ -115,7 +117,8 @@ def bench_vector_env(ctx: BenchContext) -> Section:
         }
         rows.append(
             [
-                "native DHCVectorEnv" if mode == "vector_entry_point" else "SyncVectorEnv (gym.make)",
+                ("native DHCVectorEnv" if mode == "vector_entry_point" else "SyncVectorEnv (gym.make)")
+                + ("" if env_id == "DHC-Step-v0" else f", {env_id}"),
                 str(n),
                 str((threads if nthreads is None else nthreads) if n >= 256 else 1),
                 fmt_us(s["median"]),
@@ -158,9 +161,12 @@ def bench_vector_env(ctx: BenchContext) -> Section:
         ["native, whole episode + autoreset", str(n_ep), str(threads), fmt_us(wall / steps), f"{ep_rate:,.0f}", "1 run"]
     )
     best = data["cases"]["vector_entry_point N=1024"]["env_steps_per_s"]
+    best_v1 = data["cases"]["vector_entry_point N=1024 DHC-Step-v1"]["env_steps_per_s"]
     notes = [
         f"N = 1024: {best:,.0f} env-steps/s on {threads} threads; goal >= {VECTOR_GOAL:,.0f}: "
         f"{'met' if best >= VECTOR_GOAL else 'MISSED'}.",
+        f"N = 1024, DHC-Step-v1 (realistic sensors, delay): {best_v1:,.0f} env-steps/s; goal >= {VECTOR_GOAL:,.0f}: "
+        f"{'met' if best_v1 >= VECTOR_GOAL else 'MISSED'}.",
         f"kernel on one core: {kernel_rate:.3g} RK4-substeps/s "
         f"(goal >= 1e7: {'met' if kernel_rate >= 1e7 else 'MISSED'}).",
         "one vector step = one kernel call (rows side by side, RK4 x 20) + action checks + info arrays; a loaded "

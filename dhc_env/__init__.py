@@ -23,6 +23,8 @@ Stable-Baselines3 (imported on demand: this package does not import Stable-Basel
 
 from __future__ import annotations
 
+import warnings
+
 from gymnasium.envs.registration import register, registry
 
 from .core import PlantModel
@@ -75,3 +77,7 @@ for _id, _task in ENV_IDS.items():
             kwargs={"task": _task, "version": int(_id[-1])},
             max_episode_steps=2000,
         )
+
+# The v0 IDs are the paper's ideal plant, kept on purpose beside v1: Gymnasium's "out of date" warning
+# on making them would be misleading, so it is silenced for these IDs only.
+warnings.filterwarnings("ignore", message=r".*The environment DHC-\w+-v0 is out of date", category=DeprecationWarning)

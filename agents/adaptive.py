@@ -15,7 +15,7 @@ __all__ = ["AdaptiveController", "AdaptiveGains", "AdaptiveState"]
 
 @dataclass(frozen=True)
 class AdaptiveGains:
-    """Gains of :class:`AdaptiveController` (design-note values that work).
+    """Gains of :class:`AdaptiveController` (values that work, ``docs/corrections.md``).
 
     :param k: error-filter gain of ``e2 = de1/dt + k e1`` [1/s]. Default 200.
     :param ks: force feedback on e2 [N s/m]. Default 1e5 (the paper's 10 is negligible in force units).
@@ -104,7 +104,7 @@ class AdaptiveController(Controller):
 
     so that ``dp/dt = dp_d/dt - lambda_p (p - p_d)`` on the nominal model.
 
-    Changes from the paper (see the design notes): the Stribeck exponent ``(v/vs)^2``; the error
+    Changes from the paper (``docs/corrections.md``): the Stribeck exponent ``(v/vs)^2``; the error
     signs, made consistent with the Lyapunov function above; ``ks`` scaled to force units; the
     pressure backstepping instead of the paper's algebraic loop through a measured dp/dt (which
     cancels u identically, and one sample late is marginally stable); the parametrization

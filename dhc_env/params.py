@@ -6,7 +6,7 @@ Two frozen dataclasses hold every constant of the plant, in SI units:
   (paper eqs. 1, 3, 4, 5);
 * :class:`LuGreParams` - the LuGre friction model (paper eq. 2).
 
-The defaults are the corrected set of the project's design notes (the paper's printed values where
+The defaults are the corrected set of ``docs/parameters.md`` (the paper's printed values where
 it gives them, typical values with a cited reason where it is silent). :func:`paper_preset` returns
 the set as printed, with the Stribeck velocity ``vs = 0.1`` m/s, so that users can see the
 difference: at 0.1 m/s the Stribeck term is inert at the tasks' 50 um/s and stick-slip vanishes.
@@ -122,7 +122,7 @@ class CylinderParams:
 
     Notes
     -----
-    Plant, paper eqs. (1)-(5) as corrected in the design notes::
+    Plant, paper eqs. (1)-(5) as corrected in ``docs/corrections.md``::
 
         theta_v = k4 u                                     (1) stepper motor
         x_v     = k1 (theta_v - k2 x),  |x_v| <= x_v_max         feedback nut and ball screw

@@ -1,4 +1,4 @@
-"""The Gymnasium API of every registered environment (DESIGN.md section 6).
+"""The Gymnasium API of every registered environment (the interfaces of docs/model.md and the DHCEnv docstring).
 
 Checkers run with warnings turned into errors; the only allowed warnings are listed with a reason.
 """
@@ -305,7 +305,7 @@ def test_uniform_random_actions_do_not_diverge() -> None:
 
     Such an episode reaches fast slips of a few cm/s, where the LuGre z-mode is about
     ``-|v| sigma0 / Fc`` = -1e5 1/s; RK4 with h = 50 us is stable only down to -2.79/h = -5.6e4
-    1/s (DESIGN.md section 1: "explicit schemes need h <= 20-50 us there"). The state must stay
+    1/s (docs/model.md: "explicit schemes need h <= 20-50 us there"). The state must stay
     finite: an integrator failure is not a physical termination.
     """
     env = gym.make("DHC-Step-v0")

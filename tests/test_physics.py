@@ -1,4 +1,4 @@
-"""The plant against DESIGN.md section 1 (derived figures, mechanical servo, LuGre) and section 2 (drift).
+"""The plant against docs/model.md (derived figures, mechanical servo, LuGre) and docs/parameters.md (drift).
 
 Expected numbers are the design's, hard-coded here; the code is checked against them, not against
 itself.

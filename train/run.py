@@ -411,7 +411,7 @@ def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = Fa
     """
     import torch
 
-    torch.set_num_threads(1)  # two threads are ~10x slower on this 2-core machine (DESIGN §6)
+    torch.set_num_threads(1)  # two threads are ~10x slower on small 2-core machines
     import gymnasium
     import numpy as np
     import stable_baselines3

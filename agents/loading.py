@@ -27,32 +27,44 @@ from the same torch modules and the output is post-processed as SB3's ``predict`
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import struct
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from . import schema
 from .base import PlantModel
-from .residual import ResidualAgent, ResidualSpec, make_base, residual_obs_names
+from .residual import BASE_NAMES, ResidualAgent, ResidualSpec, make_base, residual_obs_names
 
 __all__ = [
     "ACTIVATIONS",
     "AGENT_FORMAT",
     "AGENT_JSON",
+    "ALGOS",
+    "MAX_AGENT_JSON_BYTES",
+    "MAX_LAYER_WIDTH",
+    "MAX_LINEAR_LAYERS",
+    "MAX_PARAMETERS",
     "OUTPUTS",
     "WEIGHTS_FILE",
     "MLPActor",
+    "activation_class",
     "actor_layers",
+    "agent_schema",
+    "check_agent_json",
     "export_agent",
     "load_actor",
     "load_agent",
+    "parameter_count",
     "read_agent_json",
     "read_safetensors",
+    "read_safetensors_header",
     "write_safetensors",
 ]
 
@@ -61,14 +73,23 @@ AGENT_FORMAT: tuple[str, int] = ("dhc-bench-residual-agent", 1)
 #: File names inside an agent folder.
 AGENT_JSON: str = "agent.json"
 WEIGHTS_FILE: str = "policy.safetensors"
-#: Hidden-layer activations an exported MLP may use (``agent.json``'s ``architecture.activation``).
+#: Hidden-layer activations an exported MLP may use (``agent.json``'s ``architecture.activation``; also the
+#: training configuration's ``model.policy_kwargs.activation_fn``).
 ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")
 #: Output transforms: ``clip`` (PPO's Gaussian mean clipped to [-1, 1]); ``tanh`` (SAC, TD3).
 OUTPUTS: tuple[str, ...] = ("clip", "tanh")
-#: Algorithms whose actors can be exported.
+#: Algorithms whose actors can be exported (the one list: ``dhc-bench train --algo`` uses it too).
 ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
 
-_MAX_HEADER = 16 * 1024 * 1024  # bytes
+#: Caps on a loaded agent, checked before anything is allocated or read: widest layer, number of
+#: linear layers, weights + biases, size of ``agent.json`` [bytes].
+MAX_LAYER_WIDTH: int = 1024
+MAX_LINEAR_LAYERS: int = 8
+MAX_PARAMETERS: int = 1_000_000
+MAX_AGENT_JSON_BYTES: int = 1024 * 1024
+
+_MAX_HEADER = 16 * 1024 * 1024  # bytes, any safetensors file read here
+_MAX_AGENT_HEADER = 64 * 1024  # bytes, the weights of an agent (8 layers need ~1 kB)
 
 
 # ----- safetensors (numpy only) -----------------------------------------------------------------
@@ -108,63 +129,143 @@ def write_safetensors(
             f.write(c)
 
 
-def read_safetensors(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    """Read a float32 safetensors file with numpy (no pickle, no code execution).
+def _header_error(path: str | Path, msg: str) -> ValueError:
+    return ValueError(f"{Path(path).name}: {msg}")
+
+
+def read_safetensors_header(path: str | Path, max_header: int = _MAX_HEADER) -> tuple[dict[str, Any], int, int]:
+    """Read and check the header of a float32 safetensors file, without reading its data.
+
+    Every tensor must be ``F32`` with a list of non-negative integer dimensions, and the tensors'
+    ``data_offsets`` must tile the data buffer exactly (no holes, no overlaps, nothing after), as
+    the format requires.
 
     Parameters
     ----------
     path : str or Path
         The file.
+    max_header : int
+        Largest header accepted [bytes].
+
+    Returns
+    -------
+    tuple
+        ``(header, header_length, file_size)``: the JSON header (``__metadata__`` included), its
+        length [bytes] and the file's size [bytes]; the data starts at ``8 + header_length``.
+    """
+    p = Path(path)
+    size = p.stat().st_size
+    if size < 8:
+        raise _header_error(p, "not a safetensors file (shorter than its 8-byte header length)")
+    with open(p, "rb") as f:
+        (n,) = struct.unpack("<Q", f.read(8))
+        if n > max_header or 8 + n > size:
+            raise _header_error(p, f"bad safetensors header length {n} (file of {size} bytes, limit {max_header})")
+        raw = f.read(n)
+    try:
+        header = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise _header_error(p, f"safetensors header is not valid JSON ({exc})") from None
+    if not isinstance(header, dict):
+        raise _header_error(p, "safetensors header must be a JSON object")
+    meta = header.get("__metadata__", {})
+    if meta is not None and not (isinstance(meta, dict) and all(isinstance(v, str) for v in meta.values())):
+        raise _header_error(p, "safetensors __metadata__ must map str to str")
+    spans = []
+    for name, desc in header.items():
+        if name == "__metadata__":
+            continue
+        if not isinstance(desc, dict) or desc.get("dtype") != "F32":
+            raise _header_error(p, f"tensor {name!r} must have dtype F32, got {desc!r}")
+        shape = desc.get("shape")
+        offs = desc.get("data_offsets")
+        if not (isinstance(shape, list) and all(type(s) is int and s >= 0 for s in shape)):
+            raise _header_error(p, f"tensor {name!r} has a bad shape {shape!r}")
+        if not (
+            isinstance(offs, list)
+            and len(offs) == 2
+            and all(isinstance(o, int) and not isinstance(o, bool) for o in offs)
+        ):
+            raise _header_error(p, f"tensor {name!r} has bad data_offsets {offs!r}")
+        begin, end = offs
+        if not (0 <= begin <= end) or end - begin != 4 * math.prod(shape):
+            raise _header_error(p, f"tensor {name!r} data_offsets {offs} do not fit shape {shape} (float32)")
+        spans.append((begin, end, name))
+    data_len = size - 8 - n
+    pos = 0
+    for begin, end, name in sorted(spans):
+        if begin != pos:
+            raise _header_error(p, f"tensor {name!r} data_offsets start at {begin}, expected {pos} (hole or overlap)")
+        pos = end
+    if pos != data_len:
+        raise _header_error(p, f"tensors' data_offsets cover {pos} bytes, but the file holds {data_len} data bytes")
+    return header, n, size
+
+
+def read_safetensors(path: str | Path, max_bytes: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Read a float32 safetensors file with numpy (no pickle, no code execution).
+
+    The header is read and checked first (:func:`read_safetensors_header`); the data is read
+    only if the header is sound.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    max_bytes : int, optional
+        Largest file accepted [bytes], checked before anything is read.
 
     Returns
     -------
     tuple
         ``(tensors, metadata)``: float32 arrays by name, and the header's ``__metadata__``.
     """
-    raw = Path(path).read_bytes()
-    if len(raw) < 8:
-        raise ValueError(f"{path}: not a safetensors file (shorter than its 8-byte header length)")
-    (n,) = struct.unpack("<Q", raw[:8])
-    if n > _MAX_HEADER or 8 + n > len(raw):
-        raise ValueError(f"{path}: bad safetensors header length {n}")
-    try:
-        header = json.loads(raw[8 : 8 + n].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: safetensors header is not valid JSON ({exc})") from None
-    if not isinstance(header, dict):
-        raise ValueError(f"{path}: safetensors header must be a JSON object")
-    meta = header.pop("__metadata__", {}) or {}
-    buf = raw[8 + n :]
+    p = Path(path)
+    if max_bytes is not None and p.stat().st_size > max_bytes:
+        raise _header_error(p, f"file of {p.stat().st_size} bytes is larger than the limit of {max_bytes} bytes")
+    header, n, _ = read_safetensors_header(p)
+    tensors, _ = _read_data(p, header, n)
+    meta = header.get("__metadata__") or {}
+    return tensors, {str(k): str(v) for k, v in dict(meta).items()}
+
+
+def _read_data(path: Path, header: Mapping[str, Any], n: int) -> tuple[dict[str, np.ndarray], str]:
+    """The tensors of a checked header, and the SHA-256 of the whole file (read once)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        head = f.read(8 + n)
+        digest.update(head)
+        buf = f.read()
+    digest.update(buf)
     out: dict[str, np.ndarray] = {}
     for name, desc in header.items():
-        if not isinstance(desc, dict) or desc.get("dtype") != "F32":
-            raise ValueError(f"{path}: tensor {name!r} must have dtype F32, got {desc!r}")
-        shape = desc.get("shape")
-        offs = desc.get("data_offsets")
-        if not (isinstance(shape, list) and all(isinstance(s, int) and s >= 0 for s in shape)):
-            raise ValueError(f"{path}: tensor {name!r} has a bad shape {shape!r}")
-        if not (isinstance(offs, list) and len(offs) == 2 and all(isinstance(o, int) for o in offs)):
-            raise ValueError(f"{path}: tensor {name!r} has bad data_offsets {offs!r}")
-        begin, end = offs
-        count = math.prod(shape)
-        if not (0 <= begin <= end <= len(buf)) or end - begin != 4 * count:
-            raise ValueError(f"{path}: tensor {name!r} data_offsets {offs} do not fit shape {shape} in the buffer")
-        out[name] = np.frombuffer(buf, dtype="<f4", count=count, offset=begin).reshape(shape).astype(np.float32)
-    return out, {str(k): str(v) for k, v in dict(meta).items()}
+        if name == "__metadata__":
+            continue
+        begin, _ = desc["data_offsets"]
+        shape = desc["shape"]
+        flat = np.frombuffer(buf, dtype="<f4", count=math.prod(shape), offset=begin)
+        out[name] = flat.reshape(shape).astype(np.float32)
+    return out, digest.hexdigest()
 
 
 # ----- the actor network -------------------------------------------------------------------------
-def _activation_module(name: str) -> Any:
+def activation_class(name: str) -> Any:
+    """The ``torch.nn`` module class of an activation name of :data:`ACTIVATIONS`."""
     from torch import nn
 
-    return {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}[name]()
+    classes = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+    if name not in classes:
+        raise ValueError(f"activation must be one of {list(ACTIVATIONS)}, got {name!r}")
+    return classes[name]
+
+
+def _activation_module(name: str) -> Any:
+    return activation_class(name)()
 
 
 def _activation_name(module: Any) -> str | None:
-    from torch import nn
-
-    for name, cls in (("tanh", nn.Tanh), ("relu", nn.ReLU), ("elu", nn.ELU), ("leaky_relu", nn.LeakyReLU)):
-        if type(module) is cls:
+    for name in ACTIVATIONS:
+        if type(module) is activation_class(name):
             if name == "elu" and module.alpha != 1.0:
                 return None
             if name == "leaky_relu" and module.negative_slope != 0.01:
@@ -197,46 +298,46 @@ class MLPActor:
             raise ValueError(f"activation must be one of {list(ACTIVATIONS)}, got {activation!r}")
         if output not in OUTPUTS:
             raise ValueError(f"output must be one of {list(OUTPUTS)}, got {output!r}")
-        self.layer_sizes = [int(s) for s in layer_sizes]
-        self.activation = activation
-        self.output = output
-        mods: list[Any] = []
-        n_lin = len(self.layer_sizes) - 1
-        for i in range(n_lin):
-            mods.append(nn.Linear(self.layer_sizes[i], self.layer_sizes[i + 1]))
-            if i < n_lin - 1:
-                mods.append(_activation_module(activation))
-        self.net = nn.Sequential(*mods)
-        expected = {}
-        for i in range(n_lin):
-            expected[f"layers.{i}.weight"] = (self.layer_sizes[i + 1], self.layer_sizes[i])
-            expected[f"layers.{i}.bias"] = (self.layer_sizes[i + 1],)
+        sizes = [int(s) for s in layer_sizes]
+        if not (2 <= len(sizes) <= MAX_LINEAR_LAYERS + 1 and all(1 <= s <= MAX_LAYER_WIDTH for s in sizes)):
+            raise ValueError(
+                f"layer_sizes must be 2 to {MAX_LINEAR_LAYERS + 1} integers in [1, {MAX_LAYER_WIDTH}], got {sizes}"
+            )
+        if parameter_count(sizes) > MAX_PARAMETERS:
+            raise ValueError(f"layer_sizes {sizes} give more than {MAX_PARAMETERS} parameters")
+        expected = _expected_tensors(sizes)
         if set(weights) != set(expected):
             missing, extra = sorted(set(expected) - set(weights)), sorted(set(weights) - set(expected))
             raise ValueError(f"weights do not match architecture.layer_sizes: missing {missing}, unexpected {extra}")
+        arrays = {}
+        for name, shape in expected.items():
+            w = np.asarray(weights[name], dtype=np.float32)
+            if w.shape != shape:
+                raise ValueError(f"weights {name} has shape {w.shape}, architecture.layer_sizes needs {shape}")
+            if not np.all(np.isfinite(w)):
+                raise ValueError(f"weights {name} hold non-finite values (NaN or infinity)")
+            arrays[name] = w
+        self.layer_sizes = sizes
+        self.activation = activation
+        self.output = output
+        mods: list[Any] = []
+        n_lin = len(sizes) - 1
+        for i in range(n_lin):
+            mods.append(nn.Linear(sizes[i], sizes[i + 1]))
+            if i < n_lin - 1:
+                mods.append(_activation_module(activation))
+        self.net = nn.Sequential(*mods)
         linears = [m for m in self.net if isinstance(m, nn.Linear)]
         with torch.no_grad():
             for i, lin in enumerate(linears):
                 for part in ("weight", "bias"):
-                    w = np.asarray(weights[f"layers.{i}.{part}"], dtype=np.float32)
-                    if w.shape != expected[f"layers.{i}.{part}"]:
-                        raise ValueError(
-                            f"weights layers.{i}.{part} has shape {w.shape}, architecture.layer_sizes needs "
-                            f"{expected[f'layers.{i}.{part}']}"
-                        )
-                    if not np.all(np.isfinite(w)):
-                        raise ValueError(f"weights layers.{i}.{part} has non-finite values")
-                    getattr(lin, part).copy_(torch.from_numpy(w.copy()))
+                    getattr(lin, part).copy_(torch.from_numpy(arrays[f"layers.{i}.{part}"].copy()))
         self.net.eval()
         for p in self.net.parameters():
             p.requires_grad_(False)
 
-    def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        """Deterministic actions ``(m, action_dim)`` in [-1, 1] for observations ``(m, obs_dim)``.
-
-        ``deterministic`` is accepted for the :class:`~dhc_bench.agents.residual.ResidualAgent` policy
-        signature; the exported actor has no noise model, so the action is always the mode.
-        """
+    def raw(self, obs: np.ndarray) -> np.ndarray:
+        """The network's output ``(m, action_dim)`` (after ``tanh`` for that output), before clipping/unscaling."""
         import torch
 
         x = np.asarray(obs, dtype=np.float32)
@@ -246,7 +347,18 @@ class MLPActor:
             y = self.net(torch.as_tensor(x))
             if self.output == "tanh":
                 y = torch.tanh(y)
-        a = y.cpu().numpy()
+        return y.cpu().numpy()
+
+    def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """Deterministic actions ``(m, action_dim)`` in [-1, 1] for observations ``(m, obs_dim)``.
+
+        ``deterministic`` is accepted for the :class:`~dhc_bench.agents.residual.ResidualAgent` policy
+        signature; the exported actor has no noise model, so the action is always the mode. A
+        non-finite output (the weights overflow on this observation) raises ``ValueError``.
+        """
+        a = self.raw(obs)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("the actor's output is not finite (NaN) for this observation: its weights overflow")
         low = np.full(a.shape[1], -1.0, dtype=np.float32)
         high = np.full(a.shape[1], 1.0, dtype=np.float32)
         if self.output == "tanh":  # SB3's BasePolicy.unscale_action, same float32 arithmetic
@@ -305,7 +417,11 @@ def actor_layers(model: Any) -> tuple[list[Any], str, str]:
 
 
 def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def export_agent(
@@ -379,23 +495,130 @@ def export_agent(
 
 
 # ----- loading -----------------------------------------------------------------------------------
-def _field(meta: Mapping[str, Any], key: str, where: str = "") -> Any:
-    if key not in meta:
-        raise ValueError(f"agent.json: missing field '{where}{key}'")
-    return meta[key]
+_SHA256 = "[0-9a-f]{64}"
 
 
-def _int_field(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"agent.json: field '{name}' must be an integer >= {minimum}, got {value!r}")
-    return value
+def _weights_file_rule(name: str) -> str | None:
+    if name and Path(name).name == name and name.endswith(".safetensors") and name not in (".", ".."):
+        return None
+    return f"must be a .safetensors file name in the folder, got {name!r}"
+
+
+def agent_schema() -> schema.Field:
+    """The schema of ``agent.json`` (:mod:`dhc_bench.agents.schema`); cross-field rules: :func:`check_agent_json`."""
+    return schema.mapping(
+        {
+            "format": schema.string(choices=[AGENT_FORMAT[0]]),
+            "format_version": schema.integer(choices=[AGENT_FORMAT[1]]),
+            "algo": schema.string(choices=ALGOS),
+            "architecture": schema.mapping(
+                {
+                    "type": schema.string(choices=["mlp"]),
+                    "layer_sizes": schema.array(
+                        schema.integer(1, MAX_LAYER_WIDTH), min_items=2, max_items=MAX_LINEAR_LAYERS + 1
+                    ),
+                    "activation": schema.string(choices=ACTIVATIONS),
+                    "output": schema.string(choices=OUTPUTS),
+                }
+            ),
+            "obs_dim": schema.integer(1, MAX_LAYER_WIDTH),
+            "obs_names": schema.array(schema.string(), required=False),
+            "action_dim": schema.integer(choices=[1]),
+            "residual": schema.mapping(
+                {
+                    "base": schema.string(choices=BASE_NAMES),
+                    "base_kwargs": schema.mapping(extra=True, required=False),
+                    "scale": schema.number(0.0, 1.0, exclusive_minimum=True),
+                    "decision_period": schema.integer(1),
+                    "include_base_action": schema.boolean(),
+                }
+            ),
+            "weights": schema.mapping(
+                {"file": schema.string(check=_weights_file_rule), "sha256": schema.string(pattern=_SHA256)}
+            ),
+            "training": schema.mapping(extra=True, required=False, nullable=True),
+        },
+        extra=True,
+    )
+
+
+def parameter_count(layer_sizes: Sequence[int]) -> int:
+    """Number of weights and biases of an MLP with ``layer_sizes`` ``[in, hidden..., out]``."""
+    return sum((a + 1) * b for a, b in itertools.pairwise(layer_sizes))
+
+
+def check_agent_json(meta: Any) -> dict[str, Any]:
+    """Validate a parsed ``agent.json``; return it with its :class:`ResidualSpec` under ``"spec"``.
+
+    Checks the schema (:func:`agent_schema`), the size caps (:data:`MAX_LAYER_WIDTH`,
+    :data:`MAX_LINEAR_LAYERS`, :data:`MAX_PARAMETERS`) and the cross-field rules, before anything is
+    allocated.
+
+    Parameters
+    ----------
+    meta : Any
+        The parsed JSON.
+
+    Returns
+    -------
+    dict
+        A copy of ``meta`` with ``"spec"`` added.
+
+    Raises
+    ------
+    SchemaError
+        (a ``ValueError``) naming the field, e.g. ``agent.json: field 'architecture.activation' must be one of [...]``.
+    """
+    where = AGENT_JSON
+    schema.validate(meta, agent_schema(), where)
+    meta = dict(meta)
+    sizes = meta["architecture"]["layer_sizes"]
+    n_params = parameter_count(sizes)
+    if n_params > MAX_PARAMETERS:
+        raise schema.fail(
+            where,
+            "architecture.layer_sizes",
+            f"gives {n_params} parameters, more than the limit of {MAX_PARAMETERS}, got {sizes}",
+        )
+    obs_dim, act_dim = meta["obs_dim"], meta["action_dim"]
+    if sizes[0] != obs_dim:
+        raise schema.fail(where, "architecture.layer_sizes", f"starts with {sizes[0]}, but obs_dim is {obs_dim}")
+    if sizes[-1] != act_dim:
+        raise schema.fail(where, "architecture.layer_sizes", f"ends with {sizes[-1]}, but action_dim is {act_dim}")
+    res = meta["residual"]
+    try:
+        spec = ResidualSpec(
+            base=res["base"],
+            scale=res["scale"],
+            decision_period=res["decision_period"],
+            include_base_action=res["include_base_action"],
+            base_kwargs=res.get("base_kwargs", {}),
+        )
+    except ValueError as exc:
+        raise schema.fail(where, "residual", f"is not valid: {exc}") from None
+    if spec.obs_dim != obs_dim:
+        raise schema.fail(
+            where,
+            "obs_dim",
+            f"is {obs_dim}, but residual.include_base_action={spec.include_base_action} gives {spec.obs_dim}",
+        )
+    meta["spec"] = spec
+    return meta
+
+
+def _agent_folder(path: str | Path) -> tuple[Path, Path]:
+    p = Path(path)
+    if p.is_dir():
+        return p, p / AGENT_JSON
+    if p.name == AGENT_JSON and p.is_file():
+        return p.parent, p
+    if not p.exists():
+        raise ValueError(f"no such folder: {p} (an agent is a folder with {AGENT_JSON} and its weights)")
+    raise ValueError(f"not a folder: {p} (an agent is a folder with {AGENT_JSON} and its weights)")
 
 
 def read_agent_json(path: str | Path) -> dict[str, Any]:
-    """Read and validate an agent folder's ``agent.json``.
-
-    Every problem raises ``ValueError`` naming the field, e.g.
-    ``agent.json: field 'architecture.activation' must be one of [...]``.
+    """Read and validate an agent folder's ``agent.json`` (:func:`check_agent_json`).
 
     Parameters
     ----------
@@ -406,99 +629,53 @@ def read_agent_json(path: str | Path) -> dict[str, Any]:
     -------
     dict
         The validated description, with ``residual`` turned into a :class:`ResidualSpec` under
-        ``"spec"``.
+        ``"spec"`` and the folder under ``"_folder"``.
+
+    Raises
+    ------
+    ValueError
+        For a missing folder (``no such folder: ...``), a folder without ``agent.json``, or a bad
+        one (naming the field).
     """
-    p = Path(path)
-    jpath = p / AGENT_JSON if p.is_dir() else p
+    folder, jpath = _agent_folder(path)
     if not jpath.is_file():
-        raise ValueError(f"no {AGENT_JSON} at {jpath}")
+        raise ValueError(f"no {AGENT_JSON} in {folder} (an agent folder holds {AGENT_JSON} and its weights)")
+    size = jpath.stat().st_size
+    if size > MAX_AGENT_JSON_BYTES:
+        raise ValueError(f"{AGENT_JSON}: file of {size} bytes is larger than the limit of {MAX_AGENT_JSON_BYTES} bytes")
     try:
-        meta = json.loads(jpath.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"agent.json: not valid JSON ({exc})") from None
-    if not isinstance(meta, dict):
-        raise ValueError("agent.json: must be a JSON object")
-    if _field(meta, "format") != AGENT_FORMAT[0]:
-        raise ValueError(f"agent.json: field 'format' must be {AGENT_FORMAT[0]!r}, got {meta['format']!r}")
-    if _field(meta, "format_version") != AGENT_FORMAT[1]:
-        raise ValueError(
-            f"agent.json: field 'format_version' must be {AGENT_FORMAT[1]}, got {meta['format_version']!r}"
-        )
-    if _field(meta, "algo") not in ALGOS:
-        raise ValueError(f"agent.json: field 'algo' must be one of {list(ALGOS)}, got {meta['algo']!r}")
-    arch = _field(meta, "architecture")
-    if not isinstance(arch, dict):
-        raise ValueError(f"agent.json: field 'architecture' must be an object, got {arch!r}")
-    if _field(arch, "type", "architecture.") != "mlp":
-        raise ValueError(f"agent.json: field 'architecture.type' must be 'mlp', got {arch['type']!r}")
-    sizes = _field(arch, "layer_sizes", "architecture.")
-    if not (isinstance(sizes, list) and len(sizes) >= 2):
-        raise ValueError(f"agent.json: field 'architecture.layer_sizes' must be a list of >= 2 integers, got {sizes!r}")
-    for i, s in enumerate(sizes):
-        _int_field(s, f"architecture.layer_sizes[{i}]")
-    if _field(arch, "activation", "architecture.") not in ACTIVATIONS:
-        raise ValueError(
-            f"agent.json: field 'architecture.activation' must be one of {list(ACTIVATIONS)}, "
-            f"got {arch['activation']!r}"
-        )
-    if _field(arch, "output", "architecture.") not in OUTPUTS:
-        raise ValueError(
-            f"agent.json: field 'architecture.output' must be one of {list(OUTPUTS)}, got {arch['output']!r}"
-        )
-    obs_dim = _int_field(_field(meta, "obs_dim"), "obs_dim")
-    act_dim = _int_field(_field(meta, "action_dim"), "action_dim")
-    if act_dim != 1:
-        raise ValueError(f"agent.json: field 'action_dim' must be 1 (the DHC action), got {act_dim}")
-    if sizes[0] != obs_dim:
-        raise ValueError(
-            f"agent.json: field 'architecture.layer_sizes' starts with {sizes[0]}, but obs_dim is {obs_dim}"
-        )
-    if sizes[-1] != act_dim:
-        raise ValueError(
-            f"agent.json: field 'architecture.layer_sizes' ends with {sizes[-1]}, but action_dim is {act_dim}"
-        )
-    res = _field(meta, "residual")
-    if not isinstance(res, dict):
-        raise ValueError(f"agent.json: field 'residual' must be an object, got {res!r}")
-    allowed = {"base", "base_kwargs", "scale", "decision_period", "include_base_action"}
-    unknown = sorted(set(res) - allowed)
-    if unknown:
-        raise ValueError(f"agent.json: unknown field(s) {['residual.' + k for k in unknown]}")
-    for key in ("base", "scale", "decision_period", "include_base_action"):
-        _field(res, key, "residual.")
-    try:
-        spec = ResidualSpec(
-            base=res["base"],
-            scale=res["scale"],
-            decision_period=res["decision_period"],
-            include_base_action=res["include_base_action"],
-            base_kwargs=res.get("base_kwargs", {}),
-        )
-    except ValueError as exc:
-        raise ValueError(f"agent.json: field 'residual': {exc}") from None
-    if spec.obs_dim != obs_dim:
-        raise ValueError(
-            f"agent.json: field 'obs_dim' is {obs_dim}, but residual.include_base_action="
-            f"{spec.include_base_action} gives {spec.obs_dim}"
-        )
-    w = _field(meta, "weights")
-    if not isinstance(w, dict):
-        raise ValueError(f"agent.json: field 'weights' must be an object, got {w!r}")
-    fname = _field(w, "file", "weights.")
-    if not (isinstance(fname, str) and fname and Path(fname).name == fname and fname.endswith(".safetensors")):
-        raise ValueError(
-            f"agent.json: field 'weights.file' must be a .safetensors file name in the folder, got {fname!r}"
-        )
-    sha = _field(w, "sha256", "weights.")
-    if not (isinstance(sha, str) and len(sha) == 64 and all(c in "0123456789abcdef" for c in sha)):
-        raise ValueError(f"agent.json: field 'weights.sha256' must be 64 lowercase hex digits, got {sha!r}")
-    meta["spec"] = spec
-    meta["_folder"] = str(jpath.parent)
+        meta = json.loads(jpath.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{AGENT_JSON}: not valid JSON ({exc})") from None
+    meta = check_agent_json(meta)
+    meta["_folder"] = str(folder)
     return meta
+
+
+def _expected_tensors(layer_sizes: Sequence[int]) -> dict[str, tuple[int, ...]]:
+    out: dict[str, tuple[int, ...]] = {}
+    for i in range(len(layer_sizes) - 1):
+        out[f"layers.{i}.weight"] = (layer_sizes[i + 1], layer_sizes[i])
+        out[f"layers.{i}.bias"] = (layer_sizes[i + 1],)
+    return out
+
+
+def _probe_observations(obs_dim: int) -> np.ndarray:
+    """Observations the actor must map to finite actions: zeros, unit and large pushes, random ones."""
+    eye = np.eye(obs_dim, dtype=np.float32)
+    rng = np.random.default_rng(0)
+    return np.concatenate(
+        [np.zeros((1, obs_dim), np.float32), eye, -eye, 100.0 * eye, -100.0 * eye, rng.normal(size=(64, obs_dim))]
+    ).astype(np.float32)
 
 
 def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     """Rebuild the actor network of an agent folder (no unpickling).
+
+    In order, before anything is allocated: ``agent.json`` (schema and size caps), the weights
+    file's size, its safetensors header against ``architecture.layer_sizes`` (names, dtype, shapes,
+    offsets); then the file is read once (SHA-256 and data), the weights are checked to be finite,
+    and the actor is checked to give finite actions on probe observations.
 
     Parameters
     ----------
@@ -513,17 +690,44 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     """
     meta = read_agent_json(path)
     folder = Path(meta["_folder"])
-    wpath = folder / meta["weights"]["file"]
+    fname = meta["weights"]["file"]
+    wpath = folder / fname
     if not wpath.is_file():
-        raise ValueError(f"agent.json: field 'weights.file' names {wpath.name!r}, which is not in {folder}")
-    if _sha256(wpath) != meta["weights"]["sha256"]:
-        raise ValueError(f"agent.json: field 'weights.sha256' does not match the contents of {wpath.name}")
-    tensors, _ = read_safetensors(wpath)
+        raise ValueError(f"agent.json: field 'weights.file' names {fname!r}, which is not in {folder}")
     arch = meta["architecture"]
-    try:
-        actor = MLPActor(arch["layer_sizes"], arch["activation"], arch["output"], tensors)
-    except ValueError as exc:
-        raise ValueError(f"agent.json: field 'architecture' does not match {wpath.name}: {exc}") from None
+    expected = _expected_tensors(arch["layer_sizes"])
+    n_data = 4 * parameter_count(arch["layer_sizes"])
+    size = wpath.stat().st_size
+    if size > 8 + _MAX_AGENT_HEADER + n_data:
+        raise ValueError(
+            f"{fname}: file of {size} bytes is larger than architecture.layer_sizes {arch['layer_sizes']} allows "
+            f"({n_data} data bytes + a header of <= {_MAX_AGENT_HEADER} bytes)"
+        )
+    header, n, _ = read_safetensors_header(wpath, max_header=_MAX_AGENT_HEADER)
+    shapes = {k: tuple(v["shape"]) for k, v in header.items() if k != "__metadata__"}
+    if set(shapes) != set(expected):
+        missing, extra = sorted(set(expected) - set(shapes)), sorted(set(shapes) - set(expected))
+        raise ValueError(
+            f"agent.json: field 'architecture' does not match {fname}: the weights do not match "
+            f"architecture.layer_sizes: missing {missing}, unexpected {extra}"
+        )
+    for name, shape in expected.items():
+        if shapes[name] != shape:
+            raise ValueError(
+                f"agent.json: field 'architecture' does not match {fname}: weights {name} has shape "
+                f"{shapes[name]}, architecture.layer_sizes needs {shape}"
+            )
+    tensors, digest = _read_data(wpath, header, n)
+    if digest != meta["weights"]["sha256"]:
+        raise ValueError(f"agent.json: field 'weights.sha256' does not match the contents of {fname}")
+    for name in expected:
+        if not np.all(np.isfinite(tensors[name])):
+            raise ValueError(f"{fname}: weights {name} hold non-finite values (NaN or infinity)")
+    actor = MLPActor(arch["layer_sizes"], arch["activation"], arch["output"], tensors)
+    with np.errstate(all="ignore"):
+        probe = actor.raw(_probe_observations(arch["layer_sizes"][0]))
+    if not np.all(np.isfinite(probe)):
+        raise ValueError(f"{fname}: the actor gives NaN actions on probe observations: its weights overflow")
     return actor, meta
 
 
@@ -548,8 +752,8 @@ def load_agent(path: str | Path, env: gym.Env | PlantModel | None = None) -> Res
     --------
     >>> from dhc_bench.agents.loading import load_agent          # doctest: +SKIP
     >>> from dhc_bench.eval.rollout import rollout               # doctest: +SKIP
-    >>> agent = load_agent("agents/trained/ppo_pid")   # doctest: +SKIP
-    >>> episode = rollout(lambda env: load_agent("agents/trained/ppo_pid", env), "DHC-Step-v0")  # doctest: +SKIP
+    >>> agent = load_agent("agents/zoo/ppo_pid_s0")   # doctest: +SKIP
+    >>> episode = rollout(lambda env: load_agent("agents/zoo/ppo_pid_s0", env), "DHC-Step-v0")  # doctest: +SKIP
     """
     from dhc_env import CylinderParams, LuGreParams
 

@@ -23,7 +23,7 @@ from .adaptive import AdaptiveController
 from .base import Agent
 from .pid import PIDController
 
-__all__ = ["BUILTIN_AGENTS", "agent_card", "files_hash", "make_agent"]
+__all__ = ["BUILTIN_AGENTS", "ZOO_DIR", "agent_card", "agent_folder", "files_hash", "make_agent"]
 
 #: Built-in specs and their leaderboard cards.
 BUILTIN_AGENTS: dict[str, dict[str, Any]] = {
@@ -57,18 +57,71 @@ BUILTIN_AGENTS: dict[str, dict[str, Any]] = {
     },
 }
 _ALIASES = {"pid": "pid:B", "PID-B": "pid:B", "PID-A": "pid:A"}
+#: The built-in spec of each residual base name (``agent.json``'s ``residual.base``).
+_BASE_SPECS = {"pid": "pid:B", "adaptive": "adaptive"}
+
+
+#: The shipped agents (``agents/zoo/`` in the repository, ``dhc_bench/agents/zoo/`` installed).
+ZOO_DIR: Path = Path(__file__).resolve().parent / "zoo"
 
 
 def _canonical(spec: str) -> str:
     return _ALIASES.get(spec, spec)
 
 
+def agent_folder(spec: str | Path) -> Path:
+    """The folder of a saved agent named by ``spec``, checked to exist and to hold ``agent.json``.
+
+    Parameters
+    ----------
+    spec : str or Path
+        A folder path (not a built-in name).
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Raises
+    ------
+    ValueError
+        ``unknown agent ...`` for a bare name that is neither built in nor a folder; ``no such
+        folder: ...`` for a path that does not exist; ``not a folder`` / ``no agent.json in ...``.
+    """
+    path = Path(spec)
+    if not path.exists():
+        text = str(spec)
+        if "/" not in text and "\\" not in text and not text.startswith("."):
+            raise ValueError(f"unknown agent {text!r}: not one of {sorted(BUILTIN_AGENTS)}, and no such folder")
+        raise ValueError(f"no such folder: {text} (an agent is a built-in name or a saved agent's folder)")
+    if not path.is_dir():
+        raise ValueError(f"not a folder: {spec} (a saved agent is a folder with agent.json and its weights)")
+    if not (path / "agent.json").is_file():
+        raise ValueError(f"no agent.json in {spec} (a saved agent is a folder with agent.json and its weights)")
+    return path
+
+
 def make_agent(spec: str, env: gym.Env) -> Agent:
     """Build the agent named by ``spec`` for ``env``.
 
-    :param spec: a built-in name (:data:`BUILTIN_AGENTS`) or the folder of a saved agent.
-    :param env: the environment the agent will control (controllers read its nominal model).
-    :raises ValueError: for an unknown spec.
+    Parameters
+    ----------
+    spec : str
+        A built-in name (:data:`BUILTIN_AGENTS`, or an alias ``pid``, ``PID-A``, ``PID-B``) or the
+        folder of a saved agent.
+    env : gymnasium.Env
+        The environment the agent will control (controllers read its nominal model).
+
+    Returns
+    -------
+    Agent
+        The controller or loaded residual agent.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, a missing folder or an invalid saved agent (:func:`agent_folder`,
+        :func:`~dhc_bench.agents.loading.load_agent`).
     """
     spec = _canonical(spec)
     if spec == "pid:B":
@@ -79,56 +132,67 @@ def make_agent(spec: str, env: gym.Env) -> Agent:
         return AdaptiveController(env)
     if spec == "adaptive:fixed":
         return AdaptiveController(env, adapt=False)
-    path = Path(spec)
-    if path.is_dir() and (path / "agent.json").is_file():
-        from .loading import load_agent
+    from .loading import load_agent
 
-        return load_agent(path, env)
-    raise ValueError(f"unknown agent {spec!r}: use one of {sorted(BUILTIN_AGENTS)} or a saved agent's folder")
+    return load_agent(agent_folder(spec), env)
 
 
 def files_hash(path: str | Path) -> str:
-    """SHA-256 over the files of a saved agent's folder (names and contents, sorted)."""
+    """SHA-256 over the files of a saved agent's folder (names and contents, sorted, read in chunks)."""
     h = hashlib.sha256()
     root = Path(path)
     for f in sorted(p for p in root.rglob("*") if p.is_file()):
         h.update(str(f.relative_to(root)).encode())
-        h.update(f.read_bytes())
+        with open(f, "rb") as fh:
+            for chunk in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                h.update(chunk)
     return h.hexdigest()
 
 
 def agent_card(spec: str) -> dict[str, Any]:
-    """What the leaderboard shows of an agent: name, kind, base, observations, knowledge, model hash."""
+    """What the leaderboard shows of an agent: name, kind, base, observations, knowledge, model hash.
+
+    A saved agent is loaded and validated first (:func:`~dhc_bench.agents.loading.load_actor`:
+    ``agent.json``, caps, weights), so a bad folder raises ``ValueError`` naming the problem.
+
+    Parameters
+    ----------
+    spec : str
+        A built-in name or a saved agent's folder.
+
+    Returns
+    -------
+    dict
+        ``name``, ``kind``, ``base``, ``observes``, ``knows``, ``spec``, ``model_hash`` (and
+        ``training`` for a saved agent).
+    """
     spec = _canonical(spec)
     if spec in BUILTIN_AGENTS:
         return {**BUILTIN_AGENTS[spec], "spec": spec, "model_hash": None}
-    path = Path(spec)
-    if path.is_dir() and (path / "agent.json").is_file():
-        import json
+    from .loading import load_actor
 
-        meta = json.loads((path / "agent.json").read_text())
-        res = meta.get("residual", {})
-        base = res.get("base")
-        base_spec = {"pid": "pid:B", "adaptive": "adaptive"}.get(base, base)
-        algo = str(meta.get("algo", "rl")).upper()
-        train = meta.get("training") or {}
-        steps, env_id, drift = train.get("timesteps", "?"), train.get("env_id", "?"), train.get("drift", "?")
-        trained = f"trained {steps} steps on {env_id}, drift {drift}"
-        if base in (None, "none"):
-            name, kind, base_name, knows = f"{algo} (plain RL)", "rl", None, f"nothing of the plant; {trained}"
-        else:
-            card = BUILTIN_AGENTS[base_spec]
-            name, kind, base_name = f"{algo} residual on {card['name']}", "residual", card["name"]
-            knows = f"what its base knows ({card['knows']}); {trained}"
-        observes = list(meta.get("obs_names", [])) + (["a_base"] if res.get("include_base_action") else [])
-        return {
-            "name": name,
-            "kind": kind,
-            "base": base_name,
-            "observes": observes,
-            "knows": knows,
-            "spec": str(path),
-            "model_hash": files_hash(path),
-            "training": {"algo": meta.get("algo"), **train, "residual": res},
-        }
-    raise ValueError(f"unknown agent {spec!r}: use one of {sorted(BUILTIN_AGENTS)} or a saved agent's folder")
+    path = agent_folder(spec)
+    _, meta = load_actor(path)
+    res = meta["residual"]
+    base = res["base"]
+    algo = meta["algo"].upper()
+    train = dict(meta.get("training") or {})
+    steps, env_id, drift = train.get("timesteps", "?"), train.get("env_id", "?"), train.get("drift", "?")
+    trained = f"trained {steps} steps on {env_id}, drift {drift}"
+    if base == "none":
+        name, kind, base_name, knows = f"{algo} (plain RL)", "rl", None, f"nothing of the plant; {trained}"
+    else:
+        card = BUILTIN_AGENTS[_BASE_SPECS[base]]
+        name, kind, base_name = f"{algo} residual on {card['name']}", "residual", card["name"]
+        knows = f"what its base knows ({card['knows']}); {trained}"
+    observes = list(meta.get("obs_names", [])) + (["a_base"] if res["include_base_action"] else [])
+    return {
+        "name": name,
+        "kind": kind,
+        "base": base_name,
+        "observes": observes,
+        "knows": knows,
+        "spec": str(path),
+        "model_hash": files_hash(path),
+        "training": {"algo": meta["algo"], **train, "residual": res},
+    }

@@ -1,0 +1,328 @@
+"""Declarative validation of JSON-like data (``agent.json``, training configurations, ...).
+
+A schema is a tree of :class:`Field` objects built with the helpers :func:`integer`,
+:func:`number`, :func:`string`, :func:`boolean`, :func:`array`, :func:`mapping`, :func:`anything`
+and :func:`forbidden`. :func:`validate` walks the data against it and raises :class:`SchemaError`
+at the first problem, naming the dotted field and what is allowed::
+
+    >>> schema = mapping({"seed": integer(minimum=0), "eval": mapping({"freq": integer(minimum=0)})})
+    >>> validate({"seed": 1, "eval": {"freq": -1}}, schema, "config")
+    Traceback (most recent call last):
+    ...
+    dhc_bench.agents.schema.SchemaError: config: field 'eval.freq' must be an integer >= 0, got -1
+
+Cross-field rules (e.g. "the first layer size equals ``obs_dim``") stay in the caller's code, after
+:func:`validate`; they raise :class:`SchemaError` too (or :func:`fail`), so that every message has the
+same form ``WHERE: field 'DOTTED.NAME' REASON``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "Field",
+    "SchemaError",
+    "anything",
+    "array",
+    "boolean",
+    "fail",
+    "forbidden",
+    "integer",
+    "mapping",
+    "number",
+    "string",
+    "validate",
+]
+
+
+class SchemaError(ValueError):
+    """A value does not fit its schema.
+
+    Parameters
+    ----------
+    where : str
+        What is validated (``"agent.json"``, ``"config"``, a file name); the message's prefix.
+    field : str
+        The dotted field name, e.g. ``"architecture.layer_sizes[2]"`` (``""``: the whole document).
+    reason : str
+        What is wrong, e.g. ``"must be an integer in [1, 1024], got 60000"``.
+    """
+
+    def __init__(self, where: str, field: str, reason: str) -> None:
+        self.where = where
+        self.field = field
+        self.reason = reason
+        name = f"field '{field}'" if field else "the document"
+        super().__init__(f"{where}: {name} {reason}")
+
+
+def fail(where: str, field: str, reason: str) -> SchemaError:
+    """A :class:`SchemaError` to raise (for cross-field rules in the caller's code)."""
+    return SchemaError(where, field, reason)
+
+
+@dataclass(frozen=True)
+class Field:
+    """One node of a schema (build it with the helper functions of this module).
+
+    Parameters
+    ----------
+    kind : str
+        ``"int"``, ``"number"``, ``"str"``, ``"bool"``, ``"list"``, ``"mapping"``, ``"any"`` or
+        ``"forbidden"``.
+    required : bool
+        Whether the key must be present in its mapping.
+    nullable : bool
+        Whether ``null`` (None) is allowed.
+    minimum, maximum : float or None
+        Inclusive bounds of a number or integer (``minimum`` exclusive if ``exclusive_minimum``).
+    exclusive_minimum : bool
+        ``minimum`` itself is not allowed.
+    choices : sequence or None
+        The allowed values.
+    pattern : str or None
+        A regular expression a string must match entirely.
+    items : Field or None
+        The schema of every element of a list.
+    min_items, max_items : int or None
+        Bounds of a list's length.
+    fields : mapping of str to Field or None
+        The keys of a mapping.
+    extra : bool
+        Whether a mapping may hold keys not in ``fields`` (their values are not checked).
+    check : callable or None
+        ``check(value) -> reason or None``, an extra rule run after the others.
+    reason : str
+        For ``"forbidden"``: why the key may not be given.
+    """
+
+    kind: str
+    required: bool = True
+    nullable: bool = False
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+    choices: Sequence[Any] | None = None
+    pattern: str | None = None
+    items: Field | None = None
+    min_items: int | None = None
+    max_items: int | None = None
+    fields: Mapping[str, Field] | None = None
+    extra: bool = False
+    check: Callable[[Any], str | None] | None = None
+    reason: str = ""
+    _compiled: Any = field(default=None, compare=False, repr=False)
+
+    def describe(self) -> str:
+        """What the field allows, in words (the middle of an error message)."""
+        if self.choices is not None:
+            return f"one of {list(self.choices)}"
+        base = {
+            "int": "an integer",
+            "number": "a finite number",
+            "str": "a string",
+            "bool": "true or false",
+            "list": "a list",
+            "mapping": "an object",
+            "any": "any value",
+        }.get(self.kind, self.kind)
+        if self.kind in ("int", "number"):
+            lo, hi = self.minimum, self.maximum
+            if lo is not None and hi is not None:
+                return f"{base} in {'(' if self.exclusive_minimum else '['}{lo}, {hi}]"
+            if lo is not None:
+                return f"{base} {'>' if self.exclusive_minimum else '>='} {lo}"
+            if hi is not None:
+                return f"{base} <= {hi}"
+        if self.kind == "list" and self.items is not None:
+            n = ""
+            if self.min_items is not None and self.max_items is not None:
+                n = f" of {self.min_items} to {self.max_items}"
+            elif self.min_items is not None:
+                n = f" of >= {self.min_items}"
+            elif self.max_items is not None:
+                n = f" of <= {self.max_items}"
+            return f"a list{n} entries, each {self.items.describe()}"
+        if self.kind == "str" and self.pattern is not None:
+            return f"a string matching {self.pattern!r}"
+        return base
+
+
+def integer(
+    minimum: int | None = None,
+    maximum: int | None = None,
+    *,
+    choices: Sequence[int] | None = None,
+    required: bool = True,
+    nullable: bool = False,
+) -> Field:
+    """An integer (not a bool) in ``[minimum, maximum]``, or one of ``choices``."""
+    return Field("int", required, nullable, minimum, maximum, choices=choices)
+
+
+def number(
+    minimum: float | None = None,
+    maximum: float | None = None,
+    *,
+    exclusive_minimum: bool = False,
+    required: bool = True,
+    nullable: bool = False,
+) -> Field:
+    """A finite int or float (not a bool) within the bounds."""
+    return Field("number", required, nullable, minimum, maximum, exclusive_minimum)
+
+
+def string(
+    *,
+    choices: Sequence[str] | None = None,
+    pattern: str | None = None,
+    check: Callable[[Any], str | None] | None = None,
+    required: bool = True,
+    nullable: bool = False,
+) -> Field:
+    """A string, optionally one of ``choices`` or matching ``pattern`` entirely."""
+    return Field(
+        "str",
+        required,
+        nullable,
+        choices=choices,
+        pattern=pattern,
+        check=check,
+        _compiled=re.compile(pattern) if pattern else None,
+    )
+
+
+def boolean(*, required: bool = True, nullable: bool = False) -> Field:
+    """``true`` or ``false``."""
+    return Field("bool", required, nullable)
+
+
+def array(
+    items: Field | None = None,
+    *,
+    min_items: int | None = None,
+    max_items: int | None = None,
+    required: bool = True,
+    nullable: bool = False,
+) -> Field:
+    """A list whose elements fit ``items``, with ``min_items`` to ``max_items`` elements."""
+    return Field("list", required, nullable, items=items, min_items=min_items, max_items=max_items)
+
+
+def mapping(
+    fields: Mapping[str, Field] | None = None,
+    *,
+    extra: bool = False,
+    required: bool = True,
+    nullable: bool = False,
+) -> Field:
+    """An object with the keys ``fields`` (others refused unless ``extra``)."""
+    return Field("mapping", required, nullable, fields=dict(fields or {}), extra=extra)
+
+
+def anything(*, required: bool = True) -> Field:
+    """Any value (presence only)."""
+    return Field("any", required, nullable=True)
+
+
+def forbidden(reason: str) -> Field:
+    """A key that may not be given, with the reason (e.g. ``"is set by the run"``)."""
+    return Field("forbidden", required=False, reason=reason)
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else key
+
+
+def _check(value: Any, spec: Field, where: str, name: str) -> None:
+    def bad(reason: str | None = None) -> SchemaError:
+        return SchemaError(where, name, reason or f"must be {spec.describe()}, got {value!r}")
+
+    if value is None:
+        if spec.nullable:
+            return
+        raise bad()
+    kind = spec.kind
+    if kind == "any":
+        return
+    if kind == "forbidden":
+        raise bad(spec.reason)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad()
+    elif kind in ("int", "number"):
+        ok_type = isinstance(value, int) if kind == "int" else isinstance(value, (int, float))
+        if isinstance(value, bool) or not ok_type or not math.isfinite(value):
+            raise bad()
+        lo, hi = spec.minimum, spec.maximum
+        if lo is not None and (value < lo or (spec.exclusive_minimum and value == lo)):
+            raise bad()
+        if hi is not None and value > hi:
+            raise bad()
+    elif kind == "str":
+        if not isinstance(value, str):
+            raise bad()
+        if spec._compiled is not None and not spec._compiled.fullmatch(value):
+            raise bad()
+    elif kind == "list":
+        if not isinstance(value, list):
+            raise bad()
+        if (spec.min_items is not None and len(value) < spec.min_items) or (
+            spec.max_items is not None and len(value) > spec.max_items
+        ):
+            raise bad(f"must be {spec.describe()}, got {len(value)} entries")
+        if spec.items is not None:
+            for i, item in enumerate(value):
+                _check(item, spec.items, where, f"{name}[{i}]")
+    elif kind == "mapping":
+        if not isinstance(value, Mapping):
+            raise bad()
+        _check_mapping(value, spec, where, name)
+    else:  # pragma: no cover - a schema bug, not a data error
+        raise TypeError(f"unknown schema kind {kind!r}")
+    if spec.choices is not None and value not in spec.choices:
+        raise bad()
+    if spec.check is not None:
+        reason = spec.check(value)
+        if reason:
+            raise bad(reason)
+
+
+def _check_mapping(value: Mapping[str, Any], spec: Field, where: str, prefix: str) -> None:
+    fields = spec.fields or {}
+    if not spec.extra:
+        unknown = sorted(str(k) for k in value if k not in fields)
+        if unknown:
+            allowed = sorted(k for k, f in fields.items() if f.kind != "forbidden")
+            raise SchemaError(where, _join(prefix, unknown[0]), f"is not allowed here; allowed: {allowed}")
+    for key, sub in fields.items():
+        if key not in value:
+            if sub.required:
+                raise SchemaError(where, _join(prefix, key), "is missing")
+            continue
+        _check(value[key], sub, where, _join(prefix, key))
+
+
+def validate(data: Any, schema: Field, where: str) -> None:
+    """Check ``data`` against ``schema``; raise :class:`SchemaError` at the first problem.
+
+    Parameters
+    ----------
+    data : Any
+        The parsed document (e.g. from ``json.loads`` or ``yaml.safe_load``).
+    schema : Field
+        Its schema, usually a :func:`mapping`.
+    where : str
+        The prefix of error messages (``"agent.json"``, ``"config"``, a file name).
+
+    Raises
+    ------
+    SchemaError
+        A ``ValueError`` with ``.field`` (dotted name, ``""`` for the whole document) and ``.reason``.
+    """
+    _check(data, schema, where, "")

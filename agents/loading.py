@@ -40,7 +40,8 @@ import numpy as np
 
 from . import schema
 from .base import PlantModel
-from .residual import BASE_NAMES, ResidualAgent, ResidualSpec, make_base, residual_obs_names
+from .names import ACTIVATIONS, ALGOS, BASE_NAMES, OUTPUTS
+from .residual import ResidualAgent, ResidualSpec, make_base, residual_obs_names
 
 __all__ = [
     "ACTIVATIONS",
@@ -73,14 +74,6 @@ AGENT_FORMAT: tuple[str, int] = ("dhc-bench-residual-agent", 1)
 #: File names inside an agent folder.
 AGENT_JSON: str = "agent.json"
 WEIGHTS_FILE: str = "policy.safetensors"
-#: Hidden-layer activations an exported MLP may use (``agent.json``'s ``architecture.activation``; also the
-#: training configuration's ``model.policy_kwargs.activation_fn``).
-ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")
-#: Output transforms: ``clip`` (PPO's Gaussian mean clipped to [-1, 1]); ``tanh`` (SAC, TD3).
-OUTPUTS: tuple[str, ...] = ("clip", "tanh")
-#: Algorithms whose actors can be exported (the one list: ``dhc-bench train --algo`` uses it too).
-ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
-
 #: Caps on a loaded agent, checked before anything is allocated or read: widest layer, number of
 #: linear layers, weights + biases, size of ``agent.json`` [bytes].
 MAX_LAYER_WIDTH: int = 1024

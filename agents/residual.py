@@ -51,6 +51,7 @@ from gymnasium import spaces
 from dhc_env import OBS_NAMES
 
 from .base import Agent, PlantModel, as_obs_batch, episode_starts
+from .names import BASE_NAMES
 
 __all__ = [
     "BASE_NAMES",
@@ -63,9 +64,6 @@ __all__ = [
     "residual_obs_names",
     "zero_init_residual",
 ]
-
-#: Names of the built-in bases.
-BASE_NAMES: tuple[str, ...] = ("pid", "adaptive", "none")
 
 #: Default ``scale`` per base [env action units per residual unit]; see the module docstring.
 DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.005, "none": 0.2}
@@ -279,7 +277,6 @@ class ResidualWrapper(gym.Wrapper):
         self.base_kwargs = dict(base_kwargs or {})
         if self.base_kwargs and not isinstance(base, str):
             raise ValueError("base_kwargs are for a named base; pass a factory that builds the configured base instead")
-        self._base_arg = base
         self.base: Agent | None = (
             make_base(base, env, **self.base_kwargs) if isinstance(base, str) else base(env)  # type: ignore[operator]
         )

@@ -225,9 +225,11 @@ def mapping(
     return Field("mapping", required, nullable, fields=dict(fields or {}), extra=extra)
 
 
-def anything(*, required: bool = True) -> Field:
-    """Any value (presence only)."""
-    return Field("any", required, nullable=True)
+def anything(
+    *, check: Callable[[Any], str | None] | None = None, required: bool = True, nullable: bool = True
+) -> Field:
+    """Any value, optionally checked by ``check(value) -> reason or None``."""
+    return Field("any", required, nullable, check=check)
 
 
 def forbidden(reason: str) -> Field:
@@ -248,11 +250,11 @@ def _check(value: Any, spec: Field, where: str, name: str) -> None:
             return
         raise bad()
     kind = spec.kind
-    if kind == "any":
-        return
     if kind == "forbidden":
         raise bad(spec.reason)
-    if kind == "bool":
+    if kind == "any":
+        pass
+    elif kind == "bool":
         if not isinstance(value, bool):
             raise bad()
     elif kind in ("int", "number"):

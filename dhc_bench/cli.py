@@ -1,11 +1,141 @@
-"""Console script ``dhc-bench`` with subcommands (argument parsing only; the work lives below)."""
+"""Console script ``dhc-bench`` with subcommands (argument parsing only; the work lives below).
+
+Every user error (a bad argument, an unknown agent, a missing file or folder, an invalid
+configuration) is reported as one line on stderr with exit status 2; ``--debug`` shows the
+traceback instead. Ctrl-C stops the command with one line and exit status 130, leaving no
+partial output file behind. Output files (``evaluate --json``, ``--submit``) are checked before
+the suite runs and written atomically (a temporary file, then a rename).
+"""
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+__all__ = ["EXIT_INTERRUPTED", "EXIT_USER_ERROR", "UserError", "build_parser", "main"]
+
+#: Exit status of a user error (as argparse's) and of an interruption (128 + SIGINT).
+EXIT_USER_ERROR: int = 2
+EXIT_INTERRUPTED: int = 130
+#: Largest ``--workers`` accepted.
+MAX_WORKERS: int = 64
+#: The leaderboard folder used when ``--root`` is not given.
+DEFAULT_ROOT: str = "leaderboard"
 
 
+class UserError(Exception):
+    """A problem with what the user asked for; reported as one line, without a traceback."""
+
+
+#: Exceptions reported as user errors: our code raises ``ValueError`` (``SchemaError``,
+#: ``EntryError`` are ValueErrors) for bad inputs, and the file system raises these ``OSError``s.
+_USER_ERRORS: tuple[type[BaseException], ...] = (
+    UserError,
+    ValueError,
+    FileNotFoundError,
+    FileExistsError,
+    NotADirectoryError,
+    IsADirectoryError,
+    PermissionError,
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (with a pointer to ``--help``)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: MESSAGE (see PROG --help)`` on stderr and exit with status 2."""
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer in ``[lo, hi]``, refused naming the range."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {value}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+# ----- output files ------------------------------------------------------------------------------
+def _check_output_file(path: str, flag: str) -> Path:
+    """``path`` can be written: not a folder, its folder exists and is writable (checked before any work)."""
+    p = Path(path)
+    if p.is_dir():
+        raise UserError(f"{flag} {path}: is a folder; give a file name")
+    parent = p.parent
+    if not parent.is_dir():
+        raise UserError(f"{flag} {path}: no such folder: {parent}")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {path}: folder {parent} is not writable")
+    return p
+
+
+def _check_root(root: str, flag: str = "--root", write: bool = False) -> Path:
+    """A leaderboard folder that exists (and, for ``write``, whose ``entries/`` can be written)."""
+    p = Path(root)
+    if not p.is_dir():
+        raise UserError(
+            f"{flag} {root}: no such leaderboard folder (create it, or give an existing folder with {flag} FOLDER)"
+        )
+    entries = p / "entries"
+    if entries.exists() and not entries.is_dir():
+        raise UserError(f"{flag} {root}: {entries} is not a folder")
+    target = entries if entries.is_dir() else p
+    if write and not os.access(target, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {root}: folder {target} is not writable")
+    return p
+
+
+def write_json_atomic(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as JSON to ``path`` through a temporary file in the same folder and a rename.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; an existing one is replaced only once the new content is complete.
+    data : Any
+        JSON-serializable data.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    import json
+    import tempfile
+
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=1)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p
+
+
+# ----- subcommands -------------------------------------------------------------------------------
 def _cmd_demo(args: argparse.Namespace) -> int:
     from dhc_bench.eval.demo import run_demo
 
@@ -28,12 +158,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    import json
-
     from dhc_bench.eval.leaderboard import build_entry, submit
 
+    # everything that can be checked is checked before the suite runs (minutes), so nothing is lost
+    json_path = _check_output_file(args.json, "--json") if args.json else None
+    if args.root is not None or args.submit:
+        root: str | None = str(_check_root(args.root or DEFAULT_ROOT, write=args.submit))
+    else:  # the default leaderboard, if there is one here, only lends its reference results
+        root = DEFAULT_ROOT if Path(DEFAULT_ROOT).is_dir() else None
     entry = build_entry(
-        args.agent, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet, root=args.root
+        args.agent, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet, root=root
     )
     sc = entry["scores"]
     print(
@@ -42,11 +176,11 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     )
     for task, agg in sc["per_task"].items():
         print(f"  {task:9s} {agg['iqm']:7.1f} [{agg['ci'][0]:.1f}, {agg['ci'][1]:.1f}]  (n={agg['n']})")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(entry, fh, indent=1)
+    if json_path is not None:
+        write_json_atomic(json_path, entry)
+        print(f"entry written to {json_path}")
     if args.submit:
-        path = submit(entry, args.root)
+        path = submit(entry, root or DEFAULT_ROOT)
         print(f"submitted: {path}")
     return 0
 
@@ -56,64 +190,153 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
 
     if args.action == "verify":
         if not args.entry:
-            raise SystemExit("dhc-bench leaderboard verify: give the ENTRY file to verify")
+            raise UserError("verify: give the ENTRY file to verify")
+        if not Path(args.entry).is_file():
+            raise UserError(f"verify: no such entry file: {args.entry}")
         rep = verify_entry(args.entry, workers=args.workers)
         for p in rep.problems:
             print(f"  MISMATCH {p}")
         print(f"{'reproduced' if rep.ok else 'NOT reproduced'}: {args.entry} ({rep.checked} metrics checked)")
         return 0 if rep.ok else 1
-    readme, errors = render(args.root, plots=not args.no_plots)
+    root = _check_root(args.root or DEFAULT_ROOT, write=True)
+    readme, errors = render(root, plots=not args.no_plots)
     for err in errors:
         print(f"rejected: {err}")
     print(f"rendered {readme} and {readme.parent / 'index.html'}")
     return 0
 
 
+# ----- parser ------------------------------------------------------------------------------------
+def _version() -> str:
+    from dhc_bench import __version__
+
+    return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``dhc-bench``."""
-    parser = argparse.ArgumentParser(
-        prog="dhc-bench", description="Friction-compensation benchmark on a digital hydraulic cylinder."
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an error"
     )
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("demo", help="the main job: reproduction figures, metrics and a plot of every task")
+    parser = _Parser(
+        prog="dhc-bench",
+        description="Friction-compensation benchmark on a digital hydraulic cylinder.",
+        parents=[common],
+    )
+    parser.set_defaults(debug=False)
+    parser.add_argument("--version", action="version", version=f"dhc-bench {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = sub.add_parser(
+        "demo", parents=[common], help="the main job: reproduction figures, metrics and a plot of every task"
+    )
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.set_defaults(func=_cmd_demo)
-    p = sub.add_parser("reproduce", help="the paper's Figures 4-6 and the section 5 table, PID vs adaptive")
+    p = sub.add_parser(
+        "reproduce", parents=[common], help="the paper's Figures 4-6 and the section 5 table, PID vs adaptive"
+    )
     p.add_argument("--out", default="results/reproduce", help="output folder (default: results/reproduce)")
     p.set_defaults(func=_cmd_reproduce)
-    p = sub.add_parser("bench", help="speed and accuracy benchmark (step cost vs Pendulum-v1, kernel, integrators)")
+    p = sub.add_parser(
+        "bench", parents=[common], help="speed and accuracy benchmark (step cost vs Pendulum-v1, kernel, integrators)"
+    )
     p.add_argument("--quick", action="store_true", help="fewer repeats")
     p.set_defaults(func=_cmd_bench)
 
     from dhc_bench.train.run import add_train_arguments
 
-    p = sub.add_parser("train", help="train a residual (or plain) RL agent with Stable-Baselines3")
+    p = sub.add_parser("train", parents=[common], help="train a residual (or plain) RL agent with Stable-Baselines3")
     add_train_arguments(p)
 
-    p = sub.add_parser("evaluate", help="score agents on an evaluation suite (and submit to the leaderboard)")
+    p = sub.add_parser(
+        "evaluate", parents=[common], help="score agents on an evaluation suite (and submit to the leaderboard)"
+    )
     p.add_argument(
         "agent", nargs="+", help="pid, pid:A, adaptive, adaptive:fixed or saved-agent folders (one per training seed)"
     )
     p.add_argument("--suite", default="standard", help="suite name: standard, heldout, quick (default: standard)")
     p.add_argument("--name", default=None, help="entry name (default: the agent's)")
-    p.add_argument("--submit", action="store_true", help="write the entry to the leaderboard")
-    p.add_argument("--root", default="leaderboard", help="leaderboard folder (default: leaderboard)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: 2)")
-    p.add_argument("--json", default=None, help="also write the entry to this file")
+    p.add_argument("--submit", action="store_true", help="write the entry to the leaderboard (--root)")
+    p.add_argument(
+        "--root",
+        default=None,
+        help=f"leaderboard folder, must exist (default: {DEFAULT_ROOT}; without --submit only used if it exists)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_int_in(1, MAX_WORKERS),
+        default=None,
+        help=f"worker processes, 1 to {MAX_WORKERS} (default: 2)",
+    )
+    p.add_argument("--json", default=None, help="also write the entry to this file (its folder must exist)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_evaluate)
 
-    p = sub.add_parser("leaderboard", help="render the leaderboard, or verify an entry")
+    p = sub.add_parser("leaderboard", parents=[common], help="render the leaderboard, or verify an entry")
     p.add_argument("action", nargs="?", choices=["render", "verify"], default="render")
     p.add_argument("entry", nargs="?", help="entry file (for verify)")
-    p.add_argument("--root", default="leaderboard", help="leaderboard folder (default: leaderboard)")
+    p.add_argument("--root", default=None, help=f"leaderboard folder, must exist (default: {DEFAULT_ROOT})")
     p.add_argument("--no-plots", action="store_true", help="Markdown table only, no trajectory plots")
-    p.add_argument("--workers", type=int, default=None, help="worker processes for verify")
+    p.add_argument(
+        "--workers", type=_int_in(1, MAX_WORKERS), default=None, help=f"worker processes for verify, 1 to {MAX_WORKERS}"
+    )
     p.set_defaults(func=_cmd_leaderboard)
     return parser
 
 
+# ----- Ctrl-C ------------------------------------------------------------------------------------
+def _install_sigint_handler() -> None:
+    """On SIGINT: worker processes forked from this one exit quietly; this one stops them and raises.
+
+    Without it, a Ctrl-C during an evaluation prints one ``KeyboardInterrupt`` traceback per
+    worker process (the terminal signals the whole process group) and the main process waits for
+    the pool's remaining work.
+    """
+    import signal
+
+    main_pid = os.getpid()
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        if os.getpid() != main_pid:  # a forked worker: the main process reports the interruption
+            os._exit(128 + signum)
+        import multiprocessing
+
+        for child in multiprocessing.active_children():
+            child.terminate()
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``dhc-bench``."""
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    """Entry point of ``dhc-bench``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0, 1 (``leaderboard verify`` did not reproduce), 2 (a user error) or
+        130 (interrupted).
+    """
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("dhc-bench: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    _install_sigint_handler()
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print(f"dhc-bench {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _USER_ERRORS as exc:
+        if args.debug:
+            raise
+        print(f"dhc-bench {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR

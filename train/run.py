@@ -42,12 +42,16 @@ from typing import Any
 
 import yaml
 
+from dhc_bench.agents import names as _names
+from dhc_bench.agents import schema
+
 __all__ = [
     "ALGOS",
     "BASES",
     "HYPERPARAMS_DIR",
     "add_train_arguments",
     "build_config",
+    "config_schema",
     "config_sha256",
     "load_hyperparams",
     "main",
@@ -56,29 +60,16 @@ __all__ = [
     "train",
 ]
 
-#: Algorithms ``--algo`` accepts.
-ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
-#: Bases ``--base`` accepts.
-BASES: tuple[str, ...] = ("pid", "adaptive", "none")
+#: Algorithms ``--algo`` accepts (owned by :mod:`dhc_bench.agents.names`).
+ALGOS: tuple[str, ...] = _names.ALGOS
+#: Bases ``--base`` accepts (owned by :mod:`dhc_bench.agents.names`).
+BASES: tuple[str, ...] = _names.BASE_NAMES
 #: Folder of the per-algorithm YAML files.
 HYPERPARAMS_DIR: Path = Path(__file__).resolve().parent / "hyperparams"
-
-#: Top-level keys of a configuration block and their types (``None``: any mapping).
-_TOP_KEYS: dict[str, Any] = {
-    "n_timesteps": int,
-    "n_envs": int,
-    "policy": str,
-    "normalize_reward": bool,
-    "residual": None,
-    "eval": None,
-    "checkpoint_freq": int,
-    "progress_bar": bool,
-    "model": None,
-}
-_RESIDUAL_KEYS = ("scale", "decision_period", "include_base_action")
-_EVAL_KEYS = ("env_id", "scenarios", "seeds", "freq")
-_RUN_KEYS = ("algo", "task", "base", "drift", "seed")
-_ACTIVATION_FNS = ("tanh", "relu", "elu", "leaky_relu")
+#: Upper bounds of the configuration's counts (a run beyond them is a typo, not an experiment).
+MAX_ENVS: int = 256
+MAX_DECISION_PERIOD: int = 1000
+MAX_SEED: int = 2**32 - 1
 
 
 # ----- configuration -----------------------------------------------------------------------------
@@ -112,7 +103,13 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
     p = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
-    data = yaml.safe_load(p.read_text())
+    if not p.is_file():
+        raise ValueError(f"no such hyperparameter file: {p}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except (UnicodeDecodeError, yaml.YAMLError) as exc:
+        reason = " ".join(str(exc).split())
+        raise ValueError(f"{p}: not valid YAML ({reason})") from None
     if not isinstance(data, dict) or not isinstance(data.get("default"), dict):
         raise ValueError(f"{p}: must be a mapping with a 'default' block")
     block = data.get(env_id) or {}
@@ -135,91 +132,93 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
                 raise ValueError(f"--set: {key!r} conflicts with another override")
-        node[parts[-1]] = yaml.safe_load(raw)
+        try:
+            node[parts[-1]] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ValueError(f"--set {key}: value {raw!r} is not valid YAML") from None
     return out
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
+def _net_arch_rule(value: Any) -> str | None:
+    from dhc_bench.agents.loading import MAX_LAYER_WIDTH, MAX_LINEAR_LAYERS, MAX_PARAMETERS, parameter_count
+
+    layers = value.get("pi") if isinstance(value, dict) else value
+    if not isinstance(layers, list):
+        return None  # SB3 checks other forms; only the actor's layers are exported
+    ok = all(isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= MAX_LAYER_WIDTH for n in layers)
+    if ok and len(layers) <= MAX_LINEAR_LAYERS - 1 and parameter_count([9, *layers, 1]) <= MAX_PARAMETERS:
+        return None
+    return (
+        f"must list at most {MAX_LINEAR_LAYERS - 1} hidden layer sizes, each an integer in [1, {MAX_LAYER_WIDTH}], "
+        f"with at most {MAX_PARAMETERS} actor parameters (the limits of a shipped agent), got {value!r}"
+    )
+
+
+def config_schema() -> schema.Field:
+    """The schema of a run configuration (:mod:`dhc_bench.agents.schema`).
+
+    Returns
+    -------
+    Field
+        The schema; :func:`build_config` validates with it (error prefix ``config``).
+    """
+    import dhc_env
+
+    ids, scenarios = list(dhc_env.ENV_IDS), sorted(dhc_env.SCENARIOS)
+    by_run = "is set by the run, not by the hyperparameters"
+    return schema.mapping(
+        {
+            "algo": schema.string(choices=ALGOS),
+            "task": schema.string(choices=ids),
+            "base": schema.string(choices=BASES),
+            "drift": schema.string(choices=scenarios),
+            "seed": schema.integer(0, MAX_SEED),
+            "n_timesteps": schema.integer(1),
+            "n_envs": schema.integer(1, MAX_ENVS),
+            "policy": schema.string(),
+            "normalize_reward": schema.boolean(),
+            "residual": schema.mapping(
+                {
+                    "scale": schema.number(0.0, 1.0, exclusive_minimum=True, nullable=True),
+                    "decision_period": schema.integer(1, MAX_DECISION_PERIOD),
+                    "include_base_action": schema.boolean(),
+                }
+            ),
+            "eval": schema.mapping(
+                {
+                    "env_id": schema.string(choices=ids),
+                    "scenarios": schema.array(schema.string(choices=scenarios)),
+                    "seeds": schema.array(schema.integer(0, MAX_SEED)),
+                    "freq": schema.integer(0),
+                }
+            ),
+            "checkpoint_freq": schema.integer(0),
+            "progress_bar": schema.boolean(),
+            "model": schema.mapping(
+                {
+                    **{k: schema.forbidden(by_run) for k in ("seed", "env", "policy", "tensorboard_log", "device")},
+                    "policy_kwargs": schema.mapping(
+                        {
+                            "activation_fn": schema.string(choices=_names.ACTIVATIONS, required=False),
+                            "net_arch": schema.anything(check=_net_arch_rule, required=False),
+                        },
+                        extra=True,
+                        required=False,
+                        nullable=True,
+                    ),
+                },
+                extra=True,
+            ),
+        }
+    )
 
 
 def _validate(cfg: Mapping[str, Any]) -> None:
-    import dhc_env
-
-    for k in _RUN_KEYS:
-        if k not in cfg:
-            raise ValueError(f"config: missing field {k!r}")
-    if cfg["algo"] not in ALGOS:
-        raise ValueError(f"config: field 'algo' must be one of {list(ALGOS)}, got {cfg['algo']!r}")
-    if cfg["base"] not in BASES:
-        raise ValueError(f"config: field 'base' must be one of {list(BASES)}, got {cfg['base']!r}")
-    if cfg["task"] not in dhc_env.ENV_IDS:
-        raise ValueError(f"config: field 'task' must be a registered ID {list(dhc_env.ENV_IDS)}, got {cfg['task']!r}")
-    if cfg["drift"] not in dhc_env.SCENARIOS:
-        raise ValueError(f"config: field 'drift' must be one of {sorted(dhc_env.SCENARIOS)}, got {cfg['drift']!r}")
-    if not _is_int(cfg["seed"]) or cfg["seed"] < 0:
-        raise ValueError(f"config: field 'seed' must be an integer >= 0, got {cfg['seed']!r}")
-    unknown = sorted(set(cfg) - set(_TOP_KEYS) - set(_RUN_KEYS))
-    if unknown:
-        raise ValueError(f"config: unknown field(s) {unknown}; allowed: {sorted([*_TOP_KEYS, *_RUN_KEYS])}")
-    for k, typ in _TOP_KEYS.items():
-        if k not in cfg:
-            raise ValueError(f"config: missing field {k!r}")
-        v = cfg[k]
-        if typ is None:
-            if not isinstance(v, dict):
-                raise ValueError(f"config: field {k!r} must be a mapping, got {v!r}")
-        elif typ is int:
-            if not _is_int(v) or v < 0:
-                raise ValueError(f"config: field {k!r} must be an integer >= 0, got {v!r}")
-        elif not isinstance(v, typ):
-            raise ValueError(f"config: field {k!r} must be a {typ.__name__}, got {v!r}")
-    if cfg["n_timesteps"] < 1:
-        raise ValueError(f"config: field 'n_timesteps' must be >= 1 agent step, got {cfg['n_timesteps']}")
-    if cfg["n_envs"] < 1:
-        raise ValueError(f"config: field 'n_envs' must be >= 1, got {cfg['n_envs']}")
-    res = cfg["residual"]
-    bad = sorted(set(res) - set(_RESIDUAL_KEYS))
-    if bad:
-        raise ValueError(f"config: unknown field(s) {['residual.' + b for b in bad]}; allowed: {list(_RESIDUAL_KEYS)}")
-    for k in _RESIDUAL_KEYS:
-        if k not in res:
-            raise ValueError(f"config: missing field 'residual.{k}'")
-    ev = cfg["eval"]
-    bad = sorted(set(ev) - set(_EVAL_KEYS))
-    if bad:
-        raise ValueError(f"config: unknown field(s) {['eval.' + b for b in bad]}; allowed: {list(_EVAL_KEYS)}")
-    for k in _EVAL_KEYS:
-        if k not in ev:
-            raise ValueError(f"config: missing field 'eval.{k}'")
-    if ev["env_id"] not in dhc_env.ENV_IDS:
-        raise ValueError(f"config: field 'eval.env_id' must be a registered ID, got {ev['env_id']!r}")
-    if not (isinstance(ev["scenarios"], list) and all(s in dhc_env.SCENARIOS for s in ev["scenarios"])):
-        raise ValueError(
-            f"config: field 'eval.scenarios' must be a list of {sorted(dhc_env.SCENARIOS)}, got {ev['scenarios']!r}"
-        )
-    if not (isinstance(ev["seeds"], list) and all(_is_int(s) and s >= 0 for s in ev["seeds"])):
-        raise ValueError(f"config: field 'eval.seeds' must be a list of integers >= 0, got {ev['seeds']!r}")
-    if not _is_int(ev["freq"]) or ev["freq"] < 0:
-        raise ValueError(
-            f"config: field 'eval.freq' must be an integer >= 0 (agent steps; 0 = start and end only), "
-            f"got {ev['freq']!r}"
-        )
-    pk = cfg["model"].get("policy_kwargs", {}) or {}
-    if not isinstance(pk, dict):
-        raise ValueError(f"config: field 'model.policy_kwargs' must be a mapping, got {pk!r}")
-    act = pk.get("activation_fn")
-    if act is not None and act not in _ACTIVATION_FNS:
-        raise ValueError(
-            f"config: field 'model.policy_kwargs.activation_fn' must be one of {list(_ACTIVATION_FNS)}, got {act!r}"
-        )
-    for k in ("seed", "env", "policy", "tensorboard_log", "device"):
-        if k in cfg["model"]:
-            raise ValueError(f"config: field 'model.{k}' is set by the run, not by the hyperparameters")
+    schema.validate(cfg, config_schema(), "config")
     try:
         _spec(cfg)
     except ValueError as exc:
-        raise ValueError(f"config: field 'residual': {exc}") from None
+        raise schema.fail("config", "residual", f"is not valid: {exc}") from None
 
 
 def build_config(
@@ -290,14 +289,12 @@ def _spec(cfg: Mapping[str, Any]) -> Any:
 
 
 def _model_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
-    from torch import nn
+    from dhc_bench.agents.loading import activation_class
 
     kw = copy.deepcopy(dict(cfg["model"]))
     pk = dict(kw.pop("policy_kwargs", {}) or {})
     if "activation_fn" in pk:
-        pk["activation_fn"] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}[
-            pk["activation_fn"]
-        ]
+        pk["activation_fn"] = activation_class(pk["activation_fn"])
     if cfg["algo"] in ("sac", "td3") and "action_noise_std" in kw:
         import numpy as np
         from stable_baselines3.common.noise import NormalActionNoise
@@ -407,22 +404,11 @@ def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = Fa
     Returns
     -------
     Path
-        The run folder.
+        The run folder. An interrupted run (``KeyboardInterrupt``) removes its folder.
     """
     import torch
 
     torch.set_num_threads(1)  # two threads are ~10x slower on this 2-core machine (DESIGN §6)
-    import gymnasium
-    import numpy as np
-    import stable_baselines3
-    from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    import dhc_env
-    from dhc_bench.agents.loading import export_agent
-    from dhc_bench.agents.residual import ResidualWrapper, zero_init_residual
-
     cfg = dict(cfg)
     _validate(cfg)
     run = run_dir_for(cfg, out)
@@ -431,6 +417,27 @@ def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = Fa
             raise FileExistsError(f"run folder {run} exists and is not empty; pass --overwrite to replace it")
         shutil.rmtree(run)
     run.mkdir(parents=True, exist_ok=True)
+    try:
+        return _train_in(cfg, run)
+    except KeyboardInterrupt:
+        # an interrupted run has no agent and would block a rerun: leave no partial folder behind
+        shutil.rmtree(run, ignore_errors=True)
+        raise
+
+
+def _train_in(cfg: dict[str, Any], run: Path) -> Path:
+    import gymnasium
+    import numpy as np
+    import stable_baselines3
+    import torch
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import dhc_env
+    from dhc_bench.agents.loading import export_agent
+    from dhc_bench.agents.residual import ResidualWrapper, zero_init_residual
+
     (run / "config.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     digest = config_sha256(cfg)
     spec = _spec(cfg)

@@ -1,0 +1,20 @@
+"""The names shared by the agent format, the residual task and ``dhc-bench train`` (one owner each).
+
+Kept in a module without imports, so that the command line can offer them as choices without
+loading numpy, torch or the environment. :mod:`dhc_bench.agents.loading` and
+:mod:`dhc_bench.agents.residual` re-export them.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ACTIVATIONS", "ALGOS", "BASE_NAMES", "OUTPUTS"]
+
+#: Algorithms whose actors can be trained and exported (``agent.json``'s ``algo``, ``--algo``).
+ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
+#: Hidden-layer activations of an exported MLP (``architecture.activation``; the training
+#: configuration's ``model.policy_kwargs.activation_fn``).
+ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")
+#: Output transforms: ``clip`` (PPO's Gaussian mean clipped to [-1, 1]); ``tanh`` (SAC, TD3).
+OUTPUTS: tuple[str, ...] = ("clip", "tanh")
+#: Names of the built-in residual bases (``residual.base``, ``--base``).
+BASE_NAMES: tuple[str, ...] = ("pid", "adaptive", "none")

@@ -286,21 +286,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ----- Ctrl-C ------------------------------------------------------------------------------------
 def _install_sigint_handler() -> None:
-    """On SIGINT: worker processes forked from this one exit quietly; this one stops them and raises.
+    """On SIGINT: worker processes forked from this one ignore it; this one terminates them and raises.
 
     Without it, a Ctrl-C during an evaluation prints one ``KeyboardInterrupt`` traceback per
     worker process (the terminal signals the whole process group) and the main process waits for
-    the pool's remaining work.
+    the pool's remaining work. The workers must not stop by themselves: the pool would then report
+    a broken pool before the main process sees the interruption.
     """
     import signal
 
     main_pid = os.getpid()
 
     def on_sigint(signum: int, frame: Any) -> None:
-        if os.getpid() != main_pid:  # a forked worker: the main process reports the interruption
-            os._exit(128 + signum)
+        if os.getpid() != main_pid:  # a forked worker: ignore it, the main process stops the workers
+            return
         import multiprocessing
+        import threading
 
+        # the process pool's manager thread may trip over the futures cancelled by this interruption
+        # (concurrent.futures on Python 3.11: InvalidStateError); the interruption is reported once, below
+        threading.excepthook = lambda _args: None
         for child in multiprocessing.active_children():
             child.terminate()
         raise KeyboardInterrupt

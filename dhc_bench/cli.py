@@ -285,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # ----- Ctrl-C ------------------------------------------------------------------------------------
-def _install_sigint_handler() -> None:
+def _install_sigint_handler() -> Any:
     """On SIGINT: worker processes forked from this one ignore it; this one terminates them and raises.
 
     Without it, a Ctrl-C during an evaluation prints one ``KeyboardInterrupt`` traceback per
@@ -294,6 +294,7 @@ def _install_sigint_handler() -> None:
     a broken pool before the main process sees the interruption.
     """
     import signal
+    import threading
 
     main_pid = os.getpid()
 
@@ -301,7 +302,6 @@ def _install_sigint_handler() -> None:
         if os.getpid() != main_pid:  # a forked worker: ignore it, the main process stops the workers
             return
         import multiprocessing
-        import threading
 
         # the process pool's manager thread may trip over the futures cancelled by this interruption
         # (concurrent.futures on Python 3.11: InvalidStateError); the interruption is reported once, below
@@ -310,7 +310,9 @@ def _install_sigint_handler() -> None:
             child.terminate()
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGINT, on_sigint)
+    if threading.current_thread() is not threading.main_thread():  # only the main thread may set handlers
+        return None
+    return signal.signal(signal.SIGINT, on_sigint)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -327,12 +329,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status: 0, 1 (``leaderboard verify`` did not reproduce), 2 (a user error) or
         130 (interrupted).
     """
+    import signal
+
+    previous = _install_sigint_handler()
+    try:
+        return _run(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _run(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except KeyboardInterrupt:
         print("dhc-bench: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    _install_sigint_handler()
     try:
         return int(args.func(args))
     except KeyboardInterrupt:

@@ -224,7 +224,6 @@ def build_parser() -> argparse.ArgumentParser:
         description="Friction-compensation benchmark on a digital hydraulic cylinder.",
         parents=[common],
     )
-    parser.set_defaults(debug=False)
     parser.add_argument("--version", action="version", version=f"dhc-bench {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser(
@@ -348,12 +347,12 @@ def _run(argv: Sequence[str] | None) -> int:
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
-        if args.debug:
+        if getattr(args, "debug", False):
             raise
         print(f"dhc-bench {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except _USER_ERRORS as exc:
-        if args.debug:
+        if getattr(args, "debug", False):
             raise
         print(f"dhc-bench {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER_ERROR

@@ -105,6 +105,12 @@ def test_wheel_claims_only_its_own_top_level_names(wheel: Path) -> None:
     assert sorted(top_level) == ["dhc_bench", "dhc_env"]
 
 
+def test_wheel_version_has_one_owner(wheel: Path) -> None:
+    import dhc_env
+
+    assert wheel.name.split("-")[1] == dhc_env.__version__ == version("dhc-bench")
+
+
 def test_wheel_ships_zoo_weights_hyperparameters_and_entries(wheel: Path) -> None:
     assert ZOO and ENTRIES and HYPERPARAMS
     with zipfile.ZipFile(wheel) as z:

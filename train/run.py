@@ -586,11 +586,12 @@ def run_train(args: argparse.Namespace) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dhc_bench.train.run`` (the same arguments as ``dhc-bench train``)."""
-    parser = argparse.ArgumentParser(prog="python -m dhc_bench.train.run", description="Train a residual agent.")
-    add_train_arguments(parser)
-    run_train(parser.parse_args(argv))
-    return 0
+    """``python -m dhc_bench.train.run``: ``dhc-bench train`` with the same arguments and error handling."""
+    import sys
+
+    from dhc_bench.cli import main as cli_main
+
+    return cli_main(["train", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -94,7 +94,9 @@ class Field:
     fields : mapping of str to Field or None
         The keys of a mapping.
     extra : bool
-        Whether a mapping may hold keys not in ``fields`` (their values are not checked).
+        Whether a mapping may hold keys not in ``fields`` (their values are checked by ``values``).
+    values : Field or None
+        The schema of the values of a mapping's keys that are not in ``fields`` (e.g. metrics by name).
     check : callable or None
         ``check(value) -> reason or None``, an extra rule run after the others.
     reason : str
@@ -114,6 +116,7 @@ class Field:
     max_items: int | None = None
     fields: Mapping[str, Field] | None = None
     extra: bool = False
+    values: Field | None = None
     check: Callable[[Any], str | None] | None = None
     reason: str = ""
     _compiled: Any = field(default=None, compare=False, repr=False)
@@ -218,11 +221,14 @@ def mapping(
     fields: Mapping[str, Field] | None = None,
     *,
     extra: bool = False,
+    values: Field | None = None,
     required: bool = True,
     nullable: bool = False,
 ) -> Field:
-    """An object with the keys ``fields`` (others refused unless ``extra``)."""
-    return Field("mapping", required, nullable, fields=dict(fields or {}), extra=extra)
+    """An object with the keys ``fields``; others are refused unless ``extra`` or ``values`` (their schema)."""
+    return Field(
+        "mapping", required, nullable, fields=dict(fields or {}), extra=extra or values is not None, values=values
+    )
 
 
 def anything(
@@ -308,6 +314,10 @@ def _check_mapping(value: Mapping[str, Any], spec: Field, where: str, prefix: st
                 raise SchemaError(where, _join(prefix, key), "is missing")
             continue
         _check(value[key], sub, where, _join(prefix, key))
+    if spec.values is not None:
+        for key in value:
+            if key not in fields:
+                _check(value[key], spec.values, where, _join(prefix, str(key)))
 
 
 def validate(data: Any, schema: Field, where: str) -> None:

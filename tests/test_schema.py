@@ -17,6 +17,7 @@ SCHEMA = s.mapping(
         "sizes": s.array(s.integer(1, 4), min_items=2, max_items=3),
         "nested": s.mapping({"freq": s.integer(0), "deep": s.mapping({"name": s.string(pattern="[a-z]+")})}),
         "free": s.mapping(extra=True, required=False),
+        "metrics": s.mapping({"n": s.integer(0)}, values=s.number(nullable=True), required=False),
         "device": s.forbidden("is set by the run"),
         "odd": s.anything(check=lambda v: None if v % 2 else "must be odd", required=False),
     }
@@ -33,6 +34,7 @@ def _with(**changes):
 def test_good_document_passes() -> None:
     s.validate(GOOD, SCHEMA, "doc")
     s.validate(_with(scale=None, flag=True, free={"anything": [1]}, odd=3), SCHEMA, "doc")
+    s.validate(_with(metrics={"n": 2, "iae": 1e-6, "rms": None}), SCHEMA, "doc")
 
 
 @pytest.mark.parametrize(
@@ -57,6 +59,8 @@ def test_good_document_passes() -> None:
         (_with(bogus=1), "doc: field 'bogus' is not allowed here; allowed: ['algo', 'flag', "),
         (_with(device="cpu"), "doc: field 'device' is set by the run"),
         (_with(odd=2), "doc: field 'odd' must be odd"),
+        (_with(metrics={"n": 1, "iae": math.nan}), "doc: field 'metrics.iae' must be a finite number, got nan"),
+        (_with(metrics={"n": -1}), "doc: field 'metrics.n' must be an integer >= 0, got -1"),
         ([], "doc: the document must be an object, got []"),
     ],
 )

@@ -184,6 +184,9 @@ def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
 
 
 def _worker_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops the pool
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         import torch

@@ -15,7 +15,7 @@ from pathlib import Path
 import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveController
 from dhc_bench.agents.pid import PIDController
-from dhc_bench.agents.registry import make_agent
+from dhc_bench.agents.registry import ZOO_DIR, make_agent
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
 from dhc_bench.reports.leaderboard import render
@@ -25,7 +25,7 @@ __all__ = ["plot_tasks", "run_demo"]
 
 
 #: A shipped residual agent drawn beside the baselines (if present).
-RESIDUAL_AGENT = Path(__file__).resolve().parent.parent / "agents" / "zoo" / "ppo_pid_s0"
+RESIDUAL_AGENT = ZOO_DIR / "ppo_pid_s0"
 
 
 def plot_tasks(out: Path, seed: int = 0) -> Path:

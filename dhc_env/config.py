@@ -1,0 +1,315 @@
+"""The environment's configuration and what controllers are told (no Gymnasium import).
+
+:class:`EnvConfig` resolves and validates the keyword arguments of :class:`~dhc_env.env.DHCEnv`
+and :class:`~dhc_env.vector.DHCVectorEnv` (every error names the argument and its allowed range);
+:class:`PlantModel` is the nominal (catalogue) model of a registered task, which controllers are
+told instead of the plant's actual parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .drift import SENSING_DRIFT_FIELDS, DriftSpec, make_drift
+from .params import SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, paper_preset
+from .plant import METHODS
+from .references import TASKS, Reference
+
+__all__ = [
+    "ACTION_SCALE",
+    "MAX_DELAY",
+    "MAX_TABLE_ROWS",
+    "STATE_LIMITS",
+    "VERSIONS",
+    "EnvConfig",
+    "PlantModel",
+    "initial_state",
+]
+
+#: Controller output u at action +1 [u]. One action unit is a mechanical command of
+#: ``ACTION_SCALE k4 / k2`` = 2.9 mm of piston; no baseline controller exceeds 30 % of it on any task.
+ACTION_SCALE: float = 5e-5
+
+#: Longest actuation delay [control periods].
+MAX_DELAY = 50
+#: Most rows of a reference or drift table (``duration / dt + 1``): 200 s at 1 kHz.
+MAX_TABLE_ROWS = 200_001
+
+#: What each plant version is by default: its sensing profile and actuation delay [periods].
+VERSIONS: dict[int, tuple[str, int]] = {0: ("ideal", 0), 1: ("realistic", 1)}
+
+
+# ----------------------------------------------------------------------------------------------
+# what controllers are told
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlantModel:
+    """The nominal (catalogue) model of a registered task: what a model-based controller is told.
+
+    A controller built from an environment is told this model, never the environment's actual,
+    mismatched or drifted parameters (see :attr:`EnvConfig.nominal`).
+
+    Parameters
+    ----------
+    cylinder : CylinderParams
+        Nominal cylinder parameters.
+    friction : LuGreParams
+        Nominal LuGre parameters.
+    dt : float
+        Control period [s].
+    action_scale : float
+        Controller output u at action +1 [u].
+    sensing : SensingParams
+        The sensors of the catalogue (their specifications, as a data sheet gives them).
+    delay : int
+        Nominal actuation delay [control periods].
+    """
+
+    cylinder: CylinderParams
+    friction: LuGreParams
+    dt: float
+    action_scale: float = ACTION_SCALE
+    sensing: SensingParams = SENSING_PROFILES["ideal"]
+    delay: int = 0
+
+
+# ----------------------------------------------------------------------------------------------
+# configuration
+# ----------------------------------------------------------------------------------------------
+def _coerce(kind: type, value: Any, name: str, base: Any = None) -> Any:
+    """``value`` as a ``kind`` dataclass: itself, ``base`` (or the default) with a dict's fields changed."""
+    if value is None:
+        return kind() if base is None else base
+    if isinstance(value, kind):
+        return value
+    if isinstance(value, Mapping):
+        bad = [k for k in value if not isinstance(k, str)]
+        if bad:
+            raise ValueError(f"{name}: field names must be strings, got {bad[0]!r}")
+        return (kind() if base is None else base).replace(**dict(value))
+    raise ValueError(f"{name} must be a {kind.__name__}, a dict of its fields or None, got {type(value).__name__}")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+def _is_real(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _delay_range(delay: Any) -> tuple[int, int]:
+    """``delay=`` as ``(low, high)`` periods: an integer, or a pair drawn uniformly at each reset."""
+    if _is_int(delay):
+        lo = hi = int(delay)
+    elif isinstance(delay, (tuple, list)) and len(delay) == 2 and all(_is_int(d) for d in delay):
+        lo, hi = int(delay[0]), int(delay[1])
+    else:
+        raise ValueError(
+            f"delay must be an integer in [0, {MAX_DELAY}] control periods or a (low, high) pair, got {delay!r}"
+        )
+    if not 0 <= lo <= hi <= MAX_DELAY:
+        raise ValueError(f"delay must lie in [0, {MAX_DELAY}] control periods with low <= high, got {delay!r}")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The resolved, validated configuration of an environment (every sub-env of a vector env shares it).
+
+    Build it with :meth:`create` from the keyword arguments documented in
+    :class:`~dhc_env.env.DHCEnv`.
+
+    Parameters
+    ----------
+    task_name : str
+        Task name, or the class name of a custom reference.
+    reference : Reference
+        The reference generator.
+    cylinder : CylinderParams
+        Cylinder parameters of the plant.
+    friction : LuGreParams
+        Friction parameters of the plant, before drift.
+    drift : DriftSpec
+        The drift specification.
+    noise : tuple of float
+        v0 sensor-noise standard deviations of ``(x, v, p)`` [m, m/s, Pa].
+    integrator : str
+        Integrator name, a key of :data:`~dhc_env.plant.METHODS`.
+    substeps : int
+        Integration steps per control period.
+    dt : float
+        Control period [s].
+    duration : float
+        Episode length over which references and drift are tabulated [s].
+    random_init : bool
+        Whether the initial position is drawn.
+    sensing : SensingParams
+        The plant's sensors.
+    delay : tuple of int
+        Actuation delay range ``(low, high)`` [control periods]; equal ends for a fixed delay.
+    version : int
+        The plant version whose catalogue is the nominal model (:data:`VERSIONS`).
+    nominal : PlantModel
+        What controllers are told: the catalogue of the preset and version, whatever the plant is.
+    """
+
+    task_name: str
+    reference: Reference
+    cylinder: CylinderParams
+    friction: LuGreParams
+    drift: DriftSpec
+    noise: tuple[float, float, float]
+    integrator: str
+    substeps: int
+    dt: float
+    duration: float
+    random_init: bool
+    sensing: SensingParams
+    delay: tuple[int, int]
+    version: int
+    nominal: PlantModel
+
+    @classmethod
+    def create(
+        cls,
+        task: str | Reference = "step",
+        cylinder: CylinderParams | Mapping[str, Any] | None = None,
+        friction: LuGreParams | Mapping[str, Any] | None = None,
+        preset: str = "default",
+        drift: str | DriftSpec | Mapping[str, Any] | None = "none",
+        sensor_noise: Mapping[str, float] | None = None,
+        steps_per_rev: int | None = None,
+        integrator: str = "rk4",
+        substeps: int = 20,
+        dt: float = 1e-3,
+        duration: float = 2.0,
+        random_init: bool = False,
+        sensing: str | SensingParams | Mapping[str, Any] | None = None,
+        delay: int | tuple[int, int] | None = None,
+        version: int = 0,
+    ) -> EnvConfig:
+        """Resolve and validate the environment's keyword arguments (see :class:`~dhc_env.env.DHCEnv`).
+
+        Raises
+        ------
+        ValueError
+            Naming the offending argument and its allowed range.
+        """
+        if isinstance(task, str):
+            if task not in TASKS:
+                raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
+            task_name, reference = task, TASKS[task]
+        elif isinstance(task, Reference):
+            task_name, reference = type(task).__name__, task
+        else:
+            raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {task!r}")
+        if not (_is_int(version) and int(version) in VERSIONS):
+            raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {version!r}")
+        version = int(version)
+        if not isinstance(preset, str) or preset not in ("default", "paper"):
+            raise ValueError(f"preset must be 'default' or 'paper', got {preset!r}")
+        base_cyl, base_fric = paper_preset() if preset == "paper" else (CylinderParams(), LuGreParams())
+        cyl = _coerce(CylinderParams, cylinder, "cylinder", base_cyl)
+        if steps_per_rev is not None:
+            cyl = cyl.replace(steps_per_rev=steps_per_rev)
+        fric = _coerce(LuGreParams, friction, "friction", base_fric)
+        if not isinstance(integrator, str) or integrator not in METHODS:
+            raise ValueError(f"unknown integrator {integrator!r}; allowed: {sorted(METHODS)}")
+        if not _is_int(substeps) or not 1 <= substeps <= 1000:
+            raise ValueError(f"substeps must be an integer in [1, 1000], got {substeps!r}")
+        if not (_is_real(dt) and 1e-5 <= dt <= 0.1):
+            raise ValueError(f"dt must be in [1e-05, 0.1] s, got {dt!r}")
+        if not (_is_real(duration) and dt <= duration and round(duration / dt) + 1 <= MAX_TABLE_ROWS):
+            raise ValueError(
+                f"duration must be in [dt, {(MAX_TABLE_ROWS - 1) * dt:g}] s (at most {MAX_TABLE_ROWS - 1} "
+                f"control periods), got {duration!r}"
+            )
+        if sensor_noise is not None and not isinstance(sensor_noise, Mapping):
+            raise ValueError(f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {sensor_noise!r}")
+        noise = dict(sensor_noise or {})
+        limits = {"x": 1e-3, "v": 1.0, "p": 1e7}
+        for k, std in noise.items():
+            if k not in limits:
+                raise ValueError(f"unknown sensor_noise channel {k!r}; allowed: ['p', 'v', 'x']")
+            if not (_is_real(std) and math.isfinite(std) and 0 <= std <= limits[k]):
+                raise ValueError(
+                    f"sensor_noise[{k!r}] must be a finite standard deviation in [0, {limits[k]:g}], got {std!r}"
+                )
+        default_sensing, default_delay = VERSIONS[version]
+        if isinstance(sensing, str):
+            if sensing not in SENSING_PROFILES:
+                raise ValueError(f"unknown sensing profile {sensing!r}; allowed: {sorted(SENSING_PROFILES)}")
+            sens = SENSING_PROFILES[sensing]
+        else:
+            sens = _coerce(SensingParams, sensing, "sensing", SENSING_PROFILES[default_sensing])
+        sens.observer_gains(float(dt))  # refuses an unstable observer
+        if noise and not sens.is_ideal:
+            raise ValueError(
+                "sensor_noise is the v0 option for ideal sensing; with sensing models set their noise fields instead, "
+                "e.g. sensing={'x_noise': 5e-8, 'p_noise': 1e4}"
+            )
+        delays = _delay_range(default_delay if delay is None else delay)
+        nominal = PlantModel(
+            base_cyl, base_fric, float(dt), ACTION_SCALE, SENSING_PROFILES[default_sensing], default_delay
+        )
+        return cls(
+            task_name=task_name,
+            reference=reference,
+            cylinder=cyl,
+            friction=fric,
+            drift=make_drift(drift),
+            noise=(float(noise.get("x", 0.0)), float(noise.get("v", 0.0)), float(noise.get("p", 0.0))),
+            integrator=integrator,
+            substeps=int(substeps),
+            dt=float(dt),
+            duration=float(duration),
+            random_init=bool(random_init),
+            sensing=sens,
+            delay=delays,
+            version=version,
+            nominal=nominal,
+        )
+
+    @property
+    def n_table(self) -> int:
+        """Rows of the reference and drift tables drawn at a reset: ``duration / dt + 1``."""
+        return round(self.duration / self.dt) + 1
+
+    @property
+    def has_noise(self) -> bool:
+        """Whether observations carry the v0 sensor noise (drawn by the caller from the generator)."""
+        return any(s != 0.0 for s in self.noise)
+
+    @property
+    def models_sensors(self) -> bool:
+        """Whether the sensor models run (non-ideal sensing, or a drift of a sensing field)."""
+        return not self.sensing.is_ideal or any(k in SENSING_DRIFT_FIELDS for k in self.drift.columns)
+
+    def drift_nominal(self) -> dict[str, float]:
+        """The plant's values of every field a drift may name (before drift) [SI]."""
+        return {**self.friction.to_dict(), **self.cylinder.to_dict(), **self.sensing.to_dict()}
+
+
+#: Largest magnitudes of a reset state ``(x, v, p, z)`` [m, m/s, Pa, m]: generous physical bounds (a state
+#: beyond ``x_limit`` or ``ps`` terminates at the first step), small enough for a finite observation.
+STATE_LIMITS = {"x": 1.0, "v": 10.0, "p": 1e9, "z": 1e-2}
+
+
+def initial_state(value: Any) -> np.ndarray:
+    """``options["state"]`` as 4 floats inside the safe range, or a ValueError naming the entry and range."""
+    try:
+        s0 = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        s0 = None
+    if s0 is None or s0.shape != (4,) or not np.all(np.isfinite(s0)):
+        raise ValueError(f"options['state'] must be 4 finite numbers (x, v, p, z), got {value!r}")
+    for name, val, bound in zip("xvpz", s0, STATE_LIMITS.values(), strict=True):
+        if abs(val) > bound:
+            raise ValueError(f"options['state'] {name} must be in [-{bound:g}, {bound:g}] (SI), got {val!r}")
+    return s0

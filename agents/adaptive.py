@@ -10,24 +10,42 @@ import gymnasium as gym
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["AdaptiveController", "AdaptiveGains", "AdaptiveState"]
+__all__ = ["V1_GAINS", "AdaptiveController", "AdaptiveGains", "AdaptiveState", "default_gains"]
 
 
 @dataclass(frozen=True)
 class AdaptiveGains:
     """Gains of :class:`AdaptiveController` (values that work, ``docs/corrections.md``).
 
-    :param k: error-filter gain of ``e2 = de1/dt + k e1`` [1/s]. Default 200.
-    :param ks: force feedback on e2 [N s/m]. Default 1e5 (the paper's 10 is negligible in force units).
-    :param lambda_p: pressure-tracking gain of the backstepping step [1/s]. Default 300.
-    :param k0: observer gain of z0 (paper eq. 11) [-]. Default 0.01.
-    :param k1: observer gain of z1 (paper eq. 15) [-]. Default 1e-5.
-    :param gamma0: adaptation gain of sigma0 [N^2/(m^3 s) per (m/s)]. Default 2.5e19.
-    :param gamma1: adaptation gain of sigma1. Default 1.4e11.
-    :param gamma2: adaptation gain of sigma2 (or of sigma1 + sigma2 in the paper's form). Default 2e9.
-    :param eps_r: robustness tolerance of the nonlinear damping (paper eq. 23) [W]; ``inf`` turns it off.
+    Parameters
+    ----------
+    k : float
+        Error-filter gain of ``e2 = de1/dt + k e1`` [1/s]. Default 200.
+    ks : float
+        Force feedback on e2 [N s/m]. Default 1e5 (the paper's 10 is negligible in force units).
+    lambda_p : float
+        Pressure-tracking gain of the backstepping step [1/s]. Default 300.
+    k0 : float
+        Observer gain of z0 (paper eq. 11) [-]. Default 0.01.
+    k1 : float
+        Observer gain of z1 (paper eq. 15) [-]. Default 1e-5.
+    gamma0 : float
+        Adaptation gain of sigma0 [N^2/(m^3 s) per (m/s)]. Default 2.5e19.
+    gamma1 : float
+        Adaptation gain of sigma1. Default 1.4e11.
+    gamma2 : float
+        Adaptation gain of sigma2 (or of sigma1 + sigma2 in the paper's form). Default 2e9.
+    eps_r : float
+        Robustness tolerance of the nonlinear damping (paper eq. 23) [W]; ``inf`` turns it off.
         Default 100.
-    :param bounds: projection range of every estimate, as multiples of its nominal value. Default (0.2, 3).
+    bounds : tuple of float
+        Projection range of every estimate, as multiples of its nominal value. Default (0.2, 3).
+    v_blend : float
+        Velocity scale ``v_b`` [m/s] of the desired-compensation friction model; 0 (default) drives
+        the friction model, observers and regressor with the measured velocity, as the paper does.
+        With ``v_b > 0`` they are driven by ``v_f = w v_ref + (1 - w) v``, ``w = 1 - exp(-(v_ref /
+        v_b)^2)``: the desired velocity while tracking, the measured one while regulating
+        (:data:`V1_GAINS`).
     """
 
     k: float = 200.0
@@ -40,6 +58,49 @@ class AdaptiveGains:
     gamma2: float = 2e9
     eps_r: float = 100.0
     bounds: tuple[float, float] = (0.2, 3.0)
+    v_blend: float = 0.0
+
+
+#: The gains for real sensors and actuation delay (the v1 catalogue: an encoder, the drive's
+#: 300 rad/s velocity estimate, one period of delay), tuned on the nominal v1 plant only.
+#:
+#: * **Desired compensation** (``v_blend = 1e-5`` m/s, after Sadegh and Horowitz's desired
+#:   compensation adaptive law): the drive's velocity estimate lags at reversals and carries
+#:   noise, and the friction model, its observers and the regressor amplify both. Driving them with
+#:   the reference velocity while tracking takes the estimate out of the friction path; the
+#:   measured velocity still feeds e2. Measured on the nominal v1 plant (IAE step / ramp /
+#:   triangle, um s): 3.04 / 0.68 / 3.22 with the paper's measured-velocity regressor,
+#:   3.04 / 0.56 / 0.66 with desired compensation.
+#: * **A delay margin of one period**: the v0 gains lose the step (the episode terminates) with
+#:   one more period of delay than the catalogue's. Over a grid of k in {100, 150, 200},
+#:   lambda_p in {100, 150, 200, 300} and ks in {1e5, 2e5}, these are the gains with the least
+#:   IAE summed over the three tasks among those whose IAE with one extra period of delay stays
+#:   within 1.5x of nominal on every task: 3.39 / 0.56 / 0.81 nominal, 4.34 / 0.53 / 0.72 with
+#:   two periods of delay. The criterion looks at the nominal plant and one extra period of delay
+#:   only, never at the held-out mismatches.
+#:
+#: Other additions were measured and left out because each made the law worse on the nominal v1
+#: plant: a low-pass on the pressure, a filtered derivative of the desired pressure, a
+#: one-period predictor of the nominal hydraulics, and a model-based velocity observer.
+V1_GAINS = AdaptiveGains(k=100.0, ks=2e5, lambda_p=100.0, v_blend=1e-5)
+
+
+def default_gains(model: PlantModel) -> AdaptiveGains:
+    """The gains a controller told ``model`` uses by default.
+
+    Parameters
+    ----------
+    model : PlantModel
+        The catalogue model the controller is told.
+
+    Returns
+    -------
+    AdaptiveGains
+        The paper's design (:class:`AdaptiveGains` defaults) for exact signals without delay (the
+        v0 catalogue), :data:`V1_GAINS` for real sensors or a delay.
+    """
+    ideal = model.sensing.is_ideal and model.delay == 0
+    return AdaptiveGains() if ideal else V1_GAINS
 
 
 @dataclass
@@ -119,7 +180,8 @@ class AdaptiveController(Controller):
     env : gymnasium.Env or PlantModel
         The environment (through any wrappers) or its nominal model.
     gains : AdaptiveGains, optional
-        Gains; keyword overrides below take precedence.
+        Gains; default :func:`default_gains` of the nominal model (the paper's design on the v0
+        catalogue, :data:`V1_GAINS` on the v1 catalogue). Keyword overrides below take precedence.
     adapt : bool
         Adapt the estimates (``False``: fixed estimates, the ablation). Default True.
     init_scale : float
@@ -149,7 +211,7 @@ class AdaptiveController(Controller):
         **overrides: float,
     ) -> None:
         super().__init__(env, model)
-        base = gains or AdaptiveGains()
+        base = gains or default_gains(self.model)
         unknown = sorted(set(overrides) - set(AdaptiveGains.__dataclass_fields__))
         if unknown:
             raise ValueError(
@@ -195,13 +257,17 @@ class AdaptiveController(Controller):
         v = s.v
         e1 = -s.error  # x - x_d
         e2 = v - s.v_ref + g.k * e1
-        gnum = f.Fc + (f.Fs - f.Fc) * math.exp(-((v / f.vs) ** 2))
-        a = abs(v) * f.sigma0 / gnum if gnum > 0 else 0.0
+        vf = v  # the velocity of the friction model: measured, or blended with the desired one
+        if g.v_blend > 0.0:
+            w = 1.0 - math.exp(-((s.v_ref / g.v_blend) ** 2))
+            vf = w * s.v_ref + (1.0 - w) * v
+        gnum = f.Fc + (f.Fs - f.Fc) * math.exp(-((vf / f.vs) ** 2))
+        a = abs(vf) * f.sigma0 / gnum if gnum > 0 else 0.0
         # regressor phi and estimates theta
         if self.parametrization == "design":
-            phi = (v, st.z0, v - a * st.z1)
+            phi = (vf, st.z0, vf - a * st.z1)
         else:
-            phi = (v, st.z0, -a * st.z1)
+            phi = (vf, st.z0, -a * st.z1)
         th = st.theta
         f_hat = th[0] * phi[0] + th[1] * phi[1] + th[2] * phi[2]
         kr = 0.0
@@ -215,8 +281,8 @@ class AdaptiveController(Controller):
         st.p_d_prev = p_d
         u = (self._cv * (dp_d - g.lambda_p * (s.p - p_d)) + c.Kce * s.p + c.A * v + self._kx * s.x) / self._den
         # observers: exact solution of dz/dt = b - a z over dt (v, e2 held)
-        b0 = v - g.k0 * e2
-        b1 = v + g.k1 * a * e2
+        b0 = vf - g.k0 * e2
+        b1 = vf + g.k1 * a * e2
         if a > 0.0:
             ea = math.exp(-a * dt)
             st.z0 = b0 / a + (st.z0 - b0 / a) * ea

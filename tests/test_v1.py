@@ -326,3 +326,27 @@ def test_observation_is_finite_from_reset_at_the_range_ends() -> None:
     env = gym.make("DHC-Step-v0", sensor_noise={"x": 1e-3, "v": 1.0, "p": 1e7})
     obs, _ = env.reset(seed=0, options={"state": (1.0, 10.0, 1e9, 1e-2)})
     assert np.all(np.isfinite(obs))
+
+
+# ----- the baselines on the v1 catalogue ------------------------------------------------------------------------
+def test_adaptive_law_picks_its_gains_from_the_catalogue() -> None:
+    from dhc_bench.agents.adaptive import V1_GAINS, AdaptiveGains
+
+    assert AdaptiveController(gym.make("DHC-Step-v0")).gains == AdaptiveGains()
+    assert AdaptiveController(gym.make("DHC-Step-v1")).gains == V1_GAINS
+    # a plant told v0's catalogue keeps the paper's design even with v1 sensors (the nominal-model rule)
+    assert AdaptiveController(gym.make("DHC-Step-v0", sensing="realistic")).gains == AdaptiveGains()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "bound"), [("DHC-Step-v1", 4.0e-6), ("DHC-Ramp-v1", 0.7e-6), ("DHC-Triangle-v1", 1.0e-6)]
+)
+def test_adaptive_law_on_v1_with_a_delay_margin(env_id: str, bound: float) -> None:
+    """Measured 3.39 / 0.56 / 0.81 um s nominal; with one extra period of delay within 1.5x."""
+    nominal = rollout(lambda env: AdaptiveController(env), env_id, seed=0)
+    delayed = rollout(lambda env: AdaptiveController(env), env_id, seed=0, env_kwargs={"delay": 2})
+    j_nom = iae(Trajectory.from_infos(nominal.infos))
+    j_del = iae(Trajectory.from_infos(delayed.infos))
+    assert not nominal.terminated and not delayed.terminated
+    assert j_nom < bound
+    assert j_del < 1.5 * j_nom

@@ -41,8 +41,19 @@ __all__ = ["SB3VecEnv", "make_sb3_vec_env"]
 class SB3VecEnv(VecEnv):
     """An SB3 ``VecEnv`` over a :class:`~dhc_env.vector.DHCVectorEnv` (see the module docstring).
 
-    :param venv: the vector env; its ``autoreset_mode`` does not matter (this adapter resets ended
-        sub-envs itself, as SB3 expects) and its time limit applies.
+    It drives the vector env through its adapter API only: :meth:`~dhc_env.vector.DHCVectorEnv.step_arrays`,
+    :meth:`~dhc_env.vector.DHCVectorEnv.reset_rows` and :meth:`~dhc_env.vector.DHCVectorEnv.infos_list`.
+
+    Parameters
+    ----------
+    venv : DHCVectorEnv
+        The vector env; its ``autoreset_mode`` does not matter (this adapter resets ended sub-envs
+        itself, as SB3 expects) and its time limit applies.
+
+    Raises
+    ------
+    TypeError
+        If ``venv`` is not a :class:`~dhc_env.vector.DHCVectorEnv`.
     """
 
     def __init__(self, venv: DHCVectorEnv) -> None:
@@ -51,7 +62,6 @@ class SB3VecEnv(VecEnv):
         self.venv = venv
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
-        self._no_seeds: list[int | None] = [None] * venv.num_envs
 
     @property
     def spec(self) -> gym.envs.registration.EnvSpec | None:
@@ -69,7 +79,7 @@ class SB3VecEnv(VecEnv):
                 mask = np.zeros(self.num_envs, dtype=np.bool_)
                 mask[i] = True
                 obs, _ = self.venv.reset(seed=self._seeds, options={**opts[i], "reset_mask": mask})
-        self.reset_infos = self.venv._batch.infos(np.arange(self.num_envs))
+        self.reset_infos = self.venv.infos_list()
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -80,22 +90,21 @@ class SB3VecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         """Step every sub-env; reset the ended ones (``DummyVecEnv``'s conventions)."""
-        venv, b = self.venv, self.venv._batch
-        reward, terminated, truncated = venv._advance(self._actions, None)
+        venv = self.venv
+        obs, reward, terminated, truncated = venv.step_arrays(self._actions)
         rewards = reward.astype(np.float32)
         dones = terminated | truncated
-        infos = b.infos(slice(None))
+        infos = venv.infos_list()
         for info, trunc in zip(infos, (truncated & ~terminated).tolist(), strict=True):
             info["TimeLimit.truncated"] = trunc
         if dones.any():
             rows = np.flatnonzero(dones)
             for i in rows:
-                infos[i]["terminal_observation"] = b.obs[i].copy()
-            venv._reset_rows(rows, self._no_seeds, None)
-            for i, info in zip(rows, b.infos(rows), strict=True):
+                infos[i]["terminal_observation"] = obs[i].copy()
+            obs[rows] = venv.reset_rows(rows)
+            for i, info in zip(rows, venv.infos_list(rows), strict=True):
                 self.reset_infos[i] = info
-        venv._autoreset[:] = False
-        return b.obs.copy(), rewards, dones, infos
+        return obs, rewards, dones, infos
 
     def close(self) -> None:
         """Close the vector env."""
@@ -136,14 +145,25 @@ def make_sb3_vec_env(
 ) -> VecEnv:
     """A native vector env of ``env_id`` as an SB3 ``VecEnv``, the analogue of SB3's ``make_vec_env``.
 
-    :param env_id: a registered DHC environment ID (e.g. ``"DHC-Step-v0"``).
-    :param n_envs: number of sub-envs.
-    :param seed: seed of the first reset (sub-env ``i`` gets ``seed + i``); ``None`` for entropy.
-    :param monitor: wrap in SB3's ``VecMonitor`` (episode returns and lengths in ``info["episode"]``,
-        as ``make_vec_env``'s per-env ``Monitor`` gives them).
-    :param env_kwargs: keyword arguments of :class:`~dhc_env.vector.DHCVectorEnv`
-        (``max_episode_steps``, task options, ...).
-    :return: the ``VecEnv``.
+    Parameters
+    ----------
+    env_id : str
+        A registered DHC environment ID (e.g. ``"DHC-Step-v0"``).
+    n_envs : int
+        Number of sub-envs.
+    seed : int, optional
+        Seed of the first reset (sub-env ``i`` gets ``seed + i``); ``None`` for entropy.
+    monitor : bool
+        Wrap in SB3's ``VecMonitor`` (episode returns and lengths in ``info["episode"]``, as
+        ``make_vec_env``'s per-env ``Monitor`` gives them).
+    **env_kwargs
+        Keyword arguments of :class:`~dhc_env.vector.DHCVectorEnv` (``max_episode_steps``, task
+        options, ...).
+
+    Returns
+    -------
+    VecEnv
+        The adapter, in a ``VecMonitor`` if ``monitor``.
     """
     import dhc_env  # noqa: F401  (registers the IDs)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -12,6 +13,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .config import EnvConfig
 from .core import (
     B_FRIC,
     B_HYD,
@@ -21,13 +23,15 @@ from .core import (
     OBS_NAMES,
     TERMINATION_REASONS,
     Batch,
-    EnvConfig,
 )
-from .drift import HYDRAULIC_FIELDS, DriftSpec
-from .params import FRICTION_FIELDS, CylinderParams, LuGreParams, SensingParams
-from .references import Reference
+from .drift import HYDRAULIC_FIELDS
+from .params import FRICTION_FIELDS
 
 __all__ = ["DHCVectorEnv"]
+
+#: The keyword arguments of the environment's configuration (those of :class:`~dhc_env.env.DHCEnv`
+#: but ``render_mode``), passed on to :meth:`EnvConfig.create`.
+_ENV_KEYWORDS = frozenset(inspect.signature(EnvConfig.create).parameters)
 
 
 class DHCVectorEnv(VectorEnv):
@@ -82,13 +86,32 @@ class DHCVectorEnv(VectorEnv):
     for terminated sub-envs, ``termination_reason`` (an object array).
 
     ## Arguments
-    ``num_envs`` (>= 1), ``max_episode_steps`` (the time limit; ``None`` for none), ``autoreset_mode``,
-    ``num_threads`` (threads of a step from :data:`~dhc_env.plant.PARALLEL_MIN_BATCH` sub-envs on;
-    default ``numba.get_num_threads()``) and every keyword argument of :class:`~dhc_env.env.DHCEnv`
-    except ``render_mode`` (no rendering). Memory: the tracking task and random drift tabulate each
-    sub-env's episode, 32 and 48 bytes per sub-env and control step (0.16 MB per sub-env at 2 s
-    with both); fixed references and drifts share one table. Sensor noise adds a Python call per
-    sub-env and step (each sub-env draws from its own generator).
+    ```python
+    DHCVectorEnv(num_envs=1, *, max_episode_steps=2000, autoreset_mode=AutoresetMode.NEXT_STEP,
+                 num_threads=None, render_mode=None, **env_kwargs)
+    ```
+    * ``num_envs``: number of sub-envs, >= 1.
+    * ``max_episode_steps``: the time limit [control steps]; ``None`` for none.
+    * ``autoreset_mode``: an :class:`~gymnasium.vector.AutoresetMode` or its value (see Autoreset).
+    * ``num_threads``: threads of a step from :data:`~dhc_env.plant.PARALLEL_MIN_BATCH` sub-envs on;
+      default ``numba.get_num_threads()``.
+    * ``render_mode``: ``None`` only (no rendering).
+    * ``env_kwargs``: every keyword argument of :class:`~dhc_env.env.DHCEnv` except ``render_mode``
+      (``task``, ``cylinder``, ``friction``, ``preset``, ``drift``, ``sensor_noise``,
+      ``steps_per_rev``, ``integrator``, ``substeps``, ``dt``, ``duration``, ``random_init``,
+      ``sensing``, ``delay``, ``version``), resolved by :meth:`~dhc_env.config.EnvConfig.create`,
+      the one signature of the environment's configuration.
+
+    Memory: the tracking task and random drift tabulate each sub-env's episode, 32 and 48 bytes
+    per sub-env and control step (0.16 MB per sub-env at 2 s with both); fixed references and
+    drifts share one table. Sensor noise adds a Python call per sub-env and step (each sub-env
+    draws from its own generator).
+
+    ## Stepping without Gymnasium's info dict
+    Adapters to other vector APIs (:class:`~dhc_env.sb3.SB3VecEnv`) drive the sub-envs with
+    :meth:`step_arrays` (one step of every sub-env, no autoreset, no info dict),
+    :meth:`reset_rows` (reset some sub-envs) and :meth:`infos_list` (the per-sub-env info dicts
+    of :class:`~dhc_env.env.DHCEnv`), instead of :meth:`step` and :meth:`reset`.
 
     ## Version History
     * v0: initial release.
@@ -99,25 +122,12 @@ class DHCVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        task: str | Reference = "step",
-        cylinder: CylinderParams | Mapping[str, Any] | None = None,
-        friction: LuGreParams | Mapping[str, Any] | None = None,
-        preset: str = "default",
-        drift: str | DriftSpec | Mapping[str, Any] | None = "none",
-        sensor_noise: Mapping[str, float] | None = None,
-        steps_per_rev: int | None = None,
-        integrator: str = "rk4",
-        substeps: int = 20,
-        dt: float = 1e-3,
-        duration: float = 2.0,
-        random_init: bool = False,
-        sensing: str | SensingParams | Mapping[str, Any] | None = None,
-        delay: int | tuple[int, int] | None = None,
-        version: int = 0,
+        *,
         max_episode_steps: int | None = 2000,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         num_threads: int | None = None,
         render_mode: str | None = None,
+        **env_kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -140,23 +150,13 @@ class DHCVectorEnv(VectorEnv):
             raise ValueError(f"num_threads must be None or an integer >= 1, got {num_threads!r}")
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (DHCVectorEnv does not render), got {render_mode!r}")
-        self.config = EnvConfig.create(
-            task=task,
-            cylinder=cylinder,
-            friction=friction,
-            preset=preset,
-            drift=drift,
-            sensor_noise=sensor_noise,
-            steps_per_rev=steps_per_rev,
-            integrator=integrator,
-            substeps=substeps,
-            dt=dt,
-            duration=duration,
-            random_init=random_init,
-            sensing=sensing,
-            delay=delay,
-            version=version,
-        )
+        unknown = sorted(set(env_kwargs) - _ENV_KEYWORDS)
+        if unknown:
+            raise TypeError(
+                f"DHCVectorEnv got unexpected keyword arguments {unknown}; "
+                f"the environment's are {sorted(_ENV_KEYWORDS)}"
+            )
+        self.config = EnvConfig.create(**env_kwargs)
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.autoreset_mode = mode
@@ -230,15 +230,52 @@ class DHCVectorEnv(VectorEnv):
             if not mask.any():
                 raise ValueError("options['reset_mask'] must select at least one sub-env")
             rows = np.flatnonzero(mask)
-        self._reset_rows(rows, seeds, options)
+        self._reset_rows(rows, [seeds[i] for i in rows], options)
         if mask is None:
             self._k_bound = 0
         return self._batch.obs.copy(), self._infos(None if mask is None else mask)
 
+    def reset_rows(
+        self,
+        rows: Sequence[int] | np.ndarray,
+        seeds: Sequence[int | None] | None = None,
+        options: Mapping[str, Any] | None = None,
+    ) -> np.ndarray:
+        """Reset the sub-envs ``rows``, each as ``DHCEnv.reset`` would, without building an info dict.
+
+        Parameters
+        ----------
+        rows : sequence of int
+            Indices of the sub-envs to reset, distinct, in ``[0, num_envs)``.
+        seeds : sequence of int or None, optional
+            One seed per entry of ``rows``; ``None`` (or a ``None`` entry) keeps that sub-env's
+            generator, drawing a fresh one the first time, as :meth:`reset` does.
+        options : dict, optional
+            Reset options of :class:`~dhc_env.env.DHCEnv` (e.g. ``"state"``), for every row.
+
+        Returns
+        -------
+        numpy.ndarray
+            The reset observations, float32 of shape ``(len(rows), 8)`` (a copy).
+
+        Raises
+        ------
+        ValueError
+            If a row is out of range or repeated, or ``seeds`` has not one entry per row.
+        """
+        idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+        n = self.num_envs
+        if idx.size and (idx.min() < 0 or idx.max() >= n or np.unique(idx).size != idx.size):
+            raise ValueError(f"rows must be distinct sub-env indices in [0, {n}), got {np.asarray(rows).tolist()}")
+        row_seeds: list[int | None] = [None] * idx.size if seeds is None else list(seeds)
+        if len(row_seeds) != idx.size:
+            raise ValueError(f"seeds must have one entry per row ({idx.size}), got {len(row_seeds)}")
+        self._reset_rows(idx, row_seeds, options)
+        return self._batch.obs[idx]
+
     def _reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None], options: Mapping[str, Any] | None) -> None:
-        """Reset ``rows`` (``seeds`` indexed by sub-env), as ``DHCEnv.reset`` would each."""
-        for i in rows:
-            s = seeds[i]
+        """Reset ``rows`` (``seeds[j]`` for ``rows[j]``), as ``DHCEnv.reset`` would each."""
+        for i, s in zip(rows, seeds, strict=True):
             if s is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(int(s))
             elif self._rngs[i] is None:
@@ -312,7 +349,7 @@ class DHCVectorEnv(VectorEnv):
             terminated[rows] = False
             truncated[rows] = False
             rewards[rows] = 0.0
-            self._reset_rows(rows, [None] * self.num_envs, None)
+            self._reset_rows(rows, [None] * rows.size, None)
         done = terminated | truncated
         if mode is AutoresetMode.SAME_STEP and done.any():  # the last obs and info go to final_*
             rows = np.flatnonzero(done)
@@ -325,13 +362,64 @@ class DHCVectorEnv(VectorEnv):
                 "final_info": self._infos(done, terminated),
                 "_final_info": done.copy(),
             }
-            self._reset_rows(rows, [None] * self.num_envs, None)
+            self._reset_rows(rows, [None] * rows.size, None)
             infos.update(self._infos(None))
         else:
             infos = self._infos(None, terminated)
             if mode is not AutoresetMode.SAME_STEP:
                 self._autoreset = done
         return self._batch.obs.copy(), rewards, terminated, truncated, infos
+
+    def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step every sub-env once, without autoreset and without Gymnasium's info dict.
+
+        For adapters that reset ended sub-envs themselves (:meth:`reset_rows`) and build their own
+        infos (:meth:`infos_list`). Every sub-env is stepped, whatever ``autoreset_mode`` says; an
+        autoreset that :meth:`step` left pending is dropped. A sub-env stepped on after its episode
+        ended continues from its last state.
+
+        Parameters
+        ----------
+        actions : array_like
+            Shape ``(num_envs, 1)``, finite; clipped to [-1, 1].
+
+        Returns
+        -------
+        obs : numpy.ndarray
+            Observations after the step, float32 ``(num_envs, 8)``.
+        rewards : numpy.ndarray
+            Rewards, float64 ``(num_envs,)``.
+        terminated : numpy.ndarray
+            Whether each sub-env's state left its safe range, bool ``(num_envs,)``.
+        truncated : numpy.ndarray
+            Whether each sub-env reached ``max_episode_steps``, bool ``(num_envs,)``.
+
+        Raises
+        ------
+        ValueError
+            If ``actions`` has the wrong shape or a non-finite entry.
+        gymnasium.error.ResetNeeded
+            If a sub-env was never reset.
+        """
+        reward, terminated, truncated = self._advance(actions, None)
+        self._autoreset[:] = False
+        return self._batch.obs.copy(), reward.copy(), terminated, truncated
+
+    def infos_list(self, rows: Sequence[int] | np.ndarray | None = None) -> list[dict[str, Any]]:
+        """The info dicts of the sub-envs ``rows`` (all if ``None``), as :class:`~dhc_env.env.DHCEnv` gives them.
+
+        Parameters
+        ----------
+        rows : sequence of int, optional
+            Sub-env indices; default every sub-env.
+
+        Returns
+        -------
+        list of dict
+            One info dict per row (``t, x, v, ...``, ``friction``, ``hydraulics`` and, after a
+            termination, ``termination_reason``), new dicts at every call.
+        """
+        return self._batch.infos(slice(None) if rows is None else np.asarray(rows, dtype=np.intp))
 
     # ----- infos ----------------------------------------------------------------------------------
     def _infos(self, mask: np.ndarray | None, terminated: np.ndarray | None = None) -> dict[str, Any]:

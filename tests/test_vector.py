@@ -19,7 +19,7 @@ from gymnasium.vector import AutoresetMode
 
 import dhc_env
 from dhc_env import CylinderParams, LuGreParams
-from dhc_env.plant import FRICTION_COLS, LANES, PARALLEL_MIN_BATCH, _integrate_one, integrate_rows, pack_params
+from dhc_env.plant import FRICTION_COLS, LANES, PARALLEL_MIN_BATCH, integrate_rows, pack_params
 from dhc_env.vector import DHCVectorEnv
 
 
@@ -181,7 +181,7 @@ def test_threaded_path_equals_small_batch() -> None:
 
 @pytest.mark.parametrize("n", [3, LANES - 1, LANES])
 def test_lane_kernel_equals_scalar_kernel_bit_for_bit(n: int) -> None:
-    """integrate_rows (rows side by side) against _integrate_one row by row, fast slips included."""
+    """integrate_rows (rows side by side) against itself one row at a time (the scalar kernel), fast slips included."""
     rng = np.random.default_rng(n)
     for cyl in (CylinderParams(), CylinderParams(steps_per_rev=51200)):
         for amplitude in (2e-6, 3e-4):  # creep, and slips fast enough to split substeps
@@ -196,8 +196,8 @@ def test_lane_kernel_equals_scalar_kernel_bit_for_bit(n: int) -> None:
             rows = np.arange(n, dtype=np.int64)
             for _ in range(40):
                 integrate_rows(lanes, u, load, prm, rows, n, 1e-3, 20, 0, ff_l)
-                for i in range(n):
-                    ff_s[i] = _integrate_one(scalar[i], u[i], load[i], prm[i], 1e-3, 20, 0)
+                for i in range(n):  # a batch of one row takes the scalar path
+                    integrate_rows(scalar, u, load, prm, rows[i : i + 1], 1, 1e-3, 20, 0, ff_s)
             assert lanes.tobytes() == scalar.tobytes() and ff_l.tobytes() == ff_s.tobytes()
     assert np.abs(lanes[:, 1]).max() > 0.05  # the fast case did split (a(v) h > 2.5 above ~2.5 cm/s)
 
@@ -309,6 +309,33 @@ def test_step_before_reset() -> None:
 def test_bad_arguments(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         DHCVectorEnv(**{"num_envs": 2, **kwargs})
+
+
+def test_unknown_keyword_argument() -> None:
+    with pytest.raises(TypeError, match=r"^DHCVectorEnv got unexpected keyword arguments \['tsak'\]"):
+        DHCVectorEnv(2, tsak="step")
+
+
+def test_adapter_api_equals_step_and_reset() -> None:
+    """step_arrays / reset_rows / infos_list give what step / reset give, for the same seeds."""
+    a, b = DHCVectorEnv(3, task="tracking", drift="random"), DHCVectorEnv(3, task="tracking", drift="random")
+    obs_a, infos_a = a.reset(seed=5)
+    assert_same(b.reset_rows([0, 1, 2], [5, 6, 7]), obs_a)
+    for i, info in enumerate(b.infos_list()):
+        assert_same(info, gym.make("DHC-Tracking-v0", drift="random").reset(seed=5 + i)[1])
+    for act in _actions(1, 20, 3, 1.0):
+        obs_a, rew_a, term_a, trunc_a, infos_a = a.step(act)
+        obs_b, rew_b, term_b, trunc_b = b.step_arrays(act)
+        assert_same((obs_a, rew_a, term_a, trunc_a), (obs_b, rew_b, term_b, trunc_b))
+        assert [i["friction"]["Fc"] for i in b.infos_list([2, 0])] == infos_a["friction"]["Fc"][[2, 0]].tolist()
+    mask = np.array([False, True, False])
+    assert_same(a.reset(seed=9, options={"reset_mask": mask})[0][1], b.reset_rows([1], [9])[0])
+    with pytest.raises(ValueError, match=r"^rows must be distinct sub-env indices in \[0, 3\)"):
+        b.reset_rows([0, 3])
+    with pytest.raises(ValueError, match=r"^rows must be distinct"):
+        b.reset_rows([1, 1])
+    with pytest.raises(ValueError, match=r"^seeds must have one entry per row \(2\), got 1"):
+        b.reset_rows([0, 1], [4])
 
 
 def test_bad_reset_arguments(envs3: DHCVectorEnv) -> None:

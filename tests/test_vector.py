@@ -329,7 +329,10 @@ def test_adapter_api_equals_step_and_reset() -> None:
         assert_same((obs_a, rew_a, term_a, trunc_a), (obs_b, rew_b, term_b, trunc_b))
         assert [i["friction"]["Fc"] for i in b.infos_list([2, 0])] == infos_a["friction"]["Fc"][[2, 0]].tolist()
     mask = np.array([False, True, False])
-    assert_same(a.reset(seed=9, options={"reset_mask": mask})[0][1], b.reset_rows([1], [9])[0])
+    obs_a, infos_a = a.reset(seed=[None, 9, None], options={"reset_mask": mask})
+    assert_same(obs_a[1], b.reset_rows([1], [9])[0])
+    fc = [info["friction"]["Fc"] for info in b.infos_list([1, 0])]
+    assert fc[0] == infos_a["friction"]["Fc"][1] != fc[1]
     with pytest.raises(ValueError, match=r"^rows must be distinct sub-env indices in \[0, 3\)"):
         b.reset_rows([0, 3])
     with pytest.raises(ValueError, match=r"^rows must be distinct"):

@@ -9,16 +9,21 @@ import gymnasium as gym
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["PID_A", "PID_B", "PIDController", "PIDGains"]
+__all__ = ["PID_A", "PID_B", "TUNINGS", "PIDController", "PIDGains", "pid_output"]
 
 
 @dataclass(frozen=True)
 class PIDGains:
     """PID gains on the sensor error ``e = k3 (x_ref - x)`` [m] with output the paper's u.
 
-    :param Kp: proportional gain [u/m].
-    :param Ki: integral gain [u/(m s)].
-    :param Kd: derivative gain [u s/m].
+    Parameters
+    ----------
+    Kp : float
+        Proportional gain [u/m].
+    Ki : float
+        Integral gain [u/(m s)].
+    Kd : float
+        Derivative gain [u s/m].
     """
 
     Kp: float
@@ -32,7 +37,52 @@ PID_B = PIDGains(Kp=0.009, Ki=3.75, Kd=1e-4)
 #: The more cautious tuning, Ms <= 1.2.
 PID_A = PIDGains(Kp=0.004, Ki=1.375, Kd=5e-5)
 
-TUNINGS = {"A": PID_A, "B": PID_B}
+#: The named tunings, by the letter of :class:`PIDController`'s ``tuning``.
+TUNINGS: dict[str, PIDGains] = {"A": PID_A, "B": PID_B}
+
+
+def pid_output(gains: PIDGains, integral: float, e: float, de: float, dt: float, umax: float) -> tuple[float, float]:
+    r"""One step of the PID law with conditional-integration anti-windup, in float64.
+
+    The one implementation of the law: :class:`PIDController` and the check simulator's policies
+    (:mod:`dhc_bench.bench.policies`) both call it.
+
+    Parameters
+    ----------
+    gains : PIDGains
+        ``Kp, Ki, Kd`` [u/m, u/(m s), u s/m].
+    integral : float
+        Integral of the error before this step, ``I_{k-1}`` [m s].
+    e : float
+        Sensor error ``k3 (x_ref - x)`` [m].
+    de : float
+        Its derivative ``k3 (v_ref - v)`` from the measured velocity [m/s].
+    dt : float
+        Control period [s].
+    umax : float
+        Output magnitude at which the integral freezes [u].
+
+    Returns
+    -------
+    u : float
+        Controller output [u].
+    integral : float
+        Integral of the error after this step, ``I_k`` [m s].
+
+    Notes
+    -----
+    .. math::
+
+        I_k = I_{k-1} + e_k\,dt, \qquad u_k = K_p e_k + K_i I_k + K_d \dot e_k
+
+    unless ``|u_k| >= umax`` and ``u_k e_k > 0`` (the output saturated and the error pushing
+    further): then ``I_k = I_{k-1}`` and ``u_k = K_p e_k + K_i I_{k-1} + K_d de_k``.
+    """
+    integ = integral + e * dt
+    u = gains.Kp * e + gains.Ki * integ + gains.Kd * de
+    if abs(u) >= umax and u * e > 0:  # anti-windup: do not integrate further into saturation
+        return gains.Kp * e + gains.Ki * integral + gains.Kd * de, integral
+    return u, integ
 
 
 class PIDController(Controller):
@@ -86,17 +136,9 @@ class PIDController(Controller):
 
     def _control(self, state: list[float], s: Signals) -> float:
         k3 = self.model.cylinder.k3
-        dt = self.model.dt
-        umax = self.model.action_scale
-        g = self.gains
-        e = k3 * s.error
-        de = k3 * (s.v_ref - s.v)
-        integ = state[0] + e * dt
-        u = g.Kp * e + g.Ki * integ + g.Kd * de
-        if abs(u) >= umax and u * e > 0:  # anti-windup: do not integrate further into saturation
-            u = g.Kp * e + g.Ki * state[0] + g.Kd * de
-        else:
-            state[0] = integ
+        u, state[0] = pid_output(
+            self.gains, state[0], k3 * s.error, k3 * (s.v_ref - s.v), self.model.dt, self.model.action_scale
+        )
         return u
 
     def describe(self) -> dict[str, Any]:

@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from dhc_bench.agents.pid import PID_A, PID_B, PIDGains
+from dhc_bench.agents.pid import PID_B, TUNINGS, PIDGains, pid_output
 from dhc_env import ACTION_SCALE, CylinderParams
 from dhc_env.validation import Policy
 
 __all__ = ["CONTROLLERS", "named_policy", "pid_policy", "proportional_policy"]
 
-#: The closed-loop controllers of the accuracy runs, by name.
-CONTROLLERS: dict[str, PIDGains] = {"PID-B": PID_B, "PID-A": PID_A}
+#: The closed-loop controllers of the accuracy runs, by name (PID-B first, then PID-A).
+CONTROLLERS: dict[str, PIDGains] = {f"PID-{k}": TUNINGS[k] for k in sorted(TUNINGS, reverse=True)}
 
 _K3 = CylinderParams().k3
 
@@ -27,8 +27,8 @@ _K3 = CylinderParams().k3
 class _PID:
     """PID on the sensor error with conditional-integration anti-windup (see :func:`pid_policy`)."""
 
-    def __init__(self, kp: float, ki: float, kd: float, k3: float, dt: float, u_max: float) -> None:
-        self.kp, self.ki, self.kd, self.k3, self.dt, self.u_max = kp, ki, kd, k3, dt, u_max
+    def __init__(self, gains: PIDGains, k3: float, dt: float, u_max: float) -> None:
+        self.gains, self.k3, self.dt, self.u_max = gains, k3, dt, u_max
         self.integral = 0.0
 
     def reset(self) -> None:
@@ -38,12 +38,7 @@ class _PID:
     def __call__(self, meas: np.ndarray, ref: np.ndarray) -> float:
         e = self.k3 * (ref[0] - meas[0])
         de = self.k3 * (ref[1] - meas[1])
-        integ = self.integral + e * self.dt
-        u = self.kp * e + self.ki * integ + self.kd * de
-        if abs(u) >= self.u_max and u * e > 0:  # do not integrate further into saturation
-            u = self.kp * e + self.ki * self.integral + self.kd * de
-        else:
-            self.integral = integ
+        u, self.integral = pid_output(self.gains, self.integral, e, de, self.dt, self.u_max)
         return float(u)
 
 
@@ -59,8 +54,8 @@ def pid_policy(
     """PID on the sensor error ``e = k3 (x_ref - x)``; the defaults are PID-B's gains.
 
     ``u = kp e + ki I + kd de/dt`` with ``I_k = I_{k-1} + e_k dt`` (frozen while ``|u| >= u_max``
-    and ``e`` pushes further) and ``de/dt = k3 (v_ref - v)`` from the measured velocity, as
-    :class:`~dhc_bench.agents.pid.PIDController` computes it.
+    and ``e`` pushes further) and ``de/dt = k3 (v_ref - v)`` from the measured velocity: the law
+    :func:`~dhc_bench.agents.pid.pid_output` of :class:`~dhc_bench.agents.pid.PIDController`.
 
     Parameters
     ----------
@@ -82,7 +77,7 @@ def pid_policy(
     Policy
         A callable ``policy(meas, ref) -> u`` with a ``reset()`` method.
     """
-    return _PID(float(kp), float(ki), float(kd), float(k3), float(dt), float(u_max))
+    return _PID(PIDGains(float(kp), float(ki), float(kd)), float(k3), float(dt), float(u_max))
 
 
 def proportional_policy(kp: float = PID_B.Kp, ki: float = PID_B.Ki, *, k3: float = _K3, dt: float = 1e-3) -> Policy:

@@ -13,32 +13,29 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import dhc_env  # noqa: F401  (registers the environments)
-from dhc_bench.bench.policies import pid_policy, proportional_policy
+import dhc_env
+from dhc_bench.bench.policies import CONTROLLERS, named_policy, pid_policy, proportional_policy
 from dhc_env import ACTION_SCALE
 from dhc_env.validation import DEFAULT_ATOL, simulate_kernel, simulate_reference
 
 #: Largest allowed position error of the default integrator against Radau [m].
 BOUND = 1e-8
 
-PID_B = {"kp": 0.009, "ki": 3.75, "kd": 1e-4}
-PID_A = {"kp": 0.004, "ki": 1.375, "kd": 5e-5}
-
 #: Short windows of the default run [control steps]: the step task's window covers the 100 N
 #: load step at 0.5 s, the triangle's its first reversal at 0.2 s.
 SHORT_STEPS = {"step": 600, "ramp": 300, "triangle": 300}
 
 
-def _worst_error(env_kwargs: dict, policy_gains: dict, n_steps: int) -> tuple[float, dict, dict]:
-    ref = simulate_reference(env_kwargs, pid_policy(**policy_gains), n_steps)
-    fix = simulate_kernel(env_kwargs, pid_policy(**policy_gains), n_steps)  # the env's default: rk4 x 20
+def _worst_error(env_kwargs: dict, controller: str, n_steps: int) -> tuple[float, dict, dict]:
+    ref = simulate_reference(env_kwargs, named_policy(controller), n_steps)
+    fix = simulate_kernel(env_kwargs, named_policy(controller), n_steps)  # the env's default: rk4 x 20
     assert fix["integrator"] == "rk4" and fix["substeps"] == 20
     return float(np.max(np.abs(fix["x"] - ref["x"]))), ref, fix
 
 
 @pytest.mark.parametrize("task", ["step", "ramp", "triangle"])
 def test_rk4x20_matches_radau_short(task: str) -> None:
-    err, ref, _ = _worst_error({"task": task}, PID_B, SHORT_STEPS[task])
+    err, ref, _ = _worst_error({"task": task}, "PID-B", SHORT_STEPS[task])
     # friction must matter: the piston slips (mm/s) rather than creeping at the reference speed
     assert np.max(np.abs(ref["v"])) > 1e-3
     assert err <= BOUND, f"{task}: rk4 x 20 is {err:.3e} m off Radau (bound {BOUND:.0e} m)"
@@ -52,17 +49,17 @@ def test_rk4x20_matches_radau_short_proportional_and_drift() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("gains", [PID_B, PID_A], ids=["PID-B", "PID-A"])
+@pytest.mark.parametrize("controller", list(CONTROLLERS))
 @pytest.mark.parametrize("task", ["step", "ramp", "triangle"])
-def test_rk4x20_matches_radau_2s(task: str, gains: dict) -> None:
-    err, ref, _ = _worst_error({"task": task}, gains, 2000)
+def test_rk4x20_matches_radau_2s(task: str, controller: str) -> None:
+    err, ref, _ = _worst_error({"task": task}, controller, 2000)
     assert np.max(np.abs(ref["v"])) > 1e-3
     assert err <= BOUND, f"{task}: rk4 x 20 is {err:.3e} m off Radau over 2 s (bound {BOUND:.0e} m)"
 
 
 @pytest.mark.slow
 def test_rk4x20_matches_radau_2s_warmup_drift() -> None:
-    err, _, _ = _worst_error({"task": "step", "drift": "warmup"}, PID_B, 2000)
+    err, _, _ = _worst_error({"task": "step", "drift": "warmup"}, "PID-B", 2000)
     assert err <= BOUND, f"step, warmup drift: rk4 x 20 is {err:.3e} m off Radau over 2 s"
 
 
@@ -95,7 +92,7 @@ def test_simulate_kernel_is_the_env_loop(env_kwargs: dict) -> None:
     """
     n = 200
     fix = simulate_kernel(env_kwargs, pid_policy(), n)
-    env_id = {"step": "DHC-Step-v0", "ramp": "DHC-Ramp-v0", "tracking": "DHC-Tracking-v0"}[env_kwargs["task"]]
+    env_id = next(i for i, task in dhc_env.ENV_IDS.items() if task == env_kwargs["task"] and i.endswith("-v0"))
     env = gym.make(env_id, **{k: v for k, v in env_kwargs.items() if k != "task"})
     env.reset(seed=0)
     xs = []

@@ -19,14 +19,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["compare", "main"]
+import dhc_env
+from dhc_env import PAPER_IDS
 
-PAPER_IDS: tuple[str, ...] = ("DHC-Step-v0", "DHC-Ramp-v0", "DHC-Triangle-v0")
+__all__ = ["compare", "main"]
 
 
 def _metrics_of(factory: Callable[[Any], Any], env_id: str, drift: str, seed: int) -> tuple[float, float]:
     """(IAE [m s], the task's primary metric [m]) of one episode; nan if it terminated."""
-    import dhc_env
     from dhc_bench.eval.metrics import Trajectory, iae, primary_metric, task_metrics
     from dhc_bench.eval.rollout import rollout
 

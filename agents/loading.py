@@ -12,9 +12,9 @@ A shipped agent is a folder with two files:
 ``policy.safetensors``
     The actor's weights in the `safetensors <https://github.com/huggingface/safetensors>`_ format
     (8-byte little-endian header length, a JSON header, raw little-endian float32 data), written
-    and read here with numpy only: the format has no code in it, and :func:`load_agent` never calls
-    ``pickle`` or ``torch.load``. The files are byte-identical to what the ``safetensors`` package
-    writes for the same tensors, and it reads them.
+    and read with numpy only (:mod:`dhc_bench.agents.safetensors`): the format has no code in it,
+    and :func:`load_agent` never calls ``pickle`` or ``torch.load``. The files are byte-identical
+    to what the ``safetensors`` package writes for the same tensors, and it reads them.
 
 SB3's own ``.zip`` (pickled, for resuming training) stays in the run folder and is never needed to
 run or verify an agent.
@@ -29,8 +29,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import math
-import struct
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,6 +40,7 @@ from . import schema
 from .base import PlantModel
 from .names import ACTIVATIONS, ALGOS, BASE_NAMES, OUTPUTS
 from .residual import ResidualAgent, ResidualSpec, make_base, residual_obs_names
+from .safetensors import read_safetensors, read_safetensors_data, read_safetensors_header, write_safetensors
 
 __all__ = [
     "ACTIVATIONS",
@@ -80,165 +79,9 @@ MAX_LAYER_WIDTH: int = 1024
 MAX_LINEAR_LAYERS: int = 8
 MAX_PARAMETERS: int = 1_000_000
 MAX_AGENT_JSON_BYTES: int = 1024 * 1024
-
-_MAX_HEADER = 16 * 1024 * 1024  # bytes, any safetensors file read here
-_MAX_AGENT_HEADER = 64 * 1024  # bytes, the weights of an agent (8 layers need ~1 kB)
-
-
-# ----- safetensors (numpy only) -----------------------------------------------------------------
-def write_safetensors(
-    path: str | Path, tensors: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None
-) -> None:
-    """Write float32 tensors to a safetensors file (deterministic bytes for equal input).
-
-    Parameters
-    ----------
-    path : str or Path
-        File to write.
-    tensors : mapping of str to numpy.ndarray
-        Named arrays; stored as little-endian float32, in sorted name order.
-    metadata : mapping of str to str, optional
-        The header's ``__metadata__`` (string values only, per the format).
-    """
-    header: dict[str, Any] = {}
-    if metadata:
-        if not all(isinstance(k, str) and isinstance(v, str) for k, v in metadata.items()):
-            raise ValueError("safetensors metadata must map str to str")
-        header["__metadata__"] = dict(sorted(metadata.items()))
-    chunks: list[bytes] = []
-    offset = 0
-    for name in sorted(tensors):
-        arr = np.ascontiguousarray(np.asarray(tensors[name], dtype="<f4"))
-        data = arr.tobytes()
-        header[name] = {"dtype": "F32", "shape": list(arr.shape), "data_offsets": [offset, offset + len(data)]}
-        chunks.append(data)
-        offset += len(data)
-    hbytes = json.dumps(header, separators=(",", ":")).encode("utf-8")
-    hbytes += b" " * (-len(hbytes) % 8)  # align the data to 8 bytes, as the reference writer does
-    with open(path, "wb") as f:
-        f.write(struct.pack("<Q", len(hbytes)))
-        f.write(hbytes)
-        for c in chunks:
-            f.write(c)
-
-
-def _header_error(path: str | Path, msg: str) -> ValueError:
-    return ValueError(f"{Path(path).name}: {msg}")
-
-
-def read_safetensors_header(path: str | Path, max_header: int = _MAX_HEADER) -> tuple[dict[str, Any], int, int]:
-    """Read and check the header of a float32 safetensors file, without reading its data.
-
-    Every tensor must be ``F32`` with a list of non-negative integer dimensions, and the tensors'
-    ``data_offsets`` must tile the data buffer exactly (no holes, no overlaps, nothing after), as
-    the format requires.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file.
-    max_header : int
-        Largest header accepted [bytes].
-
-    Returns
-    -------
-    tuple
-        ``(header, header_length, file_size)``: the JSON header (``__metadata__`` included), its
-        length [bytes] and the file's size [bytes]; the data starts at ``8 + header_length``.
-    """
-    p = Path(path)
-    size = p.stat().st_size
-    if size < 8:
-        raise _header_error(p, "not a safetensors file (shorter than its 8-byte header length)")
-    with open(p, "rb") as f:
-        (n,) = struct.unpack("<Q", f.read(8))
-        if n > max_header or 8 + n > size:
-            raise _header_error(p, f"bad safetensors header length {n} (file of {size} bytes, limit {max_header})")
-        raw = f.read(n)
-    try:
-        header = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise _header_error(p, f"safetensors header is not valid JSON ({exc})") from None
-    if not isinstance(header, dict):
-        raise _header_error(p, "safetensors header must be a JSON object")
-    meta = header.get("__metadata__", {})
-    if meta is not None and not (isinstance(meta, dict) and all(isinstance(v, str) for v in meta.values())):
-        raise _header_error(p, "safetensors __metadata__ must map str to str")
-    spans = []
-    for name, desc in header.items():
-        if name == "__metadata__":
-            continue
-        if not isinstance(desc, dict) or desc.get("dtype") != "F32":
-            raise _header_error(p, f"tensor {name!r} must have dtype F32, got {desc!r}")
-        shape = desc.get("shape")
-        offs = desc.get("data_offsets")
-        if not (isinstance(shape, list) and all(type(s) is int and s >= 0 for s in shape)):
-            raise _header_error(p, f"tensor {name!r} has a bad shape {shape!r}")
-        if not (
-            isinstance(offs, list)
-            and len(offs) == 2
-            and all(isinstance(o, int) and not isinstance(o, bool) for o in offs)
-        ):
-            raise _header_error(p, f"tensor {name!r} has bad data_offsets {offs!r}")
-        begin, end = offs
-        if not (0 <= begin <= end) or end - begin != 4 * math.prod(shape):
-            raise _header_error(p, f"tensor {name!r} data_offsets {offs} do not fit shape {shape} (float32)")
-        spans.append((begin, end, name))
-    data_len = size - 8 - n
-    pos = 0
-    for begin, end, name in sorted(spans):
-        if begin != pos:
-            raise _header_error(p, f"tensor {name!r} data_offsets start at {begin}, expected {pos} (hole or overlap)")
-        pos = end
-    if pos != data_len:
-        raise _header_error(p, f"tensors' data_offsets cover {pos} bytes, but the file holds {data_len} data bytes")
-    return header, n, size
-
-
-def read_safetensors(path: str | Path, max_bytes: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    """Read a float32 safetensors file with numpy (no pickle, no code execution).
-
-    The header is read and checked first (:func:`read_safetensors_header`); the data is read
-    only if the header is sound.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file.
-    max_bytes : int, optional
-        Largest file accepted [bytes], checked before anything is read.
-
-    Returns
-    -------
-    tuple
-        ``(tensors, metadata)``: float32 arrays by name, and the header's ``__metadata__``.
-    """
-    p = Path(path)
-    if max_bytes is not None and p.stat().st_size > max_bytes:
-        raise _header_error(p, f"file of {p.stat().st_size} bytes is larger than the limit of {max_bytes} bytes")
-    header, n, _ = read_safetensors_header(p)
-    tensors, _ = _read_data(p, header, n)
-    meta = header.get("__metadata__") or {}
-    return tensors, {str(k): str(v) for k, v in dict(meta).items()}
-
-
-def _read_data(path: Path, header: Mapping[str, Any], n: int) -> tuple[dict[str, np.ndarray], str]:
-    """The tensors of a checked header, and the SHA-256 of the whole file (read once)."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        head = f.read(8 + n)
-        digest.update(head)
-        buf = f.read()
-    digest.update(buf)
-    out: dict[str, np.ndarray] = {}
-    for name, desc in header.items():
-        if name == "__metadata__":
-            continue
-        begin, _ = desc["data_offsets"]
-        shape = desc["shape"]
-        flat = np.frombuffer(buf, dtype="<f4", count=math.prod(shape), offset=begin)
-        out[name] = flat.reshape(shape).astype(np.float32)
-    return out, digest.hexdigest()
+_MAX_AGENT_HEADER = 64 * 1024  # bytes, the safetensors header of an agent's weights (8 layers need ~1 kB)
+# The one read of an agent's weights data (tests/test_agent_folders.py replaces it to check it is never reached).
+_read_data = read_safetensors_data
 
 
 # ----- the actor network -------------------------------------------------------------------------

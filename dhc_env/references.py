@@ -28,20 +28,41 @@ class Reference:
     def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Reference at times ``t`` [s].
 
-        :param t: times [s], shape ``(n,)``, evenly spaced from 0.
-        :param rng: random generator (only randomized references use it).
-        :return: ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N].
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape ``(n,)``, evenly spaced from 0 [s].
+        rng : numpy.random.Generator, optional
+            Random generator (only randomized references use it).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N].
         """
         raise NotImplementedError
 
 
 @dataclass(frozen=True)
 class StepReference(Reference):
-    """Position step with a load step: the paper's Fig. 4 task.
+    r"""Position step with a load step: the paper's Fig. 4 task.
 
-    :param amplitude: step height of the piston [m]; default 1e-4 (paper r = 5e-5, k3 = 0.5).
-    :param load: load force after the load step [N]; default 100 (paper).
-    :param load_time: time of the load step [s]; default 0.5.
+    Parameters
+    ----------
+    amplitude : float
+        Step height of the piston [m]. Default 1e-4 (paper r = 5e-5, k3 = 0.5).
+    load : float
+        Load force after the load step [N]. Default 100 (paper).
+    load_time : float
+        Time of the load step [s]. Default 0.5.
+
+    Notes
+    -----
+    .. math::
+
+        x_{ref}(t) = A, \qquad v_{ref} = a_{ref} = 0, \qquad F_L(t) = F \cdot \mathbb{1}[t \ge t_L]
+
+    with ``A = amplitude``, ``F = load``, ``t_L = load_time`` (paper Sec. 4, Fig. 4).
     """
 
     amplitude: float = 1e-4
@@ -57,9 +78,20 @@ class StepReference(Reference):
 
 @dataclass(frozen=True)
 class RampReference(Reference):
-    """Low-speed ramp (creep): the paper's Fig. 5 task.
+    r"""Low-speed ramp (creep): the paper's Fig. 5 task.
 
-    :param slope: reference velocity [m/s]; default 5e-5.
+    Parameters
+    ----------
+    slope : float
+        Reference velocity [m/s]. Default 5e-5.
+
+    Notes
+    -----
+    .. math::
+
+        x_{ref}(t) = s\,t, \qquad v_{ref} = s, \qquad a_{ref} = F_L = 0
+
+    with ``s = slope`` (paper Sec. 4, Fig. 5).
     """
 
     slope: float = 5e-5
@@ -73,12 +105,25 @@ class RampReference(Reference):
 
 @dataclass(frozen=True)
 class TriangleReference(Reference):
-    """Symmetric triangle wave with velocity reversals: the paper's Fig. 6 task.
+    r"""Symmetric triangle wave with velocity reversals: the paper's Fig. 6 task.
 
     Starts at 0 rising; reversals at ``period/4 + k period/2``.
 
-    :param amplitude: half peak-to-peak [m]; default 1e-5.
-    :param period: period [s]; default 0.8 (slope ``4 amplitude / period`` = 5e-5 m/s).
+    Parameters
+    ----------
+    amplitude : float
+        Half peak-to-peak [m]. Default 1e-5.
+    period : float
+        Period [s]. Default 0.8 (slope ``4 amplitude / period`` = 5e-5 m/s).
+
+    Notes
+    -----
+    .. math::
+
+        x_{ref}(t) = \frac{2A}{\pi} \arcsin(\sin \omega t), \qquad
+        v_{ref}(t) = \frac{4A}{T} \operatorname{sign}(\cos \omega t), \qquad \omega = \frac{2\pi}{T}
+
+    with ``A = amplitude``, ``T = period``; ``a_ref = F_L = 0`` (paper Sec. 4, Fig. 6).
     """
 
     amplitude: float = 1e-5
@@ -99,11 +144,23 @@ class TrackingReference(Reference):
     A new trajectory is drawn from the env's ``np_random`` at each reset: after a first hold at 0,
     segments of random kind and length follow one another, continuous in position except at steps.
 
-    :param max_position: bound on ``|x_ref|`` [m]; default 2e-4.
-    :param max_step: largest step height [m]; default 1e-4.
-    :param max_speed: largest ramp or triangle slope [m/s]; default 2e-4.
-    :param max_load: largest ``|F_L|`` [N]; default 200.
-    :param segment: range of segment lengths [s]; default (0.15, 0.5).
+    Parameters
+    ----------
+    max_position : float
+        Bound on ``|x_ref|`` [m]. Default 2e-4.
+    max_step : float
+        Largest step height [m]. Default 1e-4.
+    max_speed : float
+        Largest ramp or triangle slope [m/s]. Default 2e-4.
+    max_load : float
+        Largest ``|F_L|`` [N]. Default 200.
+    segment : tuple of float
+        Range of segment lengths [s]. Default (0.15, 0.5).
+
+    Raises
+    ------
+    ValueError
+        From :meth:`table` without a random generator.
     """
 
     max_position: float = 2e-4

@@ -26,9 +26,17 @@ def _pyplot():
 def render_history(history: Sequence[tuple[float, float, float, float, float]], title: str = "") -> np.ndarray:
     """Draw position vs reference, tracking error and friction force of the last steps.
 
-    :param history: rows ``(t [s], x [m], x_ref [m], F_f [N], u)``.
-    :param title: figure title.
-    :return: ``(H, W, 3)`` uint8 image.
+    Parameters
+    ----------
+    history : sequence of tuple
+        Rows ``(t, x, x_ref, F_f, u)`` [s, m, m, N, u]; the last :data:`WINDOW` are drawn.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W, 3)`` uint8 image.
     """
     plt = _pyplot()
     rows = np.asarray(history[-WINDOW:], dtype=float).reshape(-1, 5)

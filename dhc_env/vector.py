@@ -442,18 +442,13 @@ class DHCVectorEnv(VectorEnv):
         for j, key in enumerate(INFO_SCALARS):
             info[key] = vals[j]
             info["_" + key] = have
-        fric: dict[str, Any] = {}
-        for j, key in enumerate(FRICTION_FIELDS):
-            fric[key] = vals[B_FRIC + j]
-            fric["_" + key] = have
-        info["friction"] = fric
-        info["_friction"] = have
-        hyd: dict[str, Any] = {}
-        for j, key in enumerate(HYDRAULIC_FIELDS):
-            hyd[key] = vals[B_HYD + j]
-            hyd["_" + key] = have
-        info["hydraulics"] = hyd
-        info["_hydraulics"] = have
+        for group, fields, first in (("friction", FRICTION_FIELDS, B_FRIC), ("hydraulics", HYDRAULIC_FIELDS, B_HYD)):
+            sub: dict[str, Any] = {}
+            for j, key in enumerate(fields):
+                sub[key] = vals[first + j]
+                sub["_" + key] = have
+            info[group] = sub
+            info["_" + group] = have
         if terminated is not None:
             term = terminated if mask is None else terminated & mask
             if term.any():

@@ -1,4 +1,5 @@
-"""Documentation checks: every parameter documented with its unit, and the docstring examples run."""
+"""Documentation checks: every parameter documented with its unit, every public function and method
+with a docstring, and the docstring examples run."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from dhc_bench.agents.adaptive import AdaptiveGains
 from dhc_env.drift import Profile
 from dhc_env.params import CylinderParams, LuGreParams
 
-DOCTEST_MODULES = ["dhc_env.params", "dhc_env.env", "dhc_env.drift", "dhc_env.references"]
+DOCTEST_MODULES = ["dhc_env.params", "dhc_env.env", "dhc_env.vector", "dhc_env.drift", "dhc_env.references"]
 
 
 @pytest.mark.parametrize("cls", [CylinderParams, LuGreParams])
@@ -69,10 +70,25 @@ def test_public_functions_have_docstrings():
         "dhc_env.drift",
         "dhc_env.references",
         "dhc_env.env",
+        "dhc_env.config",
+        "dhc_env.core",
+        "dhc_env.jit",
+        "dhc_env.vector",
+        "dhc_env.rendering",
+        "dhc_env.validation",
+        "dhc_env.sb3",
         "dhc_bench.agents.base",
         "dhc_bench.agents.pid",
         "dhc_bench.agents.adaptive",
+        "dhc_bench.agents.residual",
         "dhc_bench.agents.registry",
+        "dhc_bench.agents.schema",
+        "dhc_bench.agents.names",
+        "dhc_bench.agents.loading",
+        "dhc_bench.agents.safetensors",
+        "dhc_bench.bench.context",
+        "dhc_bench.bench.policies",
+        "dhc_bench.bench.report",
         "dhc_bench.eval.metrics",
         "dhc_bench.eval.scores",
         "dhc_bench.eval.suite",
@@ -81,10 +97,19 @@ def test_public_functions_have_docstrings():
         "dhc_bench.eval.verify",
         "dhc_bench.eval.render",
         "dhc_bench.eval.rollout",
+        "dhc_bench.train.compare",
     ]:
         mod = importlib.import_module(modname)
         for name in getattr(mod, "__all__", []):
             obj = getattr(mod, name)
             if (inspect.isfunction(obj) or inspect.isclass(obj)) and not inspect.getdoc(obj):
                 missing.append(f"{modname}.{name}")
+            if inspect.isclass(obj):  # its public methods and properties (a docstring may be inherited)
+                fields = {f.name for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else set()
+                for attr, value in vars(obj).items():
+                    if attr.startswith("_") or attr in fields:
+                        continue
+                    func = value.fget if isinstance(value, property) else getattr(value, "__func__", value)
+                    if inspect.isfunction(func) and not inspect.getdoc(getattr(obj, attr, func)):
+                        missing.append(f"{modname}.{name}.{attr}")
     assert not missing, missing

@@ -14,15 +14,7 @@ import pytest
 import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveController
 from dhc_bench.agents.base import PlantModel
-from dhc_bench.agents.loading import (
-    MLPActor,
-    export_agent,
-    load_actor,
-    load_agent,
-    read_agent_json,
-    read_safetensors,
-    write_safetensors,
-)
+from dhc_bench.agents.loading import MLPActor, export_agent, load_actor, load_agent, read_agent_json
 from dhc_bench.agents.pid import PIDController
 from dhc_bench.agents.residual import (
     DEFAULT_SCALES,
@@ -33,6 +25,7 @@ from dhc_bench.agents.residual import (
     make_residual_env,
     zero_init_residual,
 )
+from dhc_bench.agents.safetensors import read_safetensors, write_safetensors
 from dhc_bench.eval.rollout import rollout
 
 BASE_CLASSES = {"pid": PIDController, "adaptive": AdaptiveController}

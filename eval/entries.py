@@ -1,18 +1,24 @@
-"""Leaderboard entries: the schema of an entry file, its validation, and the folder they are stored in.
+"""Leaderboard entries: the schema of an entry file, its safe reading, its validation, and their folder.
 
 Layout of a leaderboard folder (default ``leaderboard/``)::
 
     entries/*.json    one file per submission (schema :data:`SCHEMA_VERSION`)
     README.md         the rendered table (``dhc-bench leaderboard``, :mod:`dhc_bench.reports.leaderboard`)
-    index.html        the same table with per-task trajectory plots
-    plots/*.png       the plots of index.html
+    index.html        the page: sortable table, breakdowns, score chart, provenance, trajectory plots
+    SUBMITTING.md     the rules of a submission
 
-Submissions never overwrite one another: each is written to a temporary file in ``entries/`` and
-renamed atomically to a unique name, so concurrent submits all land, whole. An entry that fails
-validation is reported with its file and the field at fault, and the others still render; an
-entry evaluated on a suite whose definition has changed since (its hash differs) is marked stale,
-never mixed into the ranking. Entries are built by :mod:`dhc_bench.eval.submission` and checked
-by :mod:`dhc_bench.eval.verify`; the scoring rules are in ``docs/scoring.md``.
+The leaderboard trusts nothing it is sent. An entry file is read by :func:`read_entry_file`, which
+refuses symlinks, anything but a regular file, files over :data:`MAX_ENTRY_BYTES`, text that is not
+UTF-8, JSON nested deeper than :data:`MAX_DEPTH`, and NaN or infinite numbers anywhere; the parsed
+entry is checked against one declarative schema (:func:`entry_schema`, :mod:`dhc_bench.agents.schema`)
+and the cross-field rules of :func:`validate_entry`. Every problem is an :class:`EntryError` naming
+the file and the field at fault, and one bad file never stops the others from rendering.
+
+Stored aggregates (an entry's ``scores``) are never read: the page recomputes every score from the
+per-cell metrics (:func:`dhc_bench.eval.submission.score_results`). Submissions never overwrite one
+another: each is written to a hidden temporary file in ``entries/`` (never listed as an entry) and
+renamed atomically to a unique name, so concurrent submits all land, whole. An entry evaluated on
+a suite whose definition has changed since (its hash differs) is marked stale, never ranked.
 """
 
 from __future__ import annotations
@@ -22,23 +28,38 @@ import json
 import math
 import os
 import re
+import stat
 import tempfile
 import uuid
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dhc_bench.eval.suite import get_suite
+from dhc_bench.agents import schema as sc
+from dhc_bench.eval.suite import Suite, get_suite
 
 __all__ = [
     "KINDS",
+    "LEARNED_KINDS",
+    "MAX_DEPTH",
+    "MAX_ENTRY_BYTES",
+    "MIN_TRAINING_SEEDS",
     "SCHEMA_VERSION",
+    "SCORED_METRICS",
     "SCORE_METRIC",
+    "TEMP_PREFIX",
     "EntryError",
     "LoadedEntry",
+    "coverage_problems",
+    "entry_schema",
+    "is_ranked",
     "load_entries",
+    "parse_entry_text",
+    "read_entry_file",
     "submit",
+    "training_seed_count",
     "validate_entry",
 ]
 
@@ -46,32 +67,250 @@ __all__ = [
 SCHEMA_VERSION = 1
 #: Kinds of agent an entry may hold.
 KINDS = ("fixed", "residual", "rl")
+#: Kinds that are trained, and so need :data:`MIN_TRAINING_SEEDS` seeds to be ranked.
+LEARNED_KINDS = ("residual", "rl")
+#: Training seeds a learned entry needs to be ranked; with fewer it is listed as provisional.
+MIN_TRAINING_SEEDS = 10
 #: The metric every result row must carry and every cell is scored on.
 SCORE_METRIC = "iae"
+#: The metrics that feed a cell's score (``t_end`` and ``final_abs_error`` extend a terminated episode).
+SCORED_METRICS = (SCORE_METRIC, "t_end", "final_abs_error")
+#: Largest entry file read [bytes].
+MAX_ENTRY_BYTES = 16 * 1024 * 1024
+#: Deepest nesting of arrays and objects accepted in an entry file (the schema needs 4).
+MAX_DEPTH = 32
+#: Prefix of the temporary files of an in-flight :func:`submit`; such files are never entries.
+TEMP_PREFIX = ".tmp-"
+_MAX_TEXT = 2000  # characters of a free-text field
+_MAX_NAME = 120  # characters of a name
+_MAX_AGENTS = 256
+_MAX_ROWS = 200_000
+_HASH16 = r"[0-9a-f]{16}"
 
 
 class EntryError(ValueError):
-    """An entry that does not validate: names the file and the field at fault."""
+    """An entry that does not validate: names the file and the field at fault.
 
-    def __init__(self, field: str, message: str, file: str | Path | None = None) -> None:
-        self.field, self.file = field, None if file is None else str(file)
+    Parameters
+    ----------
+    field : str
+        The dotted field at fault (``"results[3].metrics.iae"``), ``"<file>"`` for a file that could
+        not be read or parsed, ``"<root>"`` for the whole document.
+    reason : str
+        What is wrong.
+    file : str or Path, optional
+        The entry's file.
+    """
+
+    def __init__(self, field: str, reason: str, file: str | Path | None = None) -> None:
+        self.field, self.reason, self.file = field, reason, None if file is None else str(file)
         where = f"{self.file}: " if self.file else ""
-        super().__init__(f"{where}field {field!r}: {message}")
+        super().__init__(f"{where}field {field!r}: {reason}")
 
 
-def _need(entry: Mapping[str, Any], key: str, types: type | tuple[type, ...], file: Any, where: str = "") -> Any:
-    full = f"{where}{key}"
-    if key not in entry:
-        raise EntryError(full, "missing", file)
-    val = entry[key]
-    if not isinstance(val, types) or isinstance(val, bool):
-        tn = types.__name__ if isinstance(types, type) else " or ".join(t.__name__ for t in types)
-        raise EntryError(full, f"must be {tn}, got {type(val).__name__}", file)
-    return val
+# ----- schema -------------------------------------------------------------------------------------
+def _nonblank(value: Any) -> str | None:
+    return "must not be empty" if not value.strip() else None
 
 
+def _max_len(n: int) -> Any:
+    def rule(value: str) -> str | None:
+        return f"must be at most {n} characters, got {len(value)}" if len(value) > n else None
+
+    return rule
+
+
+def _name_rule(value: str) -> str | None:
+    return _nonblank(value) or _max_len(_MAX_NAME)(value)
+
+
+def _iso_date(value: str) -> str | None:
+    try:
+        _dt.datetime.fromisoformat(value)
+    except ValueError:
+        return f"must be an ISO 8601 date, got {value[:40]!r}"
+    return None
+
+
+def entry_schema() -> sc.Field:
+    """The declarative schema of an entry (cross-field rules: :func:`validate_entry`)."""
+    text = sc.string(check=_max_len(_MAX_TEXT))
+    result = sc.mapping(
+        {
+            "env_id": sc.string(check=_max_len(_MAX_NAME)),
+            "task": sc.string(check=_max_len(_MAX_NAME)),
+            "scenario": sc.string(check=_max_len(_MAX_NAME)),
+            "seed": sc.integer(0, 2**63 - 1),
+            "metrics": sc.mapping(values=sc.number(nullable=True)),
+            "total_reward": sc.number(required=False, nullable=True),
+            "terminated": sc.boolean(),
+            "agent_index": sc.integer(0, _MAX_AGENTS - 1, required=False),
+        }
+    )
+    return sc.mapping(
+        {
+            "schema_version": sc.integer(choices=[SCHEMA_VERSION]),
+            "name": sc.string(check=_name_rule),
+            "kind": sc.string(choices=KINDS),
+            "base": sc.string(check=_name_rule, nullable=True),
+            "agents": sc.array(sc.string(check=_name_rule), min_items=1, max_items=_MAX_AGENTS),
+            "observes": sc.array(sc.string(check=_max_len(_MAX_NAME)), max_items=64),
+            "knows": text,
+            "training": sc.mapping(
+                {"seeds": sc.array(sc.integer(nullable=True), required=False, max_items=_MAX_AGENTS)},
+                extra=True,
+                nullable=True,
+            ),
+            "ranked": sc.boolean(required=False),
+            "note": sc.string(check=_max_len(_MAX_TEXT), required=False),
+            "suite": sc.mapping(
+                {"name": sc.string(check=_name_rule), "version": sc.integer(0), "hash": sc.string(pattern=_HASH16)}
+            ),
+            "results": sc.array(result, min_items=1, max_items=_MAX_ROWS),
+            # stored aggregates are informative only: never read, always recomputed from the results
+            "scores": sc.anything(required=False),
+            "provenance": sc.mapping(
+                {
+                    "code_version": sc.string(check=_max_len(_MAX_NAME)),
+                    "suite_hash": sc.string(pattern=_HASH16),
+                    "packages": sc.mapping(values=sc.string(check=_max_len(_MAX_NAME))),
+                    "python": sc.string(check=_max_len(_MAX_NAME), required=False),
+                    "date": sc.string(check=_iso_date),
+                    "model_hashes": sc.array(sc.string(pattern=r"[0-9a-f]{64}", nullable=True), required=False),
+                }
+            ),
+        }
+    )
+
+
+_SCHEMA = entry_schema()
+
+
+# ----- safe reading -------------------------------------------------------------------------------
+def _walk_problem(data: Any, max_depth: int) -> tuple[str, str] | None:
+    """The first (field, reason) of a too-deep nesting or a non-finite number, walking without recursion."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 1)]
+    while stack:
+        value, name, depth = stack.pop()
+        if isinstance(value, float) and not math.isfinite(value):
+            return name or "<root>", f"must be a finite number, got {value!r}"
+        if isinstance(value, (dict, list)):
+            if depth > max_depth:
+                return name or "<root>", f"is nested deeper than {max_depth} levels"
+            items = value.items() if isinstance(value, dict) else enumerate(value)
+            for k, v in items:
+                sub = f"{name}[{k}]" if isinstance(value, list) else (f"{name}.{k}" if name else str(k))
+                stack.append((v, sub, depth + 1))
+    return None
+
+
+_BRACKETS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
+
+
+def _max_nesting(text: str) -> int:
+    """Deepest nesting of ``[`` and ``{`` in JSON text (strings skipped), in one linear scan."""
+    depth = deepest = 0
+    for m in _BRACKETS.finditer(text):
+        c = m.group()
+        if c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif c in "]}":
+            depth -= 1
+    return deepest
+
+
+def parse_entry_text(text: str, file: str | Path | None = None) -> Any:
+    """Parse JSON text with a nesting cap and no non-finite numbers.
+
+    Parameters
+    ----------
+    text : str
+        The JSON text.
+    file : str or Path, optional
+        Its file, named in the error.
+
+    Returns
+    -------
+    Any
+        The parsed document.
+
+    Raises
+    ------
+    EntryError
+        ``<file>`` for text nested deeper than :data:`MAX_DEPTH` or not JSON; the dotted field of a
+        NaN or infinite number.
+    """
+    deepest = _max_nesting(text)
+    if deepest > MAX_DEPTH:
+        raise EntryError("<file>", f"JSON nested {deepest} levels deep, more than the limit of {MAX_DEPTH}", file)
+    try:
+        data = json.loads(text)
+    except RecursionError:
+        raise EntryError("<file>", f"JSON nested deeper than the limit of {MAX_DEPTH}", file) from None
+    except ValueError as exc:  # JSONDecodeError, and integers too long to convert
+        raise EntryError("<file>", f"not valid JSON ({exc})", file) from None
+    problem = _walk_problem(data, MAX_DEPTH)
+    if problem:
+        raise EntryError(*problem, file)
+    return data
+
+
+def read_entry_file(path: str | Path, max_bytes: int = MAX_ENTRY_BYTES) -> dict[str, Any]:
+    """Read, parse and validate one entry file, refusing anything but a small regular UTF-8 JSON file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    max_bytes : int
+        Size cap [bytes].
+
+    Returns
+    -------
+    dict
+        The validated entry.
+
+    Raises
+    ------
+    EntryError
+        ``<file>`` for a symlink, a FIFO, a device or folder, a file over ``max_bytes``, text that is
+        not UTF-8 or not JSON, too deep a nesting; the field at fault for an entry that does not validate.
+    """
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except OSError as exc:
+        raise EntryError("<file>", f"cannot be read ({exc.strerror})", path) from None
+    if stat.S_ISLNK(st.st_mode):
+        raise EntryError("<file>", "is a symbolic link (entries must be regular files)", path)
+    if not stat.S_ISREG(st.st_mode):
+        raise EntryError("<file>", "is not a regular file", path)
+    if st.st_size > max_bytes:
+        raise EntryError("<file>", f"has {st.st_size} bytes, more than the limit of {max_bytes}", path)
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:  # swapped for a symlink since the lstat (ELOOP), or unreadable
+        raise EntryError("<file>", f"cannot be opened ({exc.strerror})", path) from None
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+            raise EntryError("<file>", "is not a regular file", path)
+        raw = fh.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise EntryError("<file>", f"has more than the limit of {max_bytes} bytes", path)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise EntryError("<file>", f"is not UTF-8 text ({exc.reason} at byte {exc.start})", path) from None
+    data = parse_entry_text(text, path)
+    validate_entry(data, path)
+    return data
+
+
+# ----- validation ---------------------------------------------------------------------------------
 def validate_entry(entry: Any, file: str | Path | None = None) -> None:
-    """Check an entry against the schema; raise :class:`EntryError` naming the field at fault.
+    """Check an entry against the schema and the cross-field rules; raise naming the field at fault.
 
     Parameters
     ----------
@@ -83,72 +322,122 @@ def validate_entry(entry: Any, file: str | Path | None = None) -> None:
     Raises
     ------
     EntryError
-        For the first field at fault (missing, wrong type, a non-finite metric, ...).
+        For the first field at fault (missing, wrong type, a non-finite number anywhere, an
+        inconsistent flag, ...).
     """
+    import dhc_env
+
     if not isinstance(entry, Mapping):
         raise EntryError("<root>", f"an entry must be a JSON object, got {type(entry).__name__}", file)
-    ver = _need(entry, "schema_version", int, file)
-    if ver != SCHEMA_VERSION:
-        raise EntryError("schema_version", f"must be {SCHEMA_VERSION}, got {ver}", file)
-    name = _need(entry, "name", str, file)
-    if not name.strip():
-        raise EntryError("name", "must not be empty", file)
-    kind = _need(entry, "kind", str, file)
-    if kind not in KINDS:
-        raise EntryError("kind", f"must be one of {list(KINDS)}, got {kind!r}", file)
-    if entry.get("base") is not None and not isinstance(entry["base"], str):
-        raise EntryError("base", "must be a string or null", file)
-    if kind == "residual" and not entry.get("base"):
+    problem = _walk_problem(entry, MAX_DEPTH)
+    if problem:
+        raise EntryError(*problem, file)
+    try:
+        sc.validate(entry, _SCHEMA, "entry")
+    except sc.SchemaError as exc:
+        raise EntryError(exc.field or "<root>", exc.reason, file) from None
+    # cross-field rules
+    if entry["kind"] == "residual" and not entry.get("base"):
         raise EntryError("base", "a residual entry must name its base controller", file)
-    agents = _need(entry, "agents", list, file)
-    if not agents or not all(isinstance(a, str) for a in agents):
-        raise EntryError("agents", "must be a non-empty list of agent specs", file)
-    _need(entry, "observes", list, file)
-    _need(entry, "knows", str, file)
-    if entry.get("training") is not None and not isinstance(entry["training"], Mapping):
-        raise EntryError("training", "must be an object or null", file)
-    suite = _need(entry, "suite", Mapping, file)
-    for k, t in (("name", str), ("version", int), ("hash", str)):
-        _need(suite, k, t, file, "suite.")
-    results = _need(entry, "results", list, file)
-    if not results:
-        raise EntryError("results", "must not be empty", file)
-    for i, r in enumerate(results):
-        where = f"results[{i}]."
-        if not isinstance(r, Mapping):
-            raise EntryError(f"results[{i}]", "must be an object", file)
-        for k, t in (("env_id", str), ("task", str), ("scenario", str), ("seed", int), ("metrics", Mapping)):
-            _need(r, k, t, file, where)
-        idx = r.get("agent_index", 0)
-        if not isinstance(idx, int) or not 0 <= idx < len(agents):
-            raise EntryError(f"{where}agent_index", f"must be an integer in [0, {len(agents) - 1}]", file)
-        for mk, mv in r["metrics"].items():
-            if mv is not None and (not isinstance(mv, (int, float)) or isinstance(mv, bool) or not math.isfinite(mv)):
-                raise EntryError(f"{where}metrics.{mk}", f"must be a finite number or null, got {mv!r}", file)
-        if SCORE_METRIC not in r["metrics"]:
-            raise EntryError(f"{where}metrics.{SCORE_METRIC}", "missing", file)
-    scores = _need(entry, "scores", Mapping, file)
-    rows = _need(scores, "rows", list, file, "scores.")
-    if len(rows) != len(results):
-        raise EntryError("scores.rows", f"must have one score per result ({len(results)}), got {len(rows)}", file)
-    overall = _need(scores, "overall", Mapping, file, "scores.")
-    for k in ("iqm", "ci", "n"):
-        _need(overall, k, (int, float, list), file, "scores.overall.")
-    _need(scores, "per_task", Mapping, file, "scores.")
-    prov = _need(entry, "provenance", Mapping, file)
-    for k in ("code_version", "suite_hash", "packages", "date"):
-        if k not in prov:
-            raise EntryError(f"provenance.{k}", "missing", file)
-    if prov["suite_hash"] != suite["hash"]:
+    n_agents = len(entry["agents"])
+    for i, r in enumerate(entry["results"]):
+        where = f"results[{i}]"
+        if r.get("agent_index", 0) >= n_agents:
+            raise EntryError(f"{where}.agent_index", f"must be an integer in [0, {n_agents - 1}]", file)
+        task = dhc_env.ENV_IDS.get(r["env_id"])
+        if task is None:
+            raise EntryError(f"{where}.env_id", f"is not a registered ID, got {r['env_id']!r}", file)
+        if r["task"] != task:
+            raise EntryError(f"{where}.task", f"must be {task!r} (the task of {r['env_id']}), got {r['task']!r}", file)
+        if r["metrics"].get(SCORE_METRIC) is None:
+            raise EntryError(f"{where}.metrics.{SCORE_METRIC}", "missing (every cell is scored on it)", file)
+        flag = r["metrics"].get("terminated")
+        if flag is not None and bool(flag) != r["terminated"]:
+            raise EntryError(f"{where}.terminated", f"is {r['terminated']} but metrics.terminated is {flag}", file)
+        if r["terminated"]:
+            for k in SCORED_METRICS[1:]:
+                if r["metrics"].get(k) is None:
+                    raise EntryError(f"{where}.metrics.{k}", "missing (a terminated cell is scored with it)", file)
+    train = entry.get("training") or {}
+    seeds = train.get("seeds")
+    if seeds is not None and len(seeds) != n_agents:
+        raise EntryError("training.seeds", f"must give one seed per agent ({n_agents}), got {len(seeds)}", file)
+    prov = entry["provenance"]
+    if prov["suite_hash"] != entry["suite"]["hash"]:
         raise EntryError("provenance.suite_hash", "differs from suite.hash", file)
+    hashes = prov.get("model_hashes")
+    if hashes is not None and len(hashes) != n_agents:
+        raise EntryError("provenance.model_hashes", f"must give one hash per agent ({n_agents})", file)
 
 
+def coverage_problems(entry: Mapping[str, Any], suite: Suite) -> list[str]:
+    """What keeps an entry's results from covering every cell of ``suite`` exactly once per agent.
+
+    Parameters
+    ----------
+    entry : mapping
+        A validated entry.
+    suite : Suite
+        Its suite.
+
+    Returns
+    -------
+    list of str
+        One line per agent with missing, duplicate or foreign cells (empty: complete).
+    """
+    want = {(c.env_id, c.scenario, c.seed) for c in suite.cells()}
+    problems = []
+    for i, spec in enumerate(entry["agents"]):
+        got = Counter(
+            (r["env_id"], r["scenario"], r["seed"]) for r in entry["results"] if r.get("agent_index", 0) == i
+        )
+        missing = sorted(want - set(got))
+        dup = sorted(k for k, n in got.items() if n > 1)
+        foreign = sorted(set(got) - want)
+        for label, cells in (("missing", missing), ("duplicate", dup), ("foreign", foreign)):
+            if cells:
+                shown = ", ".join(f"{e} {s} seed {d}" for e, s, d in cells[:3]) + (" ..." if len(cells) > 3 else "")
+                problems.append(f"agent {i} ({spec}): {len(cells)} {label} cell(s) of suite {suite.name!r}: {shown}")
+    return problems
+
+
+def training_seed_count(entry: Mapping[str, Any]) -> int:
+    """Independent training seeds behind an entry: distinct agents (specs and model hashes), and seeds if listed."""
+    agents = entry["agents"]
+    hashes = (entry.get("provenance") or {}).get("model_hashes") or [None] * len(agents)
+    n = len({(a, h) for a, h in zip(agents, hashes, strict=False)})
+    if any(h is not None for h in hashes):
+        n = min(n, len({h for h in hashes if h is not None}))
+    seeds = (entry.get("training") or {}).get("seeds")
+    if seeds is not None:
+        n = min(n, len({s for s in seeds if s is not None}))
+    return n
+
+
+def is_ranked(entry: Mapping[str, Any]) -> tuple[bool, str]:
+    """Whether an entry may be ranked, and else why (``"reference"`` or ``"provisional"``).
+
+    An entry with ``"ranked": false`` is a reference row (shown apart, never ranked); a learned
+    entry (:data:`LEARNED_KINDS`) from fewer than :data:`MIN_TRAINING_SEEDS` training seeds is
+    provisional.
+    """
+    if entry.get("ranked") is False:
+        return False, "reference"
+    if entry["kind"] in LEARNED_KINDS and training_seed_count(entry) < MIN_TRAINING_SEEDS:
+        return False, "provisional"
+    return True, ""
+
+
+# ----- the folder ---------------------------------------------------------------------------------
 def _slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-").lower() or "entry"
+    return re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-").lower()[:60] or "entry"
 
 
 def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
     """Validate and write an entry under ``root/entries/`` atomically, under a unique name.
+
+    The content goes first to a hidden temporary file (:data:`TEMP_PREFIX`), which
+    :func:`load_entries` never lists, then is renamed.
 
     Parameters
     ----------
@@ -167,7 +456,7 @@ def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
     final = folder / f"{_slug(entry['name'])}-{stamp}-{uuid.uuid4().hex[:8]}.json"
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=TEMP_PREFIX, suffix=".json")
     try:
         with os.fdopen(fd, "w") as fh:
             json.dump(entry, fh, indent=1, sort_keys=False, allow_nan=False)
@@ -192,7 +481,8 @@ class LoadedEntry:
     entry : dict
         Its parsed, validated content.
     stale : bool
-        Whether it was evaluated on an earlier definition of its suite (a different hash).
+        Whether it was evaluated on an earlier definition of its suite (a different hash), or on
+        a suite that is not registered.
     """
 
     path: Path
@@ -202,6 +492,9 @@ class LoadedEntry:
 
 def load_entries(root: str | Path = "leaderboard") -> tuple[list[LoadedEntry], list[EntryError]]:
     """Read every entry; return the valid ones and the errors of the others (nothing raises).
+
+    Hidden files (among them the temporary files of an in-flight :func:`submit`) are skipped. An
+    entry on a current suite must cover each of its cells exactly once per agent.
 
     Parameters
     ----------
@@ -217,20 +510,30 @@ def load_entries(root: str | Path = "leaderboard") -> tuple[list[LoadedEntry], l
     folder = Path(root) / "entries"
     good: list[LoadedEntry] = []
     bad: list[EntryError] = []
-    for path in sorted(folder.glob("*.json")):
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            bad.append(EntryError("<file>", f"not valid JSON ({exc})", path))
+    try:
+        names = sorted(os.listdir(folder))
+    except OSError:
+        return good, bad
+    for fname in names:
+        if fname.startswith(".") or not fname.endswith(".json"):
             continue
+        path = folder / fname
         try:
-            validate_entry(data, path)
+            data = read_entry_file(path)
+            try:
+                suite = get_suite(data["suite"]["name"])
+            except ValueError:
+                suite = None
+            stale = suite is None or suite.hash != data["suite"]["hash"]
+            if not stale:
+                problems = coverage_problems(data, suite)
+                if problems:
+                    raise EntryError("results", "; ".join(problems), path)
         except EntryError as exc:
             bad.append(exc)
             continue
-        try:
-            current = get_suite(data["suite"]["name"]).hash
-        except ValueError:
-            current = None
-        good.append(LoadedEntry(path, data, stale=current != data["suite"]["hash"]))
+        except Exception as exc:  # one bad file must never stop the render
+            bad.append(EntryError("<file>", f"could not be read ({type(exc).__name__}: {exc})", path))
+            continue
+        good.append(LoadedEntry(path, data, stale=stale))
     return good, bad

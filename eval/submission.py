@@ -1,14 +1,22 @@
 """Building a leaderboard entry: evaluate agents on a suite, score them against the references, record provenance.
 
 Every (task, scenario, seed) cell is scored on its IAE, normalized between the references PID-B
-(0) and the adaptive law (100) on the same cell (:func:`dhc_bench.eval.scores.normalized_score`;
-the rules in ``docs/scoring.md``); the entry carries the scores' IQM per task, per scenario and
-overall, and the provenance of the run (code version, suite hash, package versions, model hashes).
+(0) and the adaptive law (100) on the same cell (the rules in ``docs/scoring.md``). All scoring
+goes through one function, :func:`score_results`, the only caller of :mod:`dhc_bench.eval.scores`
+in the leaderboard: the page, the ranking and the entries' informative ``scores`` all come from it.
+The references the leaderboard scores with are run here (:func:`trusted_references`, cached per
+suite hash and source version), never read from submitted files.
+
+One entry holds one agent, or several training seeds of one agent spec (:func:`check_one_spec`:
+same algorithm, base, scale and architecture, different seeds).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
+import json
+import os
 import platform
 import subprocess
 from collections.abc import Mapping, Sequence
@@ -18,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from dhc_bench.eval.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, load_entries, validate_entry
+from dhc_bench.eval.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, validate_entry
 from dhc_bench.eval.scores import aggregate, normalized_score
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 
@@ -26,11 +34,14 @@ __all__ = [
     "EPISODE_TIME",
     "REFERENCE_SPECS",
     "build_entry",
+    "check_one_spec",
     "code_version",
     "compute_scores",
     "provenance",
     "reference_results",
+    "score_results",
     "scored_cost",
+    "trusted_references",
 ]
 
 #: The reference agents of the normalized score: 0 and 100.
@@ -106,23 +117,31 @@ def scored_cost(row: Mapping[str, Any]) -> float:
     return float(j)
 
 
-def compute_scores(
+def score_results(
     results: Sequence[Mapping[str, Any]], references: Mapping[str, Sequence[Mapping[str, Any]]]
 ) -> dict[str, Any]:
-    """Per-row normalized IAE scores and their per-task and overall aggregates.
+    """Every score of an entry, from its per-cell metrics: per row, per task, per scenario, overall.
+
+    The one place the leaderboard scores anything (:mod:`dhc_bench.eval.scores`): a change of the
+    score's scale changes only this function.
 
     Parameters
     ----------
     results : sequence of mapping
-        Result rows of the entry (``env_id, task, scenario, seed, metrics``).
+        Result rows of the entry (``env_id, task, scenario, seed, metrics, terminated``).
     references : mapping
         ``{"pid:B": rows, "adaptive": rows}`` on the same suite.
 
     Returns
     -------
     dict
-        ``{"metric", "rows": [score per row], "per_task": {task: agg}, "per_scenario": ...,
-        "overall": agg}``.
+        ``{"metric", "rows": [score per row], "per_task": {task: agg}, "per_scenario":
+        {"task/scenario": agg}, "overall": agg}``, each ``agg`` ``{"iqm", "ci": [lo, hi], "n"}`` [-].
+
+    Raises
+    ------
+    EntryError
+        For a cell without a reference result, or a score that is not finite.
     """
     ref = {spec: {_cell_key(r): scored_cost(r) for r in rows} for spec, rows in references.items()}
     per_row: list[float] = []
@@ -131,9 +150,11 @@ def compute_scores(
         if key not in ref["pid:B"] or key not in ref["adaptive"]:
             raise EntryError("results", f"cell {key} has no reference result")
         per_row.append(normalized_score(scored_cost(r), ref["pid:B"][key], ref["adaptive"][key]))
+    sc = np.array(per_row, dtype=float)
+    if not np.all(np.isfinite(sc)):
+        raise EntryError("results", "gives a score that is not finite")
     tasks = sorted({r["task"] for r in results})
     scen = sorted({(r["task"], r["scenario"]) for r in results})
-    sc = np.array(per_row)
     return {
         "metric": SCORE_METRIC,
         "rows": per_row,
@@ -146,33 +167,140 @@ def compute_scores(
     }
 
 
-def reference_results(suite: Suite, root: str | Path | None = None, workers: int | None = None) -> dict[str, list]:
-    """Reference rows (PID-B, adaptive) on ``suite``: from shipped entries if they match, else run.
+#: Former name of :func:`score_results`.
+compute_scores = score_results
+
+
+def _source_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the sources that determine a reference result (plant, agents, eval)."""
+    import dhc_env
+
+    h = hashlib.sha256()
+    pkg = Path(__file__).resolve().parent.parent
+    for folder in (Path(dhc_env.__file__).resolve().parent, pkg / "agents", pkg / "eval"):
+        for f in sorted(folder.glob("*.py")):
+            h.update(f.name.encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+_MEMO: dict[str, dict[str, list]] = {}
+
+
+def _cache_dir() -> Path:
+    env = os.environ.get("DHC_BENCH_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "dhc-bench"
+
+
+def trusted_references(suite: str | Suite, workers: int | None = None) -> dict[str, list]:
+    """Reference rows (PID-B, adaptive) on ``suite``, run here, never taken from a submitted file.
+
+    Cached in this process and on disk (``$DHC_BENCH_CACHE``, else ``~/.cache/dhc-bench``) under
+    the suite's hash and a fingerprint of the plant, agent and evaluation sources.
 
     Parameters
     ----------
-    suite : Suite
+    suite : str or Suite
         The suite.
-    root : str or Path, optional
-        Leaderboard folder whose entries of the references on the same suite hash are reused.
     workers : int, optional
-        Worker processes for the references that must run.
+        Worker processes for a run.
 
     Returns
     -------
     dict of str to list
         ``{"pid:B": rows, "adaptive": rows}``, result rows as in an entry (SI units).
     """
-    found: dict[str, list] = {}
-    if root is not None:
-        for le in load_entries(root)[0]:
-            e = le.entry
-            if e["suite"]["hash"] == suite.hash and e["agents"] in (["pid:B"], ["adaptive"]):
-                found.setdefault(e["agents"][0], e["results"])
-    for spec in REFERENCE_SPECS:
-        if spec not in found:
-            found[spec] = [r.to_dict() for r in run_suite(spec, suite, workers=workers, progress=False)]
-    return found
+    s = get_suite(suite)
+    key = f"{s.name}-{s.hash}-{_source_fingerprint()}"
+    if key in _MEMO:
+        return _MEMO[key]
+    cache = _cache_dir() / f"references-{_slug(key)}.json"
+    refs: dict[str, list] | None = None
+    try:
+        data = json.loads(cache.read_text())
+        if isinstance(data, dict) and sorted(data) == sorted(REFERENCE_SPECS):
+            refs = data
+    except (OSError, ValueError):
+        refs = None
+    if refs is None:
+        refs = {
+            spec: [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=False)] for spec in REFERENCE_SPECS
+        }
+        try:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            tmp = cache.with_name(f".{cache.name}.{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(refs))
+            os.replace(tmp, cache)
+        except OSError:  # a read-only home: the cache is only an optimization
+            pass
+    _MEMO[key] = refs
+    return refs
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "-" for c in text)
+
+
+def reference_results(suite: Suite, root: str | Path | None = None, workers: int | None = None) -> dict[str, list]:
+    """Reference rows (PID-B, adaptive) on ``suite``: :func:`trusted_references` (``root`` is ignored).
+
+    Reference rows are never taken from entries: a submitted file could carry forged ones.
+    """
+    del root
+    return trusted_references(suite, workers=workers)
+
+
+_SPEC_KEYS = ("algo", "residual", "architecture", "obs_names", "obs_dim", "action_dim")
+
+
+def check_one_spec(folders: Sequence[str | Path]) -> list[int | None]:
+    """Check that saved agents are training seeds of one spec; return their seeds.
+
+    Parameters
+    ----------
+    folders : sequence of str or Path
+        Saved-agent folders.
+
+    Returns
+    -------
+    list of int or None
+        The training seed of each.
+
+    Raises
+    ------
+    ValueError
+        For a built-in agent, fewer than two folders, a folder repeated, agents of different specs
+        (algorithm, base, scale, architecture, observations) or repeated seeds, naming the difference.
+    """
+    from dhc_bench.agents.loading import read_agent_json
+    from dhc_bench.agents.registry import BUILTIN_AGENTS, agent_folder
+
+    if len(folders) < 2:
+        raise ValueError(f"--seeds-of needs two or more saved-agent folders, got {len(folders)}")
+    paths = []
+    for f in folders:
+        if str(f) in BUILTIN_AGENTS or str(f) in ("pid", "PID-A", "PID-B"):
+            raise ValueError(f"--seeds-of takes saved-agent folders, not the built-in {str(f)!r}")
+        paths.append(agent_folder(f).resolve())
+    if len(set(paths)) != len(paths):
+        raise ValueError("--seeds-of names the same folder twice")
+    metas = [read_agent_json(p) for p in paths]
+    first = metas[0]
+    for p, m in zip(paths[1:], metas[1:], strict=True):
+        for k in _SPEC_KEYS:
+            a, b = first.get(k), m.get(k)
+            if json.dumps(a, sort_keys=True, default=str) != json.dumps(b, sort_keys=True, default=str):
+                raise ValueError(
+                    f"--seeds-of: {p} is not a seed of the same spec as {paths[0]}: {k} differs ({b!r} != {a!r})"
+                )
+    seeds = [(m.get("training") or {}).get("seed") for m in metas]
+    known = [s for s in seeds if s is not None]
+    if len(set(known)) != len(known):
+        raise ValueError(f"--seeds-of: the agents repeat a training seed ({seeds})")
+    return seeds
 
 
 def build_entry(
@@ -191,8 +319,8 @@ def build_entry(
     Parameters
     ----------
     agent_specs : sequence of str
-        Agent names or saved-agent folders; several = one submission of several training seeds,
-        reported together.
+        One agent name or saved-agent folder; several only as training seeds of one spec
+        (checked by :func:`check_one_spec`), reported together.
     suite : str or Suite
         The suite.
     results : sequence of sequence of CellResult, optional
@@ -202,13 +330,13 @@ def build_entry(
     training : mapping, optional
         Training budget and config summary, if any.
     references : mapping, optional
-        Reference rows (default: :func:`reference_results`).
+        Reference rows (default: :func:`trusted_references`).
     workers : int, optional
         Worker processes.
     progress : bool
         Progress bars.
     root : str or Path, optional
-        Leaderboard folder whose reference entries (PID-B, adaptive) may be reused.
+        Unused (reference rows are never taken from entries); kept for callers.
 
     Returns
     -------
@@ -221,6 +349,8 @@ def build_entry(
     specs = list(agent_specs)
     if not specs:
         raise ValueError("agent_specs must name at least one agent")
+    if len(specs) > 1:
+        check_one_spec(specs)
     cards = [agent_card(sp) for sp in specs]
     if results is None:
         results = [run_suite(sp, s, workers=workers, progress=progress) for sp in specs]
@@ -228,7 +358,8 @@ def build_entry(
     for i, res in enumerate(results):
         for r in res:
             rows.append({**r.to_dict(), "agent_index": i})
-    refs = references if references is not None else reference_results(s, root=root, workers=workers)
+    del root
+    refs = references if references is not None else trusted_references(s, workers=workers)
     card = cards[0]
     train = dict(training) if training is not None else card.get("training")
     if training is None and train is not None and len(cards) > 1:
@@ -245,7 +376,7 @@ def build_entry(
         "training": train,
         "suite": {"name": s.name, "version": s.version, "hash": s.hash},
         "results": rows,
-        "scores": compute_scores(rows, refs),
+        "scores": score_results(rows, refs),
         "provenance": provenance([c["model_hash"] for c in cards], s),
     }
     validate_entry(entry)

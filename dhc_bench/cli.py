@@ -157,20 +157,20 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_evaluate(args: argparse.Namespace) -> int:
+def _expand_seeds_of(patterns: Sequence[str]) -> list[str]:
+    """The folders of ``--seeds-of``: each argument a folder or a glob pattern, sorted, without repeats."""
+    import glob
 
-    from dhc_bench.eval.entries import submit
-    from dhc_bench.eval.submission import build_entry
+    out: list[str] = []
+    for pat in patterns:
+        hits = sorted(glob.glob(pat)) if glob.has_magic(pat) else [pat]
+        if not hits:
+            raise UserError(f"--seeds-of {pat}: matches no folder")
+        out += [h for h in hits if h not in out]
+    return out
 
-    # everything that can be checked is checked before the suite runs (minutes), so nothing is lost
-    json_path = _check_output_file(args.json, "--json") if args.json else None
-    if args.root is not None or args.submit:
-        root: str | None = str(_check_root(args.root or DEFAULT_ROOT, write=args.submit))
-    else:  # the default leaderboard, if there is one here, only lends its reference results
-        root = DEFAULT_ROOT if Path(DEFAULT_ROOT).is_dir() else None
-    entry = build_entry(
-        args.agent, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet, root=root
-    )
+
+def _print_entry(entry: dict[str, Any]) -> None:
     sc = entry["scores"]
     print(
         f"{entry['name']} on suite {entry['suite']['name']} (hash {entry['suite']['hash']}): "
@@ -178,12 +178,43 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     )
     for task, agg in sc["per_task"].items():
         print(f"  {task:9s} {agg['iqm']:7.1f} [{agg['ci'][0]:.1f}, {agg['ci'][1]:.1f}]  (n={agg['n']})")
-    if json_path is not None:
-        write_json_atomic(json_path, entry)
-        print(f"entry written to {json_path}")
-    if args.submit:
-        path = submit(entry, root or DEFAULT_ROOT)
-        print(f"submitted: {path}")
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from dhc_bench.agents.registry import agent_card
+    from dhc_bench.eval.entries import submit
+    from dhc_bench.eval.submission import build_entry, check_one_spec
+    from dhc_bench.eval.suite import get_suite
+
+    if not args.agent and not args.seeds_of:
+        raise UserError("the following arguments are required: agent (or --seeds-of DIR DIR ...)")
+    # everything that can be checked is checked before the suite runs (minutes), so nothing is lost:
+    # the output paths first, then the suite, then the agents
+    json_path = _check_output_file(args.json, "--json") if args.json else None
+    root: str | None = None
+    if args.root is not None or args.submit:
+        root = str(_check_root(args.root or DEFAULT_ROOT, write=args.submit))
+    get_suite(args.suite)
+    # one result (and entry) per agent; several training seeds in one entry only with --seeds-of
+    groups: list[list[str]] = [[a] for a in args.agent]
+    if args.seeds_of:
+        seeds = _expand_seeds_of(args.seeds_of)
+        check_one_spec(seeds)
+        groups.append(seeds)
+    if len(groups) > 1 and (args.name or args.json):
+        raise UserError("--name and --json take one entry: give one agent (or one --seeds-of group)")
+    for g in groups:
+        for spec in g:
+            agent_card(spec)
+    for g in groups:
+        entry = build_entry(g, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet)
+        _print_entry(entry)
+        if json_path is not None:
+            write_json_atomic(json_path, entry)
+            print(f"entry written to {json_path}")
+        if args.submit and root is not None:
+            path = submit(entry, root)
+            print(f"submitted: {path}")
     return 0
 
 
@@ -198,13 +229,13 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
             raise UserError(f"verify: no such entry file: {args.entry}")
         rep = verify_entry(args.entry, workers=args.workers)
         for p in rep.problems:
-            print(f"  MISMATCH {p}")
-        print(f"{'reproduced' if rep.ok else 'NOT reproduced'}: {args.entry} ({rep.checked} metrics checked)")
+            print(f"  PROBLEM {p}")
+        print(f"{'reproduced' if rep.ok else 'NOT reproduced'}: {args.entry} ({rep.checked} values checked)")
         return 0 if rep.ok else 1
     root = _check_root(args.root or DEFAULT_ROOT, write=True)
-    readme, errors = render(root, plots=not args.no_plots)
+    readme, errors = render(root, plots=not args.no_plots, repo_url=args.repo_url)
     for err in errors:
-        print(f"rejected: {err}")
+        print(f"rejected: {_one_line(err)}")
     print(f"rendered {readme} and {readme.parent / 'index.html'}")
     return 0
 
@@ -254,7 +285,16 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate", parents=[common], help="score agents on an evaluation suite (and submit to the leaderboard)"
     )
     p.add_argument(
-        "agent", nargs="+", help="pid, pid:A, adaptive, adaptive:fixed or saved-agent folders (one per training seed)"
+        "agent",
+        nargs="*",
+        help="pid, pid:A, adaptive, adaptive:fixed or saved-agent folders; one result (and entry) per agent",
+    )
+    p.add_argument(
+        "--seeds-of",
+        nargs="+",
+        default=None,
+        metavar="DIR",
+        help="saved-agent folders (or a quoted glob) of training seeds of one spec, evaluated as ONE entry",
     )
     p.add_argument("--suite", default="standard", help="suite name: standard, heldout, quick (default: standard)")
     p.add_argument("--name", default=None, help="entry name (default: the agent's)")
@@ -278,7 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", nargs="?", choices=["render", "verify"], default="render")
     p.add_argument("entry", nargs="?", help="entry file (for verify)")
     p.add_argument("--root", default=None, help=f"leaderboard folder, must exist (default: {DEFAULT_ROOT})")
-    p.add_argument("--no-plots", action="store_true", help="Markdown table only, no trajectory plots")
+    p.add_argument("--no-plots", action="store_true", help="no trajectory plots (tables and score chart only)")
+    p.add_argument("--repo-url", default=None, help="web address of the repository, to link commits and agent files")
     p.add_argument(
         "--workers", type=_int_in(1, MAX_WORKERS), default=None, help=f"worker processes for verify, 1 to {MAX_WORKERS}"
     )

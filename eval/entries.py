@@ -388,9 +388,7 @@ def coverage_problems(entry: Mapping[str, Any], suite: Suite) -> list[str]:
     want = {(c.env_id, c.scenario, c.seed) for c in suite.cells()}
     problems = []
     for i, spec in enumerate(entry["agents"]):
-        got = Counter(
-            (r["env_id"], r["scenario"], r["seed"]) for r in entry["results"] if r.get("agent_index", 0) == i
-        )
+        got = Counter((r["env_id"], r["scenario"], r["seed"]) for r in entry["results"] if r.get("agent_index", 0) == i)
         missing = sorted(want - set(got))
         dup = sorted(k for k, n in got.items() if n > 1)
         foreign = sorted(set(got) - want)

@@ -1,68 +1,232 @@
-"""The leaderboard as text: the ranked table in Markdown and as a self-contained HTML page.
+"""The leaderboard as text: scored and ranked entries, the Markdown table and the self-contained HTML page.
 
-Rendering here runs nothing; the pages with trajectory plots are written by
-:func:`dhc_bench.reports.leaderboard.render`.
+Every score shown is recomputed here from the entries' per-cell metrics against reference results
+run by the leaderboard itself (:func:`dhc_bench.eval.submission.score_results`,
+:func:`~dhc_bench.eval.submission.trusted_references`); no stored aggregate is ever read. Entries
+are split into
+
+* **ranked** entries, best overall IQM first;
+* **provisional** entries: learned agents from fewer than
+  :data:`~dhc_bench.eval.entries.MIN_TRAINING_SEEDS` training seeds, scored but not ranked;
+* **reference rows** (``"ranked": false``), shown apart, never ranked;
+* **stale** entries (their suite changed) and **rejected** files, listed with the reason.
+
+Every free text (names, descriptions, file names, error messages) is escaped for its target:
+:func:`md_escape` for Markdown, :func:`html.escape` for HTML and SVG. The HTML page needs no
+network: inline CSS and JavaScript, the score chart as inline SVG, plots as base64 PNG.
 """
 
 from __future__ import annotations
 
+import base64
 import html
-from collections.abc import Iterable, Mapping, Sequence
+import re
+import urllib.parse
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dhc_bench.eval.entries import EntryError, LoadedEntry
+from dhc_bench.eval.entries import EntryError, LoadedEntry, is_ranked, training_seed_count
 from dhc_env import ENV_IDS, PAPER_IDS
 
-__all__ = ["COLUMNS", "TASKS", "ranked", "render_html", "render_markdown", "table_rows"]
+__all__ = [
+    "COLUMNS",
+    "TASKS",
+    "ScoredEntry",
+    "md_escape",
+    "ranked",
+    "render_html",
+    "render_markdown",
+    "score_chart_svg",
+    "score_entries",
+    "table_rows",
+]
 
 #: The paper's tasks, one score column each.
 TASKS: tuple[str, ...] = tuple(ENV_IDS[i] for i in PAPER_IDS)
 
-
-def _fmt_agg(agg: Mapping[str, Any]) -> str:
-    lo, hi = agg["ci"]
-    return f"{agg['iqm']:.1f} [{lo:.1f}, {hi:.1f}]"
+#: Ranking states of an entry.
+STATUSES = ("ranked", "provisional", "reference")
 
 
-def ranked(entries: Iterable[LoadedEntry]) -> list[LoadedEntry]:
-    """The entries by overall score IQM [-], best first."""
-    return sorted(entries, key=lambda le: -le.entry["scores"]["overall"]["iqm"])
+@dataclass
+class ScoredEntry:
+    """An entry with the scores recomputed from its results, and its place on the board.
+
+    Attributes
+    ----------
+    loaded : LoadedEntry
+        The entry and its file.
+    scores : dict
+        :func:`~dhc_bench.eval.submission.score_results` of its results.
+    status : str
+        ``"ranked"``, ``"provisional"`` (too few training seeds) or ``"reference"`` (``ranked: false``).
+    rank : int or None
+        1-based rank among the ranked entries of its suite.
+    """
+
+    loaded: LoadedEntry
+    scores: dict[str, Any]
+    status: str = "ranked"
+    rank: int | None = None
+
+    @property
+    def entry(self) -> dict[str, Any]:
+        """The entry's content."""
+        return self.loaded.entry
+
+    @property
+    def path(self) -> Path:
+        """The entry's file."""
+        return self.loaded.path
+
+    @property
+    def iqm(self) -> float:
+        """Overall score IQM [-]."""
+        return float(self.scores["overall"]["iqm"])
 
 
-def table_rows(entries: Iterable[LoadedEntry]) -> list[dict[str, str]]:
-    """One row of formatted cells per entry, best first, keyed as :data:`COLUMNS` (and ``file``).
+def score_entries(
+    entries: Iterable[LoadedEntry], references: Callable[[str], Mapping[str, Sequence[Mapping[str, Any]]]] | None = None
+) -> tuple[list[ScoredEntry], list[EntryError]]:
+    """Score every current entry from its per-cell metrics and rank them per suite.
 
     Parameters
     ----------
     entries : iterable of LoadedEntry
+        Valid entries; stale ones are skipped (they cannot be scored on today's references).
+    references : callable, optional
+        ``references(suite_name) -> {"pid:B": rows, "adaptive": rows}``; default
+        :func:`~dhc_bench.eval.submission.trusted_references`.
+
+    Returns
+    -------
+    tuple of (list of ScoredEntry, list of EntryError)
+        The scored entries, ranked ones first in rank order per suite, then provisional and
+        reference rows by score; and the entries that could not be scored.
+    """
+    from dhc_bench.eval.submission import score_results, trusted_references
+
+    get_refs = references or trusted_references
+    cache: dict[str, Any] = {}
+    scored: list[ScoredEntry] = []
+    errors: list[EntryError] = []
+    for le in entries:
+        if le.stale:
+            continue
+        sname = le.entry["suite"]["name"]
+        try:
+            if sname not in cache:
+                cache[sname] = get_refs(sname)
+            scores = score_results(le.entry["results"], cache[sname])
+        except (ValueError, KeyError, TypeError) as exc:
+            field_ = exc.field if isinstance(exc, EntryError) else "results"
+            errors.append(EntryError(field_, f"cannot be scored ({exc})", le.path))
+            continue
+        ok, why = is_ranked(le.entry)
+        scored.append(ScoredEntry(le, scores, "ranked" if ok else why))
+    out: list[ScoredEntry] = []
+    for sname in sorted({s.entry["suite"]["name"] for s in scored}):
+        group = [s for s in scored if s.entry["suite"]["name"] == sname]
+        for status in STATUSES:
+            part = sorted(
+                (s for s in group if s.status == status), key=lambda s: (-s.iqm, s.entry["name"], s.path.name)
+            )
+            if status == "ranked":
+                for i, s in enumerate(part, 1):
+                    s.rank = i
+            out += part
+    return out, errors
+
+
+def ranked(entries: Iterable[ScoredEntry]) -> list[ScoredEntry]:
+    """The ranked entries among ``entries``, best overall score IQM [-] first."""
+    return sorted((s for s in entries if s.status == "ranked"), key=lambda s: (s.rank or 0, -s.iqm))
+
+
+# ----- escaping ---------------------------------------------------------------------------------
+_MD_SPECIAL = re.compile(r"([\\`*_\[\]|~])")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f\u2028\u2029]+")
+
+
+def one_line(text: Any, limit: int = 300) -> str:
+    """``text`` as one line: control characters and line breaks become spaces, cut at ``limit``."""
+    s = " ".join(_CONTROL.sub(" ", str(text)).split())
+    return s if len(s) <= limit else s[: limit - 1] + "…"
+
+
+def md_escape(text: Any, limit: int = 300) -> str:
+    """Free text made inert in Markdown (tables included): one line, HTML escaped, markup backslashed.
+
+    Parameters
+    ----------
+    text : Any
+        The text (a name, a description, a file name, an error message).
+    limit : int
+        Longest result before escaping [characters].
+
+    Returns
+    -------
+    str
+        Text that renders literally: ``|``, backticks, brackets, emphasis, HTML and line breaks
+        cannot change the page's structure.
+    """
+    s = html.escape(one_line(text, limit), quote=True)
+    return _MD_SPECIAL.sub(r"\\\1", s)
+
+
+def _h(text: Any, limit: int = 2000) -> str:
+    return html.escape(one_line(text, limit), quote=True)
+
+
+# ----- table data -------------------------------------------------------------------------------
+def _fmt_agg(agg: Mapping[str, Any] | None) -> str:
+    if agg is None:
+        return "–"
+    lo, hi = agg["ci"]
+    return f"{agg['iqm']:.1f} [{lo:.1f}, {hi:.1f}]"
+
+
+def _seeds_text(e: Mapping[str, Any]) -> str:
+    seeds = sorted({r["seed"] for r in e["results"]})
+    n_train = training_seed_count(e)
+    learned = e["kind"] != "fixed"
+    return f"{len(seeds)} eval" + (f" x {n_train} train" if learned or len(e["agents"]) > 1 else "")
+
+
+def table_rows(entries: Iterable[ScoredEntry]) -> list[dict[str, str]]:
+    """One row of formatted cells per entry, in the given order, keyed as :data:`COLUMNS` (and ``file``).
+
+    Parameters
+    ----------
+    entries : iterable of ScoredEntry
         The entries of one table.
 
     Returns
     -------
     list of dict of str to str
-        Rank, name, kind, score IQM [95 % CI] overall and per paper task, counts and provenance.
+        Rank (or ``provisional`` / ``reference``), name, kind, score IQM [95 % CI] overall and per
+        paper task, counts and provenance, as plain (unescaped) text.
     """
     rows = []
-    for rank, le in enumerate(ranked(entries), 1):
-        e = le.entry
-        pt = e["scores"]["per_task"]
-        seeds = sorted({r["seed"] for r in e["results"]})
-        n_agents = len(e["agents"])
+    for s in entries:
+        e = s.entry
+        pt = s.scores["per_task"]
         rows.append(
             {
-                "rank": str(rank),
+                "rank": str(s.rank) if s.rank is not None else s.status,
                 "name": e["name"],
                 "kind": e["kind"] + (f" on {e['base']}" if e.get("base") else ""),
-                "score": _fmt_agg(e["scores"]["overall"]),
-                **{t: _fmt_agg(pt[t]) if t in pt else "–" for t in TASKS},
+                "score": _fmt_agg(s.scores["overall"]),
+                **{t: _fmt_agg(pt.get(t)) for t in TASKS},
                 "episodes": str(len(e["results"])),
-                "seeds": f"{len(seeds)} eval" + (f" x {n_agents} train" if n_agents > 1 else ""),
-                "terminated": str(sum(bool(r.get("terminated")) for r in e["results"])),
+                "seeds": _seeds_text(e),
+                "terminated": str(sum(bool(r["terminated"]) for r in e["results"])),
                 "observes": ", ".join(e["observes"]),
                 "knows": e["knows"],
                 "date": e["provenance"]["date"][:10],
-                "file": le.path.name,
+                "file": s.path.name,
             }
         )
     return rows
@@ -84,89 +248,384 @@ COLUMNS = [
 ]
 
 
-def render_markdown(entries: Sequence[LoadedEntry], errors: Sequence[EntryError]) -> str:
-    """The leaderboard table as Markdown, with stale and rejected entries listed apart.
+# ----- Markdown -----------------------------------------------------------------------------------
+def _md_table(group: Sequence[ScoredEntry]) -> list[str]:
+    lines = ["| " + " | ".join(md_escape(h) for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for row in table_rows(group):
+        lines.append("| " + " | ".join(md_escape(row[k]) for k, _ in COLUMNS) + " |")
+    return [*lines, ""]
+
+
+def render_markdown(
+    entries: Sequence[LoadedEntry],
+    errors: Sequence[EntryError],
+    scored: Sequence[ScoredEntry] | None = None,
+) -> str:
+    """The leaderboard as Markdown: ranked, provisional and reference tables per suite; stale and rejected apart.
 
     Parameters
     ----------
     entries : sequence of LoadedEntry
-        The valid entries; one table per suite of the current ones.
+        The valid entries (their stale ones are listed apart).
     errors : sequence of EntryError
         The rejected entries, listed under the tables.
+    scored : sequence of ScoredEntry, optional
+        :func:`score_entries` of ``entries`` (default: computed, running the references if needed).
 
     Returns
     -------
     str
-        The Markdown page (scores normalized [-], PID-B 0, adaptive 100).
+        The Markdown page.
     """
-    current = [e for e in entries if not e.stale]
+    from dhc_bench.eval.submission import SCORE_DESCRIPTION
+
+    errors = list(errors)
+    if scored is None:
+        scored, more = score_entries(entries)
+        errors += more
     stale = [e for e in entries if e.stale]
     lines = [
         "# dhc-bench leaderboard",
         "",
-        "Normalized score on the IAE of each (task, scenario, seed) cell: "
-        "`100 (J_PID-B - J) / (J_PID-B - J_adaptive)` (PID-B 0, adaptive LuGre compensation 100); "
-        "IQM over cells with a 95 % bootstrap interval. Higher is better. "
-        "Generated by `dhc-bench leaderboard`; do not edit by hand.",
+        f"{SCORE_DESCRIPTION} Scores are recomputed from each entry's per-cell metrics. "
+        "Generated by `dhc-bench leaderboard`; do not edit by hand. "
+        "How to submit: [SUBMITTING.md](SUBMITTING.md); the full page with breakdowns: [index.html](index.html).",
         "",
     ]
-    suites = sorted({(e.entry["suite"]["name"], e.entry["suite"]["hash"]) for e in current})
-    for sname, shash in suites:
-        group = [e for e in current if e.entry["suite"]["name"] == sname]
-        lines += [f"## suite `{sname}` (hash `{shash}`)", ""]
-        lines.append("| " + " | ".join(h for _, h in COLUMNS) + " |")
-        lines.append("|" + "---|" * len(COLUMNS))
-        for row in table_rows(group):
-            lines.append("| " + " | ".join(row[k].replace("|", "/") for k, _ in COLUMNS) + " |")
-        lines.append("")
+    for sname in sorted({s.entry["suite"]["name"] for s in scored}):
+        group = [s for s in scored if s.entry["suite"]["name"] == sname]
+        lines += [f"## suite {md_escape(sname)} (hash {md_escape(group[0].entry['suite']['hash'])})", ""]
+        parts = {st: [s for s in group if s.status == st] for st in STATUSES}
+        if parts["ranked"]:
+            lines += _md_table(parts["ranked"])
+        if parts["provisional"]:
+            lines += [
+                "### provisional (learned, fewer than 10 training seeds; not ranked)",
+                "",
+                *_md_table(parts["provisional"]),
+            ]
+        if parts["reference"]:
+            lines += ["### reference rows (not ranked)", "", *_md_table(parts["reference"])]
     if stale:
         lines += ["## stale entries (their suite's definition has changed; not ranked)", ""]
         for e in stale:
-            lines.append(f"- `{e.path.name}`: {e.entry['name']} (suite hash {e.entry['suite']['hash']})")
+            lines.append(
+                f"- {md_escape(e.path.name)}: {md_escape(e.entry['name'])} "
+                f"(suite {md_escape(e.entry['suite']['name'])}, hash {md_escape(e.entry['suite']['hash'])})"
+            )
         lines.append("")
     if errors:
-        lines += ["## rejected entries (failed validation)", ""]
+        lines += ["## rejected entries", ""]
         for err in errors:
-            lines.append(f"- `{Path(err.file).name if err.file else '?'}`: field `{err.field}`: {err}")
+            fname = Path(err.file).name if err.file else "?"
+            lines.append(f"- {md_escape(fname)}: field {md_escape(err.field)}: {md_escape(err.reason, 400)}")
         lines.append("")
     return "\n".join(lines)
 
 
-def render_html(entries: Sequence[LoadedEntry], errors: Sequence[EntryError], plots: Sequence[Path], root: Path) -> str:
-    """The leaderboard as a self-contained HTML page (plots referenced relative to ``root``).
+# ----- SVG chart ----------------------------------------------------------------------------------
+def score_chart_svg(entries: Sequence[ScoredEntry], lo: float = -150.0, hi: float = 150.0) -> str:
+    """Horizontal bars of the overall score IQM with 95 % CI whiskers, one bar per entry, as inline SVG.
 
     Parameters
     ----------
-    entries : sequence of LoadedEntry
-        The valid entries (stale ones are left out).
-    errors : sequence of EntryError
-        The rejected entries, listed under the table.
-    plots : sequence of Path
-        Images to show under the table.
-    root : Path
-        The leaderboard folder the page is written to.
+    entries : sequence of ScoredEntry
+        The entries, in display order.
+    lo, hi : float
+        Clip range of the axis [-]; a bar or whisker beyond it ends in an arrow mark.
 
     Returns
     -------
     str
-        The HTML page (scores normalized [-], PID-B 0, adaptive 100).
+        An ``<svg>`` element with one ``rect.bar`` per entry (``data-name``, ``data-iqm``).
     """
-    current = [e for e in entries if not e.stale]
-    head = "".join(f"<th>{html.escape(h)}</th>" for _, h in COLUMNS)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(row[k])}</td>" for k, _ in COLUMNS) + "</tr>" for row in table_rows(current)
+    left, width, row, top = 280, 520, 24, 28
+    vals = [v for s in entries for v in (s.scores["overall"]["ci"][0], s.scores["overall"]["ci"][1], s.iqm)]
+    a = max(lo, min([0.0, *vals]))
+    b = min(hi, max([100.0, *vals]))
+    a, b = 25.0 * (a // 25.0), 25.0 * -(-b // 25.0)
+
+    def x(v: float) -> float:
+        return left + width * (min(max(v, a), b) - a) / (b - a)
+
+    height = top + row * len(entries) + 30
+    out = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" class="chart" width="{left + width + 40}" height="{height}" '
+        f'role="img" aria-label="overall score IQM with 95% intervals">'
+    ]
+    step = 25.0 if b - a <= 200 else 50.0
+    t = a
+    while t <= b + 1e-9:
+        out.append(
+            f'<line x1="{x(t):.1f}" y1="{top - 6}" x2="{x(t):.1f}" y2="{height - 24}" class="grid"/>'
+            f'<text x="{x(t):.1f}" y="{height - 10}" class="tick">{t:g}</text>'
+        )
+        t += step
+    for ref, label in ((0.0, "PID-B"), (100.0, "adaptive")):
+        out.append(
+            f'<line x1="{x(ref):.1f}" y1="{top - 10}" x2="{x(ref):.1f}" y2="{height - 24}" class="ref"/>'
+            f'<text x="{x(ref):.1f}" y="{top - 14}" class="tick">{label}</text>'
+        )
+    for i, s in enumerate(entries):
+        y = top + i * row
+        v, (clo, chi) = s.iqm, s.scores["overall"]["ci"]
+        x0, x1 = sorted((x(0.0), x(v)))
+        name = _h(s.entry["name"], 60)
+        status = s.status
+        tag = f"{s.rank}. " if s.rank is not None else f"({status}) "
+        out.append(
+            f'<text x="{left - 8}" y="{y + 15}" class="label">{_h(tag)}{name}</text>'
+            f'<rect class="bar {status}" x="{x0:.1f}" y="{y + 4}" width="{max(x1 - x0, 1.0):.1f}" height="{row - 8}" '
+            f'data-name="{name}" data-iqm="{v:.3f}"><title>{name}: {_h(_fmt_agg(s.scores["overall"]))}</title></rect>'
+            f'<line class="whisker" x1="{x(clo):.1f}" y1="{y + 12}" x2="{x(chi):.1f}" y2="{y + 12}"/>'
+            f'<line class="whisker" x1="{x(clo):.1f}" y1="{y + 7}" x2="{x(clo):.1f}" y2="{y + 17}"/>'
+            f'<line class="whisker" x1="{x(chi):.1f}" y1="{y + 7}" x2="{x(chi):.1f}" y2="{y + 17}"/>'
+        )
+        for val, edge, sign in ((clo, a, -1), (chi, b, 1)):
+            if (val < a and sign < 0) or (val > b and sign > 0):
+                xe = x(edge)
+                out.append(
+                    f'<path class="clip" d="M{xe:.1f},{y + 12} l{-6 * sign},-5 l0,10 z"><title>beyond the axis: '
+                    f"{val:.1f}</title></path>"
+                )
+    out.append("</svg>")
+    return "".join(out)
+
+
+# ----- HTML ---------------------------------------------------------------------------------------
+_CSS = """
+body{font-family:system-ui,sans-serif;max-width:1280px;margin:1.5em auto;padding:0 1em;color:#222}
+h1{margin-bottom:.2em}h2{margin-top:1.6em;border-bottom:1px solid #ddd}
+table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #ccc;padding:3px 7px;font-size:13px}
+th{background:#eef;text-align:left}table.sortable th{cursor:pointer;user-select:none}
+table.sortable th.asc::after{content:" \\25B2"}table.sortable th.desc::after{content:" \\25BC"}
+tr.provisional td{color:#666;font-style:italic}tr.reference td{background:#f6f6f6}
+td.num{text-align:right;font-variant-numeric:tabular-nums}.muted{color:#777}
+code{background:#f3f3f3;padding:0 3px}.warn{color:#a40}
+svg.chart text{font-size:12px}svg.chart .label{text-anchor:end}svg.chart .tick{text-anchor:middle;fill:#555}
+svg.chart .grid{stroke:#eee}svg.chart .ref{stroke:#999;stroke-dasharray:4 3}
+svg.chart .bar{fill:#4a7bd0}svg.chart .bar.provisional{fill:#a9c0ea}svg.chart .bar.reference{fill:#bbb}
+svg.chart .whisker{stroke:#222;stroke-width:1.5}svg.chart .clip{fill:#c33}
+details{margin:.3em 0}figure{margin:.6em 0}figure img{max-width:100%}
+"""
+
+_JS = r"""
+(function(){
+function key(td){var v=td.getAttribute('data-sort');if(v===null)v=td.textContent;
+  var n=parseFloat(v);return isNaN(n)||!/^\s*-?[0-9.]/.test(v)?{t:1,v:v.toLowerCase()}:{t:0,v:n};}
+function cmp(a,b){if(a.t!==b.t)return a.t-b.t;return a.v<b.v?-1:a.v>b.v?1:0;}
+function sortBy(th,dir){var table=th.closest('table'),tb=table.tBodies[0],i=th.cellIndex;
+  var rows=Array.prototype.slice.call(tb.rows);
+  var keyed=rows.map(function(r,j){return {r:r,k:key(r.cells[i]),j:j};});
+  keyed.sort(function(a,b){var c=cmp(a.k,b.k);return (dir==='desc'?-c:c)||a.j-b.j;});
+  keyed.forEach(function(x){tb.appendChild(x.r);});
+  Array.prototype.forEach.call(th.parentNode.cells,function(h){h.classList.remove('asc','desc');});
+  th.classList.add(dir);}
+document.querySelectorAll('table.sortable th').forEach(function(th){
+  th.addEventListener('click',function(){sortBy(th,th.classList.contains('asc')?'desc':'asc');});});
+var q=new URLSearchParams(location.search);
+if(q.get('selftest')==='sort'){
+  var col=q.get('col')||'score',clicks=parseInt(q.get('clicks')||'1',10);
+  var th=document.querySelector('table.sortable th[data-col="'+col+'"]'),out=[];
+  if(th){for(var c=0;c<clicks;c++)th.click();
+    Array.prototype.forEach.call(th.closest('table').tBodies[0].rows,function(r){out.push(r.getAttribute('data-name'));});}
+  var pre=document.createElement('pre');pre.id='selftest-result';
+  pre.setAttribute('data-bars',String(document.querySelectorAll('svg.chart rect.bar').length));
+  pre.textContent=JSON.stringify(out);document.body.appendChild(pre);}
+})();
+"""
+
+
+def _num_td(text: str, value: float | None) -> str:
+    sort = "" if value is None else f' data-sort="{value:.6g}"'
+    return f'<td class="num"{sort}>{_h(text)}</td>'
+
+
+def _rel_href(path: str) -> str:
+    return html.escape(urllib.parse.quote(path), quote=True)
+
+
+_COMMIT = re.compile(r"[0-9a-f]{7,40}")
+
+
+def _html_board(group: Sequence[ScoredEntry], table_id: str) -> str:
+    """The sortable main table of one suite: every scored entry, with its status."""
+    cols = [("rank", "#"), ("name", "agent"), ("kind", "kind"), ("status", "status"), ("score", "score IQM")]
+    cols += [("ci", "95% CI")] + [(t, t) for t in TASKS]
+    cols += [("episodes", "episodes"), ("seeds", "seeds"), ("terminated", "terminated"), ("date", "date")]
+    head = "".join(f'<th data-col="{k}">{_h(h)}</th>' for k, h in cols)
+    body = []
+    for s, row in zip(group, table_rows(group), strict=True):
+        ov, pt = s.scores["overall"], s.scores["per_task"]
+        cells = [
+            _num_td(row["rank"] if s.rank is not None else "–", s.rank if s.rank is not None else 1e9),
+            f'<td><a href="#prov-{_h(s.path.stem)}">{_h(row["name"], 120)}</a></td>',
+            f"<td>{_h(row['kind'])}</td>",
+            f"<td>{_h(s.status)}</td>",
+            _num_td(f"{ov['iqm']:.1f}", ov["iqm"]),
+            _num_td(f"[{ov['ci'][0]:.1f}, {ov['ci'][1]:.1f}]", ov["ci"][1] - ov["ci"][0]),
+            *(_num_td(f"{pt[t]['iqm']:.1f}" if t in pt else "–", pt[t]["iqm"] if t in pt else None) for t in TASKS),
+            _num_td(row["episodes"], len(s.entry["results"])),
+            f"<td>{_h(row['seeds'])}</td>",
+            _num_td(row["terminated"], float(row["terminated"])),
+            f"<td>{_h(row['date'])}</td>",
+        ]
+        body.append(f'<tr class="{s.status}" data-name="{_h(s.entry["name"])}">' + "".join(cells) + "</tr>")
+    return (
+        f'<table class="sortable" id="{table_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
     )
-    errs = "".join(f"<li><code>{html.escape(str(e))}</code></li>" for e in errors)
-    imgs = "".join(f'<figure><img src="{html.escape(str(p.relative_to(root)))}" width="800"></figure>' for p in plots)
+
+
+def _html_breakdown(group: Sequence[ScoredEntry], key: str, title: str) -> str:
+    cols = sorted({c for s in group for c in s.scores[key]})
+    head = "<th data-col='name'>agent</th>" + "".join(f'<th data-col="{_h(c)}">{_h(c)}</th>' for c in cols)
+    rows = []
+    for s in group:
+        aggs = s.scores[key]
+        cells = "".join(
+            _num_td(_fmt_agg(aggs[c]) + f" (n={aggs[c]['n']})", aggs[c]["iqm"]) if c in aggs else "<td>–</td>"
+            for c in cols
+        )
+        name = _h(s.entry["name"])
+        rows.append(f'<tr class="{s.status}" data-name="{name}"><td>{name}</td>{cells}</tr>')
+    return (
+        f"<details open><summary>{_h(title)}</summary><table class='sortable'><thead><tr>{head}</tr></thead>"
+        f"<tbody>{''.join(rows)}</tbody></table></details>"
+    )
+
+
+def _html_provenance(s: ScoredEntry, repo_url: str | None) -> str:
+    e, prov = s.entry, s.entry["provenance"]
+    code = one_line(prov["code_version"], 80)
+    commit = code.removesuffix("-dirty")
+    code_html = f"<code>{_h(code)}</code>"
+    if repo_url and _COMMIT.fullmatch(commit):
+        code_html = f'<a href="{_h(repo_url)}/commit/{_h(commit)}"><code>{_h(code)}</code></a>'
+    if code.endswith("-dirty"):
+        code_html += ' <span class="warn">(uncommitted changes)</span>'
+    pkgs = ", ".join(f"{_h(k)} {_h(v)}" for k, v in sorted(prov["packages"].items()))
+    hashes = prov.get("model_hashes") or [None] * len(e["agents"])
+    agents = []
+    for spec, h in zip(e["agents"], hashes, strict=False):
+        safe_rel = not spec.startswith(("/", "\\")) and ".." not in spec and re.fullmatch(r"[\w./-]+", spec)
+        if h is not None and safe_rel:
+            href = f"{repo_url}/tree/{commit}/{spec}" if repo_url and _COMMIT.fullmatch(commit) else f"../{spec}"
+            label = f'<a href="{_rel_href(href) if not repo_url else _h(href)}"><code>{_h(spec)}</code></a>'
+        else:
+            label = f"<code>{_h(spec)}</code>"
+        agents.append(label + (f' <span class="muted">sha256 {_h(h[:12])}…</span>' if h else ""))
+    train = e.get("training") or {}
+    train_txt = ", ".join(
+        f"{_h(k)}={_h(v, 80)}" for k, v in sorted(train.items()) if not isinstance(v, (dict, list)) or k == "seeds"
+    )
+    return (
+        f'<details id="prov-{_h(s.path.stem)}"><summary>{_h(e["name"], 120)} '
+        f'<span class="muted">({_h(s.status)})</span></summary><ul>'
+        f'<li>entry file: <a href="entries/{_rel_href(s.path.name)}"><code>{_h(s.path.name)}</code></a></li>'
+        f"<li>code version: {code_html}; python {_h(prov.get('python', '?'))}; date {_h(prov['date'])}</li>"
+        f"<li>packages: {pkgs}</li>"
+        f"<li>agents: {'; '.join(agents)}</li>"
+        f"<li>observes: {_h(', '.join(e['observes']))}</li>"
+        f"<li>knows: {_h(e['knows'])}</li>"
+        + (f"<li>training: {train_txt}</li>" if train_txt else "")
+        + "</ul></details>"
+    )
+
+
+def render_html(
+    entries: Sequence[LoadedEntry],
+    errors: Sequence[EntryError],
+    plots: Sequence[Path],
+    root: Path,
+    scored: Sequence[ScoredEntry] | None = None,
+    repo_url: str | None = None,
+) -> str:
+    """The leaderboard as one self-contained HTML page (no network: inline CSS, JS, SVG and PNG).
+
+    Parameters
+    ----------
+    entries : sequence of LoadedEntry
+        The valid entries (stale ones are listed apart).
+    errors : sequence of EntryError
+        The rejected entries.
+    plots : sequence of Path
+        PNG images embedded (base64) under the tables.
+    root : Path
+        The leaderboard folder the page is written to (links to ``entries/`` are relative to it).
+    scored : sequence of ScoredEntry, optional
+        :func:`score_entries` of ``entries`` (default: computed).
+    repo_url : str, optional
+        Web address of the repository; with it, commits and agent files link to it.
+
+    Returns
+    -------
+    str
+        The page. ``index.html?selftest=sort&col=score&clicks=1`` sorts the first table by a column
+        and writes the resulting order of names into ``<pre id="selftest-result">`` (for tests).
+    """
+    from dhc_bench.eval.submission import SCORE_DESCRIPTION
+
+    del root
+    errors = list(errors)
+    if scored is None:
+        scored, more = score_entries(entries)
+        errors += more
+    parts: list[str] = []
+    suites = sorted({s.entry["suite"]["name"] for s in scored})
+    for k, sname in enumerate(suites):
+        group = [s for s in scored if s.entry["suite"]["name"] == sname]
+        shash = group[0].entry["suite"]["hash"]
+        n_rank = sum(s.status == "ranked" for s in group)
+        parts.append(
+            f'<section class="suite" data-suite="{_h(sname)}"><h2>suite <code>{_h(sname)}</code> '
+            f'<span class="muted">hash <code>{_h(shash)}</code></span></h2>'
+            f"<p>{n_rank} ranked, {sum(s.status == 'provisional' for s in group)} provisional, "
+            f"{sum(s.status == 'reference' for s in group)} reference rows. Click a column header to sort.</p>"
+            + _html_board(group, f"board-{k}")
+            + "<h3>Overall score (IQM, 95% bootstrap interval)</h3>"
+            + score_chart_svg(group)
+            + "<h3>Breakdowns</h3>"
+            + _html_breakdown(group, "per_task", "per task")
+            + _html_breakdown(group, "per_scenario", "per task and drift scenario")
+            + "<h3>Provenance</h3>"
+            + "".join(_html_provenance(s, repo_url) for s in group)
+            + "</section>"
+        )
+    stale = [e for e in entries if e.stale]
+    if stale:
+        items = "".join(
+            f'<li><a href="entries/{_rel_href(e.path.name)}"><code>{_h(e.path.name)}</code></a>: '
+            f"{_h(e.entry['name'])} (suite {_h(e.entry['suite']['name'])}, hash {_h(e.entry['suite']['hash'])})</li>"
+            for e in stale
+        )
+        parts.append(f"<h2>Stale entries (their suite changed; not ranked)</h2><ul>{items}</ul>")
+    if errors:
+        items = "".join(
+            f"<li><code>{_h(Path(e.file).name if e.file else '?')}</code>: field <code>{_h(e.field)}</code>: "
+            f"{_h(e.reason, 400)}</li>"
+            for e in errors
+        )
+        parts.append(f'<h2>Rejected entries</h2><ul id="rejected">{items}</ul>')
+    figs = []
+    for p in plots:
+        try:
+            data = base64.b64encode(Path(p).read_bytes()).decode()
+        except OSError:
+            continue
+        figs.append(f'<figure><img alt="{_h(Path(p).stem)}" src="data:image/png;base64,{data}"></figure>')
+    if figs:
+        parts.append("<h2>Tracking error of the ranked entries (drift none, seed 0)</h2>" + "".join(figs))
+    csp = "default-src 'none'; style-src 'unsafe-inline'; script-src 'unsafe-inline'; img-src data:"
     return f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>dhc-bench leaderboard</title>
-<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto}}table{{border-collapse:collapse}}
-td,th{{border:1px solid #ccc;padding:4px 8px;font-size:13px}}th{{background:#eee}}</style></head>
+<html lang="en"><head><meta charset="utf-8">
+<meta http-equiv="Content-Security-Policy" content="{csp}">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>dhc-bench leaderboard</title><style>{_CSS}</style></head>
 <body><h1>dhc-bench leaderboard</h1>
-<p>Normalized score on IAE per (task, scenario, seed) cell: 100 (J<sub>PID-B</sub> - J) / (J<sub>PID-B</sub> -
-J<sub>adaptive</sub>); IQM with 95 % bootstrap interval. Higher is better.</p>
-<table><tr>{head}</tr>{body}</table>
-{"<h2>Rejected entries</h2><ul>" + errs + "</ul>" if errors else ""}
-<h2>Tracking error of each entry (drift none, seed 0)</h2>{imgs}
+<p>{_h(SCORE_DESCRIPTION)} Every score is recomputed from the entries' per-cell metrics against reference
+runs made by the leaderboard. Learned entries from fewer than 10 training seeds are provisional (not ranked);
+reference rows are never ranked. How to submit: <a href="SUBMITTING.md">SUBMITTING.md</a>.</p>
+{"".join(parts) or "<p>No entries.</p>"}
+<script>{_JS}</script>
 </body></html>
 """

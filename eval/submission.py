@@ -33,6 +33,7 @@ from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 __all__ = [
     "EPISODE_TIME",
     "REFERENCE_SPECS",
+    "SCORE_DESCRIPTION",
     "build_entry",
     "check_one_spec",
     "code_version",
@@ -46,6 +47,11 @@ __all__ = [
 
 #: The reference agents of the normalized score: 0 and 100.
 REFERENCE_SPECS = ("pid:B", "adaptive")
+#: The score's definition in words, shown on the leaderboard pages (changes with :func:`score_results`).
+SCORE_DESCRIPTION = (
+    "Normalized score on the IAE of each (task, scenario, seed) cell: 100 (J_PID-B - J) / (J_PID-B - J_adaptive) "
+    "(PID-B 0, adaptive LuGre compensation 100); IQM over cells with a 95 % bootstrap interval. Higher is better."
+)
 #: Length of the suite's episodes [s] (2000 steps of 1 ms).
 EPISODE_TIME = 2.0
 _PACKAGES = ("dhc-bench", "numpy", "numba", "scipy", "gymnasium", "stable-baselines3", "torch")

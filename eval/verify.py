@@ -125,9 +125,7 @@ def verify_entry(
         return VerifyReport(False, 0, problems)
     checked = 0
     for i, spec in enumerate(entry["agents"]):
-        stored = {
-            (r["env_id"], r["scenario"], r["seed"]): r for r in entry["results"] if r.get("agent_index", 0) == i
-        }
+        stored = {(r["env_id"], r["scenario"], r["seed"]): r for r in entry["results"] if r.get("agent_index", 0) == i}
         for f in run_suite(spec, suite, workers=workers, progress=progress):
             new = f.to_dict()
             key = (new["env_id"], new["scenario"], new["seed"])
@@ -152,4 +150,3 @@ def verify_entry(
                 if not _close(ov, nv, rtol, atol):
                     problems.append(f"{where}: {k} {ov!r} -> {nv!r}")
     return VerifyReport(not problems, checked, problems)
-

@@ -1,28 +1,53 @@
-"""The leaderboard pages: ``README.md``, and ``index.html`` with a trajectory plot of every entry per task."""
+"""The leaderboard pages: ``README.md``, and ``index.html`` with a trajectory plot of the entries per task."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import re
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from dhc_bench.agents.registry import make_agent
-from dhc_bench.eval.entries import EntryError, LoadedEntry, load_entries
-from dhc_bench.eval.render import ranked, render_html, render_markdown
+from dhc_bench.eval.entries import EntryError, load_entries
+from dhc_bench.eval.render import ScoredEntry, one_line, render_html, render_markdown, score_entries
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
 from dhc_env import ENV_IDS, PAPER_IDS
 
-__all__ = ["plot_tasks", "render"]
+__all__ = ["MAX_PLOTTED", "plot_label", "plot_tasks", "render"]
+
+#: Most entries drawn in the trajectory plots (the first ones in board order).
+MAX_PLOTTED = 12
 
 
-def plot_tasks(entries: Sequence[LoadedEntry], out: Path) -> list[Path]:
+def plot_label(text: Any, limit: int = 60) -> str:
+    """Free text made literal for a matplotlib label: one line, ``$`` escaped (no mathtext), no leading ``_``.
+
+    Parameters
+    ----------
+    text : Any
+        A name or message.
+    limit : int
+        Longest label [characters].
+
+    Returns
+    -------
+    str
+        The label.
+    """
+    s = one_line(text, limit).replace("\\", "/")
+    s = re.sub(r"\$", r"\\$", s)
+    return ("\u200b" + s) if s.startswith("_") else s
+
+
+def plot_tasks(entries: Sequence[ScoredEntry], out: Path) -> list[Path]:
     """Per-task tracking-error plots of the entries' first agents (drift none, seed 0).
 
     Parameters
     ----------
-    entries : sequence of LoadedEntry
-        The entries to draw, in ranking order; an agent that cannot be built here is named in
-        the legend and skipped.
+    entries : sequence of ScoredEntry
+        The entries to draw, in board order (at most :data:`MAX_PLOTTED`); an agent that cannot be
+        built or run here is named in the legend and skipped.
     out : Path
         Folder of the plots (created).
 
@@ -34,48 +59,66 @@ def plot_tasks(entries: Sequence[LoadedEntry], out: Path) -> list[Path]:
     plt = pyplot()
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for env_id in PAPER_IDS:
-        fig, ax = plt.subplots(figsize=(8, 3.2))
-        for i, le in enumerate(ranked(entries)):
-            spec = le.entry["agents"][0]
-            try:
-                ep = rollout(lambda env, s=spec: make_agent(s, env), env_id, seed=0)
-            except (ValueError, OSError) as exc:  # an agent that cannot be built here is skipped, named
-                ax.plot([], [], label=f"{le.entry['name']} (not run: {exc})")
-                continue
-            t = ep.column("t")
-            ax.plot(t, (ep.column("x_ref") - ep.column("x")) * 1e6, lw=1, color=f"C{i % 10}", label=le.entry["name"])
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("error x_ref - x [um]")
-        ax.set_title(f"{env_id}, drift none, seed 0", fontsize=9)
-        ax.legend(fontsize=7, loc="upper right")
-        fig.tight_layout()
-        p = out / f"{ENV_IDS[env_id]}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        paths.append(p)
+    with plt.rc_context({"text.usetex": False}):
+        for env_id in PAPER_IDS:
+            fig, ax = plt.subplots(figsize=(8, 3.2))
+            for i, s in enumerate(entries[:MAX_PLOTTED]):
+                spec = s.entry["agents"][0]
+                name = plot_label(s.entry["name"])
+                try:
+                    ep = rollout(lambda env, sp=spec: make_agent(sp, env), env_id, seed=0)
+                except Exception as exc:  # an agent that cannot be built or run here is skipped, named
+                    ax.plot([], [], label=f"{name} (not run: {plot_label(exc, 80)})")
+                    continue
+                t = ep.column("t")
+                err = (ep.column("x_ref") - ep.column("x")) * 1e6
+                ax.plot(t, err, lw=1, color=f"C{i % 10}", label=name)
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel("error x_ref - x [um]")
+            ax.set_title(f"{env_id}, drift none, seed 0", fontsize=9)
+            ax.legend(fontsize=7, loc="upper right")
+            fig.tight_layout()
+            p = out / f"{ENV_IDS[env_id]}.png"
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            paths.append(p)
     return paths
 
 
-def render(root: str | Path = "leaderboard", plots: bool = True) -> tuple[Path, list[EntryError]]:
+def render(
+    root: str | Path = "leaderboard",
+    plots: bool = True,
+    references: Callable[[str], Mapping[str, Sequence[Mapping[str, Any]]]] | None = None,
+    repo_url: str | None = None,
+) -> tuple[Path, list[EntryError]]:
     """Render ``README.md`` and ``index.html`` (with plots unless ``plots`` is false) of a leaderboard folder.
+
+    Every score is recomputed from the entries' per-cell metrics against reference runs
+    (:func:`~dhc_bench.eval.render.score_entries`); a bad file is reported and never stops the render.
 
     Parameters
     ----------
     root : str or Path
         The leaderboard folder (its ``entries/`` are read).
     plots : bool
-        Run every current entry's first agent on the paper tasks and draw it into ``root/plots``.
+        Run the scored entries' first agents on the paper tasks and draw them into ``root/plots``.
+    references : callable, optional
+        ``references(suite_name) -> rows`` of PID-B and adaptive (default: run and cached,
+        :func:`~dhc_bench.eval.submission.trusted_references`).
+    repo_url : str, optional
+        Web address of the repository, for links to commits and agent files.
 
     Returns
     -------
     tuple of (Path, list of EntryError)
-        The README's path and the validation errors found (also listed in the README).
+        The README's path and the errors found (also listed on the pages).
     """
     root = Path(root)
     entries, errors = load_entries(root)
+    scored, more = score_entries(entries, references)
+    errors = errors + more
     readme = root / "README.md"
-    readme.write_text(render_markdown(entries, errors))
-    plot_paths = plot_tasks([e for e in entries if not e.stale], root / "plots") if plots and entries else []
-    (root / "index.html").write_text(render_html(entries, errors, plot_paths, root))
+    readme.write_text(render_markdown(entries, errors, scored))
+    plot_paths = plot_tasks(scored, root / "plots") if plots and scored else []
+    (root / "index.html").write_text(render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url))
     return readme, errors

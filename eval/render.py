@@ -372,9 +372,9 @@ def score_chart_svg(entries: Sequence[ScoredEntry], lo: float = -150.0, hi: floa
         x0, x1 = sorted((x(0.0), x(v)))
         name = _h(s.entry["name"], 60)
         status = s.status
-        tag = f"{s.rank}. " if s.rank is not None else f"({status}) "
+        tag = f"{s.rank}." if s.rank is not None else f"({status})"
         out.append(
-            f'<text x="{left - 8}" y="{y + 15}" class="label">{_h(tag)}{name}</text>'
+            f'<text x="{left - 8}" y="{y + 15}" class="label">{_h(tag)} {name}</text>'
             f'<rect class="bar {status}" x="{x0:.1f}" y="{y + 4}" width="{max(x1 - x0, 1.0):.1f}" height="{row - 8}" '
             f'data-name="{name}" data-iqm="{v:.3f}"><title>{name}: {_h(_fmt_agg(s.scores["overall"]))}</title></rect>'
             f'<line class="whisker" x1="{x(clo):.1f}" y1="{y + 12}" x2="{x(chi):.1f}" y2="{y + 12}"/>'
@@ -406,7 +406,7 @@ svg.chart text{font-size:12px}svg.chart .label{text-anchor:end}svg.chart .tick{t
 svg.chart .grid{stroke:#eee}svg.chart .ref{stroke:#999;stroke-dasharray:4 3}
 svg.chart .bar{fill:#4a7bd0}svg.chart .bar.provisional{fill:#a9c0ea}svg.chart .bar.reference{fill:#bbb}
 svg.chart .whisker{stroke:#222;stroke-width:1.5}svg.chart .clip{fill:#c33}
-details{margin:.3em 0}figure{margin:.6em 0}figure img{max-width:100%}
+details{margin:.3em 0}.wide{overflow-x:auto}.wide td{white-space:nowrap}figure{margin:.6em 0}figure img{max-width:100%}
 """
 
 _JS = r"""
@@ -483,14 +483,18 @@ def _html_breakdown(group: Sequence[ScoredEntry], key: str, title: str) -> str:
     for s in group:
         aggs = s.scores[key]
         cells = "".join(
-            _num_td(_fmt_agg(aggs[c]) + f" (n={aggs[c]['n']})", aggs[c]["iqm"]) if c in aggs else "<td>–</td>"
+            f'<td class="num" data-sort="{aggs[c]["iqm"]:.6g}" title="n = {int(aggs[c]["n"])} cells">'
+            f"{_h(_fmt_agg(aggs[c]))}</td>"
+            if c in aggs
+            else "<td>–</td>"
             for c in cols
         )
         name = _h(s.entry["name"])
         rows.append(f'<tr class="{s.status}" data-name="{name}"><td>{name}</td>{cells}</tr>')
     return (
-        f"<details open><summary>{_h(title)}</summary><table class='sortable'><thead><tr>{head}</tr></thead>"
-        f"<tbody>{''.join(rows)}</tbody></table></details>"
+        f"<details open><summary>{_h(title)} (IQM [95% CI]; hover a cell for its number of cells)</summary>"
+        f"<div class='wide'><table class='sortable'><thead><tr>{head}</tr></thead>"
+        f"<tbody>{''.join(rows)}</tbody></table></div></details>"
     )
 
 

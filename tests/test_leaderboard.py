@@ -13,12 +13,22 @@ import numpy as np
 import pytest
 
 from dhc_bench.eval.entries import EntryError, load_entries, submit, validate_entry
+from dhc_bench.eval.render import md_escape, score_entries
 from dhc_bench.eval.scores import aggregate, bootstrap_ci, iqm, normalized_score
 from dhc_bench.eval.suite import SUITES, Cell, Suite, get_suite, run_suite
 from dhc_bench.eval.verify import verify_entry
 from dhc_bench.reports.leaderboard import render
 
 ROOT = Path(__file__).resolve().parent.parent / "leaderboard"
+
+
+def shipped_references(suite_name: str) -> dict:
+    """The reference rows of the shipped PID-B and adaptive entries (themselves verified by a test below)."""
+    assert suite_name == "standard"
+    return {
+        "pid:B": json.loads(shipped("PID-B").read_text())["results"],
+        "adaptive": json.loads(shipped("adaptive LuGre").read_text())["results"],
+    }
 
 
 def shipped(name: str) -> Path:
@@ -31,13 +41,16 @@ def shipped(name: str) -> Path:
 def test_shipped_references_score_0_and_100():
     entries, errors = load_entries(ROOT)
     assert not errors
-    by_name = {e.entry["name"]: e.entry for e in entries}
-    pid, ada = by_name["PID-B"], by_name["adaptive LuGre"]
     assert not any(e.stale for e in entries)
+    scored, errors = score_entries(entries, shipped_references)
+    assert not errors and len(scored) == len(entries)
+    by_name = {s.entry["name"]: s for s in scored}
+    pid, ada = by_name["PID-B"].scores, by_name["adaptive LuGre"].scores
     for task in ("step", "ramp", "triangle"):
-        assert pid["scores"]["per_task"][task]["iqm"] == pytest.approx(0.0, abs=1e-9)
-        assert ada["scores"]["per_task"][task]["iqm"] == pytest.approx(100.0, abs=1e-9)
-    assert np.allclose(pid["scores"]["rows"], 0.0) and np.allclose(ada["scores"]["rows"], 100.0)
+        assert pid["per_task"][task]["iqm"] == pytest.approx(0.0, abs=1e-9)
+        assert ada["per_task"][task]["iqm"] == pytest.approx(100.0, abs=1e-9)
+    assert np.allclose(pid["rows"], 0.0) and np.allclose(ada["rows"], 100.0)
+    pid, ada = by_name["PID-B"].entry, by_name["adaptive LuGre"].entry
     # the adaptive law's cost is far below the PID's on every cell (the score is well conditioned)
     j_pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in pid["results"]}
     for r in ada["results"]:
@@ -115,12 +128,12 @@ def test_corrupt_entries_are_reported_and_the_rest_renders(tmp_path):
     bad2 = json.loads(shipped("PID-B").read_text())
     bad2["kind"] = "magic"
     (tmp_path / "entries" / "bad-kind.json").write_text(json.dumps(bad2))
-    readme, errors = render(tmp_path, plots=False)
+    readme, errors = render(tmp_path, plots=False, references=shipped_references)
     fields = {Path(e.file).name: e.field for e in errors}
     assert fields == {"torn.json": "<file>", "bad-metric.json": "results[3].metrics.iae", "bad-kind.json": "kind"}
     text = readme.read_text()
     assert "| PID-B |" in text and "| adaptive LuGre |" in text
-    assert "bad-metric.json" in text and "results[3].metrics.iae" in text
+    assert "bad-metric.json" in text and md_escape("results[3].metrics.iae") in text
 
 
 def test_validation_names_the_field():
@@ -130,7 +143,8 @@ def test_validation_names_the_field():
         (lambda e: e.pop("provenance"), "provenance"),
         (lambda e: e["suite"].update(hash=5), "suite.hash"),
         (lambda e: e["results"][0].update(seed="zero"), "results[0].seed"),
-        (lambda e: e["scores"]["rows"].pop(), "scores.rows"),
+        (lambda e: e["results"][0].update(task="ramp"), "results[0].task"),
+        (lambda e: e["results"][0].update(terminated=True), "results[0].terminated"),
         (lambda e: e.update(kind="residual", base=None), "base"),
     ]:
         e = json.loads(json.dumps(entry))
@@ -153,7 +167,7 @@ def test_stale_suite_is_flagged_not_ranked(tmp_path):
     shutil.copy(shipped("PID-B"), tmp_path / "entries" / "pidb.json")
     entries, errors = load_entries(tmp_path)
     assert not errors and {x.path.name: x.stale for x in entries} == {"old.json": True, "pidb.json": False}
-    text = render(tmp_path, plots=False)[0].read_text()
+    text = render(tmp_path, plots=False, references=shipped_references)[0].read_text()
     assert "stale entries" in text and "old.json" in text and "| PID-A |" not in text
 
 

@@ -585,7 +585,13 @@ def render_html(
             f'<span class="muted">hash <code>{_h(shash)}</code></span></h2>'
             f"<p>{n_rank} ranked, {sum(s.status == 'provisional' for s in group)} provisional, "
             f"{sum(s.status == 'reference' for s in group)} reference rows. Click a column header to sort.</p>"
-            + _html_board(group, f"board-{k}")
+            + _html_board([s for s in group if s.status != "reference"], f"board-{k}")
+            + (
+                "<h3>Reference rows (not ranked)</h3>"
+                + _html_board([s for s in group if s.status == "reference"], f"refs-{k}")
+                if any(s.status == "reference" for s in group)
+                else ""
+            )
             + "<h3>Overall score (IQM, 95% bootstrap interval)</h3>"
             + score_chart_svg(group)
             + "<h3>Breakdowns</h3>"
@@ -618,7 +624,7 @@ def render_html(
             continue
         figs.append(f'<figure><img alt="{_h(Path(p).stem)}" src="data:image/png;base64,{data}"></figure>')
     if figs:
-        parts.append("<h2>Tracking error of the ranked entries (drift none, seed 0)</h2>" + "".join(figs))
+        parts.append("<h2>Tracking error of the entries' first agents (drift none, seed 0)</h2>" + "".join(figs))
     csp = "default-src 'none'; style-src 'unsafe-inline'; script-src 'unsafe-inline'; img-src data:"
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">

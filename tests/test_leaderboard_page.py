@@ -72,7 +72,7 @@ def test_clicking_headers_sorts_the_table(page, tmp_path):
     entries, _ = load_entries(page.parent)
     scored, errors = score_entries(entries, references)
     assert not errors
-    iqm = {s.entry["name"]: round(s.iqm, 1) for s in scored}
+    iqm = {s.entry["name"]: round(s.iqm, 1) for s in scored if s.status != "reference"}  # the main table
     got, bars = selftest(page, tmp_path, "score", 1)
     assert sorted(got) == sorted(iqm) and [iqm[n] for n in got] == sorted(iqm.values())
     got, _ = selftest(page, tmp_path, "score", 2)
@@ -80,13 +80,14 @@ def test_clicking_headers_sorts_the_table(page, tmp_path):
     got, _ = selftest(page, tmp_path, "name", 1)
     assert got == sorted(iqm, key=str.lower)
     # the chart: one bar per entry (ranked, provisional and reference rows)
-    assert bars == len(scored) == len(entries)
+    assert bars == len(scored) == len(entries) == len(iqm) + 1
 
 
 def test_page_renders_the_chart_and_a_screenshot(page, tmp_path):
     dom = chromium("--dump-dom", page.as_uri(), tmp=tmp_path)
     assert dom.count("<svg") == 1 and dom.count('<rect class="bar') == len(load_entries(page.parent)[0])
     assert "oracle &lt;b&gt;row&lt;/b&gt;" in dom and "<b>row</b>" not in dom
+    assert "Reference rows (not ranked)" in dom and 'id="refs-0"' in dom
     shot = tmp_path / "page.png"
     chromium(f"--screenshot={shot}", "--window-size=1300,1600", page.as_uri(), tmp=tmp_path)
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000

@@ -207,14 +207,17 @@ def _walk_problem(data: Any, max_depth: int) -> tuple[str, str] | None:
 _BRACKETS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
 
 
-def _max_nesting(text: str) -> int:
-    """Deepest nesting of ``[`` and ``{`` in JSON text (strings skipped), in one linear scan."""
+def _max_nesting(text: str, stop: int = MAX_DEPTH) -> int:
+    """Deepest nesting of ``[`` and ``{`` in JSON text (strings skipped), in one linear scan up to ``stop + 1``."""
     depth = deepest = 0
     for m in _BRACKETS.finditer(text):
         c = m.group()
         if c in "[{":
             depth += 1
-            deepest = max(deepest, depth)
+            if depth > deepest:
+                deepest = depth
+                if deepest > stop:
+                    return deepest
         elif c in "]}":
             depth -= 1
     return deepest
@@ -243,7 +246,7 @@ def parse_entry_text(text: str, file: str | Path | None = None) -> Any:
     """
     deepest = _max_nesting(text)
     if deepest > MAX_DEPTH:
-        raise EntryError("<file>", f"JSON nested {deepest} levels deep, more than the limit of {MAX_DEPTH}", file)
+        raise EntryError("<file>", f"JSON nested more than the limit of {MAX_DEPTH} levels", file)
     try:
         data = json.loads(text)
     except RecursionError:

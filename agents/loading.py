@@ -80,8 +80,6 @@ MAX_LINEAR_LAYERS: int = 8
 MAX_PARAMETERS: int = 1_000_000
 MAX_AGENT_JSON_BYTES: int = 1024 * 1024
 _MAX_AGENT_HEADER = 64 * 1024  # bytes, the safetensors header of an agent's weights (8 layers need ~1 kB)
-# The one read of an agent's weights data (tests/test_agent_folders.py replaces it to check it is never reached).
-_read_data = read_safetensors_data
 
 
 # ----- the actor network -------------------------------------------------------------------------
@@ -553,7 +551,7 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
                 f"agent.json: field 'architecture' does not match {fname}: weights {name} has shape "
                 f"{shapes[name]}, architecture.layer_sizes needs {shape}"
             )
-    tensors, digest = _read_data(wpath, header, n)
+    tensors, digest = read_safetensors_data(wpath, header, n)
     if digest != meta["weights"]["sha256"]:
         raise ValueError(f"agent.json: field 'weights.sha256' does not match the contents of {fname}")
     for name in expected:

@@ -13,6 +13,10 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# the leaderboard's trusted reference results are cached here, not in the user's home
+os.environ.setdefault(
+    "DHC_BENCH_CACHE", os.path.join(os.path.dirname(os.path.dirname(__file__)), ".pytest_cache", "dhc-bench")
+)
 
 import pytest
 

@@ -141,7 +141,7 @@ def test_huge_weights_file_is_refused_without_reading_it(folder: Path, monkeypat
     path = folder / "policy.safetensors"
     with open(path, "r+b") as f:
         f.truncate(5 * 1024**3)  # sparse: 5 GB on paper, nothing on disk
-    monkeypatch.setattr(loading, "_read_data", lambda *a: pytest.fail("the weights data was read"))
+    monkeypatch.setattr(loading, "read_safetensors_data", lambda *a: pytest.fail("the weights data was read"))
     read_bytes = Path.read_bytes
 
     def guarded(self: Path) -> bytes:
@@ -164,7 +164,7 @@ def test_header_shapes_are_checked_against_the_architecture_before_the_data(
     tensors["layers.1.weight"] = tensors["layers.1.weight"][:32]
     tensors["layers.1.bias"] = tensors["layers.1.bias"][:32]
     _write_agent(folder, [8, 64, 64, 1], tensors)
-    monkeypatch.setattr(loading, "_read_data", lambda *a: pytest.fail("the weights data was read"))
+    monkeypatch.setattr(loading, "read_safetensors_data", lambda *a: pytest.fail("the weights data was read"))
     with pytest.raises(
         ValueError, match=r"layers\.1\.weight has shape \(32, 64\), architecture\.layer_sizes needs \(64, 64\)"
     ):

@@ -13,7 +13,16 @@ import numpy as np
 import pytest
 import yaml
 
-from dhc_bench.train.run import ALGOS, BASES, add_train_arguments, build_config, config_sha256, load_hyperparams, train
+from dhc_bench.train.run import (
+    ALGOS,
+    BASES,
+    add_train_arguments,
+    build_config,
+    config_sha256,
+    load_hyperparams,
+    parse_overrides,
+    train,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 CMD = ["-m", "dhc_bench.train.run", "--algo", "ppo", "--base", "pid", "--task", "DHC-Tracking-v0", "--drift", "random"]
@@ -163,11 +172,9 @@ def test_bad_run_arguments():
     with pytest.raises(SystemExit):
         parser.parse_args(["--algo", "dqn"])
     args = parser.parse_args(["--set", "residual.decision_period=3", "--set", "model.learning_rate=1.0e-4"])
-    from dhc_bench.train.run import _parse_set
-
-    assert _parse_set(args.overrides) == {"residual": {"decision_period": 3}, "model": {"learning_rate": 1e-4}}
+    assert parse_overrides(args.overrides) == {"residual": {"decision_period": 3}, "model": {"learning_rate": 1e-4}}
     with pytest.raises(ValueError, match="KEY=VALUE"):
-        _parse_set(["residual.decision_period"])
+        parse_overrides(["residual.decision_period"])
 
 
 def test_existing_run_folder_is_not_overwritten(tmp_path):

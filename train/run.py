@@ -55,6 +55,7 @@ __all__ = [
     "config_sha256",
     "load_hyperparams",
     "main",
+    "parse_overrides",
     "run_dir_for",
     "run_train",
     "train",
@@ -118,7 +119,24 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     return _deep_merge(data["default"], block)
 
 
-def _parse_set(items: Sequence[str]) -> dict[str, Any]:
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """The ``--set KEY=VALUE`` overrides as a nested dict (dotted keys, YAML values).
+
+    Parameters
+    ----------
+    items : sequence of str
+        ``KEY=VALUE`` strings, e.g. ``"residual.decision_period=2"``.
+
+    Returns
+    -------
+    dict
+        The nested overrides, e.g. ``{"residual": {"decision_period": 2}}``.
+
+    Raises
+    ------
+    ValueError
+        For an item without ``=``, an empty key part, conflicting keys or a value that is not YAML.
+    """
     out: dict[str, Any] = {}
     for item in items:
         if "=" not in item:
@@ -577,7 +595,7 @@ def run_train(args: argparse.Namespace) -> Path:
         args.drift,
         args.seed,
         timesteps=args.timesteps,
-        overrides=_parse_set(getattr(args, "overrides", []) or []),
+        overrides=parse_overrides(getattr(args, "overrides", []) or []),
         hyperparams=getattr(args, "hyperparams", None),
     )
     run = train(cfg, args.out, overwrite=getattr(args, "overwrite", False))

@@ -21,6 +21,7 @@ import gymnasium as gym
 
 from .adaptive import AdaptiveController
 from .base import Agent
+from .feedforward import REFERENCE_AGENTS
 from .pid import PIDController
 
 __all__ = ["BUILTIN_AGENTS", "ZOO_DIR", "agent_card", "agent_folder", "files_hash", "make_agent"]
@@ -56,6 +57,7 @@ BUILTIN_AGENTS: dict[str, dict[str, Any]] = {
         "knows": "nominal hydraulic and LuGre parameters (estimates fixed at 0.5x)",
     },
 }
+BUILTIN_AGENTS.update({k: card for k, (card, _) in REFERENCE_AGENTS.items()})  # scale v1: the 0 and the oracle
 _ALIASES = {"pid": "pid:B", "PID-B": "pid:B", "PID-A": "pid:A"}
 #: The built-in spec of each residual base name (``agent.json``'s ``residual.base``).
 _BASE_SPECS = {"pid": "pid:B", "adaptive": "adaptive"}
@@ -132,6 +134,8 @@ def make_agent(spec: str, env: gym.Env) -> Agent:
         return AdaptiveController(env)
     if spec == "adaptive:fixed":
         return AdaptiveController(env, adapt=False)
+    if spec in REFERENCE_AGENTS:
+        return REFERENCE_AGENTS[spec][1](env)
     from .loading import load_agent
 
     return load_agent(agent_folder(spec), env)

@@ -52,6 +52,7 @@ __all__ = [
     "PRIMARY_METRICS",
     "REVERSAL_WINDOW",
     "SETTLE_TIME",
+    "STEP_LOAD_RECOVERY_WINDOW",
     "STEP_POST_LOAD_WINDOW",
     "STEP_PRE_LOAD_WINDOW",
     "STUCK_THRESHOLD",
@@ -71,6 +72,7 @@ __all__ = [
     "reversal_peak_error",
     "reversal_rms_error",
     "rms_error",
+    "settled_abs_mean_error",
     "step_mean_error",
     "stepper_pulses",
     "stuck_fraction",
@@ -83,6 +85,8 @@ SETTLE_TIME: float = 0.2
 STEP_PRE_LOAD_WINDOW: tuple[float, float] = (0.3, 0.5)
 #: Step task: window after the load step, at the end of the 2-s episode [s].
 STEP_POST_LOAD_WINDOW: tuple[float, float] = (1.5, 2.0)
+#: Step task: the recovery from the 100 N load step at 0.5 s [s].
+STEP_LOAD_RECOVERY_WINDOW: tuple[float, float] = (0.5, 0.7)
 #: Length of the window after each reference velocity reversal [s].
 REVERSAL_WINDOW: float = 0.2
 #: The piston counts as stuck when ``|v| < STUCK_THRESHOLD * |v_ref|`` [-] (10 % of the reference speed).
@@ -118,10 +122,10 @@ def rms_error(traj: Trajectory, t_from: float = SETTLE_TIME) -> float:
     return float(np.sqrt(np.mean(traj.error[m] ** 2)))
 
 
-def iae(traj: Trajectory, t_from: float = 0.0) -> float:
-    r"""Integral of the absolute tracking error after ``t_from``.
+def iae(traj: Trajectory, t_from: float = 0.0, t_to: float | None = None) -> float:
+    r"""Integral of the absolute tracking error over ``[t_from, t_to]``.
 
-    .. math:: IAE = \int_{t_{from}}^{T} |x_{ref} - x| \, dt
+    .. math:: IAE = \int_{t_{from}}^{t_{to}} |x_{ref} - x| \, dt
               \approx \sum_{k} \frac{t_{k+1} - t_k}{2} (|e_k| + |e_{k+1}|) \quad [m \cdot s]
 
     (trapezoid rule over the samples with :math:`t_k \ge t_{from}`; a single sample gives 0). On
@@ -133,35 +137,39 @@ def iae(traj: Trajectory, t_from: float = 0.0) -> float:
     traj : Trajectory
     t_from : float
         Start of the window [s]; default 0.
+    t_to : float or None
+        End of the window [s]; default the last sample.
 
     Returns
     -------
     float
         IAE [m·s].
     """
-    m = traj.window(t_from, what="iae")
+    m = traj.window(t_from, what="iae") if t_to is None else traj.window(t_from, float(t_to), what="iae")
     ae = np.abs(traj.error[m])
     tt = traj.t[m]
     return float(np.sum(0.5 * np.diff(tt) * (ae[1:] + ae[:-1])))
 
 
-def max_error(traj: Trajectory, t_from: float = SETTLE_TIME) -> float:
-    r"""Largest absolute tracking error after ``t_from``.
+def max_error(traj: Trajectory, t_from: float = SETTLE_TIME, t_to: float | None = None) -> float:
+    r"""Largest absolute tracking error over ``[t_from, t_to]``.
 
-    .. math:: e_{max} = \max_{t_k \ge t_{from}} |x_{ref,k} - x_k| \quad [m]
+    .. math:: e_{max} = \max_{t_{from} \le t_k \le t_{to}} |x_{ref,k} - x_k| \quad [m]
 
     Parameters
     ----------
     traj : Trajectory
     t_from : float
         Start of the window [s]; default 0.2.
+    t_to : float or None
+        End of the window [s]; default the last sample.
 
     Returns
     -------
     float
         Max error [m].
     """
-    m = traj.window(t_from, what="max_error")
+    m = traj.window(t_from, what="max_error") if t_to is None else traj.window(t_from, float(t_to), what="max_error")
     return float(np.max(np.abs(traj.error[m])))
 
 
@@ -214,6 +222,31 @@ def limit_cycle_p2p(traj: Trajectory, window: tuple[float, float] = STEP_POST_LO
     m = traj.window(a, b, what="limit_cycle_p2p")
     xs = traj.x[m]
     return float(np.max(xs) - np.min(xs))
+
+
+def settled_abs_mean_error(
+    traj: Trajectory, windows: tuple[tuple[float, float], ...] = (STEP_PRE_LOAD_WINDOW, STEP_POST_LOAD_WINDOW)
+) -> float:
+    r"""Largest static offset once settled: the largest :math:`|\bar e|` over the windows.
+
+    .. math:: |\bar e|_{max} = \max_w \left| \frac{1}{N_w} \sum_{t_k \in w} (x_{ref,k} - x_k) \right| \quad [m]
+
+    with :func:`step_mean_error` on each window (default the step task's (0.3, 0.5) and (1.5, 2.0) s).
+
+    Parameters
+    ----------
+    traj : Trajectory
+    windows : tuple of (float, float)
+        The windows [s].
+
+    Returns
+    -------
+    float
+        Largest absolute mean error [m].
+    """
+    if not windows:
+        raise ValueError("settled_abs_mean_error needs at least one window")
+    return float(max(abs(step_mean_error(traj, w)) for w in windows))
 
 
 # ----- ramp task -------------------------------------------------------------------------------
@@ -505,6 +538,7 @@ def _span(w: tuple[float, float]) -> str:
 
 
 _PRE, _POST, _SETTLE = _span(STEP_PRE_LOAD_WINDOW), _span(STEP_POST_LOAD_WINDOW), f"t >= {SETTLE_TIME:g} s"
+_LOAD = _span(STEP_LOAD_RECOVERY_WINDOW)
 _REV = f"within {REVERSAL_WINDOW:g} s after"
 
 #: Every metric of :func:`task_metrics`, by key, in the order a task reports them.
@@ -517,6 +551,12 @@ METRICS: dict[str, Metric] = {
             "integral of |x_ref - x| dt over the whole episode",
             lambda tr: iae(tr, 0.0),
             primary_for=("tracking",),
+        ),
+        Metric(
+            "iae_settled",
+            "m*s",
+            f"integral of |x_ref - x| dt for {_SETTLE} (after the start transient)",
+            lambda tr: iae(tr, SETTLE_TIME),
         ),
         Metric("rms_error", "m", f"RMS of x_ref - x for {_SETTLE}", lambda tr: rms_error(tr, SETTLE_TIME)),
         Metric(
@@ -559,6 +599,27 @@ METRICS: dict[str, Metric] = {
             f"peak-to-peak of x over {_POST} (limit cycle after the load step)",
             lambda tr: limit_cycle_p2p(tr, STEP_POST_LOAD_WINDOW),
             ("step",),
+            ("step",),
+        ),
+        Metric(
+            "abs_mean_error_settled",
+            "m",
+            f"largest |signed mean of x_ref - x| over {_PRE} and {_POST} (static offset once settled)",
+            settled_abs_mean_error,
+            ("step",),
+        ),
+        Metric(
+            "load_recovery_iae",
+            "m*s",
+            f"integral of |x_ref - x| dt over {_LOAD} (recovery from the 100 N load step at 0.5 s)",
+            lambda tr: iae(tr, *STEP_LOAD_RECOVERY_WINDOW),
+            ("step",),
+        ),
+        Metric(
+            "load_recovery_max_error",
+            "m",
+            f"max |x_ref - x| over {_LOAD} (after the 100 N load step at 0.5 s)",
+            lambda tr: max_error(tr, *STEP_LOAD_RECOVERY_WINDOW),
             ("step",),
         ),
         Metric(

@@ -1,30 +1,84 @@
-"""Normalized scores and their aggregates: IQM with 95 % bootstrap intervals.
+"""Scores of dhc-bench: the v1 friction scale (log-ratio between a shipped baseline and a stated floor).
 
-Normalized score of a cost J (D4RL's convention, with PID-B and the adaptive law as references)::
+Scale v1 (the leaderboard's; reasons in ``docs/scoring.md``)
+-------------------------------------------------------------
+Every cell ``(task, scenario, seed)`` is scored on the friction costs of its task,
+:data:`COST_COMPONENTS` (keys of :data:`dhc_bench.eval.metrics.METRICS`, all measured after the
+start transient), each against the **base** (:data:`BASE_SPEC`, ``"pid:B+ff"``: PID-B plus
+reference, static Stribeck-friction and load feed-forward on the nominal model) on the *same* cell
+and a stated **floor** ``J_floor`` (half an encoder count of the v1 encoder, 0.05 um, over the
+metric's window)::
 
-    score = 100 (J_PID - J) / (J_PID - J_adaptive)          PID-B: 0, adaptive: 100
+    s_i = 100 * log(J0_i / max(J_i, F_i)) / log(J0_i / F_i),   clipped to [-100, 100]
+    cell score = mean_i s_i
 
-computed per (task, scenario, seed) cell on the IAE, against the references' IAE on the same
-cell of the same suite. Aggregates are the interquartile mean (IQM: the mean of the middle 50 %,
-``scipy.stats.trim_mean(x, 0.25)``), with a 95 % percentile bootstrap interval over the cells
-(rliable's recommendation for few runs).
+so the base scores 0, a tracker at or below the floor on every cost (a perfect one) scores exactly
+:data:`PERFECT_SCORE` = 100, each halving of a cost moves the score by the same amount, and an agent
+``J0/F`` times worse than the base on a cost bottoms out at -100. A terminated episode scores -100
+(:data:`WORST_SCORE`). A cost on which the base is already within :data:`MIN_HEADROOM` x its floor
+cannot rank and is left out of that cell (:func:`score_cell` says which). The **oracle**
+(:data:`ORACLE_SPEC`, privileged: it reads the true friction) is scored on the same scale and shown
+on every suite, never ranked (:func:`is_ranked`).
+
+Aggregation (:func:`aggregate_entry`, statistics in :mod:`dhc_bench.eval.stats`): IQM over
+training seeds x (task, scenario) columns, with a stratified bootstrap interval over training seeds
+(and, nested, over evaluation seeds), per-task IQMs, per-seed scores, the worst seed, the
+optimality gap to 100 and the probability of improvement over the base.
+
+Public API (what the leaderboard calls)
+---------------------------------------
+* :func:`score_cells` ``(rows, base_rows) -> [cell score]``: one score per result row.
+* :func:`aggregate_entry` ``(rows, base_rows, kind=...) -> {"scale", "score", "ci", "per_task",
+  "per_seed", "worst_seed", "optimality_gap", "prob_improvement", "n_seeds", "provisional",
+  "ranked", "rows"}``.
+* :func:`score_cell` for one cell with its components; :func:`component_score`.
+* References: :data:`BASE_SPEC` (0), :data:`COST_COMPONENTS` (costs and floors), :data:`ORACLE_SPEC`
+  (shown, not ranked), :data:`REFERENCE_ROWS` (the rows every suite shows), :data:`SCALE_VERSION`.
+
+Scale v0 (kept for the entries scored with it): ``normalized_score``, ``iqm``, ``bootstrap_ci``,
+``aggregate`` below - the IAE normalized between PID-B (0) and the adaptive law (100), IQM over
+cells with a percentile bootstrap over cells.
 
 References
 ----------
 .. [1] R. Agarwal et al., "Deep Reinforcement Learning at the Edge of the Statistical Precipice",
-   NeurIPS 2021 (IQM, bootstrap intervals).
+   NeurIPS 2021 (IQM, stratified bootstrap, optimality gap, probability of improvement).
 .. [2] J. Fu et al., "D4RL: Datasets for Deep Data-Driven Reinforcement Learning", 2020 (normalized scores).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import stats
 
-__all__ = ["Aggregate", "aggregate", "bootstrap_ci", "iqm", "normalized_score"]
+__all__ = [
+    "BASE_SPEC",
+    "COST_COMPONENTS",
+    "ENCODER_HALF_COUNT",
+    "MIN_HEADROOM",
+    "ORACLE_SPEC",
+    "PERFECT_SCORE",
+    "REFERENCE_ROWS",
+    "SCALE_VERSION",
+    "WORST_SCORE",
+    "Aggregate",
+    "CellScore",
+    "Cost",
+    "aggregate",
+    "aggregate_entry",
+    "bootstrap_ci",
+    "component_score",
+    "iqm",
+    "is_ranked",
+    "normalized_score",
+    "score_cell",
+    "score_cells",
+]
 
 
 def normalized_score(j: float, j_pid: float, j_adaptive: float) -> float:
@@ -85,3 +139,247 @@ def aggregate(values: Sequence[float] | np.ndarray, seed: int = 0) -> Aggregate:
     """IQM and bootstrap interval of ``values``."""
     x = np.asarray(values, dtype=float)
     return Aggregate(iqm(x), bootstrap_ci(x, seed=seed), int(x.size))
+
+
+# ==============================================================================================
+# scale v1
+# ==============================================================================================
+#: Version of the scale below (stored in entries as ``scores.scale``).
+SCALE_VERSION: str = "v1-logratio"
+#: The 0 of the scale: PID-B plus static feed-forward on the nominal model (:mod:`dhc_bench.agents.feedforward`).
+BASE_SPEC: str = "pid:B+ff"
+#: The privileged oracle (:mod:`dhc_bench.agents.oracle`): scored and shown on every suite, never ranked.
+ORACLE_SPEC: str = "oracle"
+#: The reference rows every suite shows: the base (0), the two classic controllers, the oracle (not ranked).
+REFERENCE_ROWS: tuple[str, ...] = (BASE_SPEC, "pid:B", "adaptive", ORACLE_SPEC)
+#: Specs that are never ranked (privileged knowledge).
+UNRANKED_SPECS: frozenset[str] = frozenset({ORACLE_SPEC})
+#: Half a count of the v1 linear encoder (0.1 um resolution) [m]: the floor of every error cost.
+ENCODER_HALF_COUNT: float = 0.05e-6
+#: Score of a tracker at or below the floor on every cost (a perfect tracker) [-].
+PERFECT_SCORE: float = 100.0
+#: Lowest score of a cost, and the score of a terminated episode [-].
+WORST_SCORE: float = -100.0
+#: A cost is scored on a cell only if the base's cost is at least this multiple of its floor [-].
+MIN_HEADROOM: float = 4.0
+#: Length of the window after the start transient, ``t >= 0.2 s`` of the 2-s episode [s].
+_SETTLED_SPAN = 1.8
+
+
+@dataclass(frozen=True)
+class Cost:
+    """One cost component of a task's score.
+
+    Attributes
+    ----------
+    key : str
+        A key of :data:`dhc_bench.eval.metrics.METRICS` (lower is better, >= 0).
+    floor : float
+        ``J_floor`` [the metric's unit]: the cost below which the scale does not distinguish.
+    why : str
+        What the floor is.
+    """
+
+    key: str
+    floor: float
+    why: str
+
+
+_E = ENCODER_HALF_COUNT
+_HALF = "half an encoder count (0.05 um)"
+#: The costs of each task and their floors (all after the start transient; reasons in docs/scoring.md).
+COST_COMPONENTS: dict[str, tuple[Cost, ...]] = {
+    "step": (
+        Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),
+        Cost("p2p_pre_load", 2 * _E, "one encoder count (0.1 um) of limit cycle"),
+        Cost("p2p_post_load", 2 * _E, "one encoder count (0.1 um) of limit cycle"),
+        Cost("abs_mean_error_settled", _E, _HALF),
+        Cost("load_recovery_iae", _E * 0.2, f"{_HALF} over [0.5, 0.7] s"),
+    ),
+    "ramp": (
+        Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),
+        Cost("max_error", _E, _HALF),
+        Cost("v_ripple", 0.5e-6, "1 % of the 5e-5 m/s ramp speed (0.5 um/s)"),
+    ),
+    "triangle": (
+        Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),
+        Cost("reversal_peak_error", _E, _HALF),
+    ),
+    "tracking": (Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),),
+}
+
+
+def component_score(j: float | None, j0: float, floor: float) -> float:
+    """Log-ratio score of one cost: ``100 log(J0 / max(J, F)) / log(J0 / F)``, clipped to [-100, 100].
+
+    Parameters
+    ----------
+    j : float or None
+        The agent's cost (``None``, NaN or inf: the worst score).
+    j0 : float
+        The base's cost on the same cell; must exceed ``floor``.
+    floor : float
+        ``J_floor`` > 0.
+
+    Returns
+    -------
+    float
+        Score in [-100, 100] [-]: 0 at ``J = J0``, 100 at ``J <= F``.
+    """
+    if not (floor > 0 and math.isfinite(floor)):
+        raise ValueError(f"floor must be finite and > 0, got {floor!r}")
+    if not (math.isfinite(j0) and j0 > floor):
+        raise ValueError(f"the base cost must exceed the floor: J0 = {j0!r}, floor = {floor!r}")
+    if j is None or not math.isfinite(j):
+        return WORST_SCORE
+    if j < 0:
+        raise ValueError(f"costs are >= 0, got {j!r}")
+    s = PERFECT_SCORE * math.log(j0 / max(j, floor)) / math.log(j0 / floor)
+    return float(min(PERFECT_SCORE, max(WORST_SCORE, s)))
+
+
+@dataclass(frozen=True)
+class CellScore:
+    """Score of one cell: the mean of its components' scores.
+
+    Attributes
+    ----------
+    score : float
+        Cell score [-] (NaN if no component could be scored).
+    components : dict of str to float
+        Score of each cost that was scored.
+    skipped : tuple of str
+        Costs left out because the base is within :data:`MIN_HEADROOM` x the floor.
+    """
+
+    score: float
+    components: dict[str, float]
+    skipped: tuple[str, ...] = ()
+
+
+def _num(v: Any) -> float | None:
+    return None if v is None else float(v)
+
+
+def score_cell(
+    task: str, metrics: Mapping[str, float | None], base_metrics: Mapping[str, float | None], terminated: bool = False
+) -> CellScore:
+    """Score one cell against the base's metrics on the same cell.
+
+    Parameters
+    ----------
+    task : str
+        The task (a key of :data:`COST_COMPONENTS`).
+    metrics : mapping
+        The agent's metrics [SI] (``None``/NaN: not computed).
+    base_metrics : mapping
+        The base's metrics on the same cell [SI].
+    terminated : bool
+        The agent's episode terminated (every component scores :data:`WORST_SCORE`).
+
+    Returns
+    -------
+    CellScore
+        The cell's score and components.
+    """
+    if task not in COST_COMPONENTS:
+        raise ValueError(f"unknown task {task!r}; allowed: {sorted(COST_COMPONENTS)}")
+    comps: dict[str, float] = {}
+    skipped: list[str] = []
+    for c in COST_COMPONENTS[task]:
+        j0 = _num(base_metrics.get(c.key))
+        if j0 is None or not math.isfinite(j0):
+            raise ValueError(f"the base has no finite {c.key!r} on this cell")
+        if j0 < MIN_HEADROOM * c.floor:
+            skipped.append(c.key)
+            continue
+        comps[c.key] = WORST_SCORE if terminated else component_score(_num(metrics.get(c.key)), j0, c.floor)
+    score = float(np.mean(list(comps.values()))) if comps else math.nan
+    return CellScore(score, comps, tuple(skipped))
+
+
+def _key(row: Mapping[str, Any]) -> tuple[str, str, int]:
+    return (row["env_id"], row["scenario"], int(row["seed"]))
+
+
+def score_cells(rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[str, Any]]) -> list[float]:
+    """The v1 score of every result row, against the base's row of the same cell.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        Result rows (``env_id, task, scenario, seed, metrics, terminated``, as
+        :meth:`dhc_bench.eval.suite.CellResult.to_dict` gives them).
+    base_rows : sequence of mapping
+        The base's (:data:`BASE_SPEC`) rows on the same suite.
+
+    Returns
+    -------
+    list of float
+        One score per row, in order [-].
+
+    Raises
+    ------
+    ValueError
+        When a row's cell has no base row.
+    """
+    base = {_key(r): r for r in base_rows}
+    out = []
+    for r in rows:
+        b = base.get(_key(r))
+        if b is None:
+            raise ValueError(f"cell {_key(r)} has no base result")
+        out.append(score_cell(r["task"], r["metrics"], b["metrics"], bool(r.get("terminated"))).score)
+    return out
+
+
+def is_ranked(spec_or_entry: str | Mapping[str, Any]) -> bool:
+    """Whether an agent (a spec, or an entry with ``agents``) may be ranked: privileged ones never are."""
+    if isinstance(spec_or_entry, str):
+        return spec_or_entry not in UNRANKED_SPECS
+    agents = spec_or_entry.get("agents") or []
+    return not spec_or_entry.get("privileged", False) and not any(a in UNRANKED_SPECS for a in agents)
+
+
+def aggregate_entry(
+    rows: Sequence[Mapping[str, Any]],
+    base_rows: Sequence[Mapping[str, Any]],
+    kind: str = "fixed",
+    agents: Sequence[str] = (),
+    n_resamples: int = 2000,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Scores of an entry on scale v1: the leaderboard's one call.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The entry's result rows; ``agent_index`` (default 0) names the training seed (run) of a row.
+    base_rows : sequence of mapping
+        The base's rows on the same suite (:data:`BASE_SPEC`).
+    kind : str
+        The entry's kind (``"fixed"``, ``"rl"``, ``"residual"``): learned kinds need
+        :data:`dhc_bench.eval.stats.MIN_RANKED_SEEDS` seeds to be ranked.
+    agents : sequence of str
+        The entry's agent specs (a privileged one, the oracle, is never ranked).
+    n_resamples : int
+        Bootstrap resamples.
+    seed : int
+        Bootstrap generator seed (deterministic).
+
+    Returns
+    -------
+    dict
+        ``scale`` (:data:`SCALE_VERSION`), ``score`` (IQM [-]), ``ci`` ([lo, hi], 95 %),
+        ``per_task`` ({task: {"iqm", "ci"}}), ``per_seed`` ([score of each run]), ``worst_seed``
+        ({"index", "score"}), ``optimality_gap`` (to 100), ``prob_improvement`` (over the base),
+        ``n_seeds``, ``provisional``, ``ranked``, ``rows`` (the cell scores, in order).
+    """
+    from dhc_bench.eval import stats
+
+    cell = score_cells(rows, base_rows)
+    table = stats.ScoreTable.from_rows(rows, cell)
+    summary = stats.summarize(table, n_resamples=n_resamples, seed=seed)
+    provisional = stats.is_provisional({"kind": kind, "n_seeds": table.n_runs})
+    ranked = is_ranked({"agents": list(agents)}) and not provisional
+    return {"scale": SCALE_VERSION, **summary, "provisional": provisional, "ranked": ranked, "rows": cell}

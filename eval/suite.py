@@ -1,4 +1,4 @@
-"""The versioned evaluation suite: paper tasks x drift scenarios x evaluation seeds, in one place.
+"""The versioned evaluation suites: tasks x conditions (drift scenarios, plant mismatch) x evaluation seeds.
 
 A :class:`Suite` lists its cells ``(env ID, scenario, seed)`` and the env kwargs of each, and has a
 hash of its whole definition (IDs, env kwargs, the full drift specs behind the scenario names,
@@ -8,7 +8,22 @@ progress bar; the result does not depend on the number of workers.
 
 Deterministic scenarios (``none``, ``warmup``, ``wear``) on the deterministic paper tasks give the
 same episode for every seed, so the suite runs them once (seed 0); the seeded ``random`` draws
-(friction scales and drifts drawn from the seed) run on :attr:`Suite.random_seeds`.
+(friction scales and drifts drawn from the seed) run on :attr:`Suite.random_seeds`. On v1 the
+deterministic scenarios still carry one draw of sensor noise (that of seed 0).
+
+The suites (:data:`SUITES`):
+
+* ``paper`` - v0 (the paper's ideal plant), the friction scenarios, seeds 0-9: the cells of the
+  former ``standard`` suite; it hashes under that name (:attr:`Suite.hash_name`), so the
+  reproduction and the entries scored on it keep their meaning.
+* ``standard`` - the headline: v1 (realistic sensing, one period of delay), the friction drift
+  scenarios ``none``, ``warmup``, ``wear``, ``random``, seeds 0-9.
+* ``heldout`` - v1 under plant mismatch, alone and combined (:data:`HELDOUT_CONDITIONS`); the
+  controllers are told only the nominal model; never used for training.
+* ``quick`` - smoke tests (v0).
+
+A *condition* (:attr:`Suite.conditions`) names a plant mismatch: env kwargs (``cylinder=``,
+``delay=``, ``drift=``) given to the cells whose scenario is its name.
 """
 
 from __future__ import annotations
@@ -28,7 +43,7 @@ import numpy as np
 import dhc_env
 from dhc_env.drift import make_drift
 
-__all__ = ["SUITES", "Cell", "CellResult", "Suite", "get_suite", "run_cell", "run_suite"]
+__all__ = ["HELDOUT_CONDITIONS", "SUITES", "Cell", "CellResult", "Suite", "get_suite", "run_cell", "run_suite"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +78,13 @@ class Suite:
         Reset seeds of the randomized scenarios (``random``).
     env_kwargs : mapping
         Extra kwargs given to every env (noise, quantization, ...).
+    conditions : mapping
+        Named plant conditions: ``{name: env kwargs}`` (``cylinder``, ``delay``, ``drift``, ...); a
+        scenario with such a name runs with those kwargs (drift ``"none"`` unless they set one).
+        Empty by default (every scenario is a drift scenario name).
+    hash_name : str or None
+        The name under which the suite is hashed (default its name): lets a renamed suite keep its
+        hash, and the entries scored on it their meaning.
     """
 
     name: str
@@ -71,10 +93,18 @@ class Suite:
     scenarios: tuple[str, ...] = ("none", "warmup", "wear", "random")
     random_seeds: tuple[int, ...] = tuple(range(10))
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    conditions: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    hash_name: str | None = None
+
+    def drift_of(self, scenario: str) -> Any:
+        """The drift of a scenario: its condition's ``drift`` (default ``"none"``), or the scenario name."""
+        if scenario in self.conditions:
+            return self.conditions[scenario].get("drift", "none")
+        return scenario
 
     def seeds_for(self, scenario: str) -> tuple[int, ...]:
         """Seeds run for ``scenario``: all random seeds if it draws anything, else ``(0,)``."""
-        spec = make_drift(scenario)
+        spec = make_drift(self.drift_of(scenario))
         randomized = any(
             isinstance(getattr(p, f), tuple) or p.kind == "random_walk"
             for p in spec.profiles.values()
@@ -88,20 +118,25 @@ class Suite:
 
     def env_kwargs_for(self, cell: Cell) -> dict[str, Any]:
         """The kwargs of ``gym.make`` for a cell."""
+        if cell.scenario in self.conditions:
+            return {**dict(self.env_kwargs), "drift": "none", **dict(self.conditions[cell.scenario])}
         return {**dict(self.env_kwargs), "drift": cell.scenario}
 
     def definition(self) -> dict[str, Any]:
         """Everything that determines the results, as plain JSON data."""
-        return {
-            "name": self.name,
+        out = {
+            "name": self.hash_name or self.name,
             "version": self.version,
             "package_version": dhc_env.__version__,
             "env_ids": list(self.env_ids),
-            "scenarios": {s: make_drift(s).to_dict() for s in self.scenarios},
+            "scenarios": {s: make_drift(self.drift_of(s)).to_dict() for s in self.scenarios},
             "random_seeds": list(self.random_seeds),
             "env_kwargs": dict(self.env_kwargs),
             "cells": [[c.env_id, c.scenario, c.seed] for c in self.cells()],
         }
+        if self.conditions:  # only when set, so that the suites without conditions keep their hashes
+            out["conditions"] = {k: dict(v) for k, v in self.conditions.items()}
+        return out
 
     @property
     def hash(self) -> str:
@@ -110,10 +145,35 @@ class Suite:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-#: The suites by name. ``standard`` is the leaderboard's; ``quick`` is for smoke tests.
+_BETA_LOW = {"beta": 4.9e8}  # bulk modulus -30 % (7e8 nominal)
+_LEAK_X3 = {"ctp": 1.5e-11}  # cross-port leakage x3 (5e-12 nominal)
+_MASS_UP = {"m": 750.0}  # moving mass +50 % (500 kg nominal)
+_PS_LOW = {"ps": 5.6e6}  # supply pressure -20 % (7 MPa nominal)
+
+#: The plant conditions of ``heldout`` (v1): each mismatch alone, then combined.
+HELDOUT_CONDITIONS: dict[str, dict[str, Any]] = {
+    "beta_-30%": {"cylinder": _BETA_LOW},
+    "leakage_x3": {"cylinder": _LEAK_X3},
+    "mass_+50%": {"cylinder": _MASS_UP},
+    "ps_-20%": {"cylinder": _PS_LOW},
+    "delay_2": {"delay": 2},
+    "oil_warmup": {"drift": "oil_warmup"},
+    "combined": {"cylinder": {**_BETA_LOW, **_LEAK_X3, **_MASS_UP, **_PS_LOW}, "delay": 2, "drift": "random"},
+}
+
+#: The suites by name. ``standard`` is the leaderboard's headline (v1); ``paper`` the v0 reproduction
+#: (the former ``standard``, same hash); ``heldout`` plant mismatch on v1; ``quick`` smoke tests.
 SUITES: dict[str, Suite] = {
-    "standard": Suite("standard", 1),
-    "heldout": Suite("heldout", 1, scenarios=("warmup", "wear", "random")),
+    "paper": Suite("paper", 1, hash_name="standard"),
+    "standard": Suite("standard", 2, env_ids=dhc_env.V1_IDS),
+    "heldout": Suite(
+        "heldout",
+        2,
+        env_ids=dhc_env.V1_IDS,
+        scenarios=tuple(HELDOUT_CONDITIONS),
+        random_seeds=tuple(range(5)),
+        conditions=HELDOUT_CONDITIONS,
+    ),
     "quick": Suite("quick", 1, scenarios=("none", "warmup", "random"), random_seeds=(0, 1)),
 }
 

@@ -9,14 +9,16 @@ reference, static Stribeck-friction and load feed-forward on the nominal model) 
 and a stated **floor** ``J_floor`` (half an encoder count of the v1 encoder, 0.05 um, over the
 metric's window)::
 
-    s_i = 100 * log(J0_i / max(J_i, F_i)) / log(J0_i / F_i),   clipped to [-100, 100]
+    s_i = 100 * log(max(J0_i, F_i) / max(J_i, F_i)) / log(max(J0_i, 4 F_i) / F_i)   if J_i <= J0_i
+    s_i = -100 * log(J_i / max(J0_i, F_i)) / log(100)                               if J_i >  J0_i
     cell score = mean_i s_i
 
 so the base scores 0, a tracker at or below the floor on every cost (a perfect one) scores exactly
 :data:`PERFECT_SCORE` = 100, each halving of a cost moves the score by the same amount, and an agent
-``J0/F`` times worse than the base on a cost bottoms out at -100. A terminated episode scores -100
-(:data:`WORST_SCORE`). A cost on which the base is already within :data:`MIN_HEADROOM` x its floor
-cannot rank and is left out of that cell (:func:`score_cell` says which). The **oracle**
+100 times (:data:`WORSE_RANGE`) worse than the base on a cost bottoms out at -100. A terminated episode scores -100
+(:data:`WORST_SCORE`). Where the base is already within :data:`MIN_HEADROOM` (4) x the floor, the
+denominator is held at ``log 4`` (:func:`component_score`): the cost still penalizes doing worse
+than the base, and its best score is below 100 (:func:`score_cell` lists those costs as ``capped``). The **oracle**
 (:data:`ORACLE_SPEC`, privileged: it reads the true friction) is scored on the same scale and shown
 on every suite, never ranked (:func:`is_ranked`).
 
@@ -65,6 +67,7 @@ __all__ = [
     "PERFECT_SCORE",
     "REFERENCE_ROWS",
     "SCALE_VERSION",
+    "WORSE_RANGE",
     "WORST_SCORE",
     "Aggregate",
     "CellScore",
@@ -160,7 +163,9 @@ ENCODER_HALF_COUNT: float = 0.05e-6
 PERFECT_SCORE: float = 100.0
 #: Lowest score of a cost, and the score of a terminated episode [-].
 WORST_SCORE: float = -100.0
-#: A cost is scored on a cell only if the base's cost is at least this multiple of its floor [-].
+#: Worse than the base, a cost ``WORSE_RANGE`` times the base's scores -100 (a fixed, per-decade penalty) [-].
+WORSE_RANGE: float = 100.0
+#: Headroom H: where the base is within H x the floor, the improving side of a cost is scaled by log H [-].
 MIN_HEADROOM: float = 4.0
 #: Length of the window after the start transient, ``t >= 0.2 s`` of the 2-s episode [s].
 _SETTLED_SPAN = 1.8
@@ -209,32 +214,48 @@ COST_COMPONENTS: dict[str, tuple[Cost, ...]] = {
 }
 
 
-def component_score(j: float | None, j0: float, floor: float) -> float:
-    """Log-ratio score of one cost: ``100 log(J0 / max(J, F)) / log(J0 / F)``, clipped to [-100, 100].
+def component_score(j: float | None, j0: float, floor: float, headroom: float = MIN_HEADROOM) -> float:
+    r"""Log-ratio score of one cost, clipped to [-100, 100].
+
+    .. math:: s = 100 \frac{\log(\max(J_0, F) / \max(J, F))}{\log(\max(J_0, H F) / F)}
+
+    for :math:`J \le J_0`, and :math:`s = -100 \log(J / \max(J_0, F)) / \log R` above (:math:`R` =
+    :data:`WORSE_RANGE`, 100: two decades worse than the base is -100), with :math:`F` the floor and
+    :math:`H` the headroom: 0 at ``J = J0``, 100 at ``J <= F`` when the base leaves at least ``H``
+    times the floor (``J0 >= H F``); where it does not, the denominator is held at ``log H`` and the
+    best score of the cost is ``100 log(max(J0, F)/F) / log H`` < 100.
 
     Parameters
     ----------
     j : float or None
         The agent's cost (``None``, NaN or inf: the worst score).
     j0 : float
-        The base's cost on the same cell; must exceed ``floor``.
+        The base's cost on the same cell (finite, >= 0).
     floor : float
         ``J_floor`` > 0.
+    headroom : float
+        ``H`` > 1; default :data:`MIN_HEADROOM`.
 
     Returns
     -------
     float
-        Score in [-100, 100] [-]: 0 at ``J = J0``, 100 at ``J <= F``.
+        Score in [-100, 100] [-].
     """
     if not (floor > 0 and math.isfinite(floor)):
         raise ValueError(f"floor must be finite and > 0, got {floor!r}")
-    if not (math.isfinite(j0) and j0 > floor):
-        raise ValueError(f"the base cost must exceed the floor: J0 = {j0!r}, floor = {floor!r}")
+    if not (math.isfinite(j0) and j0 >= 0):
+        raise ValueError(f"the base cost must be finite and >= 0, got {j0!r}")
+    if not headroom > 1:
+        raise ValueError(f"headroom must be > 1, got {headroom!r}")
     if j is None or not math.isfinite(j):
         return WORST_SCORE
     if j < 0:
         raise ValueError(f"costs are >= 0, got {j!r}")
-    s = PERFECT_SCORE * math.log(j0 / max(j, floor)) / math.log(j0 / floor)
+    b = max(j0, floor)
+    if j <= b:
+        s = PERFECT_SCORE * math.log(b / max(j, floor)) / math.log(max(j0, headroom * floor) / floor)
+    else:  # worse than the base: a fixed range, WORSE_RANGE times worse = -100
+        s = WORST_SCORE * math.log(j / b) / math.log(WORSE_RANGE)
     return float(min(PERFECT_SCORE, max(WORST_SCORE, s)))
 
 
@@ -248,13 +269,13 @@ class CellScore:
         Cell score [-] (NaN if no component could be scored).
     components : dict of str to float
         Score of each cost that was scored.
-    skipped : tuple of str
-        Costs left out because the base is within :data:`MIN_HEADROOM` x the floor.
+    capped : tuple of str
+        Costs on which the base is within :data:`MIN_HEADROOM` x the floor (their best score is < 100).
     """
 
     score: float
     components: dict[str, float]
-    skipped: tuple[str, ...] = ()
+    capped: tuple[str, ...] = ()
 
 
 def _num(v: Any) -> float | None:
@@ -285,17 +306,15 @@ def score_cell(
     if task not in COST_COMPONENTS:
         raise ValueError(f"unknown task {task!r}; allowed: {sorted(COST_COMPONENTS)}")
     comps: dict[str, float] = {}
-    skipped: list[str] = []
+    capped: list[str] = []
     for c in COST_COMPONENTS[task]:
         j0 = _num(base_metrics.get(c.key))
         if j0 is None or not math.isfinite(j0):
             raise ValueError(f"the base has no finite {c.key!r} on this cell")
         if j0 < MIN_HEADROOM * c.floor:
-            skipped.append(c.key)
-            continue
+            capped.append(c.key)
         comps[c.key] = WORST_SCORE if terminated else component_score(_num(metrics.get(c.key)), j0, c.floor)
-    score = float(np.mean(list(comps.values()))) if comps else math.nan
-    return CellScore(score, comps, tuple(skipped))
+    return CellScore(float(np.mean(list(comps.values()))), comps, tuple(capped))
 
 
 def _key(row: Mapping[str, Any]) -> tuple[str, str, int]:

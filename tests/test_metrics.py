@@ -234,6 +234,32 @@ def test_step_task_metrics_match_the_functions():
     assert m[primary_metric("step")] == m["p2p_post_load"]
 
 
+def test_scale_v1_step_metrics_on_the_sine():
+    tr = _step_traj()
+    # over [0.5, 0.7] s: e = 2 um - 1 um sin(20 pi t) > 0, two whole periods (the sine integrates to 0)
+    assert M.iae(tr, *M.STEP_LOAD_RECOVERY_WINDOW) == pytest.approx(0.2 * 2e-6, rel=1e-9)
+    assert M.max_error(tr, *M.STEP_LOAD_RECOVERY_WINDOW) == pytest.approx(3e-6, rel=1e-12)  # sin = -1 at 0.575 s
+    assert M.settled_abs_mean_error(tr) == pytest.approx(3e-6, rel=1e-9)  # max(|2|, |-3|) um
+    assert M.settled_abs_mean_error(tr, (M.STEP_PRE_LOAD_WINDOW,)) == pytest.approx(2e-6, rel=1e-9)
+    with pytest.raises(ValueError, match="at least one window"):
+        M.settled_abs_mean_error(tr, ())
+    m = task_metrics("step", tr)
+    assert m["load_recovery_iae"] == M.iae(tr, 0.5, 0.7)
+    assert m["load_recovery_max_error"] == M.max_error(tr, 0.5, 0.7)
+    assert m["abs_mean_error_settled"] == M.settled_abs_mean_error(tr)
+
+
+def test_iae_settled_and_windowed_iae():
+    tr = const_error_traj(-1e-6)
+    assert M.METRICS["iae_settled"].compute(tr) == pytest.approx(1.8e-6, rel=1e-9)  # 1 um over [0.2, 2] s
+    assert iae(tr, 0.5, 0.7) == pytest.approx(0.2e-6, rel=1e-9)
+    assert max_error(tr, 0.0, 0.1) == pytest.approx(1e-6)
+    for task in ("step", "ramp", "triangle", "tracking"):
+        assert "iae_settled" in TASK_METRIC_KEYS[task] and "control_tv" in TASK_METRIC_KEYS[task]
+    with pytest.raises(ValueError):
+        iae(tr, 2.5, 3.0)
+
+
 # ----- ramp task -------------------------------------------------------------------------------
 T_RAMP = np.arange(2000) * DT  # 0 .. 1.999 s: 1800 samples from 0.2 s on
 

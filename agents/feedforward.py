@@ -134,7 +134,7 @@ def _oracle(env: gym.Env) -> Any:
 
 #: Built-in specs of the scale's references defined here: ``spec -> (card, factory(env))``.
 REFERENCE_AGENTS: dict[str, tuple[dict[str, Any], Any]] = {
-    "pid:B+ff": (
+    "pid+ff": (
         {
             "name": "PID-B + static feed-forward",
             "kind": "fixed",

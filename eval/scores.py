@@ -4,7 +4,7 @@ Scale v1 (the leaderboard's; reasons in ``docs/scoring.md``)
 -------------------------------------------------------------
 Every cell ``(task, scenario, seed)`` is scored on the friction costs of its task,
 :data:`COST_COMPONENTS` (keys of :data:`dhc_bench.eval.metrics.METRICS`, all measured after the
-start transient), each against the **base** (:data:`BASE_SPEC`, ``"pid:B+ff"``: PID-B plus
+start transient), each against the **base** (:data:`BASE_SPEC`, ``"pid+ff"``: PID-B plus
 reference, static Stribeck-friction and load feed-forward on the nominal model) on the *same* cell
 and a stated **floor** ``J_floor`` (half an encoder count of the v1 encoder, 0.05 um, over the
 metric's window)::
@@ -150,7 +150,7 @@ def aggregate(values: Sequence[float] | np.ndarray, seed: int = 0) -> Aggregate:
 #: Version of the scale below (stored in entries as ``scores.scale``).
 SCALE_VERSION: str = "v1-logratio"
 #: The 0 of the scale: PID-B plus static feed-forward on the nominal model (:mod:`dhc_bench.agents.feedforward`).
-BASE_SPEC: str = "pid:B+ff"
+BASE_SPEC: str = "pid+ff"
 #: The privileged oracle (:mod:`dhc_bench.agents.oracle`): scored and shown on every suite, never ranked.
 ORACLE_SPEC: str = "oracle"
 #: The reference rows every suite shows: the base (0), the two classic controllers, the oracle (not ranked).

@@ -8,7 +8,6 @@ told instead of the plant's actual parameters.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .drift import SENSING_DRIFT_FIELDS, DriftSpec, make_drift
-from .params import SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, paper_preset
+from .params import SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, _short, paper_preset
 from .plant import METHODS
 from .references import TASKS, Reference
 
@@ -103,6 +102,11 @@ def _is_real(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
 
+def _in_range(v: Any, low: float, high: float) -> bool:
+    """Whether ``v`` is a real number in ``[low, high]`` (integers compared exactly: ``10**400`` is just out)."""
+    return _is_real(v) and bool(low <= v <= high)
+
+
 def _delay_range(delay: Any) -> tuple[int, int]:
     """``delay=`` as ``(low, high)`` periods: an integer, or a pair drawn uniformly at each reset."""
     if _is_int(delay):
@@ -111,10 +115,10 @@ def _delay_range(delay: Any) -> tuple[int, int]:
         lo, hi = int(delay[0]), int(delay[1])
     else:
         raise ValueError(
-            f"delay must be an integer in [0, {MAX_DELAY}] control periods or a (low, high) pair, got {delay!r}"
+            f"delay must be an integer in [0, {MAX_DELAY}] control periods or a (low, high) pair, got {_short(delay)}"
         )
     if not 0 <= lo <= hi <= MAX_DELAY:
-        raise ValueError(f"delay must lie in [0, {MAX_DELAY}] control periods with low <= high, got {delay!r}")
+        raise ValueError(f"delay must lie in [0, {MAX_DELAY}] control periods with low <= high, got {_short(delay)}")
     return lo, hi
 
 
@@ -208,43 +212,49 @@ class EnvConfig:
         elif isinstance(task, Reference):
             task_name, reference = type(task).__name__, task
         else:
-            raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {task!r}")
+            raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {_short(task)}")
         if not (_is_int(version) and int(version) in VERSIONS):
-            raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {version!r}")
+            raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {_short(version)}")
         version = int(version)
         if not isinstance(preset, str) or preset not in ("default", "paper"):
-            raise ValueError(f"preset must be 'default' or 'paper', got {preset!r}")
+            raise ValueError(f"preset must be 'default' or 'paper', got {_short(preset)}")
         base_cyl, base_fric = paper_preset() if preset == "paper" else (CylinderParams(), LuGreParams())
         cyl = _coerce(CylinderParams, cylinder, "cylinder", base_cyl)
         if steps_per_rev is not None:
             cyl = cyl.replace(steps_per_rev=steps_per_rev)
         fric = _coerce(LuGreParams, friction, "friction", base_fric)
         if not isinstance(integrator, str) or integrator not in METHODS:
-            raise ValueError(f"unknown integrator {integrator!r}; allowed: {sorted(METHODS)}")
+            raise ValueError(f"unknown integrator {_short(integrator)}; allowed: {sorted(METHODS)}")
         if not _is_int(substeps) or not 1 <= substeps <= 1000:
-            raise ValueError(f"substeps must be an integer in [1, 1000], got {substeps!r}")
-        if not (_is_real(dt) and 1e-5 <= dt <= 0.1):
-            raise ValueError(f"dt must be in [1e-05, 0.1] s, got {dt!r}")
-        if not (_is_real(duration) and dt <= duration and round(duration / dt) + 1 <= MAX_TABLE_ROWS):
+            raise ValueError(f"substeps must be an integer in [1, 1000], got {_short(substeps)}")
+        if not _in_range(dt, 1e-5, 0.1):
+            raise ValueError(f"dt must be in [1e-05, 0.1] s, got {_short(dt)}")
+        # compare before dividing: an infinite or huge duration is out of range, not an overflow
+        if not (_in_range(duration, dt, MAX_TABLE_ROWS * dt) and round(float(duration) / dt) + 1 <= MAX_TABLE_ROWS):
             raise ValueError(
                 f"duration must be in [dt, {(MAX_TABLE_ROWS - 1) * dt:g}] s (at most {MAX_TABLE_ROWS - 1} "
-                f"control periods), got {duration!r}"
+                f"control periods), got {_short(duration)}"
             )
+        if not isinstance(random_init, (bool, np.bool_)):
+            raise ValueError(f"random_init must be True or False, got {_short(random_init)}")
         if sensor_noise is not None and not isinstance(sensor_noise, Mapping):
-            raise ValueError(f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {sensor_noise!r}")
+            raise ValueError(
+                f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {_short(sensor_noise)}"
+            )
         noise = dict(sensor_noise or {})
-        limits = {"x": 1e-3, "v": 1.0, "p": 1e7}
+        limits = {"x": (1e-3, "m"), "v": (1.0, "m/s"), "p": (1e7, "Pa")}
         for k, std in noise.items():
-            if k not in limits:
-                raise ValueError(f"unknown sensor_noise channel {k!r}; allowed: ['p', 'v', 'x']")
-            if not (_is_real(std) and math.isfinite(std) and 0 <= std <= limits[k]):
+            if not isinstance(k, str) or k not in limits:
+                raise ValueError(f"unknown sensor_noise channel {_short(k)}; allowed: ['p', 'v', 'x']")
+            if not _in_range(std, 0.0, limits[k][0]):
                 raise ValueError(
-                    f"sensor_noise[{k!r}] must be a finite standard deviation in [0, {limits[k]:g}], got {std!r}"
+                    f"sensor_noise[{k!r}] must be a finite standard deviation in [0, {limits[k][0]:g}] {limits[k][1]}, "
+                    f"got {_short(std)}"
                 )
         default_sensing, default_delay = VERSIONS[version]
         if isinstance(sensing, str):
             if sensing not in SENSING_PROFILES:
-                raise ValueError(f"unknown sensing profile {sensing!r}; allowed: {sorted(SENSING_PROFILES)}")
+                raise ValueError(f"unknown sensing profile {_short(sensing)}; allowed: {sorted(SENSING_PROFILES)}")
             sens = SENSING_PROFILES[sensing]
         else:
             sens = _coerce(SensingParams, sensing, "sensing", SENSING_PROFILES[default_sensing])
@@ -302,13 +312,35 @@ STATE_LIMITS = {"x": 1.0, "v": 10.0, "p": 1e9, "z": 1e-2}
 
 
 def initial_state(value: Any) -> np.ndarray:
-    """``options["state"]`` as 4 floats inside the safe range, or a ValueError naming the entry and range."""
+    """``options["state"]`` as 4 floats inside the safe range, or a ValueError naming the entry and range.
+
+    Parameters
+    ----------
+    value : Any
+        What the caller passed: 4 real numbers ``(x [m], v [m/s], p [Pa], z [m])``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The state, float64, shape ``(4,)``.
+
+    Raises
+    ------
+    ValueError
+        Unless ``value`` is 4 real numbers (not strings, complex numbers or objects) within
+        :data:`STATE_LIMITS`.
+    """
+    units = ("m", "m/s", "Pa", "m")
+    ranges = ", ".join(f"|{k}| <= {b:g} {u}" for (k, b), u in zip(STATE_LIMITS.items(), units, strict=True))
+    s0 = None
     try:
-        s0 = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        s0 = None
+        raw = np.asarray(value)
+        if raw.dtype.kind in "biuf":  # strings, complex numbers and objects are refused, not converted
+            s0 = raw.astype(np.float64)
+    except (TypeError, ValueError, OverflowError):
+        pass
     if s0 is None or s0.shape != (4,) or not np.all(np.isfinite(s0)):
-        raise ValueError(f"options['state'] must be 4 finite numbers (x, v, p, z), got {value!r}")
+        raise ValueError(f"options['state'] must be 4 finite numbers (x, v, p, z) with {ranges}, got {_short(value)}")
     for name, val, bound in zip("xvpz", s0, STATE_LIMITS.values(), strict=True):
         if abs(val) > bound:
             raise ValueError(f"options['state'] {name} must be in [-{bound:g}, {bound:g}] (SI), got {val!r}")

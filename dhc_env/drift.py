@@ -62,12 +62,13 @@ from typing import Any
 
 import numpy as np
 
-from .params import FRICTION_FIELDS, LuGreParams
+from .params import FRICTION_FIELDS, LuGreParams, Range, _short
 
 __all__ = [
     "DRIFT_FIELDS",
     "HYDRAULIC_FIELDS",
     "PROFILE_KINDS",
+    "PROFILE_RANGES",
     "SCENARIOS",
     "SENSING_DRIFT_FIELDS",
     "DriftSpec",
@@ -94,6 +95,21 @@ PROFILE_KINDS: dict[str, str] = {
 
 Number = float | tuple[float, float]
 
+#: Allowed range of each numeric field of a :class:`Profile` (of both ends of a ``(low, high)`` pair).
+#: A factor ``scale (1 + amplitude shape)`` below 1 % is floored there; the scale reaches 1e12 for
+#: stiffness studies (the kernel bounds the work of a step however stiff the drifted plant is).
+PROFILE_RANGES: dict[str, Range] = {
+    "amplitude": Range(-100.0, 100.0, "-"),
+    "scale": Range(0.0, 1e12, "-", low_open=True),
+    "duration": Range(1e-6, 1e4, "s"),
+    "start": Range(-1e4, 1e4, "s"),
+}
+
+
+def _is_number(value: Any) -> bool:
+    """Whether ``value`` is a Python int or float (bools excluded): what a profile's JSON form holds."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
 
 def _draw(value: Number, rng: np.random.Generator | None) -> float:
     if isinstance(value, tuple):
@@ -116,12 +132,19 @@ class Profile:
         One of :data:`PROFILE_KINDS`.
     amplitude : float or (float, float)
         Relative change at full shape [-]; a pair draws it uniformly per episode. Default 0.
+        Allowed: [-100, 100] (the factor is floored at 0.01).
     scale : float or (float, float)
-        Constant factor [-]; a pair draws it per episode. Default 1.
+        Constant factor [-]; a pair draws it per episode. Default 1. Allowed: (0, 1e12].
     duration : float or (float, float)
-        Time constant, ramp time or period T [s]. Default 2.
+        Time constant, ramp time or period T [s]. Default 2. Allowed: [1e-6, 1e4] s.
     start : float or (float, float)
-        Onset t0 [s]. Default 0.
+        Onset t0 [s]. Default 0. Allowed: [-1e4, 1e4] s.
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind, or a field that is not a number or ``(low, high)`` pair within its
+        range (:data:`PROFILE_RANGES`); the message names the field and its range.
     """
 
     kind: str = "constant"
@@ -131,23 +154,20 @@ class Profile:
     start: Number = 0.0
 
     def __post_init__(self) -> None:
-        if self.kind not in PROFILE_KINDS:
-            raise ValueError(f"unknown drift profile kind {self.kind!r}; allowed: {sorted(PROFILE_KINDS)}")
-        for f in ("amplitude", "scale", "duration", "start"):
+        if not isinstance(self.kind, str) or self.kind not in PROFILE_KINDS:
+            raise ValueError(f"unknown drift profile kind {_short(self.kind)}; allowed: {sorted(PROFILE_KINDS)}")
+        for f, rng in PROFILE_RANGES.items():
             val = getattr(self, f)
-            vals = val if isinstance(val, tuple) else (val,)
-            if isinstance(val, list) or (isinstance(val, tuple) and len(val) != 2):
-                raise ValueError(f"Profile.{f} must be a number or a (low, high) pair, got {val!r}")
-            for x in vals:
-                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                    raise ValueError(f"Profile.{f} must be finite numbers, got {val!r}")
+            allowed = f"a number in {rng.describe()} or a (low, high) pair of them"
+            if not (_is_number(val) or (isinstance(val, tuple) and len(val) == 2)):
+                raise ValueError(f"Profile.{f} must be {allowed}, got {_short(val)}")
+            for x in val if isinstance(val, tuple) else (val,):
+                if not _is_number(x) or (isinstance(x, float) and not math.isfinite(x)):
+                    raise ValueError(f"Profile.{f} must be finite numbers: {allowed}, got {_short(val)}")
+                if not rng.contains(x):
+                    raise ValueError(f"Profile.{f} must be {allowed}, got {_short(val)}")
             if isinstance(val, tuple) and val[0] > val[1]:
-                raise ValueError(f"Profile.{f} range must have low <= high, got {val!r}")
-        lo = lambda v: v[0] if isinstance(v, tuple) else v  # noqa: E731
-        if lo(self.scale) <= 0:
-            raise ValueError(f"Profile.scale must be > 0, got {self.scale!r}")
-        if lo(self.duration) <= 0:
-            raise ValueError(f"Profile.duration must be > 0 s, got {self.duration!r}")
+                raise ValueError(f"Profile.{f} range must have low <= high, got {_short(val)}")
 
     @property
     def is_identity(self) -> bool:
@@ -317,7 +337,10 @@ class DriftSpec:
             bad = sorted(str(k) for k in d if k not in allowed)
             if bad:
                 raise ValueError(f"unknown field(s) {bad} in drift['profiles'][{key!r}]; allowed: {allowed}")
-            return Profile(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+            try:
+                return Profile(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+            except ValueError as err:
+                raise ValueError(f"drift['profiles'][{key!r}]: {err}") from None
 
         return cls({k: prof(k, v) for k, v in profiles.items()}, name=data.get("name", "custom"))
 

@@ -23,7 +23,7 @@ from .core import (
     PlantModel,
 )
 from .drift import DriftSpec
-from .params import CylinderParams, LuGreParams, SensingParams
+from .params import CylinderParams, LuGreParams, SensingParams, _short
 from .references import Reference
 
 __all__ = [
@@ -36,6 +36,26 @@ __all__ = [
     "TERMINATION_PENALTY",
     "DHCEnv",
 ]
+
+
+def _action_value(action: Any) -> float:
+    """The one real number of an action of shape ``(1,)`` (or a scalar), or a ValueError naming it.
+
+    Strings, complex numbers, objects and ragged or nested sequences are refused, not converted.
+    """
+    try:
+        raw = np.asarray(action)
+        a = raw.astype(np.float64) if raw.dtype.kind in "biuf" else None
+    except (TypeError, ValueError, OverflowError):
+        a = None
+    if a is None:
+        kind = type(action).__name__
+        raise ValueError(
+            f"action must be real numbers of shape (1,) in [-1, 1] (clipped), got a {kind}: {_short(action)}"
+        )
+    if a.shape not in ((1,), ()):
+        raise ValueError(f"action must have shape (1,) (real numbers in [-1, 1], clipped), got shape {a.shape}")
+    return float(a.reshape(-1)[0])
 
 
 class DHCEnv(gym.Env):
@@ -250,10 +270,7 @@ class DHCEnv(gym.Env):
         if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
             a0 = float(action[0])  # fast path: what np.asarray(action, dtype=np.float64) gives
         else:
-            a = np.asarray(action, dtype=np.float64)
-            if a.shape not in ((1,), ()):
-                raise ValueError(f"action must have shape (1,), got shape {a.shape}")
-            a0 = float(a.reshape(-1)[0])
+            a0 = _action_value(action)
         if not math.isfinite(a0):
             raise ValueError(f"action must be finite, got {a0!r} (allowed range [-1, 1], clipped)")
         if a0 > 1.0:

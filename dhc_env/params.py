@@ -11,8 +11,9 @@ it gives them, typical values with a cited reason where it is silent). :func:`pa
 the set as printed, with the Stribeck velocity ``vs = 0.1`` m/s, so that users can see the
 difference: at 0.1 m/s the Stribeck term is inert at the tasks' 50 um/s and stick-slip vanishes.
 
-Every constructor validates its fields; a bad value raises :class:`ValueError` naming the field and
-its allowed range.
+Every constructor validates its fields against physical ranges (:data:`CYLINDER_RANGES`,
+:data:`FRICTION_RANGES`, :data:`SENSING_RANGES`, each documented with the field); a bad value,
+of any type, raises :class:`ValueError` naming the field and its allowed range.
 
 References
 ----------
@@ -27,15 +28,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 __all__ = [
+    "CYLINDER_RANGES",
     "FRICTION_FIELDS",
+    "FRICTION_RANGES",
+    "MAX_STEPS_PER_REV",
     "SENSING_PROFILES",
+    "SENSING_RANGES",
     "CylinderParams",
     "LuGreParams",
+    "Range",
     "SensingParams",
     "paper_preset",
 ]
@@ -44,35 +50,139 @@ __all__ = [
 FRICTION_FIELDS: tuple[str, ...] = ("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")
 
 
-def _check(
-    name: str,
-    value: float,
-    *,
-    low: float | None = None,
-    high: float | None = None,
-    low_open: bool = True,
-    allow_zero: bool = False,
-) -> None:
-    """Raise a ValueError naming ``name`` unless ``value`` is finite and within range.
+class Range(NamedTuple):
+    """The allowed range of a numeric field: ``low <= value <= high`` (``low < value`` if ``low_open``).
 
-    :param name: field name, as the user spells it.
-    :param value: the value to check.
-    :param low: lower bound (``None`` for none).
-    :param high: upper bound (``None`` for none).
-    :param low_open: ``True`` if ``low`` itself is excluded.
-    :param allow_zero: accept exactly 0 even if ``low`` is 0 and open.
+    Parameters
+    ----------
+    low : float
+        Lower bound [the field's unit].
+    high : float
+        Upper bound [the field's unit].
+    unit : str
+        The field's unit, for messages (``"-"`` for a dimensionless field).
+    low_open : bool
+        Whether ``low`` itself is excluded. Default ``False``.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if allow_zero and value == 0:
+
+    low: float
+    high: float
+    unit: str
+    low_open: bool = False
+
+    def describe(self) -> str:
+        """The range as text, e.g. ``"(0, 1]"`` or ``"[0.001, 1e+16] kg"``."""
+        return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}]{self.suffix}"
+
+    @property
+    def suffix(self) -> str:
+        """The unit as a suffix of a number (``" kg"``; empty for a dimensionless field)."""
+        return "" if self.unit == "-" else f" {self.unit}"
+
+    def contains(self, value: Any) -> bool:
+        """Whether ``value`` is a real number (not a bool) inside the range.
+
+        Integers are compared exactly, so that one too large for a float (``10**400``) is simply
+        out of range; NaN and infinities are outside every range.
+        """
+        if not _is_real(value):
+            return False
+        if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+            return False
+        above = value > self.low if self.low_open else value >= self.low
+        return bool(above and value <= self.high)
+
+
+def _is_real(value: Any) -> bool:
+    """Whether ``value`` is a real number of a built-in or numpy type (bools excluded)."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.floating, np.integer))
+
+
+def _check(name: str, value: Any, rng: Range) -> None:
+    """Raise a ValueError naming ``name`` and its range unless ``value`` is a finite real number within ``rng``.
+
+    Parameters
+    ----------
+    name : str
+        Field name, as the user spells it.
+    value : Any
+        The value to check.
+    rng : Range
+        The allowed range.
+
+    Raises
+    ------
+    ValueError
+        ``"<name> must be a real number ..."``, ``"<name> must be finite ..."`` or
+        ``"<name> must be >= <low> and <= <high> <unit>, got ..."``.
+    """
+    if rng.contains(value):
         return
-    if low is not None and (value <= low if low_open else value < low):
-        rng = f"> {low}" if low_open else f">= {low}"
-        raise ValueError(f"{name} must be {rng}{'' if high is None else f' and <= {high}'}, got {value!r}")
-    if high is not None and value > high:
-        raise ValueError(f"{name} must be <= {high}, got {value!r}")
+    allowed = rng.describe()
+    if not _is_real(value):
+        raise ValueError(f"{name} must be a real number in {allowed}, got {_short(value)}")
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, in {allowed}, got {value!r}")
+    low = f"{'>' if rng.low_open else '>='} {rng.low:g}"
+    raise ValueError(f"{name} must be {low} and <= {rng.high:g}{rng.suffix}, got {_short(value)}")
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, shortened (a huge integer or a long sequence stays readable in a message)."""
+    try:
+        text = repr(value)
+    except Exception:  # a user object whose repr fails still gets a message
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else f"{text[: limit - 3]}..."
+
+
+#: Allowed range of every numeric field of :class:`CylinderParams` [SI]. Wide enough for any real
+#: cylinder (a 1 mm^2 piston to a 10 m^2 press; 1 kPa to 1 GPa of supply), narrow enough that the
+#: derived quantities (``kq``, ``Kv``, ``omega_h``, the Routh coefficients) are finite floats. The
+#: mass goes up to 1e16 kg so that a test can make the load inertial (prescribed velocity).
+CYLINDER_RANGES: dict[str, Range] = {
+    "A": Range(1e-6, 10.0, "m^2"),
+    "V0": Range(1e-8, 10.0, "m^3"),
+    "w": Range(1e-6, 10.0, "m"),
+    "m": Range(1e-3, 1e16, "kg"),
+    "ps": Range(1e3, 1e9, "Pa"),
+    "p1": Range(1e-5, 1.0, "m"),
+    "p2": Range(1e-5, 1.0, "m"),
+    "k3": Range(1e-3, 1e3, "-"),
+    "k4": Range(1e-3, 1e9, "rad per unit of u"),
+    "beta": Range(1e5, 1e11, "Pa"),
+    "rho": Range(1.0, 2e4, "kg/m^3"),
+    "Cd": Range(1e-3, 1.0, "-"),
+    "kc": Range(0.0, 1e-6, "m^3/(s Pa)"),
+    "ctp": Range(0.0, 1e-6, "m^3/(s Pa)"),
+    "x_v_max": Range(1e-7, 0.1, "m"),
+    "x_limit": Range(1e-6, 10.0, "m"),
+}
+#: Largest stepper resolution ``steps_per_rev`` [steps/rev]; microstepping drives reach about 1e6.
+MAX_STEPS_PER_REV = 10_000_000
+
+#: Allowed range of every field of :class:`LuGreParams` [SI]. The bristle stiffness and the viscous
+#: coefficient reach far beyond any real seal (1e9 N/m, 2e3 N s/m by default) so that stiffness
+#: studies fit; the kernel bounds the work of a step however stiff the bristles are.
+FRICTION_RANGES: dict[str, Range] = {
+    "Fc": Range(0.0, 1e6, "N"),
+    "Fs": Range(0.0, 1e6, "N"),
+    "vs": Range(1e-7, 10.0, "m/s"),
+    "sigma0": Range(0.0, 1e17, "N/m"),
+    "sigma1": Range(0.0, 1e10, "N s/m"),
+    "sigma2": Range(0.0, 1e9, "N s/m"),
+}
+
+#: Allowed range of every field of :class:`SensingParams` [SI].
+SENSING_RANGES: dict[str, Range] = {
+    "x_resolution": Range(0.0, 1e-3, "m"),
+    "x_noise": Range(0.0, 1e-3, "m"),
+    "v_bandwidth": Range(0.0, 1e5, "rad/s"),
+    "p_resolution": Range(0.0, 1e7, "Pa"),
+    "p_noise": Range(0.0, 1e7, "Pa"),
+    "load_noise": Range(0.0, 1e5, "N"),
+    "load_offset": Range(-1e5, 1e5, "N"),
+}
 
 
 @dataclass(frozen=True)
@@ -83,42 +193,59 @@ class CylinderParams:
     ----------
     A : float
         Piston area of the control chamber [m^2]. Default 0.005 (paper).
+        Allowed: [1e-06, 10] m^2.
     V0 : float
         Control-chamber volume [m^3]. Default 5e-4 (paper).
+        Allowed: [1e-08, 10] m^3.
     w : float
         Spool-valve area gradient (port width) [m]. Default 0.0848 (paper: 84.8 mm).
+        Allowed: [1e-06, 10] m.
     m : float
         Moving mass: piston, rod and load [kg]. Default 500 (paper).
+        Allowed: [0.001, 1e+16] kg.
     ps : float
         Supply pressure [Pa]. Default 7e6 (paper).
+        Allowed: [1000, 1e+09] Pa.
     p1 : float
         Lead of the feedback nut [m]. Default 1.5e-3 (paper). Gives ``k1 = p1 / (2 pi)`` [m/rad].
+        Allowed: [1e-05, 1] m.
     p2 : float
         Lead of the ball screw [m]. Default 20e-3 (paper). Gives ``k2 = 2 pi / p2`` [rad/m].
+        Allowed: [1e-05, 1] m.
     k3 : float
         Position-sensor gain of the feedback link, ``y = k3 x`` [-]. Default 0.5 (paper).
+        Allowed: [0.001, 1000].
     k4 : float
         Stepper-motor gain, ``theta_v = k4 u`` [rad per unit of u]. Default 18000 (paper).
+        Allowed: [0.001, 1e+09] rad per unit of u.
     beta : float
         Effective bulk modulus of the oil with hoses and entrained air [Pa]. Default 7e8 (typical
         effective value, [3]).
+        Allowed: [100000, 1e+11] Pa.
     rho : float
         Oil density [kg/m^3]. Default 850 (mineral oil).
+        Allowed: [1, 20000] kg/m^3.
     Cd : float
         Discharge coefficient of the metering orifice [-]. Default 0.61 (sharp-edged orifice, [3]).
+        Allowed: [0.001, 1].
     kc : float
         Flow-pressure coefficient of the valve [m^3/(s Pa)]. Default 9.5e-11 (chosen so that
         ``Kce = kc + ctp = 1e-10``; the inner loop needs ``Kce > Kv V0 / beta = 5e-11``).
+        Allowed: [0, 1e-06] m^3/(s Pa).
     ctp : float
         Total leakage coefficient of the cylinder [m^3/(s Pa)]. Default 5e-12 (typical).
+        Allowed: [0, 1e-06] m^3/(s Pa).
     x_v_max : float
         Spool stroke limit, ``|x_v| <= x_v_max`` [m]. Default 1e-3 (the tasks need 18 um at most).
+        Allowed: [1e-07, 0.1] m.
     steps_per_rev : int or None
         Stepper resolution; ``theta_v`` is quantized to ``2 pi / steps_per_rev`` [rad]. Default
         ``None`` (continuous); 51200 microsteps/rev is a realistic option (0.39 um of piston).
+        Allowed: None or an integer in [1, 10_000_000] steps/rev.
     x_limit : float
         Safe range of the piston about its start, ``|x| <= x_limit`` [m]; leaving it ends an episode.
         Default 0.01 (a hundred times the tasks' travel, well inside any stroke).
+        Allowed: [1e-06, 10] m.
 
     Notes
     -----
@@ -153,17 +280,17 @@ class CylinderParams:
     x_limit: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("A", "V0", "w", "m", "ps", "p1", "p2", "k3", "k4", "beta", "rho", "Cd", "x_v_max", "x_limit"):
-            _check(name, getattr(self, name), low=0.0)
-        _check("Cd", self.Cd, low=0.0, high=1.0)
-        _check("kc", self.kc, low=0.0, low_open=False)
-        _check("ctp", self.ctp, low=0.0, low_open=False)
-        if self.steps_per_rev is not None and (
-            isinstance(self.steps_per_rev, bool)
-            or not isinstance(self.steps_per_rev, (int, np.integer))
-            or self.steps_per_rev < 1
+        for name, rng in CYLINDER_RANGES.items():
+            _check(name, getattr(self, name), rng)
+        spr = self.steps_per_rev
+        if spr is not None and (
+            isinstance(spr, (bool, np.bool_))
+            or not isinstance(spr, (int, np.integer))
+            or not 1 <= spr <= MAX_STEPS_PER_REV
         ):
-            raise ValueError(f"steps_per_rev must be None or an integer >= 1, got {self.steps_per_rev!r}")
+            raise ValueError(
+                f"steps_per_rev must be None or an integer in [1, {MAX_STEPS_PER_REV}] steps/rev, got {_short(spr)}"
+            )
         if not self.is_stable():
             raise ValueError(
                 f"the mechanical position loop is unstable: velocity gain Kv = {self.Kv:.4g} 1/s must be "
@@ -283,19 +410,25 @@ class LuGreParams:
     ----------
     Fc : float
         Coulomb friction force [N]. Default 400 (paper).
+        Allowed: [0, 1e+06] N.
     Fs : float
         Static (stiction) friction force [N], ``Fs >= Fc``. Default 800 (paper).
+        Allowed: [0, 1e+06] N.
     vs : float
         Stribeck velocity [m/s]. Default 1e-3: the usual LuGre value [2]. The paper prints 0.1,
         which makes the Stribeck term inert at the tasks' speeds (see :func:`paper_preset`).
+        Allowed: [1e-07, 10] m/s.
     sigma0 : float
         Bristle stiffness [N/m]. Default 1e9: pre-sliding ``Fs / sigma0 = 0.8`` um; at <= 3e8 the
         10 um tasks stay elastic and stick-slip vanishes.
+        Allowed: [0, 1e+17] N/m.
     sigma1 : float
         Bristle damping [N s/m]. Default ``2 * 0.1 * sqrt(sigma0 m)`` = 1.414e5 (damping ratio 0.1
         with m = 500 kg).
+        Allowed: [0, 1e+10] N s/m.
     sigma2 : float
         Viscous friction coefficient [N s/m]. Default 2000 (typical).
+        Allowed: [0, 1e+09] N s/m.
 
     Notes
     -----
@@ -318,16 +451,12 @@ class LuGreParams:
     sigma2: float = 2000.0
 
     def __post_init__(self) -> None:
-        _check("Fc", self.Fc, low=0.0, low_open=False)
-        _check("Fs", self.Fs, low=0.0, low_open=False)
+        for name, rng in FRICTION_RANGES.items():
+            _check(name, getattr(self, name), rng)
         if self.Fs < self.Fc:
             raise ValueError(f"Fs must be >= Fc = {self.Fc} N (stiction is at least Coulomb friction), got {self.Fs}")
-        _check("vs", self.vs, low=0.0)
-        _check("sigma0", self.sigma0, low=0.0, low_open=False)
         if self.Fs > 0 and self.sigma0 <= 0:
             raise ValueError(f"sigma0 must be > 0 when Fs > 0 (bristle stiffness), got {self.sigma0}")
-        _check("sigma1", self.sigma1, low=0.0, low_open=False)
-        _check("sigma2", self.sigma2, low=0.0, low_open=False)
 
     @classmethod
     def frictionless(cls, sigma2: float = 0.0) -> LuGreParams:
@@ -396,14 +525,17 @@ class SensingParams:
         Resolution of the linear encoder [m]; the reading is ``q round(x_noisy / q)``; 0 for none.
         Realistic default 1e-7 (0.1 um: an interpolated optical linear encoder, e.g. 20 um grating
         period with 200-fold interpolation, typical of precision machine axes).
+        Allowed: [0, 0.001] m.
     x_noise : float
         Standard deviation of the encoder's position noise, before quantization [m]. Realistic
         default 5e-8 (interpolation error and electrical noise of such an encoder).
+        Allowed: [0, 0.001] m.
     v_bandwidth : float
         Bandwidth ``w_o`` of the drive's velocity estimator [rad/s]; 0 passes the true velocity
         (ideal). Realistic default 300. The velocity is not measured: it is estimated from the
         encoder reading ``x_m`` by the second-order tracking observer (alpha-beta filter) that
         servo drives run on encoder counts, with a double pole at ``-w_o``::
+        Allowed: [0, 100000] rad/s.
 
             x_pred = x_hat + v_hat dt
             r      = x_m - x_pred
@@ -416,13 +548,17 @@ class SensingParams:
     p_resolution : float
         Resolution of the pressure transducer's ADC [Pa]; 0 for none. Realistic default 305
         (16 bits over +-10 MPa).
+        Allowed: [0, 1e+07] Pa.
     p_noise : float
         Standard deviation of the pressure reading [Pa]. Realistic default 1e4 (0.1 % of a
         10 MPa transducer's range, a typical accuracy class).
+        Allowed: [0, 1e+07] Pa.
     load_noise : float
         Standard deviation of the load cell's reading [N]. Realistic default 1.0.
+        Allowed: [0, 100000] N.
     load_offset : float
         Calibration offset of the load cell [N] (added to every reading). Realistic default 2.0.
+        Allowed: [-100000, 100000] N.
 
     Notes
     -----
@@ -445,13 +581,8 @@ class SensingParams:
     load_offset: float = 2.0
 
     def __post_init__(self) -> None:
-        _check("x_resolution", self.x_resolution, low=0.0, low_open=False, high=1e-3)
-        _check("x_noise", self.x_noise, low=0.0, low_open=False, high=1e-3)
-        _check("v_bandwidth", self.v_bandwidth, low=0.0, low_open=False, high=1e5)
-        _check("p_resolution", self.p_resolution, low=0.0, low_open=False, high=1e7)
-        _check("p_noise", self.p_noise, low=0.0, low_open=False, high=1e7)
-        _check("load_noise", self.load_noise, low=0.0, low_open=False, high=1e5)
-        _check("load_offset", self.load_offset, low=-1e5, low_open=False, high=1e5)
+        for name, rng in SENSING_RANGES.items():
+            _check(name, getattr(self, name), rng)
 
     @classmethod
     def ideal(cls) -> SensingParams:

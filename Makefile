@@ -1,6 +1,7 @@
 # dhc-bench: two commands do all the set-up.
 #   make demo   - create .venv, install, run the benchmark demo (figures, metrics, leaderboard)
 #   make test   - create .venv, install with the dev extras, run the test suite
+#   make fuzz   - 10,000 fuzzed configs, reset states and actions in 2 worker processes (a few minutes)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -11,7 +12,7 @@ export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test test-slow bench lint format clean venv
+.PHONY: demo test test-slow bench fuzz lint format clean venv
 
 venv: $(STAMP)
 
@@ -32,6 +33,9 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/dhc-bench bench
+
+fuzz: $(STAMP)
+	$(BIN)/python -m dhc_bench.bench.fuzz --cases 10000 --workers 2
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -1,0 +1,901 @@
+"""Fuzzing of the environment's inputs: ``python -m dhc_bench.bench.fuzz --cases 10000``.
+
+Each case is an environment ID, keyword arguments of ``gym.make`` (friction, cylinder and sensing
+dicts, drift specs in the dict form, delay, dt, duration, substeps, integrator, ...), reset options
+and a short sequence of actions, drawn from a generator seeded by ``(seed, case index)``: a run is
+deterministic and any case can be replayed alone (``--case N``). Most values are plausible (near
+the defaults or anywhere in the fields' physical ranges), some at or just beyond a range end, and
+some malformed (NaN, infinities, ``10**400``, strings, complex numbers, nested lists, objects).
+
+Cases run in a pool of worker processes (two by default). Each worker caps its address space
+(``resource.setrlimit(RLIMIT_AS, ...)``) and every case has a time limit; a worker that exceeds it
+is killed and replaced. Every case ends in one outcome class (:data:`OUTCOMES`):
+
+``ok``
+    The episode ran: every observation is a finite float32 array of shape ``(8,)``, every reward
+    a finite float, and every refused action was refused with a clear error.
+``clear error``
+    A ``ValueError`` whose message names a field (:func:`names_a_field`).
+``unclear error``
+    Any other exception, or a ``ValueError`` whose message names no field.
+``hang``
+    The case exceeded its time limit.
+``memory``
+    A ``MemoryError`` (the address-space cap), or the worker killed by the system.
+``non-finite observation``
+    An observation or reward that is not finite (or an observation that is not float32 of shape (8,)).
+``crash``
+    The worker died otherwise (a signal such as SIGSEGV).
+
+The run prints a table of the classes, the first reproducer of each bad class, and exits with
+status 1 when any bad class occurred.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing as mp
+import random
+import re
+import signal
+import sys
+import time
+import traceback
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+__all__ = [
+    "BAD_OUTCOMES",
+    "OUTCOMES",
+    "Case",
+    "Result",
+    "main",
+    "make_case",
+    "names_a_field",
+    "run_case",
+    "run_fuzz",
+]
+
+#: Outcome classes, in the order of the table.
+OUTCOMES: tuple[str, ...] = (
+    "ok",
+    "clear error",
+    "unclear error",
+    "hang",
+    "memory",
+    "non-finite observation",
+    "crash",
+)
+#: The classes that are bugs.
+BAD_OUTCOMES: tuple[str, ...] = OUTCOMES[2:]
+
+ENV_IDS: tuple[str, ...] = tuple(f"DHC-{t}-v{v}" for v in (0, 1) for t in ("Step", "Ramp", "Triangle", "Tracking"))
+
+#: Longest episode of a case [steps] (10,000 cases take a few minutes on two cores).
+DEFAULT_STEPS = 200
+#: Time limit of one case [s] (a case takes milliseconds; the limit allows for a busy machine).
+DEFAULT_TIMEOUT = 30.0
+#: Address-space cap of a worker [MiB] (a worker peaks at about 0.5 GiB of address space).
+DEFAULT_MEMORY_MB = 2048
+#: Time limit of a worker's start (imports, loading the compiled kernels) [s].
+START_TIMEOUT = 600.0
+
+
+# ----------------------------------------------------------------------------------------------
+# messages
+# ----------------------------------------------------------------------------------------------
+_VOCABULARY: tuple[re.Pattern[str], ...] | None = None
+
+
+def _vocabulary() -> tuple[re.Pattern[str], ...]:
+    """Patterns of every name a user can give: keyword arguments, dataclass fields, options, the action."""
+    global _VOCABULARY
+    if _VOCABULARY is None:
+        import dataclasses
+        import inspect
+
+        from dhc_env import CylinderParams, DHCEnv, LuGreParams, SensingParams
+        from dhc_env.drift import DRIFT_FIELDS, Profile
+
+        names = set(inspect.signature(DHCEnv.__init__).parameters) - {"self"}
+        for cls in (CylinderParams, LuGreParams, SensingParams, Profile):
+            names |= {f.name for f in dataclasses.fields(cls)}
+        names |= set(DRIFT_FIELDS) | {"action", "options", "profiles", "drift", "CylinderParams", "LuGreParams"}
+        names |= {"SensingParams", "Profile"}
+        names -= {"kind", "name"}  # generic words: a message naming them names "drift" or "Profile" too
+        patterns = []
+        for n in sorted(names):
+            if len(n) == 1:  # A, m, w: only as the subject of "... must"
+                patterns.append(re.compile(rf"(?<![\w.]){re.escape(n)} must\b"))
+            else:
+                patterns.append(re.compile(rf"(?<![\w]){re.escape(n)}(?![\w])"))
+        _VOCABULARY = tuple(patterns)
+    return _VOCABULARY
+
+
+def names_a_field(message: str) -> bool:
+    """Whether an error message names a field a user can set (a keyword argument, a parameter, the action).
+
+    Parameters
+    ----------
+    message : str
+        The message of a ``ValueError``.
+
+    Returns
+    -------
+    bool
+        True when one of the environment's argument, parameter, option or action names appears
+        in it as a word.
+    """
+    return any(p.search(message) for p in _vocabulary())
+
+
+# ----------------------------------------------------------------------------------------------
+# cases
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class Case:
+    """One fuzz case: ``gym.make(env_id, **kwargs)``, ``reset(seed, options)``, then the actions.
+
+    Attributes
+    ----------
+    index : int
+        Case number within its run.
+    seed : int
+        Seed of the run.
+    env_id : str
+        A registered ID.
+    kwargs : dict
+        Keyword arguments of ``gym.make``.
+    options : Any
+        ``reset(options=...)``; ``None`` for none.
+    reset_seed : int
+        ``reset(seed=...)``.
+    actions : list
+        The actions, in order (most are float arrays of shape (1,), some malformed).
+    """
+
+    index: int
+    seed: int
+    env_id: str
+    kwargs: dict[str, Any]
+    options: Any
+    reset_seed: int
+    actions: list[Any] = field(default_factory=list)
+
+    def describe(self) -> str:
+        """A readable reproducer (the values as ``repr`` gives them; replay with ``--case``)."""
+        lines = [
+            f"# python -m dhc_bench.bench.fuzz --seed {self.seed} --case {self.index}",
+            f"env = gym.make({self.env_id!r}, **{_repr(self.kwargs)})",
+            f"env.reset(seed={self.reset_seed}, options={_repr(self.options)})",
+            f"for a in {_repr(self.actions)}:",
+            "    env.step(a)",
+        ]
+        return "\n".join(lines)
+
+
+def _repr(value: Any, limit: int = 2000) -> str:
+    try:
+        text = repr(value)
+    except Exception:  # an integer too long for str(), an object whose repr fails
+        text = f"<{type(value).__name__}>"
+    text = text.replace("\n", " ")
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+_HUGE = 10**400
+
+
+def _specials(r: random.Random) -> Any:
+    """A malformed or extreme scalar."""
+    import numpy as np
+
+    return r.choice(
+        [
+            math.nan,
+            math.inf,
+            -math.inf,
+            -1.0,
+            0.0,
+            _HUGE,
+            -_HUGE,
+            1e308,
+            -1e308,
+            5e-324,
+            True,
+            "1",
+            "",
+            None,
+            [1.0],
+            [[1.0, 2.0], [3.0]],
+            complex(1.0, 1.0),
+            np.float32(1.0),
+            np.array([1.0]),
+            np.array([1.0, 2.0]),
+            {},
+            object(),
+            b"x",
+        ]
+    )
+
+
+def _wrap(r: random.Random, x: float) -> Any:
+    """``x`` as a Python float mostly, sometimes as a numpy scalar or an int."""
+    import numpy as np
+
+    u = r.random()
+    if u < 0.8:
+        return float(x)
+    if u < 0.9:
+        return np.float64(x)
+    if u < 0.95:
+        return np.float32(x)
+    return int(x) if abs(x) < 1e18 and x == int(x) else float(x)
+
+
+def _number(r: random.Random, low: float, high: float, default: float, p_bad: float = 0.25) -> Any:
+    """A value for a field of range ``[low, high]`` and default ``default``; ``p_bad`` of them at a range end or bad."""
+    if r.random() < p_bad:
+        if r.random() < 0.5:  # at a range end or just beyond
+            eps = max(abs(low), abs(high)) * 1e-9
+            return r.choice([low, high, low * 0.999 if low > 0 else low - eps, high * 1.001])
+        return _specials(r)
+    if r.random() < 0.7:  # near the default
+        x = default * 10 ** r.uniform(-0.5, 0.5) if default > 0 else r.uniform(low, min(high, low + 1.0))
+    else:  # anywhere in the range
+        if low > 0:
+            x = 10 ** r.uniform(math.log10(low), math.log10(high))
+        elif low == 0 and high > 0 and r.random() < 0.7:
+            x = 10 ** r.uniform(math.log10(high) - 12, math.log10(high))
+        else:
+            x = r.uniform(low, high)
+    return _wrap(r, min(max(x, low), high))
+
+
+def _fields(r: random.Random, ranges: dict[str, Any], defaults: Any, k_max: int, p_bad: float) -> dict[str, Any]:
+    names = r.sample(sorted(ranges), r.randint(1, min(k_max, len(ranges))))
+    out: dict[Any, Any] = {n: _number(r, ranges[n].low, ranges[n].high, getattr(defaults, n), p_bad) for n in names}
+    u = r.random()
+    if u < 0.1 * p_bad:
+        out["bogus"] = 1.0
+    elif u < 0.2 * p_bad:
+        out[1] = 2.0
+    return out
+
+
+def _profile(r: random.Random, p_bad: float) -> Any:
+    from dhc_env.drift import PROFILE_KINDS, PROFILE_RANGES
+
+    if r.random() < 0.1 * p_bad:
+        return r.choice([1, "linear", [1, 2], None])
+    prof: dict[str, Any] = {"kind": r.choice(sorted(PROFILE_KINDS))} if r.random() < 0.95 else {}
+    if r.random() < 0.1 * p_bad:
+        prof["kind"] = r.choice(["wobble", ["linear"], 3, None])
+    plausible = {
+        "amplitude": lambda: r.uniform(-0.9, 1.5),
+        "scale": lambda: 10 ** r.uniform(-1, 1),
+        "duration": lambda: 10 ** r.uniform(-2, 1),
+        "start": lambda: r.uniform(-1.0, 2.0),
+    }
+    for f, rng in PROFILE_RANGES.items():
+        if r.random() < 0.5:
+            continue
+        u = r.random()
+        if u < 0.6:
+            prof[f] = plausible[f]()
+        elif u < 0.8:
+            a, b = sorted((plausible[f](), plausible[f]()))
+            prof[f] = [a, b] if r.random() >= p_bad else r.choice([[b, a], [a, b, 1.0], [a]])
+        else:  # anywhere in the range, or bad
+            low = rng.low if rng.low > 0 else (1e-12 if f == "scale" else rng.low)
+            prof[f] = _number(r, low, rng.high, 1.0 if f != "start" else 0.0, p_bad)
+    if r.random() < 0.1 * p_bad:
+        prof["size"] = 2
+    return prof
+
+
+def _drift(r: random.Random, p_bad: float) -> Any:
+    from dhc_env.drift import DRIFT_FIELDS, SCENARIOS
+
+    if r.random() < 0.3:
+        return r.choice(sorted(SCENARIOS))
+    if r.random() < 0.2 * p_bad:
+        return r.choice(["bogus", None, 3, ["warmup"], {"profiles": [1]}, {"profile": {}}, {"name": 3}])
+    names = r.sample(DRIFT_FIELDS, r.randint(1, 5))
+    profiles: dict[Any, Any] = {n: _profile(r, p_bad) for n in names}
+    if r.random() < 0.1 * p_bad:
+        profiles["mu"] = {"kind": "linear"}
+    spec: dict[str, Any] = {"profiles": profiles}
+    if r.random() < 0.3:
+        spec["name"] = r.choice(["fuzz", "warm"]) if r.random() >= p_bad else 3
+    return spec
+
+
+def _state(r: random.Random, p_bad: float) -> Any:
+    from dhc_env.config import STATE_LIMITS
+
+    if r.random() >= p_bad:
+        return [r.choice([0.0, 1.0, -1.0]) * b * 10 ** r.uniform(-8, 0) for b in STATE_LIMITS.values()]
+    if r.random() < 0.3:
+        return [b * r.choice([1.0, -1.0, 1.001]) for b in STATE_LIMITS.values()]
+    import numpy as np
+
+    return r.choice(
+        [
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, math.nan, 0.0],
+            [_HUGE, 0, 0, 0],
+            [1j, 0, 0, 0],
+            ["1", "2", "3", "4"],
+            "abcd",
+            np.zeros((2, 2)),
+            [[0.0, 0.0], [0.0, 0.0]],
+            [object()] * 4,
+            None,
+        ]
+    )
+
+
+def _options(r: random.Random, p_bad: float) -> Any:
+    u = r.random()
+    if u < 0.75:
+        return None
+    if u < 0.95 or r.random() >= p_bad:
+        return {"state": _state(r, p_bad)}
+    import numpy as np
+
+    return r.choice([[1], "x", 3, {}, {"other": 1}, np.array([1.0, 2.0]), (("state", (0, 0, 0, 0)),)])
+
+
+def _malformed_action(r: random.Random) -> Any:
+    import numpy as np
+
+    return r.choice(
+        [
+            np.array([1 + 1j]),
+            "abc",
+            [[1.0], [2.0, 3.0]],
+            [[0.5]],
+            object(),
+            np.array(["1"]),
+            _HUGE,
+            None,
+            {"a": 1},
+            np.array([math.nan], dtype=np.float32),
+            np.array([math.inf]),
+            np.zeros(2, dtype=np.float32),
+            np.zeros((1, 1)),
+            np.zeros(0),
+            b"\x00",
+            np.array([0.5], dtype=object),
+        ]
+    )
+
+
+def _actions(r: random.Random, n: int, p_bad: float) -> list[Any]:
+    import numpy as np
+
+    pattern = r.choice(["uniform", "bang", "constant", "huge", "small"])
+    c = r.uniform(-1.0, 1.0)
+    out: list[Any] = []
+    for _ in range(n):
+        if pattern == "uniform":
+            x = r.uniform(-1.5, 1.5)
+        elif pattern == "bang":
+            x = r.choice([-1.0, 1.0])
+        elif pattern == "constant":
+            x = c
+        elif pattern == "huge":
+            x = r.choice([-1.0, 1.0]) * 10 ** r.uniform(0, 30)
+        else:
+            x = r.uniform(-0.05, 0.05)
+        form = r.random()
+        if form < 0.8:
+            a: Any = np.array([x], dtype=np.float32)
+        elif form < 0.9:
+            a = np.array([x])
+        elif form < 0.95:
+            a = [x]
+        else:
+            a = np.float64(x)
+        out.append(a)
+    if r.random() < 0.5 * p_bad:
+        out.insert(r.randrange(len(out) + 1), _malformed_action(r))
+    return out
+
+
+def make_case(seed: int, index: int, steps: int = DEFAULT_STEPS) -> Case:
+    """The fuzz case ``index`` of the run seeded ``seed`` (deterministic).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the run.
+    index : int
+        Case number.
+    steps : int
+        Most actions of the episode.
+
+    Returns
+    -------
+    Case
+        The case.
+    """
+    from dhc_env.params import (
+        CYLINDER_RANGES,
+        FRICTION_RANGES,
+        SENSING_RANGES,
+        CylinderParams,
+        LuGreParams,
+        SensingParams,
+    )
+    from dhc_env.plant import METHODS
+
+    r = random.Random(seed * 1_000_003 + index)
+    env_id = r.choice(ENV_IDS)
+    # half the cases are clean (every value valid on its own, so that most run an episode); in the
+    # others a quarter of the values are at or beyond a range end, or malformed
+    p_bad = 0.0 if r.random() < 0.5 else 0.25
+
+    def pick(good: Any, bad: Sequence[Any]) -> Any:
+        return r.choice(bad) if r.random() < p_bad else good()
+
+    kw: dict[str, Any] = {}
+    if r.random() < 0.5:
+        kw["friction"] = pick(lambda: _fields(r, FRICTION_RANGES, LuGreParams(), 3, p_bad), [[1], "x", 3])
+    if r.random() < 0.4:
+        kw["cylinder"] = pick(lambda: _fields(r, CYLINDER_RANGES, CylinderParams(), 3, p_bad), [[1], "x", 3])
+        if isinstance(kw["cylinder"], dict) and r.random() < 0.1:
+            spr = pick(lambda: r.choice([1, 200, 51200, 10**7, None]), [0, 1.5, _HUGE, True])
+            kw["cylinder"]["steps_per_rev"] = spr
+    if r.random() < 0.3:
+        u = r.random()
+        if u < 0.4:
+            kw["sensing"] = pick(lambda: r.choice(["ideal", "realistic"]), ["perfect", 3, [], None])
+        else:
+            kw["sensing"] = _fields(r, SENSING_RANGES, SensingParams(), 3, p_bad)
+    if r.random() < 0.5:
+        kw["drift"] = _drift(r, p_bad)
+    if r.random() < 0.25:
+
+        def delay() -> Any:
+            lo = r.randint(0, 50)
+            return lo if r.random() < 0.5 else (lo, r.randint(lo, 50)) if r.random() < 0.7 else [lo, r.randint(lo, 50)]
+
+        kw["delay"] = pick(delay, [-1, 51, 1.5, (2, 1), (0, 1, 2), "1", _HUGE, None, True])
+    if r.random() < 0.3:
+        kw["dt"] = pick(
+            lambda: 10 ** r.uniform(-5, -1) if r.random() < 0.5 else r.choice([1e-3, 5e-4, 2e-3]),
+            [0.0, -1e-3, 1.0, 1e-9, math.nan, math.inf, _HUGE, "1e-3", None, [1e-3]],
+        )
+    if r.random() < 0.3:
+        dt = kw.get("dt", 1e-3)
+        dt = dt if isinstance(dt, float) and 1e-5 <= dt <= 0.1 else 1e-3
+        kw["duration"] = pick(
+            lambda: dt * r.randint(1, 5000) if r.random() < 0.8 else r.choice([dt, 200_000 * dt, 200.0]),
+            [math.inf, math.nan, 1e7, _HUGE, 0.0, -1.0, "2", None, 200_001 * dt],
+        )
+    if r.random() < 0.3:
+        kw["substeps"] = pick(lambda: round(10 ** r.uniform(0, 3)), [0, 1001, 2.5, True, _HUGE, "20", None])
+    if r.random() < 0.3:
+        kw["integrator"] = pick(lambda: r.choice(sorted(METHODS)), ["rk45", ["rk4"], None, 3])
+    if r.random() < 0.1:
+        limits = {"x": 1e-3, "v": 1.0, "p": 1e7}
+        kw["sensor_noise"] = pick(
+            lambda: {k: b * 10 ** r.uniform(-4, 0) for k, b in limits.items() if r.random() < 0.6},
+            ["x", {"q": 1e-6}, {1: 2}, {"x": math.nan}, {"x": _HUGE}, {"x": 1.1e-3}, [1]],
+        )
+    if r.random() < 0.05:
+        kw["steps_per_rev"] = pick(lambda: r.choice([1, 200, 51200, 10**7]), [0, 10**7 + 1, 1.5, _HUGE, True])
+    if r.random() < 0.05:
+        kw["random_init"] = pick(lambda: r.choice([True, False]), [1, "yes", None])
+    if r.random() < 0.05:
+        kw["preset"] = pick(lambda: r.choice(["default", "paper"]), ["bogus", 1])
+    if r.random() < 0.05:
+        kw["task"] = pick(lambda: r.choice(["step", "ramp", "triangle", "tracking"]), ["bogus", 3])
+    if r.random() < 0.02:
+        kw["version"] = pick(lambda: r.choice([0, 1]), [2, "1"])
+    if r.random() < 0.02:  # Gymnasium's make handles "human" (pygame) and non-string modes before the environment
+        kw["render_mode"] = pick(lambda: "rgb_array", ["ansi"])
+    return Case(
+        index=index,
+        seed=seed,
+        env_id=env_id,
+        kwargs=kw,
+        options=_options(r, p_bad),
+        reset_seed=r.randrange(2**31),
+        actions=_actions(r, r.randint(1, steps), p_bad),
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# running one case
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class Result:
+    """What one case gave.
+
+    Attributes
+    ----------
+    index : int
+        Case number.
+    outcome : str
+        One of :data:`OUTCOMES`.
+    detail : str
+        The error, or what was not finite (empty for ``ok``).
+    phase : str
+        Where it happened: ``"make"``, ``"reset"``, ``"step"`` or ``""``.
+    steps : int
+        Steps taken.
+    slowest_step : float
+        Wall time of the slowest step [s].
+    termination : str
+        ``info["termination_reason"]`` if the episode terminated, else ``""``.
+    """
+
+    index: int
+    outcome: str
+    detail: str = ""
+    phase: str = ""
+    steps: int = 0
+    slowest_step: float = 0.0
+    termination: str = ""
+
+
+def _classify_error(err: BaseException) -> tuple[str, str]:
+    """``(outcome, detail)`` of an exception raised by the environment."""
+    detail = f"{type(err).__name__}: {_repr(str(err), 500)}"
+    if isinstance(err, MemoryError):
+        return "memory", detail
+    if type(err) is ValueError and names_a_field(str(err)):
+        return "clear error", detail
+    return "unclear error", detail
+
+
+def _bad_observation(obs: Any) -> str:
+    import numpy as np
+
+    if not isinstance(obs, np.ndarray) or obs.dtype != np.float32 or obs.shape != (8,):
+        return f"observation is not float32 of shape (8,): {_repr(obs, 200)}"
+    if not np.all(np.isfinite(obs)):
+        return f"observation is not finite: {obs.tolist()}"
+    return ""
+
+
+def run_case(case: Case) -> Result:
+    """Run one case in this process and classify it.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+
+    Returns
+    -------
+    Result
+        Its outcome. Refused actions do not end the episode (the next action is given); the
+        outcome is the worst event: non-finite > unclear > clear error > ok.
+    """
+    import warnings
+
+    import gymnasium as gym
+
+    import dhc_env  # noqa: F401  (registers the IDs)
+
+    res = Result(case.index, "ok")
+    clear: tuple[str, str] | None = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            env = gym.make(case.env_id, **case.kwargs)
+        except Exception as err:
+            res.outcome, res.detail = _classify_error(err)
+            res.phase = "make"
+            return res
+        try:
+            obs, _ = env.reset(seed=case.reset_seed, options=case.options)
+        except Exception as err:
+            res.outcome, res.detail = _classify_error(err)
+            res.phase = "reset"
+            return res
+        bad = _bad_observation(obs)
+        if bad:
+            res.outcome, res.detail, res.phase = "non-finite observation", bad, "reset"
+            return res
+        for a in case.actions:
+            t0 = time.perf_counter()
+            try:
+                obs, reward, terminated, truncated, info = env.step(a)
+            except Exception as err:
+                res.slowest_step = max(res.slowest_step, time.perf_counter() - t0)
+                outcome, detail = _classify_error(err)
+                if outcome != "clear error":
+                    res.outcome, res.detail, res.phase = outcome, detail, "step"
+                    return res
+                clear = clear or (detail, "step")
+                continue
+            res.slowest_step = max(res.slowest_step, time.perf_counter() - t0)
+            res.steps += 1
+            bad = _bad_observation(obs)
+            if not bad and not (isinstance(reward, float) and math.isfinite(reward)):
+                bad = f"reward is not a finite float: {reward!r}"
+            if bad:
+                res.outcome, res.detail, res.phase = "non-finite observation", bad, "step"
+                return res
+            if terminated or truncated:
+                res.termination = str(info.get("termination_reason", "truncated"))
+                break
+    if clear is not None:
+        res.outcome, (res.detail, res.phase) = "clear error", clear
+    return res
+
+
+# ----------------------------------------------------------------------------------------------
+# worker processes
+# ----------------------------------------------------------------------------------------------
+def _worker(conn: Connection, seed: int, steps: int, memory_mb: int) -> None:
+    """A worker: cap the address space, load the environment, then run the cases it is sent."""
+    import resource
+
+    cap = memory_mb * 1024 * 1024
+    resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+    import numpy as np
+
+    # load the compiled kernels before the first timed case
+    run_case(Case(-1, seed, "DHC-Step-v1", {}, None, 0, [np.zeros(1, dtype=np.float32)]))
+    conn.send("ready")
+    while True:
+        try:
+            index = conn.recv()
+        except EOFError:
+            return
+        if index is None:
+            return
+        try:
+            result = run_case(make_case(seed, index, steps))
+        except MemoryError:
+            result = Result(index, "memory", "MemoryError outside the environment")
+        except Exception as err:  # the generator itself failed: report it, never hide it
+            result = Result(index, "unclear error", f"fuzz harness: {type(err).__name__}: {err}", "harness")
+        conn.send(result)
+
+
+class _Worker:
+    """A worker process and the case it runs."""
+
+    def __init__(self, ctx: Any, seed: int, steps: int, memory_mb: int) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker, args=(child, seed, steps, memory_mb), daemon=True)
+        self.proc.start()
+        child.close()
+        if not self.conn.poll(START_TIMEOUT):
+            self.stop()
+            raise RuntimeError(f"a fuzz worker did not start within {START_TIMEOUT:g} s")
+        msg = self.conn.recv()
+        if msg != "ready":
+            raise RuntimeError(f"a fuzz worker failed to start: {msg!r}")
+        self.index: int | None = None
+        self.deadline = 0.0
+
+    def submit(self, index: int, timeout: float) -> None:
+        self.index = index
+        self.deadline = time.monotonic() + timeout
+        self.conn.send(index)
+
+    def stop(self) -> None:
+        """Kill the process (this worker's own, by its handle)."""
+        if self.proc.is_alive():
+            self.proc.kill()
+        self.proc.join(5.0)
+        self.conn.close()
+
+
+def run_fuzz(
+    cases: int,
+    seed: int = 0,
+    workers: int = 2,
+    timeout: float = DEFAULT_TIMEOUT,
+    memory_mb: int = DEFAULT_MEMORY_MB,
+    steps: int = DEFAULT_STEPS,
+    progress: bool = True,
+) -> list[Result]:
+    """Run cases ``0 .. cases - 1`` of the run seeded ``seed`` in a pool of worker processes.
+
+    Parameters
+    ----------
+    cases : int
+        Number of cases.
+    seed : int
+        Seed of the case generator.
+    workers : int
+        Worker processes.
+    timeout : float
+        Time limit of one case [s]; past it the case is a ``hang`` and its worker is replaced.
+    memory_mb : int
+        Address-space cap of each worker [MiB].
+    steps : int
+        Most actions of an episode.
+    progress : bool
+        Print a progress line to stderr every 500 cases.
+
+    Returns
+    -------
+    list of Result
+        One per case, in case order.
+    """
+    ctx = mp.get_context("spawn")
+    pool = [_Worker(ctx, seed, steps, memory_mb) for _ in range(max(1, min(workers, cases)))]
+    todo = iter(range(cases))
+    results: dict[int, Result] = {}
+    reported = 0
+
+    def feed(w: _Worker) -> None:
+        index = next(todo, None)
+        w.index = None
+        if index is not None:
+            w.submit(index, timeout)
+
+    try:
+        for w in pool:
+            feed(w)
+        while any(w.index is not None for w in pool):
+            busy = [w for w in pool if w.index is not None]
+            now = time.monotonic()
+            ready = wait([w.conn for w in busy], timeout=max(0.0, min(w.deadline for w in busy) - now))
+            for i, w in enumerate(pool):
+                if w.index is None:
+                    continue
+                index = w.index
+                died = ""
+                if w.conn in ready:
+                    try:
+                        results[index] = w.conn.recv()
+                        feed(w)
+                        continue
+                    except (EOFError, OSError):
+                        died = "the worker died"
+                elif time.monotonic() < w.deadline:
+                    continue
+                # a hang or a dead worker: record it, replace the worker
+                w.proc.join(2.0 if died else 0.0)
+                code = w.proc.exitcode
+                if died and code is not None and code < 0:
+                    sig = -code
+                    outcome = "memory" if sig == signal.SIGKILL else "crash"
+                    results[index] = Result(index, outcome, f"worker killed by signal {signal.Signals(sig).name}")
+                elif died:
+                    results[index] = Result(index, "crash", f"worker exited with status {code}")
+                else:
+                    results[index] = Result(index, "hang", f"no result within {timeout:g} s")
+                w.stop()
+                pool[i] = _Worker(ctx, seed, steps, memory_mb)
+                feed(pool[i])
+            if progress and len(results) >= reported + 500 and len(results) < cases:
+                reported = len(results) // 500 * 500
+                print(f"fuzz: {reported}/{cases} cases", file=sys.stderr, flush=True)
+    finally:
+        for w in pool:
+            try:
+                w.conn.send(None)
+            except OSError:
+                pass
+            w.proc.join(2.0)
+            w.stop()
+    return [results[i] for i in range(cases)]
+
+
+# ----------------------------------------------------------------------------------------------
+# report
+# ----------------------------------------------------------------------------------------------
+def format_report(results: Sequence[Result], seed: int, wall: float, workers: int, steps: int) -> str:
+    """The table by outcome class, the episodes' ends, and the first reproducer of each bad class.
+
+    Parameters
+    ----------
+    results : sequence of Result
+        The results of :func:`run_fuzz`.
+    seed : int
+        Seed of the run.
+    wall : float
+        Wall time of the run [s].
+    workers : int
+        Worker processes.
+    steps : int
+        Most actions of an episode.
+
+    Returns
+    -------
+    str
+        The report.
+    """
+    n = len(results)
+    counts = Counter(r.outcome for r in results)
+    lines = [
+        f"fuzz: {n} cases, seed {seed}, {workers} workers, episodes of at most {steps} steps, "
+        f"wall time {wall:.1f} s ({1e3 * wall / max(n, 1):.1f} ms per case)",
+        "",
+        f"{'outcome':<24}{'cases':>8}{'share':>9}",
+    ]
+    for o in OUTCOMES:
+        lines.append(f"{o:<24}{counts.get(o, 0):>8}{100.0 * counts.get(o, 0) / max(n, 1):>8.1f}%")
+    lines.append(f"{'total':<24}{n:>8}")
+    phases = Counter(r.phase for r in results if r.outcome == "clear error")
+    ends = Counter(r.termination or "ran all its actions" for r in results if r.outcome == "ok")
+    slow = max(results, key=lambda r: r.slowest_step, default=None)
+    lines += [
+        "",
+        "clear errors by phase: " + ", ".join(f"{k} {v}" for k, v in sorted(phases.items())),
+        "ok episodes by end: " + ", ".join(f"{k} {v}" for k, v in sorted(ends.items())),
+    ]
+    if slow is not None:
+        lines.append(f"slowest step: {1e3 * slow.slowest_step:.2f} ms (case {slow.index})")
+    for o in BAD_OUTCOMES:
+        first = next((r for r in results if r.outcome == o), None)
+        if first is None:
+            continue
+        lines += ["", f"first '{o}': case {first.index} ({first.phase or '-'}): {first.detail}"]
+        try:
+            lines.append(make_case(seed, first.index, steps).describe())
+        except Exception as err:  # the reproducer's text is a courtesy; the case number is enough
+            lines.append(f"(could not describe the case: {err})")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``python -m dhc_bench.bench.fuzz [--cases N] [--seed S] [--case I]``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 when no case fell in a bad class, else 1.
+    """
+    ap = argparse.ArgumentParser(prog="python -m dhc_bench.bench.fuzz", description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=1000, help="number of cases (default 1000)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the case generator (default 0)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="time limit of a case [s]")
+    ap.add_argument("--memory-mb", type=int, default=DEFAULT_MEMORY_MB, help="address-space cap of a worker [MiB]")
+    ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="most actions of an episode")
+    ap.add_argument("--case", type=int, default=None, help="replay one case in this process, with its traceback")
+    args = ap.parse_args(argv)
+    if args.cases < 1 or args.workers < 1 or args.steps < 1 or args.timeout <= 0 or args.memory_mb < 256:
+        ap.error("--cases, --workers and --steps must be >= 1, --timeout > 0, --memory-mb >= 256")
+    if args.case is not None:
+        case = make_case(args.seed, args.case, args.steps)
+        print(case.describe())
+        import gymnasium as gym
+
+        import dhc_env  # noqa: F401
+
+        try:  # the raw calls, so that the traceback shows where an error comes from
+            env = gym.make(case.env_id, **case.kwargs)
+            env.reset(seed=case.reset_seed, options=case.options)
+            for a in case.actions:
+                try:
+                    env.step(a)
+                except ValueError as err:
+                    print(f"refused action {_repr(a, 100)}: {err}")
+        except Exception:
+            traceback.print_exc()
+        res = run_case(case)
+        print(f"outcome: {res.outcome} ({res.phase or '-'}) {res.detail}")
+        return 0 if res.outcome not in BAD_OUTCOMES else 1
+    t0 = time.perf_counter()
+    results = run_fuzz(args.cases, args.seed, args.workers, args.timeout, args.memory_mb, args.steps)
+    wall = time.perf_counter() - t0
+    print(format_report(results, args.seed, wall, args.workers, args.steps))
+    return 1 if any(r.outcome in BAD_OUTCOMES for r in results) else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -48,6 +48,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+import dhc_env
+
 __all__ = [
     "BAD_OUTCOMES",
     "OUTCOMES",
@@ -73,7 +75,8 @@ OUTCOMES: tuple[str, ...] = (
 #: The classes that are bugs.
 BAD_OUTCOMES: tuple[str, ...] = OUTCOMES[2:]
 
-ENV_IDS: tuple[str, ...] = tuple(f"DHC-{t}-v{v}" for v in (0, 1) for t in ("Step", "Ramp", "Triangle", "Tracking"))
+#: The IDs a case is made of: every registered one.
+ENV_IDS: tuple[str, ...] = tuple(dhc_env.ENV_IDS)
 
 #: Longest episode of a case [steps] (10,000 cases take a few minutes on two cores).
 DEFAULT_STEPS = 200
@@ -585,8 +588,6 @@ def run_case(case: Case) -> Result:
 
     import gymnasium as gym
 
-    import dhc_env  # noqa: F401  (registers the IDs)
-
     res = Result(case.index, "ok")
     clear: tuple[str, str] | None = None
     with warnings.catch_warnings():
@@ -874,8 +875,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         case = make_case(args.seed, args.case, args.steps)
         print(case.describe())
         import gymnasium as gym
-
-        import dhc_env  # noqa: F401
 
         try:  # the raw calls, so that the traceback shows where an error comes from
             env = gym.make(case.env_id, **case.kwargs)

@@ -19,7 +19,7 @@ is killed and replaced. Every case ends in one outcome class (:data:`OUTCOMES`):
 ``unclear error``
     Any other exception, or a ``ValueError`` whose message names no field.
 ``hang``
-    The case exceeded its time limit.
+    The case exceeded its time limit, or one step took longer than :data:`STEP_LIMIT`.
 ``memory``
     A ``MemoryError`` (the address-space cap), or the worker killed by the system.
 ``non-finite observation``
@@ -78,10 +78,13 @@ BAD_OUTCOMES: tuple[str, ...] = OUTCOMES[2:]
 #: The IDs a case is made of: every registered one.
 ENV_IDS: tuple[str, ...] = tuple(dhc_env.ENV_IDS)
 
-#: Longest episode of a case [steps] (10,000 cases take a few minutes on two cores).
-DEFAULT_STEPS = 200
+#: Longest episode of a case [steps]: a full registered episode (10,000 cases take a few minutes on two cores).
+DEFAULT_STEPS = 2000
 #: Time limit of one case [s] (a case takes milliseconds; the limit allows for a busy machine).
-DEFAULT_TIMEOUT = 30.0
+DEFAULT_TIMEOUT = 120.0
+#: Longest wall time of one step [s]; a step is at most ``MAX_SPLIT`` (256) times a normal one, a few
+#: milliseconds at 1000 substeps, and a slower one is a ``hang`` (unbounded work per step).
+STEP_LIMIT = 5.0
 #: Address-space cap of a worker [MiB] (a worker peaks at about 0.5 GiB of address space).
 DEFAULT_MEMORY_MB = 2048
 #: Time limit of a worker's start (imports, loading the compiled kernels) [s].
@@ -570,13 +573,15 @@ def _bad_observation(obs: Any) -> str:
     return ""
 
 
-def run_case(case: Case) -> Result:
+def run_case(case: Case, step_limit: float = STEP_LIMIT) -> Result:
     """Run one case in this process and classify it.
 
     Parameters
     ----------
     case : Case
         The case.
+    step_limit : float
+        Longest wall time of one step [s]; a slower step makes the case a ``hang``.
 
     Returns
     -------
@@ -620,8 +625,13 @@ def run_case(case: Case) -> Result:
                     return res
                 clear = clear or (detail, "step")
                 continue
-            res.slowest_step = max(res.slowest_step, time.perf_counter() - t0)
+            took = time.perf_counter() - t0
+            res.slowest_step = max(res.slowest_step, took)
             res.steps += 1
+            if took > step_limit:
+                res.outcome, res.phase = "hang", "step"
+                res.detail = f"step {res.steps} took {took:.2f} s (limit {step_limit:g} s)"
+                return res
             bad = _bad_observation(obs)
             if not bad and not (isinstance(reward, float) and math.isfinite(reward)):
                 bad = f"reward is not a finite float: {reward!r}"

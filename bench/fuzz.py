@@ -849,7 +849,9 @@ def format_report(results: Sequence[Result], seed: int, wall: float, workers: in
         first = next((r for r in results if r.outcome == o), None)
         if first is None:
             continue
-        lines += ["", f"first '{o}': case {first.index} ({first.phase or '-'}): {first.detail}"]
+        every = [r.index for r in results if r.outcome == o]
+        more = f" (of {len(every)}: {', '.join(map(str, every[:20]))}{', ...' if len(every) > 20 else ''})"
+        lines += ["", f"first '{o}': case {first.index}{more} ({first.phase or '-'}): {first.detail}"]
         try:
             lines.append(make_case(seed, first.index, steps).describe())
         except Exception as err:  # the reproducer's text is a courtesy; the case number is enough

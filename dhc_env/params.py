@@ -37,6 +37,7 @@ __all__ = [
     "FRICTION_FIELDS",
     "FRICTION_RANGES",
     "MAX_STEPS_PER_REV",
+    "OBSERVER_LIMIT",
     "SENSING_PROFILES",
     "SENSING_RANGES",
     "CylinderParams",
@@ -172,6 +173,10 @@ FRICTION_RANGES: dict[str, Range] = {
     "sigma1": Range(0.0, 1e10, "N s/m"),
     "sigma2": Range(0.0, 1e9, "N s/m"),
 }
+
+#: Largest ``v_bandwidth * dt`` [-] of a stable velocity observer, ``2 (sqrt(2) - 1)``
+#: (:meth:`SensingParams.observer_gains`).
+OBSERVER_LIMIT: float = 2.0 * (math.sqrt(2.0) - 1.0)
 
 #: Allowed range of every field of :class:`SensingParams` [SI].
 SENSING_RANGES: dict[str, Range] = {
@@ -535,7 +540,6 @@ class SensingParams:
         (ideal). Realistic default 300. The velocity is not measured: it is estimated from the
         encoder reading ``x_m`` by the second-order tracking observer (alpha-beta filter) that
         servo drives run on encoder counts, with a double pole at ``-w_o``::
-        Allowed: [0, 100000] rad/s.
 
             x_pred = x_hat + v_hat dt
             r      = x_m - x_pred
@@ -545,6 +549,8 @@ class SensingParams:
         At 300 rad/s it turns the 0.1 um counts of a 50 um/s creep (raw differencing: 8e-5 m/s of
         noise, more than the speed) into an estimate with about 5e-6 m/s of noise, and it has no
         lag at constant velocity.
+        Allowed: [0, 100000] rad/s, and ``w_o dt < 2 (sqrt(2) - 1) = 0.8284`` with the env's control
+        period dt (a stable observer: 828 rad/s at 1 kHz).
     p_resolution : float
         Resolution of the pressure transducer's ADC [Pa]; 0 for none. Realistic default 305
         (16 bits over +-10 MPa).
@@ -610,12 +616,22 @@ class SensingParams:
         Raises
         ------
         ValueError
-            When the discrete observer would be unstable (``w_o dt >= 1``).
+            When the discrete observer would be unstable: ``w_o dt >= 2 (sqrt(2) - 1) = 0.8284``
+            (:data:`OBSERVER_LIMIT`).
+
+        Notes
+        -----
+        The estimation error of the observer obeys ``e' = A e`` with characteristic polynomial
+        ``z^2 - (2 - alpha - beta) z + (1 - alpha)``, ``alpha = 2 q``, ``beta = q^2``, ``q = w_o dt``.
+        Jury's conditions (``|1 - alpha| < 1``, ``4 - 2 alpha - beta > 0``) hold for
+        ``0 <= q < 2 (sqrt(2) - 1)``; past that the estimate diverges, so the configuration is refused.
         """
         w = self.v_bandwidth
-        if w * dt >= 1.0:
+        if w * dt >= OBSERVER_LIMIT:
             raise ValueError(
-                f"sensing.v_bandwidth must be < 1/dt = {1.0 / dt:g} rad/s for a stable velocity observer, got {w!r}"
+                f"sensing.v_bandwidth must be < 1/dt = {1.0 / dt:g} rad/s times 2 (sqrt(2) - 1) = "
+                f"{OBSERVER_LIMIT:.4f}, i.e. < {OBSERVER_LIMIT / dt:.4g} rad/s, for a stable velocity observer, "
+                f"got {w!r}"
             )
         return 2.0 * w * dt, w * w * dt
 

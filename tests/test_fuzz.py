@@ -384,7 +384,7 @@ def test_profile_kind_of_unhashable_type() -> None:
             }
         },
         {"drift": {"profiles": {"load_offset": {"kind": "constant", "scale": 1e12}}}, "sensing": {"load_offset": 1e5}},
-        {"sensing": {"x_noise": 1e-3, "p_noise": 1e7, "load_noise": 1e5, "v_bandwidth": 999.0}},
+        {"sensing": {"x_noise": 1e-3, "p_noise": 1e7, "load_noise": 1e5, "v_bandwidth": 828.0}},
         {"cylinder": {"x_limit": 10.0, "ps": 1e9}, "substeps": 1},
         {"dt": 0.1, "substeps": 1, "integrator": "euler"},
         {"dt": 1e-5, "duration": 2.0, "substeps": 1000},
@@ -410,6 +410,24 @@ def test_range_ends_run_finite_and_bounded(kwargs: dict[str, Any]) -> None:
         actions = [np.array([s], dtype=np.float32) for s in (1.0, -1.0) * (EPISODE // 2)]
         for state in (None, {"state": tuple(STATE_LIMITS.values())}):
             assert clear_error_or_finite_episode(env_id, kwargs, options=state, actions=actions) in ("ran", "refused")
+
+
+def test_velocity_observer_is_refused_where_it_diverges() -> None:
+    """The alpha-beta observer is stable for ``w_o dt < 2 (sqrt 2 - 1)``; past it the estimate diverged to -inf.
+
+    Reproducer (fuzz seed 0, case 768): ``v_bandwidth = 471.8`` rad/s at ``dt = 2 ms`` (``w_o dt = 0.94``).
+    """
+    with pytest.raises(ValueError, match=r"sensing.v_bandwidth must be < 1/dt = 500 rad/s .* i.e. < 414.2 rad/s"):
+        gym.make("DHC-Ramp-v0", sensing={"p_noise": 3.8e5, "v_bandwidth": 471.8}, dt=0.002)
+    with pytest.raises(ValueError, match=r"sensing.v_bandwidth must be < .* i.e. < 828.4 rad/s"):
+        gym.make("DHC-Step-v1", sensing={"v_bandwidth": 829.0})
+    env = gym.make("DHC-Step-v1", sensing={"v_bandwidth": 828.0})  # just inside: a full episode stays finite
+    env.reset(seed=0)
+    for k in range(2000):
+        obs, _, terminated, truncated, _ = env.step(np.array([(-1.0) ** (k // 50)], dtype=np.float32))
+        _assert_observation(obs)
+        if terminated or truncated:
+            break
 
 
 @pytest.mark.parametrize(

@@ -551,7 +551,7 @@ class Batch:
         """
         c = self.config
         s0 = None
-        if options:
+        if options is not None:
             if not isinstance(options, Mapping):
                 raise ValueError(f"options must be a dict, got {type(options).__name__}")
             if "state" in options:

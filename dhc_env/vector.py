@@ -290,8 +290,16 @@ class DHCVectorEnv(VectorEnv):
     # ----- step -----------------------------------------------------------------------------------
     def _clip_actions(self, actions: Any, active: np.ndarray | None) -> np.ndarray:
         """Validate ``actions`` (shape ``(num_envs, 1)``, finite where stepped) and clip them to [-1, 1]."""
-        a = np.asarray(actions, dtype=np.float64)
         n = self.num_envs
+        try:
+            raw = np.asarray(actions)
+            a = np.asarray(raw, dtype=np.float64) if raw.dtype.kind in "biuf" else None
+        except (TypeError, ValueError, OverflowError):
+            a = None
+        if a is None:  # strings, complex numbers, objects, ragged lists: refused, not converted
+            raise ValueError(
+                f"actions must be real numbers of shape ({n}, 1) in [-1, 1] (clipped), got {type(actions).__name__}"
+            )
         if a.shape != (n, 1):
             raise ValueError(f"actions must have shape ({n}, 1), got shape {a.shape}")
         a = a.reshape(n)

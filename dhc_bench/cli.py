@@ -296,7 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="saved-agent folders (or a quoted glob) of training seeds of one spec, evaluated as ONE entry",
     )
-    p.add_argument("--suite", default="standard", help="suite name: standard, heldout, quick (default: standard)")
+    p.add_argument("--suite", default="standard", help="suite name: standard (v1), heldout (v1 mismatch), paper (v0), quick (default: standard)")
     p.add_argument("--name", default=None, help="entry name (default: the agent's)")
     p.add_argument("--submit", action="store_true", help="write the entry to the leaderboard (--root)")
     p.add_argument(

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent / "leaderboard"
 
 def shipped_references(suite_name: str) -> dict:
     """The reference rows of the shipped PID-B and adaptive entries (themselves verified by a test below)."""
-    assert suite_name == "standard"
+    assert suite_name == "paper"
     return {
         "pid:B": json.loads(shipped("PID-B").read_text())["results"],
         "adaptive": json.loads(shipped("adaptive LuGre").read_text())["results"],
@@ -82,13 +82,13 @@ def test_bootstrap_contains_point_and_shrinks_with_more_seeds():
 
 
 def test_suite_definition_and_hash():
-    s = get_suite("standard")
+    s = get_suite("paper")
     cells = s.cells()
     # deterministic scenarios once, the seeded random draws on every seed
     assert sum(c.scenario == "random" for c in cells) == 3 * len(s.random_seeds)
     assert sum(c.scenario == "none" for c in cells) == 3
-    assert s.hash == get_suite("standard").hash
-    changed = Suite("standard", 1, env_kwargs={"sensor_noise": {"x": 1e-7}})
+    assert s.hash == get_suite("paper").hash
+    changed = Suite("paper", 1, hash_name="standard", env_kwargs={"sensor_noise": {"x": 1e-7}})
     assert changed.hash != s.hash
     with pytest.raises(ValueError, match="unknown suite"):
         get_suite("bogus")
@@ -96,8 +96,8 @@ def test_suite_definition_and_hash():
 
 def test_suite_results_do_not_depend_on_workers():
     cells = [Cell("DHC-Step-v0", "random", 3), Cell("DHC-Ramp-v0", "warmup", 0), Cell("DHC-Triangle-v0", "random", 1)]
-    one = [r.to_dict() for r in run_suite("pid:B", "standard", workers=1, progress=False, cells=cells)]
-    two = [r.to_dict() for r in run_suite("pid:B", "standard", workers=2, progress=False, cells=cells)]
+    one = [r.to_dict() for r in run_suite("pid:B", "paper", workers=1, progress=False, cells=cells)]
+    two = [r.to_dict() for r in run_suite("pid:B", "paper", workers=2, progress=False, cells=cells)]
     assert one == two
     assert [(r["env_id"], r["scenario"], r["seed"]) for r in one] == [(c.env_id, c.scenario, c.seed) for c in cells]
 

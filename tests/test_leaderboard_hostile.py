@@ -40,7 +40,7 @@ def shipped(name: str) -> dict:
 
 
 def references(suite_name: str) -> dict:
-    assert suite_name == "standard"
+    assert suite_name == "paper"
     return {"pid:B": shipped("PID-B")["results"], "adaptive": shipped("adaptive LuGre")["results"]}
 
 
@@ -105,7 +105,7 @@ def test_non_finite_numbers_anywhere_are_refused_with_the_field(board, text, fie
 
 def test_cherry_picked_cells_are_refused_and_do_not_verify(board, tmp_path):
     e = shipped("PID-A")
-    pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in references("standard")["pid:B"]}
+    pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in references("paper")["pid:B"]}
     best = sorted(e["results"], key=lambda r: r["metrics"]["iae"] / pid[(r["env_id"], r["scenario"], r["seed"])])
     e["results"] = best[:4]
     path = put(board, "best4.json", e)

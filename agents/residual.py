@@ -35,10 +35,21 @@ base           scale    why
                         references (up to 2e-4 m, action 0.07) plus friction, while keeping random
                         exploration (0.57 mm at most) far from the 1 cm position limit
 =============  =======  =============================================================================
+
+These are the scales a *training* run starts from (:class:`ResidualWrapper`, ``dhc-bench train``).
+A :class:`ResidualSpec` built without a scale describes an agent that already exists: on a base it
+takes the base's default above, and a plain agent (base ``"none"``) gets full authority,
+:data:`FULL_AUTHORITY` = 1 (its action is applied as it is), which is what an outside policy
+trained directly on the env's actions expects.
+
+:class:`ResidualVecEnv` is the vector form of :class:`ResidualWrapper` for training: one
+Stable-Baselines3 ``VecEnv`` over the native :class:`~dhc_env.vector.DHCVectorEnv`, with the base
+called once per step on the whole batch.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -56,17 +67,41 @@ from .names import BASE_NAMES
 __all__ = [
     "BASE_NAMES",
     "DEFAULT_SCALES",
+    "FULL_AUTHORITY",
     "ResidualAgent",
     "ResidualSpec",
+    "ResidualVecEnv",  # noqa: F822  (built on first access, see __getattr__)
     "ResidualWrapper",
     "make_base",
     "make_residual_env",
+    "make_residual_vec_env",
     "residual_obs_names",
+    "spec_default_scale",
     "zero_init_residual",
 ]
 
-#: Default ``scale`` per base [env action units per residual unit]; see the module docstring.
+#: Default ``scale`` per base [env action units per residual unit] of a training run; see the module docstring.
 DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.005, "none": 0.2}
+#: Scale of a plain agent (base ``"none"``) whose spec gives none: its action is the env's action.
+FULL_AUTHORITY: float = 1.0
+
+
+def spec_default_scale(base: str) -> float:
+    """The scale a :class:`ResidualSpec` takes when none is given.
+
+    Parameters
+    ----------
+    base : {"pid", "adaptive", "none"}
+        The base's name.
+
+    Returns
+    -------
+    float
+        :data:`DEFAULT_SCALES` of a base; :data:`FULL_AUTHORITY` for ``"none"`` (a plain agent acts
+        with the env's own action units unless told otherwise).
+    """
+    return FULL_AUTHORITY if base == "none" else DEFAULT_SCALES[base]
+
 
 #: Number of env observation entries (``dhc_env.OBS_NAMES``).
 ENV_OBS_DIM: int = len(OBS_NAMES)
@@ -132,8 +167,10 @@ class ResidualSpec:
     ----------
     base : {"pid", "adaptive", "none"}
         The base controller's name.
-    scale : float
-        Residual scale ``s`` in ``clip(a_base + s a_res, -1, 1)`` [env action units], in (0, 1].
+    scale : float or None
+        Residual scale ``s`` in ``clip(a_base + s a_res, -1, 1)`` [env action units], in (0, 1];
+        ``None`` (the default) takes :func:`spec_default_scale`: the base's default, or full
+        authority (1) for ``"none"``.
     decision_period : int
         The residual acts every ``decision_period`` env steps (1 = every 1 ms step) [steps].
     include_base_action : bool
@@ -143,7 +180,7 @@ class ResidualSpec:
     """
 
     base: str = "pid"
-    scale: float = DEFAULT_SCALES["pid"]
+    scale: float | None = None
     decision_period: int = 1
     include_base_action: bool = False
     base_kwargs: Mapping[str, Any] = field(default_factory=dict)
@@ -151,7 +188,8 @@ class ResidualSpec:
     def __post_init__(self) -> None:
         if self.base not in BASE_NAMES:
             raise ValueError(f"unknown base {self.base!r}; allowed: {list(BASE_NAMES)}")
-        object.__setattr__(self, "scale", _check_scale(self.scale))
+        scale = spec_default_scale(self.base) if self.scale is None else self.scale
+        object.__setattr__(self, "scale", _check_scale(scale))
         object.__setattr__(self, "decision_period", _check_period(self.decision_period))
         if not isinstance(self.include_base_action, (bool, np.bool_)):
             raise ValueError(f"include_base_action must be a bool, got {self.include_base_action!r}")
@@ -503,6 +541,300 @@ class ResidualAgent:
         self._count += 1
         applied = np.clip(a_base.astype(np.float64) + self.spec.scale * self._held, -1.0, 1.0).astype(np.float32)
         return (applied[0] if single else applied), None
+
+
+def _predict_rows(base: Agent, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None, n: int) -> np.ndarray:
+    """The base's actions ``(len(rows), 1)`` for ``rows`` of a batch of ``n``, advancing only their states.
+
+    A :class:`~dhc_bench.agents.base.Controller` keeps one internal state per row of the batch it
+    is called with; calling it on a subset of rows would restart every row. The rows' states are
+    therefore lent to it for the call and put back, so each row's state sees exactly its own
+    sequence of observations (as one controller per env would).
+    """
+    if len(rows) == n:
+        a, _ = base.predict(obs, episode_start=starts, deterministic=True)
+        return np.asarray(a, dtype=np.float32).reshape(n, 1)
+    states = getattr(base, "_states", None)
+    if not isinstance(states, list):
+        raise TypeError(f"a vectorized residual env needs a Controller base, got {type(base).__name__}")
+    if len(states) != n:
+        states = [base._new_state() for _ in range(n)]  # type: ignore[attr-defined]
+    base._states = [states[i] for i in rows]  # type: ignore[attr-defined]
+    try:
+        a, _ = base.predict(obs, episode_start=starts, deterministic=True)
+        for j, i in enumerate(rows):
+            states[i] = base._states[j]  # type: ignore[attr-defined]
+    finally:
+        base._states = states  # type: ignore[attr-defined]
+    return np.asarray(a, dtype=np.float32).reshape(len(rows), 1)
+
+
+@functools.cache
+def _residual_vec_env_class() -> type:
+    """Build :class:`ResidualVecEnv` (on first use: it subclasses Stable-Baselines3's ``VecEnv``)."""
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from dhc_env.vector import DHCVectorEnv
+
+    class ResidualVecEnv(VecEnv):
+        r"""The residual task of :class:`ResidualWrapper` on ``N`` cylinders of a native vector env, for SB3.
+
+        Sub-env ``i`` behaves exactly (observations, rewards, dones, terminal observations) as
+        sub-env ``i`` of ``DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, **kw), ...)] * N)``
+        with the same seeds and actions: the residual is held for ``decision_period`` env steps,
+        the base acts at every one of them (called once per step on all running sub-envs, with
+        per-row ``episode_start``), rewards are summed, a sub-env whose episode ends inside the
+        period stops there (the others go on) and is reset at the end of the agent step, its last
+        observation in ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]``
+        telling whether the time limit ended it (``DummyVecEnv``'s conventions). ``reset()``
+        uses the seeds of :meth:`seed` once (sub-env ``i`` gets ``seed + i``).
+
+        Parameters
+        ----------
+        venv : DHCVectorEnv
+            The native vector env (its ``autoreset_mode`` does not matter: this env resets the ended
+            sub-envs itself); its time limit applies.
+        base : {"pid", "adaptive", "none"}
+            A named base (:func:`make_base`), built once for the whole batch.
+        scale : float or None
+            Residual scale [env action units], in (0, 1]; default :data:`DEFAULT_SCALES` of the base.
+        decision_period : int
+            Env steps per agent step, >= 1.
+        include_base_action : bool
+            Append ``a_base / scale`` to the observation (needs a base).
+        base_kwargs : mapping or None
+            Keyword arguments of the named base.
+        """
+
+        def __init__(
+            self,
+            venv: DHCVectorEnv,
+            base: str = "pid",
+            scale: float | None = None,
+            decision_period: int = 1,
+            include_base_action: bool = False,
+            base_kwargs: Mapping[str, Any] | None = None,
+        ) -> None:
+            if not isinstance(venv, DHCVectorEnv):
+                raise TypeError(f"venv must be a DHCVectorEnv, got {type(venv).__name__}")
+            if not isinstance(base, str) or base not in BASE_NAMES:
+                raise ValueError(f"base must be one of {list(BASE_NAMES)}, got {base!r}")
+            self.spec_residual = ResidualSpec(
+                base,
+                DEFAULT_SCALES[base] if scale is None else scale,
+                decision_period,
+                include_base_action,
+                dict(base_kwargs or {}),
+            )
+            self.venv = venv
+            self.base_name = base
+            self.scale = self.spec_residual.scale
+            self.decision_period = self.spec_residual.decision_period
+            self.include_base_action = self.spec_residual.include_base_action
+            self.base: Agent | None = make_base(base, venv, **self.spec_residual.base_kwargs)
+            n = venv.num_envs
+            obs_space = spaces.Box(-np.inf, np.inf, shape=(self.spec_residual.obs_dim,), dtype=np.float32)
+            act_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+            super().__init__(n, obs_space, act_space)
+            self._all_rows = np.arange(n)
+            self._a_base = np.zeros((n, 1), dtype=np.float32)
+            self._actions: np.ndarray | None = None
+            self._no_seeds: list[int | None] = [None] * n
+
+        # ----- the native env (its step/reset of row subsets) -----------------------------------------
+        def _env_step(self, applied: np.ndarray, active: np.ndarray | None) -> tuple[np.ndarray, ...]:
+            return self.venv._advance(applied, active)
+
+        def _env_reset_rows(self, rows: np.ndarray) -> None:
+            self.venv._reset_rows(rows, self._no_seeds, None)
+            self.venv._autoreset[rows] = False
+
+        def _base_actions(self, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None) -> np.ndarray:
+            if self.base is None:
+                return np.zeros((len(rows), 1), dtype=np.float32)
+            return _predict_rows(self.base, obs, rows, starts, self.num_envs)
+
+        def _observation(self, obs: np.ndarray, a_base: np.ndarray) -> np.ndarray:
+            return _agent_obs(obs, a_base if self.include_base_action else None, self.include_base_action, self.scale)
+
+        # ----- VecEnv API -------------------------------------------------------------------------
+        def reset(self) -> np.ndarray:
+            """Reset every sub-env and the base (with the seeds and options set since the last reset, once)."""
+            opts = self._options
+            if all(o == opts[0] for o in opts):
+                obs, _ = self.venv.reset(seed=self._seeds, options=opts[0] or None)
+            else:  # different options per sub-env: one sub-env at a time
+                for i in range(self.num_envs):
+                    mask = np.zeros(self.num_envs, dtype=np.bool_)
+                    mask[i] = True
+                    obs, _ = self.venv.reset(seed=self._seeds, options={**opts[i], "reset_mask": mask})
+            obs = np.asarray(obs, dtype=np.float32)
+            self.reset_infos = self.venv._batch.infos(self._all_rows)
+            self._reset_seeds()
+            self._reset_options()
+            if self.base is not None and hasattr(self.base, "reset"):
+                self.base.reset()
+            self._a_base = self._base_actions(obs, self._all_rows, np.ones(self.num_envs, dtype=bool))
+            return self._observation(obs, self._a_base)
+
+        def step_async(self, actions: np.ndarray) -> None:
+            """Store the residuals, shape ``(num_envs, 1)``, for :meth:`step_wait`."""
+            self._actions = actions
+
+        def step_wait(self) -> Any:
+            """Hold each residual for ``decision_period`` env steps (see the class docstring)."""
+            n = self.num_envs
+            a = np.asarray(self._actions, dtype=np.float64)
+            if a.shape != (n, 1) and a.shape != (n,):
+                raise ValueError(f"actions must have shape ({n}, 1), got {a.shape}")
+            a = a.reshape(n, 1)
+            if not np.isfinite(a).all():
+                raise ValueError("actions must be finite (allowed range [-1, 1], clipped)")
+            a_res = np.clip(a, -1.0, 1.0)
+            batch = self.venv._batch
+            total = np.zeros(n, dtype=np.float64)
+            active = np.ones(n, dtype=bool)
+            done = np.zeros(n, dtype=bool)
+            truncated_out = np.zeros(n, dtype=bool)
+            steps = np.zeros(n, dtype=np.int64)
+            a_base_used = self._a_base.copy()
+            applied = np.zeros((n, 1), dtype=np.float32)
+            infos: list[dict[str, Any]] = [{} for _ in range(n)]
+            obs = batch.obs
+            for _ in range(self.decision_period):
+                rows = self._all_rows if active.all() else np.flatnonzero(active)
+                a_base_used[rows] = self._a_base[rows]
+                applied[rows] = np.clip(
+                    self._a_base[rows].astype(np.float64) + self.scale * a_res[rows], -1.0, 1.0
+                ).astype(np.float32)
+                reward, terminated, truncated = self._env_step(applied, None if len(rows) == n else active)
+                total[rows] += reward[rows]
+                steps[rows] += 1
+                obs = np.asarray(batch.obs, dtype=np.float32)
+                self._a_base[rows] = self._base_actions(obs[rows], rows, None)
+                ended = (terminated | truncated) & active
+                if ended.any():
+                    end_rows = np.flatnonzero(ended)
+                    term_obs = self._observation(obs[end_rows], self._a_base[end_rows])
+                    for j, (i, info) in enumerate(zip(end_rows, batch.infos(end_rows), strict=True)):
+                        info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                        info["terminal_observation"] = term_obs[j]
+                        infos[i] = info
+                    truncated_out[end_rows] = truncated[end_rows]
+                    done |= ended
+                    active &= ~ended
+                    if not active.any():
+                        break
+            if active.any():
+                live = np.flatnonzero(active)
+                for i, info in zip(live, batch.infos(live), strict=True):
+                    info["TimeLimit.truncated"] = False
+                    infos[i] = info
+            for i in range(n):
+                infos[i].update(
+                    a_base=float(a_base_used[i, 0]),
+                    a_res=float(a_res[i, 0]),
+                    a_applied=float(applied[i, 0]),
+                    env_steps=int(steps[i]),
+                )
+            if done.any():
+                rows = np.flatnonzero(done)
+                self._env_reset_rows(rows)
+                obs = np.asarray(batch.obs, dtype=np.float32)
+                self._a_base[rows] = self._base_actions(obs[rows], rows, np.ones(len(rows), dtype=bool))
+                for i, info in zip(rows, batch.infos(rows), strict=True):
+                    self.reset_infos[i] = info
+            return self._observation(obs, self._a_base), total.astype(np.float32), done, infos
+
+        def close(self) -> None:
+            """Close the vector env."""
+            self.venv.close()
+
+        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+            """The attribute of this env (residual settings) or of the vector env (shared by every sub-env)."""
+            owner = self if attr_name in ("scale", "decision_period", "include_base_action", "base") else self.venv
+            value = getattr(owner, attr_name)
+            return [value for _ in self._get_indices(indices)]
+
+        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            """Sub-envs share their attributes: setting one is not supported."""
+            raise NotImplementedError(f"ResidualVecEnv cannot set {attr_name!r}: the sub-envs share one configuration")
+
+        def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list:
+            """Call a method of the vector env once (the sub-envs have no methods of their own)."""
+            result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+            return [result for _ in self._get_indices(indices)]
+
+        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+            """Sub-envs are never wrapped."""
+            return [False for _ in self._get_indices(indices)]
+
+        def get_images(self) -> list[None]:
+            """No rendering."""
+            return [None for _ in range(self.num_envs)]
+
+    ResidualVecEnv.__module__ = __name__
+    ResidualVecEnv.__qualname__ = "ResidualVecEnv"
+    return ResidualVecEnv
+
+
+def __getattr__(name: str) -> Any:
+    """``ResidualVecEnv`` is built on first access (so that importing this module does not import SB3)."""
+    if name == "ResidualVecEnv":
+        return _residual_vec_env_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def make_residual_vec_env(
+    env_id: str,
+    n_envs: int = 1,
+    seed: int | None = None,
+    base: str = "pid",
+    env_kwargs: Mapping[str, Any] | None = None,
+    scale: float | None = None,
+    decision_period: int = 1,
+    include_base_action: bool = False,
+    base_kwargs: Mapping[str, Any] | None = None,
+    monitor: bool = True,
+) -> Any:
+    """A :class:`ResidualVecEnv` of ``n_envs`` native cylinders: the vector analogue of :func:`make_residual_env`.
+
+    Parameters
+    ----------
+    env_id : str
+        A registered DHC ID, e.g. ``"DHC-Tracking-v1"``.
+    n_envs : int
+        Number of sub-envs.
+    seed : int, optional
+        Seed of the first reset (sub-env ``i`` gets ``seed + i``, as SB3's ``make_vec_env``).
+    base, scale, decision_period, include_base_action, base_kwargs
+        As in :class:`ResidualWrapper` (a named base only).
+    env_kwargs : mapping, optional
+        Keyword arguments of the env (``drift``, ``delay``, ...), as given to ``gym.make``.
+    monitor : bool
+        Wrap in SB3's ``VecMonitor`` (episode returns and lengths, as ``make_vec_env``'s ``Monitor``).
+
+    Returns
+    -------
+    stable_baselines3.common.vec_env.VecEnv
+        The env (``VecMonitor(ResidualVecEnv)`` by default).
+    """
+    from gymnasium.vector import AutoresetMode
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    import dhc_env  # noqa: F401  (registers the IDs)
+
+    venv = gym.make_vec(
+        env_id,
+        num_envs=n_envs,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.DISABLED,
+        **dict(env_kwargs or {}),
+    )
+    env = _residual_vec_env_class()(venv.unwrapped, base, scale, decision_period, include_base_action, base_kwargs)
+    if seed is not None:
+        env.seed(seed)
+    return VecMonitor(env) if monitor else env
 
 
 def zero_init_residual(model: Any) -> None:

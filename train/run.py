@@ -3,7 +3,9 @@
 One run trains one SB3 agent (``--algo``) on the residual task of one base (``--base``) on one
 task (``--task``, by default the randomized ``DHC-Tracking-v0``) under one drift scenario
 (``--drift``, by default ``random``) from one seed, and writes everything to
-``{out}/{algo}/{task}_{base}_{seed}/``:
+``{out}/{algo}/{task}_{base}_{seed}_{hash8}/`` (``hash8``: the first 8 hex digits of
+:func:`run_hash`, the configuration's hash without its execution-only keys, so that runs of
+different hyperparameters never share a folder):
 
 =========================  =====================================================================
 ``config.yml``             the exact configuration it ran with (CLI arguments + YAML + overrides)
@@ -23,6 +25,15 @@ block; the env ID's block is merged over ``default`` (nested mappings key by key
 ``--set key.sub=value`` overrides (values parsed as YAML) are applied. All step counts
 (``n_timesteps``, ``eval.freq``, ``checkpoint_freq``) are **agent** steps (SB3 ``total_timesteps``);
 one agent step is ``residual.decision_period`` env steps of 1 ms.
+
+``env_kwargs`` are keyword arguments of the training env (e.g. ``{delay: [1, 2]}``: a delay of 1
+or 2 control periods drawn per episode on the v1 plant); ``vec`` chooses how the ``n_envs``
+training envs are stepped: ``native`` (default) steps them in one
+:class:`~dhc_env.vector.DHCVectorEnv` through
+:class:`~dhc_bench.agents.residual.ResidualVecEnv`, ``dummy`` in SB3's ``DummyVecEnv`` of
+:class:`~dhc_bench.agents.residual.ResidualWrapper` envs. Both give the same observations,
+rewards and dones, hence the same trained weights for the same seed; ``vec`` and
+``progress_bar`` are therefore left out of the run hash (:data:`EXECUTION_KEYS`).
 """
 
 from __future__ import annotations
@@ -48,14 +59,19 @@ from dhc_bench.agents import schema
 __all__ = [
     "ALGOS",
     "BASES",
+    "EXECUTION_KEYS",
     "HYPERPARAMS_DIR",
+    "VEC_ENGINES",
     "add_train_arguments",
     "build_config",
     "config_schema",
     "config_sha256",
+    "env_kwargs_of",
+    "is_finished",
     "load_hyperparams",
     "main",
     "run_dir_for",
+    "run_hash",
     "run_train",
     "train",
 ]
@@ -70,6 +86,20 @@ HYPERPARAMS_DIR: Path = Path(__file__).resolve().parent / "hyperparams"
 MAX_ENVS: int = 256
 MAX_DECISION_PERIOD: int = 1000
 MAX_SEED: int = 2**32 - 1
+#: How the training envs are stepped (``vec``): the native vector env, or SB3's DummyVecEnv.
+VEC_ENGINES: tuple[str, ...] = ("native", "dummy")
+#: Configuration keys that change how a run executes but not what it computes (not in :func:`run_hash`).
+EXECUTION_KEYS: tuple[str, ...] = ("progress_bar", "vec")
+#: Env keyword arguments set by the run itself, not by ``env_kwargs``.
+_RUN_ENV_KWARGS: tuple[str, ...] = (
+    "task",
+    "version",
+    "drift",
+    "render_mode",
+    "num_envs",
+    "autoreset_mode",
+    "num_threads",
+)
 
 
 # ----- configuration -----------------------------------------------------------------------------
@@ -177,6 +207,10 @@ def config_schema() -> schema.Field:
             "n_envs": schema.integer(1, MAX_ENVS),
             "policy": schema.string(),
             "normalize_reward": schema.boolean(),
+            "vec": schema.string(choices=VEC_ENGINES),
+            "env_kwargs": schema.mapping(
+                {k: schema.forbidden(by_run) for k in _RUN_ENV_KWARGS}, extra=True, required=False
+            ),
             "residual": schema.mapping(
                 {
                     "scale": schema.number(0.0, 1.0, exclusive_minimum=True, nullable=True),
@@ -219,6 +253,31 @@ def _validate(cfg: Mapping[str, Any]) -> None:
         _spec(cfg)
     except ValueError as exc:
         raise schema.fail("config", "residual", f"is not valid: {exc}") from None
+    if cfg.get("env_kwargs"):
+        import gymnasium
+
+        import dhc_env  # noqa: F401  (registers the IDs)
+
+        try:
+            gymnasium.make(cfg["task"], drift=cfg["drift"], **env_kwargs_of(cfg)).close()
+        except (TypeError, ValueError) as exc:
+            raise schema.fail("config", "env_kwargs", f"is not valid: {' '.join(str(exc).split())}") from None
+
+
+def env_kwargs_of(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The training env's keyword arguments besides ``drift`` (YAML lists as tuples, e.g. ``delay: [1, 2]``).
+
+    Parameters
+    ----------
+    cfg : mapping
+        A run configuration.
+
+    Returns
+    -------
+    dict
+        ``cfg["env_kwargs"]`` with list values as tuples.
+    """
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in (cfg.get("env_kwargs") or {}).items()}
 
 
 def build_config(
@@ -257,7 +316,7 @@ def build_config(
     dict
         The configuration, as saved to ``config.yml``.
     """
-    cfg = load_hyperparams(algo, task, hyperparams)
+    cfg = {"vec": "native", "env_kwargs": {}, **load_hyperparams(algo, task, hyperparams)}
     if overrides:
         cfg = _deep_merge(cfg, overrides)
     if timesteps is not None:
@@ -274,9 +333,50 @@ def config_sha256(cfg: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(cfg, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
+def run_hash(cfg: Mapping[str, Any]) -> str:
+    """SHA-256 of a configuration without its :data:`EXECUTION_KEYS`: what the run computes.
+
+    Parameters
+    ----------
+    cfg : mapping
+        A configuration (:func:`build_config`).
+
+    Returns
+    -------
+    str
+        64 hex digits; the run folder carries the first 8 (:func:`run_dir_for`).
+    """
+    return config_sha256({k: v for k, v in cfg.items() if k not in EXECUTION_KEYS})
+
+
 def run_dir_for(cfg: Mapping[str, Any], out: str | Path) -> Path:
-    """``{out}/{algo}/{task}_{base}_{seed}``."""
-    return Path(out) / cfg["algo"] / f"{cfg['task']}_{cfg['base']}_{cfg['seed']}"
+    """``{out}/{algo}/{task}_{base}_{seed}_{hash8}``, ``hash8`` the first 8 hex digits of :func:`run_hash`."""
+    return Path(out) / cfg["algo"] / f"{cfg['task']}_{cfg['base']}_{cfg['seed']}_{run_hash(cfg)[:8]}"
+
+
+def is_finished(cfg: Mapping[str, Any], out: str | Path) -> bool:
+    """Whether the run of ``cfg`` under ``out`` has finished: its ``agent/agent.json`` records the same run hash.
+
+    Parameters
+    ----------
+    cfg : mapping
+        The configuration.
+    out : str or Path
+        Root folder of the runs.
+
+    Returns
+    -------
+    bool
+        True if ``run_dir_for(cfg, out) / "agent" / "agent.json"`` exists and its
+        ``training.run_hash`` is :func:`run_hash` of ``cfg``.
+    """
+    path = run_dir_for(cfg, out) / "agent" / "agent.json"
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    training = meta.get("training") if isinstance(meta, dict) else None
+    return isinstance(training, dict) and training.get("run_hash") == run_hash(cfg)
 
 
 # ----- the run -----------------------------------------------------------------------------------
@@ -436,22 +536,39 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
 
     import dhc_env
     from dhc_bench.agents.loading import export_agent
-    from dhc_bench.agents.residual import ResidualWrapper, zero_init_residual
+    from dhc_bench.agents.residual import ResidualWrapper, make_residual_vec_env, zero_init_residual
 
     (run / "config.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     digest = config_sha256(cfg)
+    rhash = run_hash(cfg)
     spec = _spec(cfg)
+
+    env_kwargs = {"drift": cfg["drift"], **env_kwargs_of(cfg)}
 
     def make_env() -> ResidualWrapper:
         return ResidualWrapper(
-            gymnasium.make(cfg["task"], drift=cfg["drift"]),
+            gymnasium.make(cfg["task"], **env_kwargs),
             spec.base,
             spec.scale,
             spec.decision_period,
             spec.include_base_action,
+            spec.base_kwargs,
         )
 
-    venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])
+    if cfg["vec"] == "native":
+        venv = make_residual_vec_env(
+            cfg["task"],
+            cfg["n_envs"],
+            cfg["seed"],
+            spec.base,
+            env_kwargs,
+            spec.scale,
+            spec.decision_period,
+            spec.include_base_action,
+            spec.base_kwargs,
+        )
+    else:
+        venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])
     if cfg["normalize_reward"]:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg["model"].get("gamma", 0.99))
     try:
@@ -483,13 +600,19 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
         "seed": cfg["seed"],
         "timesteps": int(model.num_timesteps),
         "config_sha256": digest,
+        "run_hash": rhash,
     }
+    if cfg.get("env_kwargs"):
+        training["env_kwargs"] = dict(cfg["env_kwargs"])
     export_agent(model, run / "agent", spec, cfg["algo"], training)
     venv.close()
     agent_steps = int(model.num_timesteps)
     train_time = max(learn_time - learn_eval_time, 1e-9)
     info = {
         "config_sha256": digest,
+        "run_hash": rhash,
+        "vec": cfg["vec"],
+        "n_envs": cfg["n_envs"],
         "agent_steps": agent_steps,
         "env_steps_approx": agent_steps * spec.decision_period,
         "decision_period": spec.decision_period,
@@ -547,6 +670,12 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         metavar="KEY=VALUE",
         help="override a hyperparameter, e.g. --set residual.decision_period=2 --set model.learning_rate=1e-4",
     )
+    parser.add_argument(
+        "--vec",
+        choices=VEC_ENGINES,
+        default=None,
+        help="training envs: native (one DHCVectorEnv, default) or dummy (SB3 DummyVecEnv); same results",
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
     parser.set_defaults(func=_cmd_train)
     return parser
@@ -570,6 +699,9 @@ def run_train(args: argparse.Namespace) -> Path:
     Path
         The run folder.
     """
+    overrides = _parse_set(getattr(args, "overrides", []) or [])
+    if getattr(args, "vec", None) is not None:
+        overrides["vec"] = args.vec
     cfg = build_config(
         args.algo,
         args.task,
@@ -577,7 +709,7 @@ def run_train(args: argparse.Namespace) -> Path:
         args.drift,
         args.seed,
         timesteps=args.timesteps,
-        overrides=_parse_set(getattr(args, "overrides", []) or []),
+        overrides=overrides,
         hyperparams=getattr(args, "hyperparams", None),
     )
     run = train(cfg, args.out, overwrite=getattr(args, "overwrite", False))

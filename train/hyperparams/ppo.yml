@@ -4,6 +4,8 @@ default:
   n_timesteps: 300000          # agent steps = env steps at decision_period 1; 1.5 min here (3 with a 2nd run)
   n_envs: 4                    # DummyVecEnv (one process)
   policy: MlpPolicy
+  vec: native                  # native: one DHCVectorEnv (ResidualVecEnv); dummy: SB3 DummyVecEnv (same results)
+  env_kwargs: {}               # keyword arguments of the training env, e.g. {delay: [1, 2]} on a v1 ID
   normalize_reward: true       # VecNormalize on rewards only (obs are already O(1)-scaled)
   progress_bar: true
   checkpoint_freq: 100000
@@ -32,3 +34,6 @@ default:
       activation_fn: tanh
       log_std_init: -1.0       # residual noise std 0.37 x scale
 DHC-Tracking-v0: {}
+DHC-Tracking-v1:
+  eval:
+    env_id: DHC-Tracking-v1   # held-out scenarios on the plant it trains on

@@ -6,6 +6,8 @@ default:
   n_timesteps: 60000
   n_envs: 1
   policy: MlpPolicy
+  vec: native                  # native: one DHCVectorEnv (ResidualVecEnv); dummy: SB3 DummyVecEnv (same results)
+  env_kwargs: {}               # keyword arguments of the training env, e.g. {delay: [1, 2]} on a v1 ID
   normalize_reward: true
   progress_bar: true
   checkpoint_freq: 20000
@@ -33,3 +35,6 @@ default:
       activation_fn: relu
       log_std_init: -1.0
 DHC-Tracking-v0: {}
+DHC-Tracking-v1:
+  eval:
+    env_id: DHC-Tracking-v1   # held-out scenarios on the plant it trains on

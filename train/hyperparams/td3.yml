@@ -5,6 +5,8 @@ default:
   n_timesteps: 80000
   n_envs: 1
   policy: MlpPolicy
+  vec: native                  # native: one DHCVectorEnv (ResidualVecEnv); dummy: SB3 DummyVecEnv (same results)
+  env_kwargs: {}               # keyword arguments of the training env, e.g. {delay: [1, 2]} on a v1 ID
   normalize_reward: true
   progress_bar: true
   checkpoint_freq: 20000
@@ -32,3 +34,6 @@ default:
       net_arch: [64, 64]
       activation_fn: relu
 DHC-Tracking-v0: {}
+DHC-Tracking-v1:
+  eval:
+    env_id: DHC-Tracking-v1   # held-out scenarios on the plant it trains on

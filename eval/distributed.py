@@ -1,0 +1,149 @@
+"""Suite evaluation on Dask distributed: every cell of a suite is one Dask task.
+
+:func:`run_suite_dask` returns exactly what :func:`dhc_bench.eval.suite.run_suite` returns (with
+any number of workers): one :class:`~dhc_bench.eval.suite.CellResult` per cell, in the suite's
+cell order, each computed by :func:`~dhc_bench.eval.suite.run_cell` in a worker. A task receives
+the agent's name or folder, the suite and the cell (never an agent or an env) and caps torch and
+OMP at one thread; results are gathered as they complete and their futures released, so that a
+worker that dies later holds nothing Dask would recompute.
+
+Dask is an optional extra: ``pip install 'dhc-bench[dask]'``. With ``client=None`` a
+``LocalCluster`` of one-thread worker processes is started for the call.
+
+Examples
+--------
+>>> from dask.distributed import Client, LocalCluster          # doctest: +SKIP
+>>> client = Client(LocalCluster(n_workers=2, threads_per_worker=1))  # doctest: +SKIP
+>>> results = run_suite_dask("pid", "quick", client)          # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from dhc_bench.eval.suite import Cell, CellResult, Suite, get_suite, run_cell
+
+__all__ = ["run_cell_task", "run_suite_dask", "run_suites_dask"]
+
+
+def run_cell_task(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
+    """:func:`~dhc_bench.eval.suite.run_cell` in a worker, with torch and OMP capped at one thread."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("MKL_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
+    return run_cell(agent_spec, suite, cell)
+
+
+def _local_client(workers: int | None) -> tuple[Any, Any]:
+    import logging
+
+    from dask.distributed import Client, LocalCluster
+
+    n = max(1, int(workers or min(2, os.cpu_count() or 1)))
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+        env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"},
+    )
+    return Client(cluster), cluster
+
+
+def run_suites_dask(
+    agent_specs: Sequence[str],
+    suite: str | Suite = "standard",
+    client: Any = None,
+    cells: Iterable[Cell] | None = None,
+    workers: int | None = None,
+) -> list[list[CellResult]]:
+    """Evaluate several agents (e.g. one per training seed) on a suite, all cells of all agents at once.
+
+    Parameters
+    ----------
+    agent_specs : sequence of str
+        Agent names or saved-agent folders (seen by every worker).
+    suite : str or Suite
+        A suite or its name.
+    client : dask.distributed.Client, optional
+        The client (default: a ``LocalCluster`` of ``workers`` one-thread processes for this call).
+    cells : iterable of Cell, optional
+        Restrict to these cells (default: all).
+    workers : int, optional
+        Workers of the local cluster started when ``client`` is None (default 2).
+
+    Returns
+    -------
+    list of list of CellResult
+        Per agent, what ``run_suite(agent, suite, workers=1, cells=cells)`` returns.
+    """
+    try:
+        from dask.distributed import as_completed
+    except ImportError:
+        raise ValueError("Dask evaluation needs Dask distributed: pip install 'dhc-bench[dask]'") from None
+    s = get_suite(suite)
+    todo = list(s.cells() if cells is None else cells)
+    specs = list(agent_specs)
+    own = cluster = None
+    if client is None:
+        own, cluster = _local_client(workers)
+        client = own
+    try:
+        ac = as_completed(with_results=False)
+        where: dict[str, tuple[int, int]] = {}
+        for a, spec in enumerate(specs):
+            for c, cell in enumerate(todo):
+                fut = client.submit(run_cell_task, spec, s, cell, pure=False)
+                where[fut.key] = (a, c)
+                ac.add(fut)
+        out: list[list[CellResult | None]] = [[None] * len(todo) for _ in specs]
+        for fut in ac:
+            a, c = where.pop(fut.key)
+            try:
+                out[a][c] = fut.result()
+            finally:
+                fut.release()
+    finally:
+        if own is not None:
+            own.close()
+        if cluster is not None:
+            cluster.close()
+    return [list(row) for row in out]  # type: ignore[arg-type]
+
+
+def run_suite_dask(
+    agent_spec: str,
+    suite: str | Suite = "standard",
+    client: Any = None,
+    cells: Iterable[Cell] | None = None,
+    workers: int | None = None,
+) -> list[CellResult]:
+    """Evaluate one agent on every cell of a suite, one Dask task per cell.
+
+    Parameters
+    ----------
+    agent_spec : str
+        Agent name or saved-agent folder (:func:`dhc_bench.agents.registry.make_agent`).
+    suite : str or Suite
+        A suite or its name.
+    client : dask.distributed.Client, optional
+        The client (default: a local cluster for this call).
+    cells : iterable of Cell, optional
+        Restrict to these cells (default: all).
+    workers : int, optional
+        Workers of the local cluster started when ``client`` is None.
+
+    Returns
+    -------
+    list of CellResult
+        Equal, cell for cell, to ``run_suite(agent_spec, suite, workers=1, cells=cells)``.
+    """
+    return run_suites_dask([agent_spec], suite, client, cells, workers)[0]

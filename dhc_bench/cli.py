@@ -250,6 +250,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", parents=[common], help="train a residual (or plain) RL agent with Stable-Baselines3")
     add_train_arguments(p)
 
+    from dhc_bench.train.sweep import add_sweep_arguments
+
+    p = sub.add_parser("sweep", parents=[common], help="train a grid of runs (local processes or Dask), then submit")
+    add_sweep_arguments(p)
+
+    from dhc_bench.train.export import add_export_arguments
+
+    p = sub.add_parser("export", parents=[common], help="turn your own SB3 model .zip into an agent folder")
+    add_export_arguments(p)
+
     p = sub.add_parser(
         "evaluate", parents=[common], help="score agents on an evaluation suite (and submit to the leaderboard)"
     )

@@ -1,0 +1,30 @@
+# The shipped learned agents of the v1 plant: `dhc-bench sweep train/sweeps/agents_v1.yml --resume`.
+# 35 runs: PPO residual on PID-B, PPO residual on the adaptive law, plain PPO (10 seeds each),
+# SAC residual on PID-B (5 seeds), all on DHC-Tracking-v1 under the randomized scenario (friction,
+# hydraulic and sensing variation) with a delay of 1 or 2 control periods drawn per episode.
+# Budgets are the hyperparameter files' n_timesteps (PPO 300k, SAC 60k agent steps).
+name: agents-v1
+out: runs
+defaults:
+  task: DHC-Tracking-v1
+  drift: randomized
+  set:
+    env_kwargs.delay: [1, 2]   # (low, high) control periods, drawn per episode
+    progress_bar: false
+specs:
+  - name: ppo-residual-pid-v1
+    algo: ppo
+    base: pid
+    seeds: 10
+  - name: ppo-residual-adaptive-v1
+    algo: ppo
+    base: adaptive
+    seeds: 10
+  - name: ppo-plain-v1
+    algo: ppo
+    base: none
+    seeds: 10
+  - name: sac-residual-pid-v1
+    algo: sac
+    base: pid
+    seeds: 5

@@ -96,6 +96,7 @@ __all__ = [
     "RunPlan",
     "SweepResult",
     "add_sweep_arguments",
+    "default_numba_cache",
     "load_sweep",
     "plan_runs",
     "run_sweep",
@@ -381,6 +382,17 @@ def _attempts(out: str | Path, h: str) -> int:
 
 
 # ----- numba's cache -----------------------------------------------------------------------------
+def default_numba_cache() -> Path:
+    """The workers' ``NUMBA_CACHE_DIR``: ``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/dhc-bench/numba``.
+
+    (``~/.cache/dhc-bench/numba`` without ``XDG_CACHE_HOME``.) One folder per user and machine (or
+    per shared home), kept between sweeps, so the kernels compile once, not once per sweep.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dhc-bench" / "numba"
+
+
 def _warm_envs(envs: Sequence[tuple[str, Mapping[str, Any], int]]) -> None:
     import gymnasium as gym
     import numpy as np
@@ -661,7 +673,7 @@ def run_sweep(
     retries : int
         Attempts after the first for a run whose task fails or whose worker dies.
     numba_cache : str or Path, optional
-        ``NUMBA_CACHE_DIR`` of the workers (default: ``$NUMBA_CACHE_DIR``, else ``{out}/.numba-cache``).
+        ``NUMBA_CACHE_DIR`` of the workers (default: :func:`default_numba_cache`).
     submit : bool
         Evaluate each spec's agents on ``suite`` and submit one entry per spec to ``root``.
     root : str or Path, optional
@@ -706,7 +718,7 @@ def run_sweep(
                 f"run folder {p.run_dir} exists; pass --resume to skip finished runs or --overwrite to rerun them"
             )
         todo.append(p)
-    cache = numba_cache or os.environ.get("NUMBA_CACHE_DIR") or str(Path(out_dir) / ".numba-cache")
+    cache = str(numba_cache or default_numba_cache())
     env = thread_env(cache)
     n_workers = max(1, int(workers or min(2, os.cpu_count() or 1)))
     own_client = None
@@ -795,7 +807,9 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     parser.add_argument("--resume", action="store_true", help="skip the runs that have finished")
     parser.add_argument("--overwrite", action="store_true", help="rerun runs whose folders exist")
     parser.add_argument("--retries", type=int, default=2, help="retries of a failed or killed run (default: 2)")
-    parser.add_argument("--numba-cache", default=None, help="NUMBA_CACHE_DIR of the workers")
+    parser.add_argument(
+        "--numba-cache", default=None, help="NUMBA_CACHE_DIR of the workers (default: ~/.cache/dhc-bench/numba)"
+    )
     parser.add_argument("--submit", action="store_true", help="evaluate and submit one entry per spec (--root)")
     parser.add_argument("--root", default=None, help="leaderboard folder of --submit")
     parser.add_argument("--suite", default="standard", help="evaluation suite of --submit (default: standard)")

@@ -13,11 +13,21 @@ import numpy as np
 import pytest
 import yaml
 
-from dhc_bench.train.run import ALGOS, BASES, add_train_arguments, build_config, config_sha256, load_hyperparams, train
+from dhc_bench.train.run import (
+    ALGOS,
+    BASES,
+    add_train_arguments,
+    build_config,
+    config_sha256,
+    load_hyperparams,
+    run_dir_for,
+    run_hash,
+    train,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 CMD = ["-m", "dhc_bench.train.run", "--algo", "ppo", "--base", "pid", "--task", "DHC-Tracking-v0", "--drift", "random"]
-RUN = Path("ppo") / "DHC-Tracking-v0_pid_0"
+RUN = run_dir_for(build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256), "")
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +126,7 @@ def test_off_policy_algorithms_train_and_export(tmp_path, one_torch_thread, algo
     overrides = {"eval": {"seeds": [0], "scenarios": ["wear"]}, "model": {"learning_starts": 16}, "progress_bar": False}
     cfg = build_config(algo, "DHC-Tracking-v0", "pid", "random", 1, timesteps=48, overrides=overrides)
     run = train(cfg, tmp_path)
-    assert run == tmp_path / algo / "DHC-Tracking-v0_pid_1"
+    assert run == tmp_path / algo / f"DHC-Tracking-v0_pid_1_{run_hash(cfg)[:8]}"
     agent = load_agent(run / "agent")
     assert agent.metadata["algo"] == algo
     assert agent.spec.decision_period == cfg["residual"]["decision_period"]
@@ -172,9 +182,52 @@ def test_bad_run_arguments():
 
 def test_existing_run_folder_is_not_overwritten(tmp_path):
     cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=1)
-    run = tmp_path / "ppo" / "DHC-Tracking-v0_pid_0"
+    run = run_dir_for(cfg, tmp_path)
     run.mkdir(parents=True)
     (run / "keep.txt").write_text("mine")
     with pytest.raises(FileExistsError, match="overwrite"):
         train(cfg, tmp_path)
     assert (run / "keep.txt").read_text() == "mine"
+
+
+def test_run_folder_carries_the_run_hash_of_what_the_run_computes():
+    cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256)
+    gamma = {"model": {"gamma": 0.9}}
+    other = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256, overrides=gamma)
+    same = build_config(
+        "ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256, overrides={"vec": "dummy", "progress_bar": False}
+    )
+    assert run_dir_for(cfg, "r").name == f"DHC-Tracking-v0_pid_0_{run_hash(cfg)[:8]}"
+    assert run_dir_for(other, "r") != run_dir_for(cfg, "r")  # a hyperparameter sweep never overwrites itself
+    assert run_dir_for(same, "r") == run_dir_for(cfg, "r")  # how it runs is not what it computes
+
+
+def test_env_kwargs_reach_the_config_and_are_checked():
+    cfg = build_config("ppo", "DHC-Tracking-v1", "pid", "randomized", 0, overrides={"env_kwargs": {"delay": [1, 2]}})
+    assert cfg["env_kwargs"] == {"delay": [1, 2]} and cfg["eval"]["env_id"] == "DHC-Tracking-v1"
+    with pytest.raises(ValueError, match="env_kwargs"):
+        build_config("ppo", "DHC-Tracking-v1", "pid", "randomized", 0, overrides={"env_kwargs": {"delay": [3, 1]}})
+    with pytest.raises(ValueError, match=r"env_kwargs\.drift"):
+        build_config("ppo", "DHC-Tracking-v1", "pid", "randomized", 0, overrides={"env_kwargs": {"drift": "none"}})
+
+
+def test_export_of_an_outside_plain_model_has_full_authority(tmp_path, one_torch_thread):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import dhc_env  # noqa: F401
+    from dhc_bench.agents.loading import load_agent
+    from dhc_bench.agents.residual import ResidualSpec
+    from dhc_bench.cli import main
+
+    assert ResidualSpec("none").scale == 1.0 and ResidualSpec("pid").scale == 0.05
+    model = PPO("MlpPolicy", gym.make("DHC-Step-v0"), n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    model.save(tmp_path / "mine.zip")
+    assert main(["export", str(tmp_path / "mine.zip"), "--algo", "ppo", "--out", str(tmp_path / "agent")]) == 0
+    agent = load_agent(tmp_path / "agent")
+    assert agent.spec.base == "none" and agent.spec.scale == 1.0
+    obs = np.random.default_rng(0).normal(0, 1, size=(50, 8)).astype(np.float32)
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(agent.predict(obs)[0], np.clip(expected, -1, 1), rtol=0, atol=1e-6)
+    assert main(["export", str(tmp_path / "mine.zip"), "--algo", "ppo", "--out", str(tmp_path / "agent")]) == 2

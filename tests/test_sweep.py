@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -159,12 +160,13 @@ def test_resume_submits_nothing_and_a_rerun_needs_a_flag(local_out, sweep_file):
 
 
 def _kill_the_worker_running(client, out: Path, stop: threading.Event) -> None:
-    """Kill (os._exit) the Dask worker that runs the training task, once it has started it."""
+    """SIGKILL the Dask worker process that runs the training task, once it has started it."""
+    pids = client.run(os.getpid)
     while not stop.is_set():
         if list((out / ".sweep").glob("*.attempts")):
             for addr, keys in client.processing().items():
                 if any(str(k).startswith("train-") for k in keys):
-                    client.run(os._exit, 1, workers=[addr], wait=False)
+                    os.kill(pids[addr], signal.SIGKILL)
                     return
         time.sleep(0.05)
 

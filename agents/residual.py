@@ -86,6 +86,10 @@ DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.005, "none": 0.2}
 FULL_AUTHORITY: float = 1.0
 
 
+#: Marks a :class:`ResidualSpec` built without a scale (``None`` stays an invalid scale).
+_UNSET_SCALE: Any = type("_UnsetScale", (), {"__repr__": lambda self: "<base default>"})()
+
+
 def spec_default_scale(base: str) -> float:
     """The scale a :class:`ResidualSpec` takes when none is given.
 
@@ -167,10 +171,10 @@ class ResidualSpec:
     ----------
     base : {"pid", "adaptive", "none"}
         The base controller's name.
-    scale : float or None
+    scale : float
         Residual scale ``s`` in ``clip(a_base + s a_res, -1, 1)`` [env action units], in (0, 1];
-        ``None`` (the default) takes :func:`spec_default_scale`: the base's default, or full
-        authority (1) for ``"none"``.
+        when not given, :func:`spec_default_scale`: the base's default, or full authority (1)
+        for ``"none"``.
     decision_period : int
         The residual acts every ``decision_period`` env steps (1 = every 1 ms step) [steps].
     include_base_action : bool
@@ -180,7 +184,7 @@ class ResidualSpec:
     """
 
     base: str = "pid"
-    scale: float | None = None
+    scale: float = _UNSET_SCALE
     decision_period: int = 1
     include_base_action: bool = False
     base_kwargs: Mapping[str, Any] = field(default_factory=dict)
@@ -188,7 +192,7 @@ class ResidualSpec:
     def __post_init__(self) -> None:
         if self.base not in BASE_NAMES:
             raise ValueError(f"unknown base {self.base!r}; allowed: {list(BASE_NAMES)}")
-        scale = spec_default_scale(self.base) if self.scale is None else self.scale
+        scale = spec_default_scale(self.base) if self.scale is _UNSET_SCALE else self.scale
         object.__setattr__(self, "scale", _check_scale(scale))
         object.__setattr__(self, "decision_period", _check_period(self.decision_period))
         if not isinstance(self.include_base_action, (bool, np.bool_)):

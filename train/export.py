@@ -67,7 +67,8 @@ def export_model(
         raise FileNotFoundError(f"no such model file: {src}")
     if algo not in ALGOS:
         raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
-    spec = ResidualSpec(base, scale, decision_period, include_base_action)
+    given = {} if scale is None else {"scale": scale}
+    spec = ResidualSpec(base, decision_period=decision_period, include_base_action=include_base_action, **given)
     dest = Path(out)
     if dest.exists() and (not dest.is_dir() or (any(dest.iterdir()) and not overwrite)):
         raise FileExistsError(f"--out {dest} exists and is not an empty folder; pass --overwrite to replace its agent")

@@ -19,13 +19,14 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 from dhc_bench.eval.suite import Cell, CellResult, Suite, get_suite, run_cell
 
-__all__ = ["run_cell_task", "run_suite_dask", "run_suites_dask"]
+__all__ = ["NO_DASK", "dask_client", "run_cell_task", "run_suite_dask", "run_suites_dask"]
 
 
 def run_cell_task(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
@@ -41,21 +42,53 @@ def run_cell_task(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
     return run_cell(agent_spec, suite, cell)
 
 
-def _local_client(workers: int | None) -> tuple[Any, Any]:
-    import logging
+#: The one line said when Dask is asked for but not installed.
+NO_DASK: str = "Dask evaluation needs Dask distributed: pip install 'dhc-bench[dask]'"
 
-    from dask.distributed import Client, LocalCluster
 
+@contextlib.contextmanager
+def dask_client(workers: int | None = None, address: str | None = None) -> Iterator[Any]:
+    """A Dask client for the block: of the scheduler at ``address``, or of a local cluster; closed at the end.
+
+    Parameters
+    ----------
+    workers : int, optional
+        One-thread worker processes of the local cluster (default ``min(2, os.cpu_count())``).
+    address : str, optional
+        Scheduler address of a running cluster (then ``workers`` is ignored).
+
+    Yields
+    ------
+    dask.distributed.Client
+        The client. Raises ``ValueError`` (one line) when Dask is not installed.
+    """
+    try:
+        import logging
+
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise ValueError(NO_DASK) from None
+    if address:
+        client = Client(address)
+        try:
+            yield client
+        finally:
+            client.close()
+        return
     n = max(1, int(workers or min(2, os.cpu_count() or 1)))
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-        env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"},
-    )
-    return Client(cluster), cluster
+    env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+    with (
+        LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+            env=env,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
 
 
 def run_suites_dask(
@@ -85,37 +118,28 @@ def run_suites_dask(
     list of list of CellResult
         Per agent, what ``run_suite(agent, suite, workers=1, cells=cells)`` returns.
     """
-    try:
-        from dask.distributed import as_completed
-    except ImportError:
-        raise ValueError("Dask evaluation needs Dask distributed: pip install 'dhc-bench[dask]'") from None
+    if client is None:
+        with dask_client(workers) as own:
+            return run_suites_dask(agent_specs, suite, own, cells)
+    from dask.distributed import as_completed
+
     s = get_suite(suite)
     todo = list(s.cells() if cells is None else cells)
     specs = list(agent_specs)
-    own = cluster = None
-    if client is None:
-        own, cluster = _local_client(workers)
-        client = own
-    try:
-        ac = as_completed(with_results=False)
-        where: dict[str, tuple[int, int]] = {}
-        for a, spec in enumerate(specs):
-            for c, cell in enumerate(todo):
-                fut = client.submit(run_cell_task, spec, s, cell, pure=False)
-                where[fut.key] = (a, c)
-                ac.add(fut)
-        out: list[list[CellResult | None]] = [[None] * len(todo) for _ in specs]
-        for fut in ac:
-            a, c = where.pop(fut.key)
-            try:
-                out[a][c] = fut.result()
-            finally:
-                fut.release()
-    finally:
-        if own is not None:
-            own.close()
-        if cluster is not None:
-            cluster.close()
+    ac = as_completed(with_results=False)
+    where: dict[str, tuple[int, int]] = {}
+    for a, spec in enumerate(specs):
+        for c, cell in enumerate(todo):
+            fut = client.submit(run_cell_task, spec, s, cell, pure=False)
+            where[fut.key] = (a, c)
+            ac.add(fut)
+    out: list[list[CellResult | None]] = [[None] * len(todo) for _ in specs]
+    for fut in ac:
+        a, c = where.pop(fut.key)
+        try:
+            out[a][c] = fut.result()
+        finally:
+            fut.release()
     return [list(row) for row in out]  # type: ignore[arg-type]
 
 

@@ -281,6 +281,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", parents=[common], help="train a residual (or plain) RL agent with Stable-Baselines3")
     add_train_arguments(p)
 
+    from dhc_bench.train.sweep import add_sweep_arguments
+
+    p = sub.add_parser("sweep", parents=[common], help="train a grid of runs (local processes or Dask), then submit")
+    add_sweep_arguments(p)
+
+    from dhc_bench.train.export import add_export_arguments
+
+    p = sub.add_parser("export", parents=[common], help="turn your own SB3 model .zip into an agent folder")
+    add_export_arguments(p)
+
     p = sub.add_parser(
         "evaluate", parents=[common], help="score agents on an evaluation suite (and submit to the leaderboard)"
     )
@@ -296,7 +306,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="saved-agent folders (or a quoted glob) of training seeds of one spec, evaluated as ONE entry",
     )
-    p.add_argument("--suite", default="standard", help="suite name: standard (v1), heldout (v1 mismatch), paper (v0), quick (default: standard)")
+    p.add_argument(
+        "--suite",
+        default="standard",
+        help="suite: standard (v1), heldout (v1 mismatch), paper (v0), quick (default: standard)",
+    )
     p.add_argument("--name", default=None, help="entry name (default: the agent's)")
     p.add_argument("--submit", action="store_true", help="write the entry to the leaderboard (--root)")
     p.add_argument(

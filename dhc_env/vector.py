@@ -378,7 +378,9 @@ class DHCVectorEnv(VectorEnv):
                 self._autoreset = done
         return self._batch.obs.copy(), rewards, terminated, truncated, infos
 
-    def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def step_arrays(
+        self, actions: Any, active: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Step every sub-env once, without autoreset and without Gymnasium's info dict.
 
         For adapters that reset ended sub-envs themselves (:meth:`reset_rows`) and build their own
@@ -390,6 +392,9 @@ class DHCVectorEnv(VectorEnv):
         ----------
         actions : array_like
             Shape ``(num_envs, 1)``, finite; clipped to [-1, 1].
+        active : numpy.ndarray, optional
+            Bool ``(num_envs,)``: step only these sub-envs (the others keep their state; their
+            entries of the returned arrays are meaningless). Default every sub-env.
 
         Returns
         -------
@@ -409,7 +414,7 @@ class DHCVectorEnv(VectorEnv):
         gymnasium.error.ResetNeeded
             If a sub-env was never reset.
         """
-        reward, terminated, truncated = self._advance(actions, None)
+        reward, terminated, truncated = self._advance(actions, active)
         self._autoreset[:] = False
         return self._batch.obs.copy(), reward.copy(), terminated, truncated
 

@@ -7,7 +7,7 @@ Uses the project's own training API, :mod:`dhc_bench.train.run`:
 2. :func:`~dhc_bench.train.run.build_config` turns it into the exact, validated run configuration
    (here with a few overrides for a small budget);
 3. :func:`~dhc_bench.train.run.train` runs SB3 PPO and writes the run folder
-   ``{out}/ppo/{task}_pid_{seed}/`` (``config.yml``, evaluations, ``agent/``);
+   ``{out}/ppo/{task}_pid_{seed}_{hash8}/`` (``config.yml``, evaluations, ``agent/``);
 4. :func:`dhc_bench.agents.loading.load_agent` rebuilds the agent from ``agent/`` (``agent.json`` +
    ``policy.safetensors``, no unpickling), and one episode of ``DHC-Step-v0`` is rolled out with it.
 

@@ -104,7 +104,9 @@ def test_invalid_agent_folder_is_one_line(tmp_path: Path) -> None:
 
 
 def test_rerun_of_a_finished_run_is_one_line(tmp_path: Path) -> None:
-    run = tmp_path / "runs" / "ppo" / "DHC-Tracking-v0_pid_0"
+    from dhc_bench.train.run import build_config, run_dir_for
+
+    run = run_dir_for(build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=10), tmp_path / "runs")
     run.mkdir(parents=True)
     (run / "run_info.json").write_text("{}")
     res = run_cli("train", "--out", "runs", "--timesteps", "10", cwd=tmp_path)
@@ -203,7 +205,12 @@ def test_ctrl_c_during_a_parallel_evaluation(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups")
 def test_ctrl_c_during_training_leaves_no_run_folder(tmp_path: Path) -> None:
-    run = tmp_path / "runs" / "ppo" / "DHC-Tracking-v0_pid_0"
+    from dhc_bench.train.run import build_config, run_dir_for
+
+    cfg = build_config(
+        "ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=100000, overrides={"progress_bar": False}
+    )
+    run = run_dir_for(cfg, tmp_path / "runs")
     args = ["train", "--out", "runs", "--timesteps", "100000", "--set", "progress_bar=false"]
     proc, err, _ = _interrupt_when(args, tmp_path, lambda p: (run / "evaluations.csv").is_file())
     assert proc.returncode == 130

@@ -48,7 +48,7 @@ def test_check_env_passes_every_registered_id():
 
 def test_train_residual_trains_exports_and_reloads(tmp_path):
     out = run_example("train_residual.py", "--out", str(tmp_path))
-    run = tmp_path / "ppo" / "DHC-Tracking-v0_pid_0"
+    (run,) = tmp_path.glob("ppo/DHC-Tracking-v0_pid_0_*")  # the folder carries the run hash
     assert (run / "config.yml").is_file()
     assert (run / "agent" / "agent.json").is_file() and (run / "agent" / "policy.safetensors").is_file()
     assert "loaded agent from" in out

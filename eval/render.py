@@ -97,7 +97,7 @@ def score_entries(
     entries : iterable of LoadedEntry
         Valid entries; stale ones are skipped (they cannot be scored on today's references).
     references : callable, optional
-        ``references(suite_name) -> {"pid:B": rows, "adaptive": rows}``; default
+        ``references(suite_name) -> {BASE_SPEC: rows}`` (the base of scale v1); default
         :func:`~dhc_bench.eval.submission.trusted_references`.
 
     Returns
@@ -361,7 +361,7 @@ def score_chart_svg(entries: Sequence[ScoredEntry], lo: float = -150.0, hi: floa
             f'<text x="{x(t):.1f}" y="{height - 10}" class="tick">{t:g}</text>'
         )
         t += step
-    for ref, label in ((0.0, "PID-B"), (100.0, "adaptive")):
+    for ref, label in ((0.0, "base pid+ff"), (100.0, "floor (perfect)")):
         out.append(
             f'<line x1="{x(ref):.1f}" y1="{top - 10}" x2="{x(ref):.1f}" y2="{height - 24}" class="ref"/>'
             f'<text x="{x(ref):.1f}" y="{top - 14}" class="tick">{label}</text>'

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from dhc_bench.eval.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, validate_entry
-from dhc_bench.eval.scores import aggregate, normalized_score
+from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 
 __all__ = [
@@ -46,11 +46,14 @@ __all__ = [
 ]
 
 #: The reference agents of the normalized score: 0 and 100.
-REFERENCE_SPECS = ("pid:B", "adaptive")
+REFERENCE_SPECS = (BASE_SPEC,)
 #: The score's definition in words, shown on the leaderboard pages (changes with :func:`score_results`).
 SCORE_DESCRIPTION = (
-    "Normalized score on the IAE of each (task, scenario, seed) cell: 100 (J_PID-B - J) / (J_PID-B - J_adaptive) "
-    "(PID-B 0, adaptive LuGre compensation 100); IQM over cells with a 95 % bootstrap interval. Higher is better."
+    "Scale v1 (docs/scoring.md): each (task, scenario, seed) cell is scored on its task's friction costs after the "
+    "start transient, as 100 log(J_base / J) / log(J_base / J_floor) against the base pid+ff (PID-B with static "
+    "friction and load feed-forward on the nominal model: 0) and a stated floor (half an encoder count: 100), and "
+    "-100 at 100x worse than the base or on a termination; IQM over cells with a stratified bootstrap 95 % interval "
+    "over training seeds and evaluation seeds. Higher is better."
 )
 #: Length of the suite's episodes [s] (2000 steps of 1 ms).
 EPISODE_TIME = 2.0
@@ -128,49 +131,79 @@ def score_results(
 ) -> dict[str, Any]:
     """Every score of an entry, from its per-cell metrics: per row, per task, per scenario, overall.
 
-    The one place the leaderboard scores anything (:mod:`dhc_bench.eval.scores`): a change of the
-    score's scale changes only this function.
+    The one place the leaderboard scores anything (:mod:`dhc_bench.eval.scores`, scale v1): a
+    change of the score's scale changes only this function.
 
     Parameters
     ----------
     results : sequence of mapping
-        Result rows of the entry (``env_id, task, scenario, seed, metrics, terminated``).
+        Result rows of the entry (``env_id, task, scenario, seed, metrics, terminated`` and
+        ``agent_index``, the training seed of the row).
     references : mapping
-        ``{"pid:B": rows, "adaptive": rows}`` on the same suite.
+        ``{BASE_SPEC: rows}``, the base's rows on the same suite.
 
     Returns
     -------
     dict
-        ``{"metric", "rows": [score per row], "per_task": {task: agg}, "per_scenario":
-        {"task/scenario": agg}, "overall": agg}``, each ``agg`` ``{"iqm", "ci": [lo, hi], "n"}`` [-].
+        ``{"metric", "scale", "rows": [score per row], "per_task": {task: agg}, "per_scenario":
+        {"task/scenario": agg}, "overall": agg, "per_seed", "worst_seed", "optimality_gap",
+        "prob_improvement", "n_seeds"}``, each ``agg`` ``{"iqm", "ci": [lo, hi], "n"}`` [-].
 
     Raises
     ------
     EntryError
-        For a cell without a reference result, or a score that is not finite.
+        For a cell without a base result, a row lacking a metric the scale needs, or a score that is
+        not finite.
     """
-    ref = {spec: {_cell_key(r): scored_cost(r) for r in rows} for spec, rows in references.items()}
-    per_row: list[float] = []
-    for r in results:
-        key = _cell_key(r)
-        if key not in ref["pid:B"] or key not in ref["adaptive"]:
-            raise EntryError("results", f"cell {key} has no reference result")
-        per_row.append(normalized_score(scored_cost(r), ref["pid:B"][key], ref["adaptive"][key]))
+    base = references.get(BASE_SPEC)
+    if not base:
+        raise EntryError("results", f"no result of the base {BASE_SPEC!r} on this suite")
+    base_keys = {_cell_key(r) for r in base}
+    for i, r in enumerate(results):
+        if _cell_key(r) not in base_keys:
+            raise EntryError(f"results[{i}]", f"cell {_cell_key(r)} has no base result")
+        if not r.get("terminated"):
+            missing = sorted(k for k in _task_costs(r["task"]) if k not in r["metrics"])
+            if missing:
+                raise EntryError(f"results[{i}].metrics", f"lacks {missing} of scale {SCALE_VERSION}; re-evaluate")
+    try:
+        agg = aggregate_entry(list(results), list(base))
+    except (KeyError, ValueError) as exc:
+        raise EntryError("results", f"cannot be scored on scale {SCALE_VERSION}: {exc}") from None
+    per_row = [float(v) for v in agg["rows"]]
     sc = np.array(per_row, dtype=float)
     if not np.all(np.isfinite(sc)):
         raise EntryError("results", "gives a score that is not finite")
     tasks = sorted({r["task"] for r in results})
     scen = sorted({(r["task"], r["scenario"]) for r in results})
+
+    def group(mask: list[bool], est: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        a = aggregate(sc[mask]).to_dict()
+        if est is not None:  # the stratified bootstrap of the stats module, where it gives one
+            a.update(iqm=float(est["iqm"]), ci=[float(x) for x in est["ci"]])
+        return a
+
+    overall = group([True] * len(per_row), {"iqm": agg["score"], "ci": agg["ci"]})
     return {
         "metric": SCORE_METRIC,
+        "scale": SCALE_VERSION,
         "rows": per_row,
-        "per_task": {t: aggregate(sc[[r["task"] == t for r in results]]).to_dict() for t in tasks},
+        "per_task": {t: group([r["task"] == t for r in results], agg["per_task"].get(t)) for t in tasks},
         "per_scenario": {
-            f"{t}/{s}": aggregate(sc[[(r["task"], r["scenario"]) == (t, s) for r in results]]).to_dict()
-            for t, s in scen
+            f"{t}/{s_}": group([(r["task"], r["scenario"]) == (t, s_) for r in results]) for t, s_ in scen
         },
-        "overall": aggregate(sc).to_dict(),
+        "overall": overall,
+        "per_seed": [float(x) for x in agg["per_seed"]],
+        "worst_seed": agg["worst_seed"],
+        "optimality_gap": agg["optimality_gap"],
+        "prob_improvement": agg["prob_improvement"],
+        "n_seeds": agg["n_seeds"],
     }
+
+
+def _task_costs(task: str) -> set[str]:
+    """The metric keys scale v1 scores a task on."""
+    return {c.key for c in COST_COMPONENTS.get(task, ())}
 
 
 #: Former name of :func:`score_results`.

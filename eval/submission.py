@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from dhc_bench.eval.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, validate_entry
-from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry
+from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry, is_ranked
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 
 __all__ = [
@@ -418,5 +418,7 @@ def build_entry(
         "scores": score_results(rows, refs),
         "provenance": provenance([c["model_hash"] for c in cards], s),
     }
+    if not is_ranked({"agents": specs}):  # a privileged reference (the oracle): shown, never ranked
+        entry["ranked"] = False
     validate_entry(entry)
     return entry

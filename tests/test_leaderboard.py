@@ -23,37 +23,40 @@ ROOT = Path(__file__).resolve().parent.parent / "leaderboard"
 
 
 def shipped_references(suite_name: str) -> dict:
-    """The reference rows of the shipped PID-B and adaptive entries (themselves verified by a test below)."""
-    assert suite_name == "paper"
-    return {
-        "pid:B": json.loads(shipped("PID-B").read_text())["results"],
-        "adaptive": json.loads(shipped("adaptive LuGre").read_text())["results"],
-    }
+    """The base's rows of the shipped base entry of the suite (themselves verified by a test below)."""
+    return {"pid+ff": json.loads(shipped("PID-B + static feed-forward", suite_name).read_text())["results"]}
 
 
-def shipped(name: str) -> Path:
+def shipped(name: str, suite: str = "paper") -> Path:
     for p in sorted((ROOT / "entries").glob("*.json")):
-        if json.loads(p.read_text())["name"] == name:
+        data = json.loads(p.read_text())
+        if data["name"] == name and data["suite"]["name"] == suite:
             return p
-    raise AssertionError(f"no shipped entry named {name!r}")
+    raise AssertionError(f"no shipped entry named {name!r} on suite {suite!r}")
 
 
-def test_shipped_references_score_0_and_100():
+@pytest.mark.parametrize("suite", ["paper", "standard", "heldout"])
+def test_shipped_base_scores_0_and_the_references_rank(suite):
     entries, errors = load_entries(ROOT)
     assert not errors
     assert not any(e.stale for e in entries)
     scored, errors = score_entries(entries, shipped_references)
     assert not errors and len(scored) == len(entries)
-    by_name = {s.entry["name"]: s for s in scored}
-    pid, ada = by_name["PID-B"].scores, by_name["adaptive LuGre"].scores
+    by_name = {s.entry["name"]: s for s in scored if s.entry["suite"]["name"] == suite}
+    base, pid, ada = (by_name[n].scores for n in ("PID-B + static feed-forward", "PID-B", "adaptive LuGre"))
     for task in ("step", "ramp", "triangle"):
-        assert pid["per_task"][task]["iqm"] == pytest.approx(0.0, abs=1e-9)
-        assert ada["per_task"][task]["iqm"] == pytest.approx(100.0, abs=1e-9)
-    assert np.allclose(pid["rows"], 0.0) and np.allclose(ada["rows"], 100.0)
-    pid, ada = by_name["PID-B"].entry, by_name["adaptive LuGre"].entry
-    # the adaptive law's cost is far below the PID's on every cell (the score is well conditioned)
-    j_pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in pid["results"]}
-    for r in ada["results"]:
+        assert base["per_task"][task]["iqm"] == pytest.approx(0.0, abs=1e-9)
+    assert np.allclose(base["rows"], 0.0)
+    # the oscillating PID-B is far below the base, the adaptive law above PID-B on every task
+    assert pid["overall"]["ci"][1] < -50.0
+    for task in ("step", "ramp", "triangle"):
+        assert ada["per_task"][task]["iqm"] > pid["per_task"][task]["iqm"]
+    # the oracle is shown, never ranked
+    oracle = by_name["oracle (privileged, not ranked)"]
+    assert oracle.rank is None
+    pid_e, ada_e = by_name["PID-B"].entry, by_name["adaptive LuGre"].entry
+    j_pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in pid_e["results"]}
+    for r in ada_e["results"]:
         assert r["metrics"]["iae"] < 0.5 * j_pid[(r["env_id"], r["scenario"], r["seed"])]
 
 

@@ -31,17 +31,17 @@ ZOO = REPO / "agents" / "zoo"
 CLI = (sys.executable, "-m", "dhc_bench")
 
 
-def shipped(name: str) -> dict:
+def shipped(name: str, suite: str = "paper") -> dict:
     for p in sorted(SHIPPED.glob("*.json")):
         data = json.loads(p.read_text())
-        if data["name"] == name:
+        if data["name"] == name and data["suite"]["name"] == suite:
             return data
-    raise AssertionError(f"no shipped entry named {name!r}")
+    raise AssertionError(f"no shipped entry named {name!r} on suite {suite!r}")
 
 
 def references(suite_name: str) -> dict:
-    assert suite_name == "paper"
-    return {"pid:B": shipped("PID-B")["results"], "adaptive": shipped("adaptive LuGre")["results"]}
+    """The base's rows of the shipped entry (scale v1 scores against the base, pid+ff)."""
+    return {"pid+ff": shipped("PID-B + static feed-forward", suite_name)["results"]}
 
 
 @pytest.fixture
@@ -77,7 +77,7 @@ def test_forged_iqm_is_ignored_scores_are_recomputed(board):
     assert not errs
     assert r["ada.json"] == 1 and {r["forged.json"], r["pida.json"]} == {2, 3} and r["pidb.json"] == 4
     scored = {s.path.name: s for s in score_entries(load_entries(board)[0], references)[0]}
-    assert scored["forged.json"].iqm == pytest.approx(17.4, abs=0.05)
+    assert scored["forged.json"].iqm == pytest.approx(scored["pida.json"].iqm)  # PID-A's own score
 
 
 @pytest.mark.parametrize(
@@ -105,7 +105,7 @@ def test_non_finite_numbers_anywhere_are_refused_with_the_field(board, text, fie
 
 def test_cherry_picked_cells_are_refused_and_do_not_verify(board, tmp_path):
     e = shipped("PID-A")
-    pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in references("paper")["pid:B"]}
+    pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in [*shipped("PID-B")["results"]]}
     best = sorted(e["results"], key=lambda r: r["metrics"]["iae"] / pid[(r["env_id"], r["scenario"], r["seed"])])
     e["results"] = best[:4]
     path = put(board, "best4.json", e)

@@ -30,23 +30,27 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def _shipped(name: str) -> dict:
+def _shipped(name: str, suite: str = "standard") -> dict:
     for p in sorted(SHIPPED.glob("*.json")):
         data = json.loads(p.read_text())
-        if data["name"] == name:
+        if data["name"] == name and data["suite"]["name"] == suite:
             return data
     raise AssertionError(name)
 
 
 def references(suite_name: str) -> dict:
-    return {"pid:B": _shipped("PID-B")["results"], "adaptive": _shipped("adaptive LuGre")["results"]}
+    return {"pid+ff": _shipped("PID-B + static feed-forward", suite_name)["results"]}
 
 
 @pytest.fixture(scope="module")
 def page(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The shipped entries and a reference row, rendered (without trajectory plots)."""
+    """The shipped entries of the headline suite and a reference row, rendered (without trajectory plots)."""
     root = tmp_path_factory.mktemp("board")
-    shutil.copytree(SHIPPED, root / "entries")
+    (root / "entries").mkdir()
+    for p in sorted(SHIPPED.glob("*.json")):  # the headline suite's ranked rows: one table, one chart
+        data = json.loads(p.read_text())
+        if data["suite"]["name"] == "standard" and data.get("ranked", True):
+            shutil.copy(p, root / "entries" / p.name)
     oracle = {**_shipped("adaptive LuGre"), "name": "oracle <b>row</b>", "ranked": False}
     (root / "entries" / "oracle.json").write_text(json.dumps(oracle))
     render(root, plots=False, references=references)

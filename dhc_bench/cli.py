@@ -207,7 +207,19 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         for spec in g:
             agent_card(spec)
     for g in groups:
-        entry = build_entry(g, suite=args.suite, name=args.name, workers=args.workers, progress=not args.quiet)
+        results = None
+        if args.engine == "dask":
+            import importlib.util
+
+            if importlib.util.find_spec("distributed") is None:
+                raise UserError("--engine dask needs Dask distributed: pip install -e '.[dask]'")
+            from dhc_bench.eval.distributed import dask_client, run_suites_dask
+
+            with dask_client(args.workers, args.address) as client:
+                results = run_suites_dask(g, args.suite, client)
+        entry = build_entry(
+            g, suite=args.suite, results=results, name=args.name, workers=args.workers, progress=not args.quiet
+        )
         _print_entry(entry)
         if json_path is not None:
             write_json_atomic(json_path, entry)
@@ -326,6 +338,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", default=None, help="also write the entry to this file (its folder must exist)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--engine", choices=["local", "dask"], default="local", help="local processes or Dask tasks, one per cell"
+    )
+    p.add_argument("--address", default=None, help="scheduler address of a running Dask cluster (--engine dask)")
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("leaderboard", parents=[common], help="render the leaderboard, or verify an entry")

@@ -1,4 +1,4 @@
-"""Safety under mismatch: is a learned agent, seed by seed, no worse than its base on the held-out suite?
+"""Safety under mismatch: a learned agent, seed by seed, against its base on the held-out suite.
 
 The acceptance rule of a shipped residual agent (README, "Learned agents"): on the ``heldout`` suite
 (plant mismatch the training never saw), its **worst training seed** is no worse than its base on

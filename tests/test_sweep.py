@@ -200,3 +200,27 @@ def test_dask_evaluation_equals_run_suite_cell_for_cell(local_out, client):
         expected = [r.to_dict() for r in run_suite(spec, "quick", workers=1, progress=False)]
         got = [r.to_dict() for r in run_suite_dask(spec, "quick", client)]
         assert got == expected
+
+
+def test_evaluate_on_dask_equals_local(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    out = {}
+    for engine in ("local", "dask"):
+        path = tmp_path / f"{engine}.json"
+        args = [
+            "evaluate",
+            "pid",
+            "--suite",
+            "quick",
+            "--workers",
+            "1",
+            "--quiet",
+            "--engine",
+            engine,
+            "--json",
+            str(path),
+        ]
+        res = subprocess.run([sys.executable, "-m", "dhc_bench", *args], capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+        out[engine] = json.loads(path.read_text())["results"]
+    assert out["local"] == out["dask"]

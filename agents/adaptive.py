@@ -107,11 +107,17 @@ def default_gains(model: PlantModel) -> AdaptiveGains:
 class AdaptiveState:
     """Internal state of one loop: observers, estimates and the previous desired pressure.
 
-    :param z0: bristle observer z0-hat [m] (paper eq. 11).
-    :param z1: bristle observer z1-hat [m] (paper eq. 15).
-    :param theta: estimates; ``(sigma2, sigma0, sigma1)`` [N s/m, N/m, N s/m], or in the paper's
-        form ``(sigma1 + sigma2, sigma0, sigma1)``.
-    :param p_d_prev: desired pressure of the previous step [Pa] (``None`` at the first step).
+    Parameters
+    ----------
+    z0 : float
+        Bristle observer z0-hat [m] (paper eq. 11).
+    z1 : float
+        Bristle observer z1-hat [m] (paper eq. 15).
+    theta : list of float
+        Estimates; ``(sigma2, sigma0, sigma1)`` [N s/m, N/m, N s/m], or in the paper's form
+        ``(sigma1 + sigma2, sigma0, sigma1)``.
+    p_d_prev : float or None
+        Desired pressure of the previous step [Pa] (``None`` at the first step).
     """
 
     z0: float = 0.0

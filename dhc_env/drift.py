@@ -406,8 +406,15 @@ SCENARIOS["randomized"] = DriftSpec(
 def make_drift(drift: str | DriftSpec | Mapping[str, Any] | None) -> DriftSpec:
     """Resolve a scenario name, a spec, its dict form or ``None`` (no drift) to a :class:`DriftSpec`.
 
-    :param drift: what the user passed as ``drift=``.
-    :raises ValueError: for an unknown scenario name or a malformed spec.
+    Parameters
+    ----------
+    drift : str, DriftSpec, mapping or None
+        What the user passed as ``drift=``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown scenario name or a malformed spec.
     """
     if drift is None:
         return SCENARIOS["none"]

@@ -340,7 +340,10 @@ class CylinderParams:
         ``zeta_h = Kce/(2A) sqrt(beta m / V0) + sigma2/(4A) sqrt(V0 / (beta m))`` ([3], single
         control chamber of volume V0, viscous friction sigma2 [N s/m]).
 
-        :param sigma2: viscous friction coefficient [N s/m].
+        Parameters
+        ----------
+        sigma2 : float
+            Viscous friction coefficient [N s/m].
         """
         return self.Kce / (2 * self.A) * math.sqrt(self.beta * self.m / self.V0) + sigma2 / (4 * self.A) * math.sqrt(
             self.V0 / (self.beta * self.m)
@@ -372,8 +375,15 @@ class CylinderParams:
     def linear_matrix(self, sigma2: float = 0.0) -> np.ndarray:
         """State matrix of the loop linearized in sliding, states ``(x, v, p)``.
 
-        :param sigma2: viscous friction coefficient [N s/m] (the LuGre force linearized in sliding).
-        :return: a 3x3 array [SI].
+        Parameters
+        ----------
+        sigma2 : float
+            Viscous friction coefficient [N s/m] (the LuGre force linearized in sliding).
+
+        Returns
+        -------
+        numpy.ndarray
+            A 3x3 array [SI].
         """
         b = self.beta / self.V0
         return np.array(
@@ -506,7 +516,10 @@ def _reject_unknown(obj: Any, changes: dict[str, Any]) -> None:
 def paper_preset() -> tuple[CylinderParams, LuGreParams]:
     """The parameters as the paper prints them: the corrected defaults with ``vs = 0.1`` m/s.
 
-    :return: ``(CylinderParams(), LuGreParams(vs=0.1))``.
+    Returns
+    -------
+    tuple of CylinderParams and LuGreParams
+        ``(CylinderParams(), LuGreParams(vs=0.1))``.
 
     Examples
     --------

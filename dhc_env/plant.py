@@ -421,16 +421,28 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
     ``a(v)`` of the stiffness check is reused as the first stage's; a substep in which any row
     needs splitting (see :data:`STIFF_LIMIT`) is taken row by row with :func:`_substep`.
 
-    :param state: ``(N, 4)`` states, rows ``rows[:nrows]`` overwritten.
-    :param u: ``(N,)`` controller outputs.
-    :param fl: ``(N,)`` load forces [N].
-    :param prm: ``(N, NPARAM)`` packed parameters.
-    :param rows: row indices (int64), at least ``nrows`` of them.
-    :param nrows: number of rows to integrate, ``<= LANES``.
-    :param dt: control period [s].
-    :param nsub: substeps per period.
-    :param method: integrator code.
-    :param ff_out: ``(N,)``; receives the friction force at the end of the period [N].
+    Parameters
+    ----------
+    state : numpy.ndarray
+        ``(N, 4)`` states, rows ``rows[:nrows]`` overwritten.
+    u : numpy.ndarray
+        ``(N,)`` controller outputs.
+    fl : numpy.ndarray
+        ``(N,)`` load forces [N].
+    prm : numpy.ndarray
+        ``(N, NPARAM)`` packed parameters.
+    rows : numpy.ndarray
+        Row indices (int64), at least ``nrows`` of them.
+    nrows : int
+        Number of rows to integrate, ``<= LANES``.
+    dt : float
+        Control period [s].
+    nsub : int
+        Substeps per period.
+    method : int
+        Integrator code.
+    ff_out : numpy.ndarray
+        ``(N,)``; receives the friction force at the end of the period [N].
     """
     if method != 0 or nrows <= 2:  # too few rows to interleave: the scalar loop
         for j in range(nrows):
@@ -549,10 +561,16 @@ def run_chunks(kernel: Callable[..., Any], n: int, args: tuple, threads: int | N
     runs the chunks one after another. Batches below :data:`PARALLEL_MIN_BATCH` (or one thread)
     run in the calling thread.
 
-    :param kernel: ``kernel(*args, r0, r1)`` processes rows ``[r0, r1)``.
-    :param n: number of rows.
-    :param args: the kernel's leading arguments.
-    :param threads: number of chunks; default :func:`num_threads`.
+    Parameters
+    ----------
+    kernel : callable
+        ``kernel(*args, r0, r1)`` processes rows ``[r0, r1)``.
+    n : int
+        Number of rows.
+    args : tuple
+        The kernel's leading arguments.
+    threads : int, optional
+        Number of chunks; default :func:`num_threads`.
     """
     global _POOL
     if n < PARALLEL_MIN_BATCH:
@@ -585,14 +603,24 @@ def step_batch(
 ) -> None:
     """Advance ``N`` cylinders by one zero-order-hold control period, in place.
 
-    :param state: ``(N, 4)`` float64 states ``(x [m], v [m/s], p [Pa], z [m])``; overwritten.
-    :param u: ``(N,)`` float64 controller outputs (the paper's u; ``theta_v = k4 u`` [rad]).
-    :param load: ``(N,)`` float64 load forces F_L [N], held over the period.
-    :param prm: ``(N, NPARAM)`` float64 packed parameters (:func:`pack_params`).
-    :param dt: control period [s].
-    :param substeps: fixed integration steps per period.
-    :param method: integrator code, a value of :data:`METHODS`.
-    :param ff_out: ``(N,)`` float64; receives the friction force F_f [N] at the end of the period.
+    Parameters
+    ----------
+    state : numpy.ndarray
+        ``(N, 4)`` float64 states ``(x [m], v [m/s], p [Pa], z [m])``; overwritten.
+    u : numpy.ndarray
+        ``(N,)`` float64 controller outputs (the paper's u; ``theta_v = k4 u`` [rad]).
+    load : numpy.ndarray
+        ``(N,)`` float64 load forces F_L [N], held over the period.
+    prm : numpy.ndarray
+        ``(N, NPARAM)`` float64 packed parameters (:func:`pack_params`).
+    dt : float
+        Control period [s].
+    substeps : int
+        Fixed integration steps per period.
+    method : int
+        Integrator code, a value of :data:`METHODS`.
+    ff_out : numpy.ndarray
+        ``(N,)`` float64; receives the friction force F_f [N] at the end of the period.
     """
     n = state.shape[0]
     if n < PARALLEL_MIN_BATCH:

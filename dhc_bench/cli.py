@@ -182,8 +182,8 @@ def _print_entry(entry: dict[str, Any]) -> None:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from dhc_bench.agents.registry import agent_card
-    from dhc_bench.eval.entries import submit
-    from dhc_bench.eval.submission import build_entry, check_one_spec
+    from dhc_bench.board.entries import submit
+    from dhc_bench.board.submission import build_entry, check_one_spec
     from dhc_bench.eval.suite import get_suite
 
     if not args.agent and not args.seeds_of:
@@ -213,7 +213,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
             if importlib.util.find_spec("distributed") is None:
                 raise UserError("--engine dask needs Dask distributed: pip install -e '.[dask]'")
-            from dhc_bench.eval.distributed import dask_client, run_suites_dask
+            from dhc_bench.train.distributed import dask_client, run_suites_dask
 
             with dask_client(args.workers, args.address) as client:
                 results = run_suites_dask(g, args.suite, client)
@@ -231,7 +231,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_leaderboard(args: argparse.Namespace) -> int:
-    from dhc_bench.eval.verify import verify_entry
+    from dhc_bench.board.verify import verify_entry
     from dhc_bench.reports.leaderboard import render
 
     if args.action == "verify":

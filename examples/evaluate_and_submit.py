@@ -6,9 +6,9 @@ Uses the evaluation API:
   ``"adaptive"``, ``"adaptive:fixed"``, or a saved agent's folder) for a given env;
 * :func:`dhc_bench.eval.suite.run_suite` runs a spec on every cell (task, drift scenario, seed) of
   a suite and returns the metrics of each cell;
-* :func:`dhc_bench.eval.submission.build_entry` scores the results against the two references
+* :func:`dhc_bench.board.submission.build_entry` scores the results against the two references
   (PID-B = 0, adaptive law = 100, per cell on the IAE) and adds provenance;
-* :func:`dhc_bench.eval.entries.submit` validates the entry and writes it atomically under
+* :func:`dhc_bench.board.entries.submit` validates the entry and writes it atomically under
   ``{root}/entries/``.
 
 The entries go to ``--root``, by default a temporary folder that is deleted at the end: this example
@@ -31,8 +31,8 @@ import gymnasium as gym
 
 import dhc_env  # noqa: F401  (registers the IDs)
 from dhc_bench.agents.registry import make_agent
-from dhc_bench.eval.entries import load_entries, submit
-from dhc_bench.eval.submission import build_entry
+from dhc_bench.board.entries import load_entries, submit
+from dhc_bench.board.submission import build_entry
 from dhc_bench.eval.suite import Suite, get_suite, run_suite
 
 #: The agents evaluated: the two references of the score.

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from dhc_bench.agents.registry import make_agent
-from dhc_bench.eval.entries import EntryError, load_entries
-from dhc_bench.eval.render import ScoredEntry, one_line, render_html, render_markdown, score_entries
+from dhc_bench.board.entries import EntryError, load_entries
+from dhc_bench.board.render import ScoredEntry, one_line, render_html, render_markdown, score_entries
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
 from dhc_env import ENV_IDS, PAPER_IDS
@@ -94,7 +94,7 @@ def render(
     """Render ``README.md`` and ``index.html`` (with plots unless ``plots`` is false) of a leaderboard folder.
 
     Every score is recomputed from the entries' per-cell metrics against reference runs
-    (:func:`~dhc_bench.eval.render.score_entries`); a bad file is reported and never stops the render.
+    (:func:`~dhc_bench.board.render.score_entries`); a bad file is reported and never stops the render.
 
     Parameters
     ----------
@@ -104,7 +104,7 @@ def render(
         Run the scored entries' first agents on the paper tasks and draw them into ``root/plots``.
     references : callable, optional
         ``references(suite_name) -> rows`` of PID-B and adaptive (default: run and cached,
-        :func:`~dhc_bench.eval.submission.trusted_references`).
+        :func:`~dhc_bench.board.submission.trusted_references`).
     repo_url : str, optional
         Web address of the repository, for links to commits and agent files.
 

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dhc_bench.eval.entries import EntryError, load_entries, submit, validate_entry
-from dhc_bench.eval.render import md_escape, score_entries
+from dhc_bench.board.entries import EntryError, load_entries, submit, validate_entry
+from dhc_bench.board.render import md_escape, score_entries
+from dhc_bench.board.verify import verify_entry
 from dhc_bench.eval.scores import aggregate, bootstrap_ci, iqm, normalized_score
 from dhc_bench.eval.suite import SUITES, Cell, Suite, get_suite, run_suite
-from dhc_bench.eval.verify import verify_entry
 from dhc_bench.reports.leaderboard import render
 
 ROOT = Path(__file__).resolve().parent.parent / "leaderboard"

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from dhc_bench.eval.entries import (
+from dhc_bench.board.entries import (
     MAX_DEPTH,
     EntryError,
     LoadedEntry,
@@ -20,9 +20,9 @@ from dhc_bench.eval.entries import (
     submit,
     validate_entry,
 )
-from dhc_bench.eval.render import ScoredEntry, md_escape, render_html, score_entries
-from dhc_bench.eval.submission import check_one_spec
-from dhc_bench.eval.verify import verify_entry
+from dhc_bench.board.render import ScoredEntry, md_escape, render_html, score_entries
+from dhc_bench.board.submission import check_one_spec
+from dhc_bench.board.verify import verify_entry
 from dhc_bench.reports.leaderboard import plot_label, plot_tasks, render
 
 REPO = Path(__file__).resolve().parent.parent

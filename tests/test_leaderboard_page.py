@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from dhc_bench.eval.entries import load_entries
-from dhc_bench.eval.render import score_entries
+from dhc_bench.board.entries import load_entries
+from dhc_bench.board.render import score_entries
 from dhc_bench.reports.leaderboard import render
 
 REPO = Path(__file__).resolve().parent.parent

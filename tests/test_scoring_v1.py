@@ -251,7 +251,7 @@ def _row(task: str, seed: int, iae: float, primary: float, agent: int = 0, termi
 
 
 def test_safety_check_compares_every_seed_task_and_metric() -> None:
-    from dhc_bench.eval.safety import check_safety
+    from dhc_bench.train.safety import check_safety
 
     base = [_row("ramp", 0, 2.0, 1.0), _row("ramp", 1, 2.0, 1.0), _row("step", 0, 4.0, 2.0)]
     good = [_row("ramp", e, 1.0, 0.5, agent=a) for a in (0, 1) for e in (0, 1)] + [

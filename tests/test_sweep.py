@@ -192,8 +192,8 @@ def test_killed_dask_worker_run_completes_on_retry(local_out, client, tmp_path):
 
 
 def test_dask_evaluation_equals_run_suite_cell_for_cell(local_out, client):
-    from dhc_bench.eval.distributed import run_suite_dask
     from dhc_bench.eval.suite import run_suite
+    from dhc_bench.train.distributed import run_suite_dask
 
     agent = str(next(local_out.glob("ppo/*/agent")))
     for spec in ("pid", agent):

@@ -760,8 +760,8 @@ def _submit(
     plans: Sequence[RunPlan], suite: str, root: str, engine: str, client: Any, workers: int, progress: bool
 ) -> list[Path]:
     """Evaluate every spec's agents (one per seed) on ``suite``; submit one entry per spec."""
-    from dhc_bench.eval.entries import submit
-    from dhc_bench.eval.submission import build_entry, reference_results
+    from dhc_bench.board.entries import submit
+    from dhc_bench.board.submission import build_entry, reference_results
     from dhc_bench.eval.suite import get_suite, run_suite
 
     s = get_suite(suite)
@@ -772,7 +772,7 @@ def _submit(
     written = []
     for name, agents in specs.items():
         if engine == "dask":
-            from dhc_bench.eval.distributed import run_suites_dask
+            from dhc_bench.train.distributed import run_suites_dask
 
             results = run_suites_dask(agents, s, client)
         else:

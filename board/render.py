@@ -1,13 +1,13 @@
 """The leaderboard as text: scored and ranked entries, the Markdown table and the self-contained HTML page.
 
 Every score shown is recomputed here from the entries' per-cell metrics against reference results
-run by the leaderboard itself (:func:`dhc_bench.eval.submission.score_results`,
-:func:`~dhc_bench.eval.submission.trusted_references`); no stored aggregate is ever read. Entries
+run by the leaderboard itself (:func:`dhc_bench.board.submission.score_results`,
+:func:`~dhc_bench.board.submission.trusted_references`); no stored aggregate is ever read. Entries
 are split into
 
 * **ranked** entries, best overall IQM first;
 * **provisional** entries: learned agents from fewer than
-  :data:`~dhc_bench.eval.entries.MIN_TRAINING_SEEDS` training seeds, scored but not ranked;
+  :data:`~dhc_bench.board.entries.MIN_TRAINING_SEEDS` training seeds, scored but not ranked;
 * **reference rows** (``"ranked": false``), shown apart, never ranked;
 * **stale** entries (their suite changed) and **rejected** files, listed with the reason.
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dhc_bench.eval.entries import EntryError, LoadedEntry, is_ranked, training_seed_count
+from dhc_bench.board.entries import EntryError, LoadedEntry, is_ranked, training_seed_count
 from dhc_env import ENV_IDS, PAPER_IDS
 
 __all__ = [
@@ -59,7 +59,7 @@ class ScoredEntry:
     loaded : LoadedEntry
         The entry and its file.
     scores : dict
-        :func:`~dhc_bench.eval.submission.score_results` of its results.
+        :func:`~dhc_bench.board.submission.score_results` of its results.
     status : str
         ``"ranked"``, ``"provisional"`` (too few training seeds) or ``"reference"`` (``ranked: false``).
     rank : int or None
@@ -98,7 +98,7 @@ def score_entries(
         Valid entries; stale ones are skipped (they cannot be scored on today's references).
     references : callable, optional
         ``references(suite_name) -> {BASE_SPEC: rows}`` (the base of scale v1); default
-        :func:`~dhc_bench.eval.submission.trusted_references`.
+        :func:`~dhc_bench.board.submission.trusted_references`.
 
     Returns
     -------
@@ -106,7 +106,7 @@ def score_entries(
         The scored entries, ranked ones first in rank order per suite, then provisional and
         reference rows by score; and the entries that could not be scored.
     """
-    from dhc_bench.eval.submission import score_results, trusted_references
+    from dhc_bench.board.submission import score_results, trusted_references
 
     get_refs = references or trusted_references
     cache: dict[str, Any] = {}
@@ -277,7 +277,7 @@ def render_markdown(
     str
         The Markdown page.
     """
-    from dhc_bench.eval.submission import SCORE_DESCRIPTION
+    from dhc_bench.board.submission import SCORE_DESCRIPTION
 
     errors = list(errors)
     if scored is None:
@@ -567,7 +567,7 @@ def render_html(
         The page. ``index.html?selftest=sort&col=score&clicks=1`` sorts the first table by a column
         and writes the resulting order of names into ``<pre id="selftest-result">`` (for tests).
     """
-    from dhc_bench.eval.submission import SCORE_DESCRIPTION
+    from dhc_bench.board.submission import SCORE_DESCRIPTION
 
     del root
     errors = list(errors)

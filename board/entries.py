@@ -15,7 +15,7 @@ and the cross-field rules of :func:`validate_entry`. Every problem is an :class:
 the file and the field at fault, and one bad file never stops the others from rendering.
 
 Stored aggregates (an entry's ``scores``) are never read: the page recomputes every score from the
-per-cell metrics (:func:`dhc_bench.eval.submission.score_results`). Submissions never overwrite one
+per-cell metrics (:func:`dhc_bench.board.submission.score_results`). Submissions never overwrite one
 another: each is written to a hidden temporary file in ``entries/`` (never listed as an entry) and
 renamed atomically to a unique name, so concurrent submits all land, whole. An entry evaluated on
 a suite whose definition has changed since (its hash differs) is marked stale, never ranked.

@@ -2,7 +2,7 @@
 
 :func:`verify_entry` trusts nothing in the entry but its agent specs. It checks that
 
-1. the file is a safe, valid entry (:func:`~dhc_bench.eval.entries.read_entry_file`);
+1. the file is a safe, valid entry (:func:`~dhc_bench.board.entries.read_entry_file`);
 2. its suite exists and has the same hash today;
 3. its results cover every cell of the suite exactly once per agent (no missing, duplicate or
    foreign cell: an entry cannot keep only its best cells);
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dhc_bench.eval.entries import SCORED_METRICS, coverage_problems, read_entry_file
+from dhc_bench.board.entries import SCORED_METRICS, coverage_problems, read_entry_file
 from dhc_bench.eval.suite import get_suite, run_suite
 
 __all__ = ["VerifyReport", "verify_entry"]
@@ -53,7 +53,7 @@ def _close(old: Any, new: Any, rtol: float, atol: float) -> bool:
 def _card_problems(entry: dict[str, Any]) -> list[str]:
     """The entry's kind, base, observations and model hashes against what its agent specs give."""
     from dhc_bench.agents.registry import agent_card
-    from dhc_bench.eval.submission import check_one_spec
+    from dhc_bench.board.submission import check_one_spec
 
     problems: list[str] = []
     specs = entry["agents"]

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from dhc_bench.eval.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, validate_entry
+from dhc_bench.board.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, validate_entry
 from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry, is_ranked
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 

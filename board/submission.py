@@ -158,6 +158,21 @@ def score_results(
     base = references.get(BASE_SPEC)
     if not base:
         raise EntryError("results", f"no result of the base {BASE_SPEC!r} on this suite")
+    key = hashlib.sha256(json.dumps([results, base], sort_keys=True, default=str).encode()).hexdigest()
+    if key in _SCORE_MEMO:  # the bootstrap costs ~1 s an entry; a render scores the same entries again
+        return json.loads(_SCORE_MEMO[key])
+    out = _score_results(results, base)
+    _SCORE_MEMO[key] = json.dumps(out)
+    return out
+
+
+#: Scores already computed in this process, by the digest of the rows they come from (JSON, so each
+#: caller gets its own copy).
+_SCORE_MEMO: dict[str, str] = {}
+
+
+def _score_results(results: Sequence[Mapping[str, Any]], base: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """:func:`score_results` without the memo."""
     base_keys = {_cell_key(r) for r in base}
     for i, r in enumerate(results):
         if _cell_key(r) not in base_keys:

@@ -33,6 +33,7 @@ import dhc_env  # noqa: F401  (registers the IDs)
 from dhc_bench.agents.registry import make_agent
 from dhc_bench.board.entries import load_entries, submit
 from dhc_bench.board.submission import build_entry
+from dhc_bench.eval.scores import BASE_SPEC
 from dhc_bench.eval.suite import Suite, get_suite, run_suite
 
 #: The agents evaluated: the two references of the score.
@@ -72,8 +73,8 @@ def evaluate_and_submit(suite: Suite, root: Path, workers: int) -> list[Path]:
         The submitted entry files.
     """
     results = {spec: run_suite(spec, suite, workers=workers, progress=False) for spec in SPECS}
-    # the references of the score are these same two agents: reuse their rows instead of re-running them
-    refs = {"pid:B": [r.to_dict() for r in results["pid"]], "adaptive": [r.to_dict() for r in results["adaptive"]]}
+    # the score's reference is the base of scale v1 (PID-B with static friction feed-forward), run here
+    refs = {BASE_SPEC: [r.to_dict() for r in run_suite(BASE_SPEC, suite, workers=workers, progress=False)]}
     paths = []
     for spec in SPECS:
         for r in results[spec]:

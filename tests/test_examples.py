@@ -60,7 +60,8 @@ def test_evaluate_and_submit_writes_only_into_the_given_root(tmp_path):
     repo_entries = EXAMPLES.parent / "leaderboard" / "entries"
     before = sorted(p.name for p in repo_entries.glob("*.json")) if repo_entries.is_dir() else []
     out = run_example("evaluate_and_submit.py", "--root", str(tmp_path))
-    assert "PID-B: score 0.0" in out and "adaptive LuGre: score 100.0" in out, out
+    # scale v1 on the one-cell step suite (the base pid+ff scores 0): PID-B -93.1, the adaptive law +7.0
+    assert "PID-B: score -93.1" in out and "adaptive LuGre: score 7.0" in out, out
     assert len(list((tmp_path / "entries").glob("*.json"))) == 2
     assert "2 valid entries, 0 invalid" in out
     after = sorted(p.name for p in repo_entries.glob("*.json")) if repo_entries.is_dir() else []

@@ -40,9 +40,10 @@ def test_shipped_base_scores_0_and_the_references_rank(suite):
     entries, errors = load_entries(ROOT)
     assert not errors
     assert not any(e.stale for e in entries)
+    entries = [e for e in entries if e.entry["suite"]["name"] == suite]  # scoring costs a bootstrap an entry
     scored, errors = score_entries(entries, shipped_references)
     assert not errors and len(scored) == len(entries)
-    by_name = {s.entry["name"]: s for s in scored if s.entry["suite"]["name"] == suite}
+    by_name = {s.entry["name"]: s for s in scored}
     base, pid, ada = (by_name[n].scores for n in ("PID-B + static feed-forward", "PID-B", "adaptive LuGre"))
     for task in ("step", "ramp", "triangle"):
         assert base["per_task"][task]["iqm"] == pytest.approx(0.0, abs=1e-9)

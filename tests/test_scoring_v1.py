@@ -236,7 +236,7 @@ def test_against_rliable():
 
 
 # ----- safety under mismatch -------------------------------------------------------------------------------------
-def _row(task: str, seed: int, iae: float, primary: float, agent: int = 0, terminated: bool = False) -> dict:
+def _safety_row(task: str, seed: int, iae: float, primary: float, agent: int = 0, terminated: bool = False) -> dict:
     from dhc_bench.eval.metrics import primary_metric
 
     return {
@@ -253,17 +253,17 @@ def _row(task: str, seed: int, iae: float, primary: float, agent: int = 0, termi
 def test_safety_check_compares_every_seed_task_and_metric() -> None:
     from dhc_bench.train.safety import check_safety
 
-    base = [_row("ramp", 0, 2.0, 1.0), _row("ramp", 1, 2.0, 1.0), _row("step", 0, 4.0, 2.0)]
-    good = [_row("ramp", e, 1.0, 0.5, agent=a) for a in (0, 1) for e in (0, 1)] + [
-        _row("step", 0, 3.0, 2.0, agent=a) for a in (0, 1)
+    base = [_safety_row("ramp", 0, 2.0, 1.0), _safety_row("ramp", 1, 2.0, 1.0), _safety_row("step", 0, 4.0, 2.0)]
+    good = [_safety_row("ramp", e, 1.0, 0.5, agent=a) for a in (0, 1) for e in (0, 1)] + [
+        _safety_row("step", 0, 3.0, 2.0, agent=a) for a in (0, 1)
     ]
     rep = check_safety(good, base)
     assert rep.ok and rep.ratios[(1, "ramp", "iae")] == pytest.approx(0.5)
     # one seed worse on one task's friction metric fails, and says which
-    bad = [*good[:-1], _row("step", 0, 3.0, 2.2, agent=1)]
+    bad = [*good[:-1], _safety_row("step", 0, 3.0, 2.2, agent=1)]
     rep = check_safety(bad, base)
     assert not rep.ok and rep.failures == ["seed 1: step p2p_post_load is 1.1x the base's"]
     assert rep.worst("step", "p2p_post_load") == (1, pytest.approx(1.1))
     # a termination fails whatever the costs
-    rep = check_safety([*good, _row("ramp", 1, 0.1, 0.1, agent=0, terminated=True)], base)
+    rep = check_safety([*good, _safety_row("ramp", 1, 0.1, 0.1, agent=0, terminated=True)], base)
     assert not rep.ok and rep.terminated == [(0, "DHC-Ramp-v1", "beta-30", 1)]

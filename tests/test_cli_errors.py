@@ -186,6 +186,7 @@ def _interrupt_when(args: list[str], cwd: Path, ready, timeout: float = 120) -> 
     return proc, err, children
 
 
+@pytest.mark.slow  # timing-dependent: with a cold numba cache (a fresh clone) the interrupted run took over 60 s once
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc; the pool forks")
 def test_ctrl_c_during_a_parallel_evaluation(tmp_path: Path) -> None:
     # used to print 4 KeyboardInterrupt tracebacks (one per process)

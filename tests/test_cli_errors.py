@@ -204,6 +204,7 @@ def test_ctrl_c_during_a_parallel_evaluation(tmp_path: Path) -> None:
     assert alive == [], "worker processes outlived the interruption"
 
 
+@pytest.mark.slow  # timing-dependent: on a fresh clone the short training once finished before the interrupt
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups")
 def test_ctrl_c_during_training_leaves_no_run_folder(tmp_path: Path) -> None:
     from dhc_bench.train.run import build_config, run_dir_for

@@ -371,6 +371,15 @@ def agent_schema() -> schema.Field:
                 {"file": schema.string(check=_weights_file_rule), "sha256": schema.string(pattern=_SHA256)}
             ),
             "training": schema.mapping(extra=True, required=False, nullable=True),
+            "deployment": schema.mapping(
+                {
+                    "authority": schema.number(0.0, 1.0, exclusive_minimum=True),
+                    "trained_scale": schema.number(0.0, 1.0, exclusive_minimum=True),
+                    "selected_on": schema.mapping(extra=True, required=False),
+                },
+                required=False,
+                extra=True,
+            ),
         },
         extra=True,
     )

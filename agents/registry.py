@@ -14,6 +14,7 @@ a folder path                 a saved agent (``agent.json`` + weights), loaded w
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,7 @@ from .base import Agent
 from .feedforward import REFERENCE_AGENTS
 from .pid import PIDController
 
-__all__ = ["BUILTIN_AGENTS", "ZOO_DIR", "agent_card", "agent_folder", "files_hash", "make_agent"]
+__all__ = ["BUILTIN_AGENTS", "ZOO_DIR", "agent_card", "agent_folder", "base_spec", "files_hash", "make_agent"]
 
 #: Built-in specs and their leaderboard cards.
 BUILTIN_AGENTS: dict[str, dict[str, Any]] = {
@@ -59,8 +60,6 @@ BUILTIN_AGENTS: dict[str, dict[str, Any]] = {
 }
 BUILTIN_AGENTS.update({k: card for k, (card, _) in REFERENCE_AGENTS.items()})  # scale v1: the 0 and the oracle
 _ALIASES = {"pid": "pid:B", "PID-B": "pid:B", "PID-A": "pid:A"}
-#: The built-in spec of each residual base name (``agent.json``'s ``residual.base``).
-_BASE_SPECS = {"pid": "pid:B", "adaptive": "adaptive"}
 
 
 #: The shipped agents (``agents/zoo/`` in the repository, ``dhc_bench/agents/zoo/`` installed).
@@ -153,6 +152,35 @@ def files_hash(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def base_spec(residual: Mapping[str, Any]) -> str:
+    """The built-in spec of a residual agent's base (``agent.json``'s ``residual`` block).
+
+    Parameters
+    ----------
+    residual : mapping
+        ``base`` (``"pid"`` or ``"adaptive"``) and ``base_kwargs`` (``{}``, or ``{"tuning": "A"}``
+        or ``{"tuning": "B"}`` for ``pid``).
+
+    Returns
+    -------
+    str
+        ``"pid:B"``, ``"pid:A"`` or ``"adaptive"``.
+
+    Raises
+    ------
+    ValueError
+        For base ``"none"`` (a plain agent has no base), or base kwargs that no built-in spec names.
+    """
+    base, kwargs = residual.get("base"), dict(residual.get("base_kwargs") or {})
+    if base == "pid" and set(kwargs) <= {"tuning"} and kwargs.get("tuning", "B") in ("A", "B"):
+        return f"pid:{kwargs.get('tuning', 'B')}"
+    if base == "adaptive" and not kwargs:
+        return "adaptive"
+    raise ValueError(
+        f"no built-in spec for base {base!r} with base_kwargs {kwargs!r}; allowed: pid (tuning A or B), adaptive"
+    )
+
+
 def agent_card(spec: str) -> dict[str, Any]:
     """What the leaderboard shows of an agent: name, kind, base, observations, knowledge, model hash.
 
@@ -186,9 +214,12 @@ def agent_card(spec: str) -> dict[str, Any]:
     if base == "none":
         name, kind, base_name, knows = f"{algo} (plain RL)", "rl", None, f"nothing of the plant; {trained}"
     else:
-        card = BUILTIN_AGENTS[_BASE_SPECS[base]]
+        card = BUILTIN_AGENTS[base_spec(res)]
         name, kind, base_name = f"{algo} residual on {card['name']}", "residual", card["name"]
         knows = f"what its base knows ({card['knows']}); {trained}"
+        deploy = meta.get("deployment")
+        if isinstance(deploy, Mapping) and "authority" in deploy:
+            knows += f"; deployed at {deploy['authority']:g}x its training authority (scale {res['scale']:g})"
     observes = list(meta.get("obs_names", [])) + (["a_base"] if res["include_base_action"] else [])
     return {
         "name": name,

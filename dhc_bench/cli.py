@@ -298,6 +298,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", parents=[common], help="train a grid of runs (local processes or Dask), then submit")
     add_sweep_arguments(p)
 
+    from dhc_bench.train.safety import add_safety_arguments
+
+    p = sub.add_parser(
+        "safety", parents=[common], help="check residual agents seed by seed against their base (held-out suite)"
+    )
+    add_safety_arguments(p)
+
     from dhc_bench.train.export import add_export_arguments
 
     p = sub.add_parser("export", parents=[common], help="turn your own SB3 model .zip into an agent folder")

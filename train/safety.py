@@ -6,19 +6,44 @@ The acceptance rule of a shipped residual agent (README, "Learned agents"): on t
 (:func:`dhc_bench.eval.metrics.primary_metric`), and **no episode terminates**. Per seed and task,
 the agent's cost is the mean over the task's held-out cells, compared with the base's mean over the
 same cells.
+
+The recipe's own choice, the residual's deployed *authority*, is made before that test and apart
+from it (:func:`select_authority`): every seed's residual scale is multiplied by the largest factor
+of :data:`AUTHORITY_FACTORS` whose worst seed passes the same rule on the ``validation`` suite (the
+corners of the training distribution's hydraulic box and fresh draws of the training scenario,
+:data:`dhc_bench.eval.suite.VALIDATION_CONDITIONS`). Only then is ``heldout`` run, once, as the
+acceptance test. :func:`with_authority` writes the deployed agent folder, with the factor, the
+training scale and the validation suite's hash under ``deployment`` in its ``agent.json``.
 """
 
 from __future__ import annotations
 
+import json
+import shutil
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from dhc_bench.eval.metrics import primary_metric
 
-__all__ = ["SafetyReport", "check_safety"]
+__all__ = [
+    "AUTHORITY_FACTORS",
+    "AuthorityChoice",
+    "SafetyReport",
+    "add_safety_arguments",
+    "base_rows",
+    "check_safety",
+    "format_report",
+    "seed_rows",
+    "select_authority",
+    "with_authority",
+]
+
+#: Deployed authority factors tried by :func:`select_authority`, largest first [-].
+AUTHORITY_FACTORS: tuple[float, ...] = (1.0, 0.75, 0.5, 0.35, 0.25)
 
 
 @dataclass
@@ -91,3 +116,211 @@ def check_safety(
                     report.failures.append(f"seed {s}: {t} {metric} is {ratio:.3g}x the base's")
     report.ok = not report.failures
     return report
+
+
+def seed_rows(folders: Sequence[str | Path], suite: Any, workers: int | None = None) -> list[dict[str, Any]]:
+    """Every agent's rows on ``suite``, each tagged with ``agent_index`` (its place in ``folders``)."""
+    from dhc_bench.eval.suite import run_suite
+
+    rows = []
+    for i, f in enumerate(folders):
+        for r in run_suite(str(f), suite, workers=workers, progress=False):
+            rows.append({**r.to_dict(), "agent_index": i})
+    return rows
+
+
+def base_rows(folder: str | Path, suite: Any, workers: int | None = None) -> list[dict[str, Any]]:
+    """The rows of a residual agent's base on ``suite`` (:func:`dhc_bench.agents.registry.base_spec`)."""
+    from dhc_bench.agents.registry import base_spec
+    from dhc_bench.eval.suite import run_suite
+
+    meta = json.loads((Path(folder) / "agent.json").read_text())
+    return [r.to_dict() for r in run_suite(base_spec(meta["residual"]), suite, workers=workers, progress=False)]
+
+
+def with_authority(folder: str | Path, out: str | Path, factor: float, selected_on: Mapping[str, Any]) -> Path:
+    """Copy a saved residual agent to ``out`` with its residual scale multiplied by ``factor``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A saved agent (``agent.json`` and its weights; a training curve ``evaluations.csv`` is
+        copied along when present).
+    out : str or Path
+        The deployed agent's folder (replaced if it exists).
+    factor : float
+        Authority factor in (0, 1] [-].
+    selected_on : mapping
+        Where the factor was chosen (``{"suite", "hash"}``), stored under ``deployment``.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    if not 0.0 < float(factor) <= 1.0:
+        raise ValueError(f"factor must be in (0, 1], got {factor!r}")
+    src, dst = Path(folder), Path(out)
+    meta = json.loads((src / "agent.json").read_text())
+    if meta["residual"]["base"] == "none":
+        raise ValueError(f"{src}: a plain agent (base 'none') has no base to keep authority over")
+    trained = float(meta.get("deployment", {}).get("trained_scale", meta["residual"]["scale"]))
+    meta["residual"]["scale"] = trained * float(factor)
+    meta["deployment"] = {"authority": float(factor), "trained_scale": trained, "selected_on": dict(selected_on)}
+    if dst.exists():
+        shutil.rmtree(dst)
+    dst.mkdir(parents=True)
+    for name in (meta["weights"]["file"], "evaluations.csv"):
+        if (src / name).is_file():
+            shutil.copy2(src / name, dst / name)
+    (dst / "agent.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    return dst
+
+
+@dataclass
+class AuthorityChoice:
+    """The outcome of :func:`select_authority`.
+
+    Attributes
+    ----------
+    factor : float or None
+        The largest factor that passed on the validation suite; ``None`` if none did.
+    reports : dict
+        ``{factor: SafetyReport}`` of every factor tried, in the order tried.
+    selected_on : dict
+        ``{"suite", "hash"}`` of the validation suite.
+    """
+
+    factor: float | None
+    reports: dict[float, SafetyReport]
+    selected_on: dict[str, str]
+
+
+def select_authority(
+    folders: Sequence[str | Path],
+    work: str | Path,
+    suite: str = "validation",
+    factors: Sequence[float] = AUTHORITY_FACTORS,
+    workers: int | None = None,
+    log: Any = None,
+) -> AuthorityChoice:
+    """The largest authority factor whose every seed is no worse than the base on ``suite``.
+
+    Parameters
+    ----------
+    folders : sequence of str or Path
+        The training seeds of one residual spec (saved-agent folders, one base).
+    work : str or Path
+        Scratch folder for the candidate deployed agents.
+    suite : str
+        The suite the choice is made on; never ``heldout`` (that is the test of the choice).
+    factors : sequence of float
+        Factors tried, largest first; the first that passes :func:`check_safety` is taken.
+    workers : int, optional
+        Worker processes per suite run.
+    log : callable, optional
+        Called with one line per factor tried.
+
+    Returns
+    -------
+    AuthorityChoice
+    """
+    from dhc_bench.eval.suite import get_suite
+
+    if suite == "heldout":
+        raise ValueError("suite must not be 'heldout': the held-out suite tests the choice, it does not make it")
+    s = get_suite(suite)
+    selected_on = {"suite": s.name, "hash": s.hash}
+    base = base_rows(folders[0], s, workers=workers)
+    reports: dict[float, SafetyReport] = {}
+    for f in sorted(factors, reverse=True):
+        cand = [
+            with_authority(d, Path(work) / f"authority_{f:g}" / str(i), f, selected_on) for i, d in enumerate(folders)
+        ]
+        rep = check_safety(seed_rows(cand, s, workers=workers), base)
+        reports[f] = rep
+        if log is not None:
+            log(f"authority {f:g}: {'passes' if rep.ok else 'fails'} on {s.name} ({len(rep.failures)} failures)")
+        if rep.ok:
+            return AuthorityChoice(f, reports, selected_on)
+    return AuthorityChoice(None, reports, selected_on)
+
+
+def format_report(report: SafetyReport, title: str) -> str:
+    """A plain-text table of a report: the worst seed per task and metric, terminations, verdict."""
+    lines = [title, f"  {'task':10s} {'metric':22s} {'worst seed':>10s} {'ratio':>8s}"]
+    for t, m in dict.fromkeys((t, m) for (_, t, m) in sorted(report.ratios, key=lambda k: (k[1], k[2]))):
+        s, r = report.worst(t, m)
+        lines.append(f"  {t:10s} {m:22s} {s:>10d} {r:>8.3f}")
+    lines.append(f"  terminated episodes: {len(report.terminated)}")
+    lines.append(
+        "  PASS: no seed worse than the base anywhere" if report.ok else f"  FAIL: {len(report.failures)} failures"
+    )
+    lines.extend(f"    {f}" for f in report.failures[:20])
+    return "\n".join(lines)
+
+
+def add_safety_arguments(parser: Any) -> Any:
+    """Add the arguments of ``dhc-bench safety`` to ``parser`` (and set ``func``).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        E.g. ``sub.add_parser("safety")``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The same parser.
+    """
+    parser.add_argument("agents", nargs="+", help="saved-agent folders: the training seeds of one residual spec")
+    parser.add_argument("--suite", default="heldout", help="the suite of the test (default: heldout)")
+    parser.add_argument(
+        "--select-authority",
+        metavar="OUT",
+        default=None,
+        help="first choose the deployed authority on the validation suite and write the deployed agents to OUT/s<seed>",
+    )
+    parser.add_argument(
+        "--factors",
+        nargs="+",
+        type=float,
+        default=list(AUTHORITY_FACTORS),
+        help=f"authority factors tried, largest first (default: {' '.join(f'{f:g}' for f in AUTHORITY_FACTORS)})",
+    )
+    parser.add_argument("--workers", type=int, default=None, help="worker processes per suite run (default: 2)")
+    parser.set_defaults(func=_cmd_safety)
+    return parser
+
+
+def _training_seed(folder: str | Path, default: int) -> int:
+    meta = json.loads((Path(folder) / "agent.json").read_text())
+    seed = (meta.get("training") or {}).get("seed")
+    return int(seed) if isinstance(seed, int) else default
+
+
+def _cmd_safety(args: Any) -> int:
+    import tempfile
+
+    from dhc_bench.board.submission import check_one_spec
+    from dhc_bench.eval.suite import get_suite
+
+    folders = [str(Path(a)) for a in args.agents]
+    if len(folders) > 1:
+        check_one_spec(folders)
+    suite = get_suite(args.suite)
+    if args.select_authority:
+        with tempfile.TemporaryDirectory(prefix="dhc-authority-") as work:
+            choice = select_authority(folders, work, factors=args.factors, workers=args.workers, log=print)
+        if choice.factor is None:
+            print(f"no authority factor in {args.factors} passes on {choice.selected_on['suite']}: nothing deployed")
+            return 1
+        out = Path(args.select_authority)
+        folders = [
+            str(with_authority(f, out / f"s{_training_seed(f, i)}", choice.factor, choice.selected_on))
+            for i, f in enumerate(folders)
+        ]
+        print(f"deployed at authority {choice.factor:g}: {out}")
+    report = check_safety(seed_rows(folders, suite, workers=args.workers), base_rows(folders[0], suite, args.workers))
+    print(format_report(report, f"{len(folders)} seeds against their base on {suite.name}"))
+    return 0 if report.ok else 1

@@ -578,7 +578,7 @@ def _residual_vec_env_class() -> type:
     """Build :class:`ResidualVecEnv` (on first use: it subclasses Stable-Baselines3's ``VecEnv``)."""
     from stable_baselines3.common.vec_env import VecEnv
 
-    from dhc_env.vector import DHCVectorEnv
+    from dhc_env.vector import DHCVectorEnv, reset_sub_envs
 
     class ResidualVecEnv(VecEnv):
         r"""The residual task of :class:`ResidualWrapper` on ``N`` cylinders of a native vector env, for SB3.
@@ -657,16 +657,8 @@ def _residual_vec_env_class() -> type:
         # ----- VecEnv API -------------------------------------------------------------------------
         def reset(self) -> np.ndarray:
             """Reset every sub-env and the base (with the seeds and options set since the last reset, once)."""
-            opts = self._options
-            if all(o == opts[0] for o in opts):
-                obs, _ = self.venv.reset(seed=self._seeds, options=opts[0] or None)
-            else:  # different options per sub-env: one sub-env at a time
-                for i in range(self.num_envs):
-                    mask = np.zeros(self.num_envs, dtype=np.bool_)
-                    mask[i] = True
-                    obs, _ = self.venv.reset(seed=self._seeds, options={**opts[i], "reset_mask": mask})
+            obs, self.reset_infos = reset_sub_envs(self.venv, self._seeds, self._options)
             obs = np.asarray(obs, dtype=np.float32)
-            self.reset_infos = self.venv.infos_list()
             self._reset_seeds()
             self._reset_options()
             if self.base is not None and hasattr(self.base, "reset"):

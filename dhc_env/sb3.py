@@ -33,7 +33,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from .vector import DHCVectorEnv
+from .vector import DHCVectorEnv, reset_sub_envs
 
 __all__ = ["SB3VecEnv", "make_sb3_vec_env"]
 
@@ -71,15 +71,7 @@ class SB3VecEnv(VecEnv):
     # ----- VecEnv API ---------------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
         """Reset every sub-env (with the seeds and options set since the last reset, once)."""
-        opts = self._options
-        if all(o == opts[0] for o in opts):
-            obs, _ = self.venv.reset(seed=self._seeds, options=opts[0] or None)
-        else:  # different options per sub-env: one sub-env at a time
-            for i in range(self.num_envs):
-                mask = np.zeros(self.num_envs, dtype=np.bool_)
-                mask[i] = True
-                obs, _ = self.venv.reset(seed=self._seeds, options={**opts[i], "reset_mask": mask})
-        self.reset_infos = self.venv.infos_list()
+        obs, self.reset_infos = reset_sub_envs(self.venv, self._seeds, self._options)
         self._reset_seeds()
         self._reset_options()
         return obs

@@ -27,7 +27,7 @@ from .core import (
 from .drift import HYDRAULIC_FIELDS
 from .params import FRICTION_FIELDS
 
-__all__ = ["DHCVectorEnv"]
+__all__ = ["DHCVectorEnv", "reset_sub_envs"]
 
 #: The keyword arguments of the environment's configuration (those of :class:`~dhc_env.env.DHCEnv`
 #: but ``render_mode``), passed on to :meth:`EnvConfig.create`.
@@ -111,7 +111,8 @@ class DHCVectorEnv(VectorEnv):
     Adapters to other vector APIs (:class:`~dhc_env.sb3.SB3VecEnv`) drive the sub-envs with
     :meth:`step_arrays` (one step of every sub-env, no autoreset, no info dict),
     :meth:`reset_rows` (reset some sub-envs) and :meth:`infos_list` (the per-sub-env info dicts
-    of :class:`~dhc_env.env.DHCEnv`), instead of :meth:`step` and :meth:`reset`.
+    of :class:`~dhc_env.env.DHCEnv`), instead of :meth:`step` and :meth:`reset`;
+    :func:`reset_sub_envs` resets every sub-env with a seed and options of its own.
 
     ## Version History
     * v0: initial release.
@@ -474,3 +475,37 @@ class DHCVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release."""
+
+
+def reset_sub_envs(
+    venv: DHCVectorEnv, seeds: Sequence[int | None], options: Sequence[Mapping[str, Any]]
+) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """Reset every sub-env of ``venv``, sub-env ``i`` with ``seeds[i]`` and ``options[i]`` (an adapter's reset).
+
+    One :meth:`DHCVectorEnv.reset` call when every sub-env has the same options, else one call per
+    sub-env (with its ``reset_mask``), as SB3's ``VecEnv.reset`` needs after ``seed`` and
+    ``set_options``.
+
+    Parameters
+    ----------
+    venv : DHCVectorEnv
+        The vector env.
+    seeds : sequence of int or None
+        One seed per sub-env (``None``: keep its generator).
+    options : sequence of mapping
+        One mapping of reset options per sub-env (empty: none).
+
+    Returns
+    -------
+    tuple
+        ``(obs, infos)``: the reset observations, float32 of shape ``(num_envs, 8)``, and one info
+        dict per sub-env (:meth:`DHCVectorEnv.infos_list`).
+    """
+    if all(o == options[0] for o in options):
+        obs, _ = venv.reset(seed=seeds, options=options[0] or None)
+    else:  # different options per sub-env: one sub-env at a time
+        for i in range(venv.num_envs):
+            mask = np.zeros(venv.num_envs, dtype=np.bool_)
+            mask[i] = True
+            obs, _ = venv.reset(seed=seeds, options={**options[i], "reset_mask": mask})
+    return obs, venv.infos_list()

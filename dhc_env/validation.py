@@ -408,6 +408,21 @@ def _initial_state(x0: Sequence[float] | None) -> np.ndarray:
     return s
 
 
+def _closed_loop(
+    env_kwargs: Mapping[str, Any] | None, n_steps: int, seed: int | None, x0: Sequence[float] | None
+) -> tuple[Problem, np.ndarray, np.ndarray]:
+    """The set-up of a closed-loop run: the problem, its state history and its controller outputs.
+
+    Returns ``(prob, states, u)``: :func:`resolve_problem` of the arguments, the ``(n_steps + 1, 4)``
+    state history with the initial state in row 0 (the rest to be filled), and ``(n_steps,)`` for
+    the controller outputs.
+    """
+    prob = resolve_problem(env_kwargs, n_steps, seed)
+    states = np.empty((n_steps + 1, 4))
+    states[0] = _initial_state(x0)
+    return prob, states, np.empty(n_steps)
+
+
 def _reset(policy: Policy) -> None:
     reset = getattr(policy, "reset", None)
     if callable(reset):
@@ -484,13 +499,10 @@ def simulate_reference(
         If the solver fails on a period.
     """
     t_start = time.perf_counter()
-    prob = resolve_problem(env_kwargs, n_steps, seed)
+    prob, states, u_hist = _closed_loop(env_kwargs, n_steps, seed, x0)
     c = PlantConstants.of(prob.cylinder)
     atol_arr = np.broadcast_to(np.asarray(atol, dtype=np.float64), (4,)).copy()
     dt = prob.dt
-    states = np.empty((n_steps + 1, 4))
-    states[0] = _initial_state(x0)
-    u_hist = np.empty(n_steps)
     _reset(policy)
     stats = {"nfev": 0, "njev": 0, "nlu": 0, "nsteps": 0}
     h_prev: float | None = None
@@ -573,7 +585,7 @@ def simulate_kernel(
         As :func:`simulate_reference` (``F_f`` from the kernel), with ``integrator``, ``substeps``
         and ``wall_time`` [s] (the loop only, without the set-up).
     """
-    prob = resolve_problem(env_kwargs, n_steps, seed)
+    prob, states, u_hist = _closed_loop(env_kwargs, n_steps, seed, x0)
     integrator = prob.integrator if integrator is None else integrator
     substeps = prob.substeps if substeps is None else substeps
     if integrator not in METHODS:
@@ -582,13 +594,10 @@ def simulate_kernel(
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
     method = METHODS[integrator]
     prm = pack_params(prob.cylinder, prob.fric_rows[0])
-    state = _initial_state(x0).reshape(1, 4).copy()
-    states = np.empty((n_steps + 1, 4))
-    states[0] = state[0]
+    state = states[:1].copy()
     ff = np.empty(n_steps + 1)
     ff[0] = friction_force(state[:, 1], state[:, 3], prob.fric_rows[:1])[0]
     u_arr, load, ff_out = np.zeros(1), np.zeros(1), np.zeros(1)
-    u_hist = np.empty(n_steps)
     _reset(policy)
     t_start = time.perf_counter()
     for k in range(n_steps):

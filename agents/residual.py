@@ -44,12 +44,12 @@ trained directly on the env's actions expects.
 
 :class:`ResidualVecEnv` is the vector form of :class:`ResidualWrapper` for training: one
 Stable-Baselines3 ``VecEnv`` over the native :class:`~dhc_env.vector.DHCVectorEnv`, with the base
-called once per step on the whole batch.
+called once per step on the whole batch; it lives in :mod:`dhc_bench.agents.residual_vec` and is
+re-exported here with :func:`make_residual_vec_env`.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -63,6 +63,7 @@ from dhc_env import OBS_NAMES
 
 from .base import Agent, PlantModel, as_obs_batch, episode_starts
 from .names import BASE_NAMES
+from .residual_vec import _residual_vec_env_class, make_residual_vec_env
 
 __all__ = [
     "BASE_NAMES",
@@ -547,282 +548,11 @@ class ResidualAgent:
         return (applied[0] if single else applied), None
 
 
-def _predict_rows(base: Agent, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None, n: int) -> np.ndarray:
-    """The base's actions ``(len(rows), 1)`` for ``rows`` of a batch of ``n``, advancing only their states.
-
-    A :class:`~dhc_bench.agents.base.Controller` keeps one internal state per row of the batch it
-    is called with; calling it on a subset of rows would restart every row. The rows' states are
-    therefore lent to it for the call and put back, so each row's state sees exactly its own
-    sequence of observations (as one controller per env would).
-    """
-    if len(rows) == n:
-        a, _ = base.predict(obs, episode_start=starts, deterministic=True)
-        return np.asarray(a, dtype=np.float32).reshape(n, 1)
-    states = getattr(base, "_states", None)
-    if not isinstance(states, list):
-        raise TypeError(f"a vectorized residual env needs a Controller base, got {type(base).__name__}")
-    if len(states) != n:
-        states = [base._new_state() for _ in range(n)]  # type: ignore[attr-defined]
-    base._states = [states[i] for i in rows]  # type: ignore[attr-defined]
-    try:
-        a, _ = base.predict(obs, episode_start=starts, deterministic=True)
-        for j, i in enumerate(rows):
-            states[i] = base._states[j]  # type: ignore[attr-defined]
-    finally:
-        base._states = states  # type: ignore[attr-defined]
-    return np.asarray(a, dtype=np.float32).reshape(len(rows), 1)
-
-
-@functools.cache
-def _residual_vec_env_class() -> type:
-    """Build :class:`ResidualVecEnv` (on first use: it subclasses Stable-Baselines3's ``VecEnv``)."""
-    from stable_baselines3.common.vec_env import VecEnv
-
-    from dhc_env.vector import DHCVectorEnv, reset_sub_envs
-
-    class ResidualVecEnv(VecEnv):
-        r"""The residual task of :class:`ResidualWrapper` on ``N`` cylinders of a native vector env, for SB3.
-
-        Sub-env ``i`` behaves exactly (observations, rewards, dones, terminal observations) as
-        sub-env ``i`` of ``DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, **kw), ...)] * N)``
-        with the same seeds and actions: the residual is held for ``decision_period`` env steps,
-        the base acts at every one of them (called once per step on all running sub-envs, with
-        per-row ``episode_start``), rewards are summed, a sub-env whose episode ends inside the
-        period stops there (the others go on) and is reset at the end of the agent step, its last
-        observation in ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]``
-        telling whether the time limit ended it (``DummyVecEnv``'s conventions). ``reset()``
-        uses the seeds of :meth:`seed` once (sub-env ``i`` gets ``seed + i``).
-
-        Parameters
-        ----------
-        venv : DHCVectorEnv
-            The native vector env (its ``autoreset_mode`` does not matter: this env resets the ended
-            sub-envs itself); its time limit applies.
-        base : {"pid", "adaptive", "none"}
-            A named base (:func:`make_base`), built once for the whole batch.
-        scale : float or None
-            Residual scale [env action units], in (0, 1]; default :data:`DEFAULT_SCALES` of the base.
-        decision_period : int
-            Env steps per agent step, >= 1.
-        include_base_action : bool
-            Append ``a_base / scale`` to the observation (needs a base).
-        base_kwargs : mapping or None
-            Keyword arguments of the named base.
-        """
-
-        def __init__(
-            self,
-            venv: DHCVectorEnv,
-            base: str = "pid",
-            scale: float | None = None,
-            decision_period: int = 1,
-            include_base_action: bool = False,
-            base_kwargs: Mapping[str, Any] | None = None,
-        ) -> None:
-            if not isinstance(venv, DHCVectorEnv):
-                raise TypeError(f"venv must be a DHCVectorEnv, got {type(venv).__name__}")
-            if not isinstance(base, str) or base not in BASE_NAMES:
-                raise ValueError(f"base must be one of {list(BASE_NAMES)}, got {base!r}")
-            self.spec_residual = ResidualSpec(
-                base,
-                DEFAULT_SCALES[base] if scale is None else scale,
-                decision_period,
-                include_base_action,
-                dict(base_kwargs or {}),
-            )
-            self.venv = venv
-            self.base_name = base
-            self.scale = self.spec_residual.scale
-            self.decision_period = self.spec_residual.decision_period
-            self.include_base_action = self.spec_residual.include_base_action
-            self.base: Agent | None = make_base(base, venv, **self.spec_residual.base_kwargs)
-            n = venv.num_envs
-            obs_space = spaces.Box(-np.inf, np.inf, shape=(self.spec_residual.obs_dim,), dtype=np.float32)
-            act_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-            super().__init__(n, obs_space, act_space)
-            self._all_rows = np.arange(n)
-            self._a_base = np.zeros((n, 1), dtype=np.float32)
-            self._actions: np.ndarray | None = None
-
-        # ----- the native env (its step/reset of row subsets) -----------------------------------------
-
-        def _base_actions(self, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None) -> np.ndarray:
-            if self.base is None:
-                return np.zeros((len(rows), 1), dtype=np.float32)
-            return _predict_rows(self.base, obs, rows, starts, self.num_envs)
-
-        def _observation(self, obs: np.ndarray, a_base: np.ndarray) -> np.ndarray:
-            return _agent_obs(obs, a_base if self.include_base_action else None, self.include_base_action, self.scale)
-
-        # ----- VecEnv API -------------------------------------------------------------------------
-        def reset(self) -> np.ndarray:
-            """Reset every sub-env and the base (with the seeds and options set since the last reset, once)."""
-            obs, self.reset_infos = reset_sub_envs(self.venv, self._seeds, self._options)
-            obs = np.asarray(obs, dtype=np.float32)
-            self._reset_seeds()
-            self._reset_options()
-            if self.base is not None and hasattr(self.base, "reset"):
-                self.base.reset()
-            self._a_base = self._base_actions(obs, self._all_rows, np.ones(self.num_envs, dtype=bool))
-            return self._observation(obs, self._a_base)
-
-        def step_async(self, actions: np.ndarray) -> None:
-            """Store the residuals, shape ``(num_envs, 1)``, for :meth:`step_wait`."""
-            self._actions = actions
-
-        def step_wait(self) -> Any:
-            """Hold each residual for ``decision_period`` env steps (see the class docstring)."""
-            n = self.num_envs
-            a = np.asarray(self._actions, dtype=np.float64)
-            if a.shape != (n, 1) and a.shape != (n,):
-                raise ValueError(f"actions must have shape ({n}, 1), got {a.shape}")
-            a = a.reshape(n, 1)
-            if not np.isfinite(a).all():
-                raise ValueError("actions must be finite (allowed range [-1, 1], clipped)")
-            a_res = np.clip(a, -1.0, 1.0)
-            venv = self.venv
-            total = np.zeros(n, dtype=np.float64)
-            active = np.ones(n, dtype=bool)
-            done = np.zeros(n, dtype=bool)
-            truncated_out = np.zeros(n, dtype=bool)
-            steps = np.zeros(n, dtype=np.int64)
-            a_base_used = self._a_base.copy()
-            applied = np.zeros((n, 1), dtype=np.float32)
-            infos: list[dict[str, Any]] = [{} for _ in range(n)]
-            obs = np.zeros((n, venv.single_observation_space.shape[0]), dtype=np.float32)
-            for _ in range(self.decision_period):
-                rows = self._all_rows if active.all() else np.flatnonzero(active)
-                a_base_used[rows] = self._a_base[rows]
-                applied[rows] = np.clip(
-                    self._a_base[rows].astype(np.float64) + self.scale * a_res[rows], -1.0, 1.0
-                ).astype(np.float32)
-                step_obs, reward, terminated, truncated = venv.step_arrays(applied, None if len(rows) == n else active)
-                obs[rows] = step_obs[rows]
-                total[rows] += reward[rows]
-                steps[rows] += 1
-                self._a_base[rows] = self._base_actions(obs[rows], rows, None)
-                ended = (terminated | truncated) & active
-                if ended.any():
-                    end_rows = np.flatnonzero(ended)
-                    term_obs = self._observation(obs[end_rows], self._a_base[end_rows])
-                    for j, (i, info) in enumerate(zip(end_rows, venv.infos_list(end_rows), strict=True)):
-                        info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                        info["terminal_observation"] = term_obs[j]
-                        infos[i] = info
-                    truncated_out[end_rows] = truncated[end_rows]
-                    done |= ended
-                    active &= ~ended
-                    if not active.any():
-                        break
-            if active.any():
-                live = np.flatnonzero(active)
-                for i, info in zip(live, venv.infos_list(live), strict=True):
-                    info["TimeLimit.truncated"] = False
-                    infos[i] = info
-            for i in range(n):
-                infos[i].update(
-                    a_base=float(a_base_used[i, 0]),
-                    a_res=float(a_res[i, 0]),
-                    a_applied=float(applied[i, 0]),
-                    env_steps=int(steps[i]),
-                )
-            if done.any():
-                rows = np.flatnonzero(done)
-                obs[rows] = venv.reset_rows(rows)
-                self._a_base[rows] = self._base_actions(obs[rows], rows, np.ones(len(rows), dtype=bool))
-                for i, info in zip(rows, venv.infos_list(rows), strict=True):
-                    self.reset_infos[i] = info
-            return self._observation(obs, self._a_base), total.astype(np.float32), done, infos
-
-        def close(self) -> None:
-            """Close the vector env."""
-            self.venv.close()
-
-        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-            """The attribute of this env (residual settings) or of the vector env (shared by every sub-env)."""
-            owner = self if attr_name in ("scale", "decision_period", "include_base_action", "base") else self.venv
-            value = getattr(owner, attr_name)
-            return [value for _ in self._get_indices(indices)]
-
-        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-            """Sub-envs share their attributes: setting one is not supported."""
-            raise NotImplementedError(f"ResidualVecEnv cannot set {attr_name!r}: the sub-envs share one configuration")
-
-        def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list:
-            """Call a method of the vector env once (the sub-envs have no methods of their own)."""
-            result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
-            return [result for _ in self._get_indices(indices)]
-
-        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-            """Sub-envs are never wrapped."""
-            return [False for _ in self._get_indices(indices)]
-
-        def get_images(self) -> list[None]:
-            """No rendering."""
-            return [None for _ in range(self.num_envs)]
-
-    ResidualVecEnv.__module__ = __name__
-    ResidualVecEnv.__qualname__ = "ResidualVecEnv"
-    return ResidualVecEnv
-
-
 def __getattr__(name: str) -> Any:
     """``ResidualVecEnv`` is built on first access (so that importing this module does not import SB3)."""
     if name == "ResidualVecEnv":
         return _residual_vec_env_class()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def make_residual_vec_env(
-    env_id: str,
-    n_envs: int = 1,
-    seed: int | None = None,
-    base: str = "pid",
-    env_kwargs: Mapping[str, Any] | None = None,
-    scale: float | None = None,
-    decision_period: int = 1,
-    include_base_action: bool = False,
-    base_kwargs: Mapping[str, Any] | None = None,
-    monitor: bool = True,
-) -> Any:
-    """A :class:`ResidualVecEnv` of ``n_envs`` native cylinders: the vector analogue of :func:`make_residual_env`.
-
-    Parameters
-    ----------
-    env_id : str
-        A registered DHC ID, e.g. ``"DHC-Tracking-v1"``.
-    n_envs : int
-        Number of sub-envs.
-    seed : int, optional
-        Seed of the first reset (sub-env ``i`` gets ``seed + i``, as SB3's ``make_vec_env``).
-    base, scale, decision_period, include_base_action, base_kwargs
-        As in :class:`ResidualWrapper` (a named base only).
-    env_kwargs : mapping, optional
-        Keyword arguments of the env (``drift``, ``delay``, ...), as given to ``gym.make``.
-    monitor : bool
-        Wrap in SB3's ``VecMonitor`` (episode returns and lengths, as ``make_vec_env``'s ``Monitor``).
-
-    Returns
-    -------
-    stable_baselines3.common.vec_env.VecEnv
-        The env (``VecMonitor(ResidualVecEnv)`` by default).
-    """
-    from gymnasium.vector import AutoresetMode
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    import dhc_env  # noqa: F401  (registers the IDs)
-
-    venv = gym.make_vec(
-        env_id,
-        num_envs=n_envs,
-        vectorization_mode="vector_entry_point",
-        autoreset_mode=AutoresetMode.DISABLED,
-        **dict(env_kwargs or {}),
-    )
-    env = _residual_vec_env_class()(venv.unwrapped, base, scale, decision_period, include_base_action, base_kwargs)
-    if seed is not None:
-        env.seed(seed)
-    return VecMonitor(env) if monitor else env
 
 
 def zero_init_residual(model: Any) -> None:

@@ -88,6 +88,7 @@ from typing import Any
 import yaml
 
 from dhc_bench.agents import schema
+from dhc_bench.train import config as _config
 from dhc_bench.train import run as _run
 
 __all__ = [
@@ -137,10 +138,10 @@ def _seeds_rule(value: Any) -> str | None:
     if isinstance(value, int) and not isinstance(value, bool):
         return None if 1 <= value <= MAX_SEEDS else f"must be a count in [1, {MAX_SEEDS}], got {value}"
     if isinstance(value, list) and 1 <= len(value) <= MAX_SEEDS:
-        ok = all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= _run.MAX_SEED for s in value)
+        ok = all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= _config.MAX_SEED for s in value)
         if ok and len(set(value)) == len(value):
             return None
-    return f"must be a count or a list of distinct seeds in [0, {_run.MAX_SEED}], got {value!r}"
+    return f"must be a count or a list of distinct seeds in [0, {_config.MAX_SEED}], got {value!r}"
 
 
 def _grid_rule(value: Any) -> str | None:
@@ -158,8 +159,8 @@ def _spec_schema(required: bool) -> schema.Field:
     return schema.mapping(
         {
             "name": schema.string(pattern=r"[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}", required=False),
-            "algo": schema.string(choices=_run.ALGOS, required=required),
-            "base": schema.string(choices=_run.BASES, required=False),
+            "algo": schema.string(choices=_config.ALGOS, required=required),
+            "base": schema.string(choices=_config.BASES, required=False),
             "task": schema.string(required=False),
             "drift": schema.string(required=False),
             "seeds": schema.anything(check=_seeds_rule, required=required, nullable=False),
@@ -227,7 +228,7 @@ def _nested(dotted: Mapping[str, Any]) -> dict[str, Any]:
             if not isinstance(node, dict):
                 raise ValueError(f"set: {key!r} conflicts with another key")
         if isinstance(value, Mapping) and isinstance(node.get(parts[-1]), dict):
-            node[parts[-1]] = _run._deep_merge(node[parts[-1]], value)
+            node[parts[-1]] = _config._deep_merge(node[parts[-1]], value)
         else:
             node[parts[-1]] = copy.deepcopy(value)
     return out
@@ -284,7 +285,7 @@ def plan_runs(sweep: Mapping[str, Any], out: str | Path) -> list[RunPlan]:
             seeds = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
             for seed in seeds:
                 try:
-                    cfg = _run.build_config(
+                    cfg = _config.build_config(
                         point["algo"],
                         point.get("task", "DHC-Tracking-v0"),
                         point.get("base", "pid"),
@@ -296,11 +297,11 @@ def plan_runs(sweep: Mapping[str, Any], out: str | Path) -> list[RunPlan]:
                     )
                 except ValueError as exc:
                     raise ValueError(f"spec {name!r}: {' '.join(str(exc).split())}") from None
-                h = _run.run_hash(cfg)
+                h = _config.run_hash(cfg)
                 if h in hashes:
                     raise ValueError(f"spec {name!r} seed {seed} is the same run as one of spec {hashes[h]!r}")
                 hashes[h] = name
-                plans.append(RunPlan(name, seed, cfg, h, _run.run_dir_for(cfg, out)))
+                plans.append(RunPlan(name, seed, cfg, h, _config.run_dir_for(cfg, out)))
     if len(plans) > MAX_RUNS:
         raise ValueError(f"the sweep has {len(plans)} runs, more than {MAX_RUNS}")
     return plans
@@ -354,7 +355,7 @@ def run_task(cfg: Mapping[str, Any], out: str, env: Mapping[str, str] | None = N
         a counter in ``{out}/.sweep/``) and ``wall_time_s``.
     """
     _apply_env(env or thread_env(None))
-    h = _run.run_hash(cfg)
+    h = _config.run_hash(cfg)
     counter = Path(out) / STATE_DIR / f"{h}.attempts"
     counter.parent.mkdir(parents=True, exist_ok=True)
     try:
@@ -415,7 +416,7 @@ def _warm_list(plans: Sequence[RunPlan]) -> list[tuple[str, dict[str, Any], int]
     for p in plans:
         c = p.cfg
         for env_id, kw, n in (
-            (c["task"], {"drift": c["drift"], **_run.env_kwargs_of(c)}, c["n_envs"]),
+            (c["task"], {"drift": c["drift"], **_config.env_kwargs_of(c)}, c["n_envs"]),
             (c["eval"]["env_id"], {"drift": (c["eval"]["scenarios"] or ["none"])[0]}, 1),
         ):
             key = json.dumps([env_id, kw, n], sort_keys=True, default=str)
@@ -709,7 +710,7 @@ def run_sweep(
     todo: list[RunPlan] = []
     log = _Log(Path(out_dir) / LOG_NAME, str(sweep.get("name") or Path(path).stem), engine)
     for p in plans:
-        if resume and _run.is_finished(p.cfg, out_dir):
+        if resume and _config.is_finished(p.cfg, out_dir):
             res.skipped += 1
             log(p, "skipped")
             continue
@@ -830,7 +831,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         out = args.out or sweep.get("out") or "runs"
         plans = plan_runs(sweep, out)
         for p in plans:
-            state = "finished" if _run.is_finished(p.cfg, out) else "todo"
+            state = "finished" if _config.is_finished(p.cfg, out) else "todo"
             print(f"{p.spec:32s} seed {p.seed:<4d} {state:8s} {p.run_dir}")
         print(f"{len(plans)} runs in {len({p.spec for p in plans})} specs")
         return 0

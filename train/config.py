@@ -116,6 +116,24 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     return _deep_merge(data["default"], block)
 
 
+def _dotted_slot(out: dict[str, Any], key: Any, dotted: str, where: str, what: str) -> tuple[dict[str, Any], str]:
+    """Where the dotted key ``dotted`` goes in the nested dict ``out``: ``(its dict, its last part)``.
+
+    The dicts on the way are made as needed; a bad key (an empty part) or one that runs through a
+    value set by another key raises ``ValueError`` naming ``key``, prefixed ``where`` (the other
+    key called ``what``).
+    """
+    parts = dotted.split(".")
+    if not all(parts):
+        raise ValueError(f"{where}: bad key {key!r}")
+    node = out
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ValueError(f"{where}: {key!r} conflicts with another {what}")
+    return node, parts[-1]
+
+
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
     """The ``--set KEY=VALUE`` overrides as a nested dict (dotted keys, YAML values).
 
@@ -139,16 +157,9 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
         if "=" not in item:
             raise ValueError(f"--set needs KEY=VALUE (e.g. residual.decision_period=2), got {item!r}")
         key, raw = item.split("=", 1)
-        parts = key.strip().split(".")
-        if not all(parts):
-            raise ValueError(f"--set: bad key {key!r}")
-        node = out
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"--set: {key!r} conflicts with another override")
+        node, last = _dotted_slot(out, key, key.strip(), "--set", "override")
         try:
-            node[parts[-1]] = yaml.safe_load(raw)
+            node[last] = yaml.safe_load(raw)
         except yaml.YAMLError:
             raise ValueError(f"--set {key}: value {raw!r} is not valid YAML") from None
     return out

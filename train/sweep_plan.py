@@ -138,18 +138,11 @@ def _nested(dotted: Mapping[str, Any]) -> dict[str, Any]:
     """``{"model.learning_rate": 1e-4}`` -> ``{"model": {"learning_rate": 1e-4}}`` (nested values merged)."""
     out: dict[str, Any] = {}
     for key, value in dotted.items():
-        parts = str(key).split(".")
-        if not all(parts):
-            raise ValueError(f"set: bad key {key!r}")
-        node = out
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"set: {key!r} conflicts with another key")
-        if isinstance(value, Mapping) and isinstance(node.get(parts[-1]), dict):
-            node[parts[-1]] = _config._deep_merge(node[parts[-1]], value)
+        node, last = _config._dotted_slot(out, key, str(key), "set", "key")
+        if isinstance(value, Mapping) and isinstance(node.get(last), dict):
+            node[last] = _config._deep_merge(node[last], value)
         else:
-            node[parts[-1]] = copy.deepcopy(value)
+            node[last] = copy.deepcopy(value)
     return out
 
 

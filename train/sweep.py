@@ -65,30 +65,47 @@ records the same run hash (:func:`~dhc_bench.train.run.is_finished`).
 
 ``--submit --root DIR`` then evaluates every spec's agents (one per seed) on ``--suite`` with
 the same engine and submits one leaderboard entry per spec.
+
+Modules: the sweep file (schema, loading, the planned runs) is :mod:`dhc_bench.train.sweep_plan`,
+the engines (a worker's task, numba's cache, the local and Dask runners) are
+:mod:`dhc_bench.train.engines`; this module drives them and re-exports their public names.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import copy
-import datetime as _dt
-import itertools
-import json
 import os
-import socket
-import subprocess
-import sys
 import time
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from dhc_bench.agents import schema
-from dhc_bench.train import run as _run
+from dhc_bench.train import config as _config
+from dhc_bench.train.engines import (
+    ENGINES,
+    NO_DASK,
+    STATE_DIR,  # noqa: F401  (public here before the split, as the names below)
+    SweepResult,
+    _dask_client,
+    _Log,
+    _run_dask,
+    _run_local,
+    _warm_remote,
+    default_numba_cache,
+    run_task,
+    thread_env,
+    warm_numba_cache,
+)
+from dhc_bench.train.sweep_plan import (
+    GRID_KEYS,  # noqa: F401
+    MAX_RUNS,  # noqa: F401
+    MAX_SEEDS,  # noqa: F401
+    SPEC_KEYS,
+    RunPlan,
+    load_sweep,
+    plan_runs,
+    sweep_schema,  # noqa: F401
+)
 
 __all__ = [
     "ENGINES",
@@ -105,537 +122,11 @@ __all__ = [
     "warm_numba_cache",
 ]
 
-#: ``--engine`` choices.
-ENGINES: tuple[str, ...] = ("local", "dask")
-#: Keys of a spec (besides ``grid``).
-SPEC_KEYS: tuple[str, ...] = ("name", "algo", "base", "task", "drift", "seeds", "timesteps", "hyperparams", "set")
-#: Keys a grid may sweep directly (plus any ``set.KEY``).
-GRID_KEYS: tuple[str, ...] = ("algo", "base", "task", "drift", "timesteps", "hyperparams")
-#: Largest number of seeds of one spec and of runs of one sweep.
-MAX_SEEDS: int = 1000
-MAX_RUNS: int = 10000
-#: Name of the driver's log in the output folder; folder of the tasks' attempt counters.
+#: Name of the driver's log in the output folder.
 LOG_NAME: str = "sweep.jsonl"
-STATE_DIR: str = ".sweep"
-#: The one line printed when ``--engine dask`` is asked for without Dask installed.
-NO_DASK: str = "--engine dask needs Dask distributed: pip install 'dhc-bench[dask]' (or use --engine local)"
-
-
-# ----- the sweep file ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class RunPlan:
-    """One training run of a sweep: its spec, seed, validated configuration and folder."""
-
-    spec: str
-    seed: int
-    cfg: dict[str, Any] = field(repr=False)
-    run_hash: str
-    run_dir: Path
-
-
-def _seeds_rule(value: Any) -> str | None:
-    if isinstance(value, int) and not isinstance(value, bool):
-        return None if 1 <= value <= MAX_SEEDS else f"must be a count in [1, {MAX_SEEDS}], got {value}"
-    if isinstance(value, list) and 1 <= len(value) <= MAX_SEEDS:
-        ok = all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= _run.MAX_SEED for s in value)
-        if ok and len(set(value)) == len(value):
-            return None
-    return f"must be a count or a list of distinct seeds in [0, {_run.MAX_SEED}], got {value!r}"
-
-
-def _grid_rule(value: Any) -> str | None:
-    if not isinstance(value, dict) or not value:
-        return f"must be a mapping of keys to lists, got {value!r}"
-    for k, v in value.items():
-        if not (k in GRID_KEYS or (isinstance(k, str) and k.startswith("set.") and len(k) > 4)):
-            return f"key {k!r} is not one of {list(GRID_KEYS)} or set.KEY"
-        if not isinstance(v, list) or not v:
-            return f"key {k!r} must list at least one value, got {v!r}"
-    return None
-
-
-def _spec_schema(required: bool) -> schema.Field:
-    return schema.mapping(
-        {
-            "name": schema.string(pattern=r"[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}", required=False),
-            "algo": schema.string(choices=_run.ALGOS, required=required),
-            "base": schema.string(choices=_run.BASES, required=False),
-            "task": schema.string(required=False),
-            "drift": schema.string(required=False),
-            "seeds": schema.anything(check=_seeds_rule, required=required, nullable=False),
-            "timesteps": schema.integer(1, required=False, nullable=True),
-            "hyperparams": schema.string(required=False, nullable=True),
-            "set": schema.mapping(extra=True, required=False),
-            "grid": schema.anything(check=_grid_rule, required=False, nullable=False),
-        }
-    )
-
-
-def sweep_schema() -> schema.Field:
-    """The schema of a sweep file (:mod:`dhc_bench.agents.schema`)."""
-    return schema.mapping(
-        {
-            "name": schema.string(pattern=r"[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}", required=False),
-            "out": schema.string(required=False),
-            "defaults": _spec_schema(required=False),
-            "specs": schema.array(schema.anything(nullable=False), min_items=1),
-        }
-    )
-
-
-def load_sweep(path: str | Path) -> dict[str, Any]:
-    """Read and validate a sweep file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The YAML file.
-
-    Returns
-    -------
-    dict
-        Its content (``defaults`` filled in as ``{}`` if absent).
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"no such sweep file: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except (UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ValueError(f"{p}: not valid YAML ({' '.join(str(exc).split())})") from None
-    where = p.name
-    schema.validate(data, sweep_schema(), where)
-    defaults = data.get("defaults") or {}
-    for i, spec in enumerate(data["specs"]):
-        if not isinstance(spec, dict):
-            raise schema.fail(where, f"specs[{i}]", f"must be a mapping, got {spec!r}")
-        merged = {**defaults, **spec}
-        schema.validate(merged, _spec_schema(required=True), f"{where} specs[{i}]")
-    return {**data, "defaults": defaults}
-
-
-def _nested(dotted: Mapping[str, Any]) -> dict[str, Any]:
-    """``{"model.learning_rate": 1e-4}`` -> ``{"model": {"learning_rate": 1e-4}}`` (nested values merged)."""
-    out: dict[str, Any] = {}
-    for key, value in dotted.items():
-        parts = str(key).split(".")
-        if not all(parts):
-            raise ValueError(f"set: bad key {key!r}")
-        node = out
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"set: {key!r} conflicts with another key")
-        if isinstance(value, Mapping) and isinstance(node.get(parts[-1]), dict):
-            node[parts[-1]] = _run._deep_merge(node[parts[-1]], value)
-        else:
-            node[parts[-1]] = copy.deepcopy(value)
-    return out
-
-
-def _label(value: Any) -> str:
-    return json.dumps(value, separators=(",", ":")) if not isinstance(value, str) else value
-
-
-def _expand(spec: Mapping[str, Any], index: int) -> Iterator[tuple[str, dict[str, Any]]]:
-    """The grid points of a (merged) spec: ``(name, spec without grid)``."""
-    base_name = spec.get("name") or f"{spec['algo']}-{spec.get('base', 'pid')}-{index}"
-    grid = spec.get("grid") or {}
-    keys = sorted(grid)
-    for values in itertools.product(*(grid[k] for k in keys)):
-        point = {k: v for k, v in spec.items() if k != "grid"}
-        point["set"] = dict(point.get("set") or {})
-        for k, v in zip(keys, values, strict=True):
-            if k.startswith("set."):
-                point["set"][k[4:]] = v
-            else:
-                point[k] = v
-        label = ",".join(f"{k.removeprefix('set.')}={_label(v)}" for k, v in zip(keys, values, strict=True))
-        yield (f"{base_name}[{label}]" if keys else base_name), point
-
-
-def plan_runs(sweep: Mapping[str, Any], out: str | Path) -> list[RunPlan]:
-    """Every run of a sweep, its configuration built and validated, in file order.
-
-    Parameters
-    ----------
-    sweep : mapping
-        A sweep (:func:`load_sweep`).
-    out : str or Path
-        Root of the run folders.
-
-    Returns
-    -------
-    list of RunPlan
-        One per (spec, seed); raises ``ValueError`` naming the spec for a bad configuration, two
-        specs of the same name, or two runs of the same configuration.
-    """
-    defaults = sweep.get("defaults") or {}
-    plans: list[RunPlan] = []
-    names: set[str] = set()
-    hashes: dict[str, str] = {}
-    for i, raw in enumerate(sweep["specs"]):
-        merged = {**defaults, **raw, "set": {**(defaults.get("set") or {}), **(raw.get("set") or {})}}
-        for name, point in _expand(merged, i):
-            if name in names:
-                raise ValueError(f"specs[{i}]: spec name {name!r} is used twice")
-            names.add(name)
-            seeds = point["seeds"]
-            seeds = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
-            for seed in seeds:
-                try:
-                    cfg = _run.build_config(
-                        point["algo"],
-                        point.get("task", "DHC-Tracking-v0"),
-                        point.get("base", "pid"),
-                        point.get("drift", "random"),
-                        seed,
-                        timesteps=point.get("timesteps"),
-                        overrides=_nested(point.get("set") or {}),
-                        hyperparams=point.get("hyperparams"),
-                    )
-                except ValueError as exc:
-                    raise ValueError(f"spec {name!r}: {' '.join(str(exc).split())}") from None
-                h = _run.run_hash(cfg)
-                if h in hashes:
-                    raise ValueError(f"spec {name!r} seed {seed} is the same run as one of spec {hashes[h]!r}")
-                hashes[h] = name
-                plans.append(RunPlan(name, seed, cfg, h, _run.run_dir_for(cfg, out)))
-    if len(plans) > MAX_RUNS:
-        raise ValueError(f"the sweep has {len(plans)} runs, more than {MAX_RUNS}")
-    return plans
-
-
-# ----- what every worker does --------------------------------------------------------------------
-def thread_env(numba_cache: str | Path | None) -> dict[str, str]:
-    """Environment variables of a worker: one thread for OMP, MKL and numba; the pinned numba cache."""
-    env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
-    if numba_cache is not None:
-        env["NUMBA_CACHE_DIR"] = str(numba_cache)
-    return env
-
-
-def _apply_env(env: Mapping[str, str]) -> None:
-    for k, v in env.items():
-        if k == "NUMBA_CACHE_DIR" and "numba" in sys.modules:
-            continue  # numba read its configuration at import; this process keeps the cache it has
-        os.environ[k] = v
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
-
-
-def _worker_init(env: Mapping[str, str]) -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C and stops the pool
-    _apply_env(env)
-
-
-def run_task(cfg: Mapping[str, Any], out: str, env: Mapping[str, str] | None = None) -> dict[str, Any]:
-    """Train one run (the unit of work of a worker): a configuration and paths in, a small dict out.
-
-    Parameters
-    ----------
-    cfg : mapping
-        A validated configuration (:func:`~dhc_bench.train.run.build_config`).
-    out : str
-        Root of the run folders (seen by every worker).
-    env : mapping, optional
-        Environment variables to set first (:func:`thread_env`).
-
-    Returns
-    -------
-    dict
-        ``run_hash``, ``run_dir``, ``host``, ``pid``, ``attempt`` (this task's start count, from
-        a counter in ``{out}/.sweep/``) and ``wall_time_s``.
-    """
-    _apply_env(env or thread_env(None))
-    h = _run.run_hash(cfg)
-    counter = Path(out) / STATE_DIR / f"{h}.attempts"
-    counter.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        attempt = int(counter.read_text() or 0) + 1
-    except (OSError, ValueError):
-        attempt = 1
-    counter.write_text(str(attempt))
-    t0 = time.perf_counter()
-    run_dir = _run.train(cfg, out, overwrite=True)
-    return {
-        "run_hash": h,
-        "run_dir": str(run_dir),
-        "host": socket.gethostname(),
-        "pid": os.getpid(),
-        "attempt": attempt,
-        "wall_time_s": round(time.perf_counter() - t0, 3),
-    }
-
-
-def _attempts(out: str | Path, h: str) -> int:
-    try:
-        return int((Path(out) / STATE_DIR / f"{h}.attempts").read_text() or 0)
-    except (OSError, ValueError):
-        return 0
-
-
-# ----- numba's cache -----------------------------------------------------------------------------
-def default_numba_cache() -> Path:
-    """The workers' ``NUMBA_CACHE_DIR``: ``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/dhc-bench/numba``.
-
-    (``~/.cache/dhc-bench/numba`` without ``XDG_CACHE_HOME``.) One folder per user and machine (or
-    per shared home), kept between sweeps, so the kernels compile once, not once per sweep.
-    """
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return Path(os.environ["NUMBA_CACHE_DIR"])
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dhc-bench" / "numba"
-
-
-def _warm_envs(envs: Sequence[tuple[str, Mapping[str, Any], int]]) -> None:
-    import gymnasium as gym
-    import numpy as np
-
-    import dhc_env  # noqa: F401  (registers the IDs)
-
-    for env_id, kwargs, n_envs in envs:
-        env = gym.make(env_id, **kwargs)
-        env.reset(seed=0)
-        env.step(np.zeros(1, dtype=np.float32))
-        env.close()
-        venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
-        venv.reset(seed=0)
-        venv.step(np.zeros((n_envs, 1), dtype=np.float32))
-        venv.close()
-
-
-def _warm_list(plans: Sequence[RunPlan]) -> list[tuple[str, dict[str, Any], int]]:
-    seen: dict[str, tuple[str, dict[str, Any], int]] = {}
-    for p in plans:
-        c = p.cfg
-        for env_id, kw, n in (
-            (c["task"], {"drift": c["drift"], **_run.env_kwargs_of(c)}, c["n_envs"]),
-            (c["eval"]["env_id"], {"drift": (c["eval"]["scenarios"] or ["none"])[0]}, 1),
-        ):
-            key = json.dumps([env_id, kw, n], sort_keys=True, default=str)
-            seen.setdefault(key, (env_id, kw, n))
-    return list(seen.values())
-
-
-def warm_numba_cache(plans: Sequence[RunPlan], numba_cache: str | Path) -> float:
-    """Compile the env kernels the runs need into ``numba_cache`` once, before any worker starts.
-
-    In this process if numba is not imported yet (``NUMBA_CACHE_DIR`` is then set here, as the
-    workers get it), else in a subprocess.
-
-    Parameters
-    ----------
-    plans : sequence of RunPlan
-        The runs (their training and evaluation envs are built once).
-    numba_cache : str or Path
-        The cache folder (created).
-
-    Returns
-    -------
-    float
-        Wall time [s].
-    """
-    t0 = time.perf_counter()
-    Path(numba_cache).mkdir(parents=True, exist_ok=True)
-    envs = _warm_list(plans)
-    if "numba" not in sys.modules:
-        os.environ["NUMBA_CACHE_DIR"] = str(numba_cache)
-        _warm_envs(envs)
-    else:
-        code = "import json, sys; from dhc_bench.train.sweep import _warm_envs; _warm_envs(json.loads(sys.argv[1]))"
-        subprocess.run(
-            [sys.executable, "-c", code, json.dumps(envs)],
-            env={**os.environ, **thread_env(numba_cache)},
-            check=True,
-            timeout=900,
-        )
-    return time.perf_counter() - t0
 
 
 # ----- the driver --------------------------------------------------------------------------------
-@dataclass
-class SweepResult:
-    """What a sweep did.
-
-    Attributes
-    ----------
-    plans : list of RunPlan
-        Every run of the sweep.
-    submitted, finished, skipped, failed : int
-        Runs sent to workers (first attempts), finished now, skipped as already finished
-        (``--resume``), failed after their retries.
-    retried : int
-        Resubmissions (local engine) or attempts beyond the first (both engines).
-    entries : list of Path
-        Leaderboard entries written (``--submit``).
-    timings : dict
-        Wall times [s]: ``warm``, ``cluster`` (start), ``train``, ``evaluate``, ``total``.
-    """
-
-    plans: list[RunPlan]
-    submitted: int = 0
-    finished: int = 0
-    skipped: int = 0
-    failed: int = 0
-    retried: int = 0
-    entries: list[Path] = field(default_factory=list)
-    timings: dict[str, float] = field(default_factory=dict)
-    errors: dict[str, str] = field(default_factory=dict)
-
-
-class _Log:
-    """The driver's ``sweep.jsonl`` (append only, one flushed line per event)."""
-
-    def __init__(self, path: Path, sweep: str, engine: str) -> None:
-        self.path, self.sweep, self.engine = path, sweep, engine
-        path.parent.mkdir(parents=True, exist_ok=True)
-
-    def __call__(self, plan: RunPlan, state: str, **extra: Any) -> None:
-        row = {
-            "time": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds"),
-            "sweep": self.sweep,
-            "engine": self.engine,
-            "state": state,
-            "run_hash": plan.run_hash,
-            "spec": plan.spec,
-            "seed": plan.seed,
-            "run_dir": str(plan.run_dir),
-            **extra,
-        }
-        with open(self.path, "a") as fh:
-            fh.write(json.dumps(row, default=str) + "\n")
-
-
-def _one_line(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500]
-
-
-def _run_local(
-    todo: list[RunPlan], out: str, env: Mapping[str, str], workers: int, retries: int, log: _Log, res: SweepResult
-) -> None:
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-    from multiprocessing import get_context
-
-    pending = list(todo)
-    first = True
-    while pending:
-        n = max(1, min(workers, len(pending)))
-        seen = {p.run_hash: _attempts(out, p.run_hash) for p in pending}
-        pool = ProcessPoolExecutor(n, mp_context=get_context("spawn"), initializer=_worker_init, initargs=(dict(env),))
-        try:
-            futures = {}
-            for p in pending:
-                futures[pool.submit(run_task, p.cfg, out, dict(env))] = p
-                if first:
-                    res.submitted += 1
-                    log(p, "submitted")
-            pending = []
-            for fut in as_completed(futures):
-                p = futures.pop(fut)
-                try:
-                    info = fut.result()
-                except BrokenProcessPool:
-                    started = _attempts(out, p.run_hash) > seen[p.run_hash]
-                    tries = _attempts(out, p.run_hash)
-                    if started and tries > retries:
-                        res.failed += 1
-                        res.errors[p.run_hash] = "its worker process died"
-                        log(p, "failed", attempt=tries, error="its worker process died")
-                    else:
-                        res.retried += int(started)
-                        log(p, "retry", attempt=tries, error="worker process died" if started else "pool broken")
-                        pending.append(p)
-                    continue
-                except Exception as exc:
-                    res.failed += 1
-                    res.errors[p.run_hash] = _one_line(exc)
-                    log(p, "failed", attempt=_attempts(out, p.run_hash), error=_one_line(exc))
-                    continue
-                res.finished += 1
-                log(p, "finished", **{k: info[k] for k in ("host", "attempt", "wall_time_s")})
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                with contextlib.suppress(Exception):
-                    proc.terminate()
-            raise
-        else:
-            pool.shutdown(wait=True)
-        first = False
-
-
-def _dask_client(workers: int, address: str | None, env: Mapping[str, str]) -> tuple[Any, Any]:
-    try:
-        import logging
-
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise ValueError(NO_DASK) from None
-    if address:
-        return Client(address), None
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-        env=dict(env),
-    )
-    return Client(cluster), cluster
-
-
-def _run_dask(
-    client: Any, todo: list[RunPlan], out: str, env: Mapping[str, str], retries: int, log: _Log, res: SweepResult
-) -> None:
-    from dask.distributed import as_completed
-
-    ac = as_completed(with_results=False)
-    by_key: dict[str, RunPlan] = {}
-    for p in todo:
-        fut = client.submit(
-            run_task,
-            p.cfg,
-            out,
-            dict(env),
-            key=f"train-{p.run_hash[:16]}-{time.time_ns()}",
-            pure=False,
-            retries=retries,
-        )
-        by_key[fut.key] = p
-        ac.add(fut)
-        res.submitted += 1
-        log(p, "submitted")
-    for fut in ac:
-        p = by_key.pop(fut.key)
-        if fut.status == "finished":
-            info = fut.result()
-            res.finished += 1
-            res.retried += max(0, int(info["attempt"]) - 1)
-            log(p, "finished", **{k: info[k] for k in ("host", "attempt", "wall_time_s")})
-        else:
-            exc = fut.exception()
-            res.failed += 1
-            res.errors[p.run_hash] = _one_line(exc)
-            log(p, "failed", attempt=_attempts(out, p.run_hash), error=_one_line(exc))
-        fut.release()
-
-
-def _warm_remote(client: Any, plans: Sequence[RunPlan]) -> None:
-    """Warm each host's numba cache once, on one worker per host."""
-    per_host: dict[str, str] = {}
-    for addr, info in client.scheduler_info()["workers"].items():
-        per_host.setdefault(info.get("host", addr), addr)
-    if per_host:
-        client.run(_warm_envs, _warm_list(plans), workers=list(per_host.values()))
-
-
 def run_sweep(
     path: str | Path,
     out: str | Path | None = None,
@@ -709,7 +200,7 @@ def run_sweep(
     todo: list[RunPlan] = []
     log = _Log(Path(out_dir) / LOG_NAME, str(sweep.get("name") or Path(path).stem), engine)
     for p in plans:
-        if resume and _run.is_finished(p.cfg, out_dir):
+        if resume and _config.is_finished(p.cfg, out_dir):
             res.skipped += 1
             log(p, "skipped")
             continue
@@ -830,7 +321,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         out = args.out or sweep.get("out") or "runs"
         plans = plan_runs(sweep, out)
         for p in plans:
-            state = "finished" if _run.is_finished(p.cfg, out) else "todo"
+            state = "finished" if _config.is_finished(p.cfg, out) else "todo"
             print(f"{p.spec:32s} seed {p.seed:<4d} {state:8s} {p.run_dir}")
         print(f"{len(plans)} runs in {len({p.spec for p in plans})} specs")
         return 0

@@ -62,43 +62,26 @@ def test_env_docstring_is_its_spec():
     assert doctest.testmod(importlib.import_module("dhc_env.env")).attempted >= 1
 
 
+def _all_modules() -> list[str]:
+    """Every module of the two packages (the console script's too), found by walking them."""
+    import pkgutil
+
+    import dhc_bench
+
+    names = []
+    for pkg in (dhc_env, dhc_bench):
+        names.append(pkg.__name__)
+        names += [
+            m.name
+            for m in pkgutil.walk_packages(pkg.__path__, f"{pkg.__name__}.")
+            if ".zoo" not in m.name and not m.name.endswith("__main__")
+        ]
+    return sorted(names)
+
+
 def test_public_functions_have_docstrings():
     missing = []
-    for modname in [
-        "dhc_env.params",
-        "dhc_env.plant",
-        "dhc_env.drift",
-        "dhc_env.references",
-        "dhc_env.env",
-        "dhc_env.config",
-        "dhc_env.core",
-        "dhc_env.jit",
-        "dhc_env.vector",
-        "dhc_env.rendering",
-        "dhc_env.validation",
-        "dhc_env.sb3",
-        "dhc_bench.agents.base",
-        "dhc_bench.agents.pid",
-        "dhc_bench.agents.adaptive",
-        "dhc_bench.agents.residual",
-        "dhc_bench.agents.registry",
-        "dhc_bench.agents.schema",
-        "dhc_bench.agents.names",
-        "dhc_bench.agents.loading",
-        "dhc_bench.agents.safetensors",
-        "dhc_bench.bench.context",
-        "dhc_bench.bench.policies",
-        "dhc_bench.bench.report",
-        "dhc_bench.eval.metrics",
-        "dhc_bench.eval.scores",
-        "dhc_bench.eval.suite",
-        "dhc_bench.board.entries",
-        "dhc_bench.board.submission",
-        "dhc_bench.board.verify",
-        "dhc_bench.board.render",
-        "dhc_bench.eval.rollout",
-        "dhc_bench.train.compare",
-    ]:
+    for modname in _all_modules():
         mod = importlib.import_module(modname)
         for name in getattr(mod, "__all__", []):
             obj = getattr(mod, name)

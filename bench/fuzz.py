@@ -42,7 +42,7 @@ import sys
 import time
 import traceback
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
@@ -264,8 +264,8 @@ def run_case(case: Case, step_limit: float = STEP_LIMIT) -> Result:
 # ----------------------------------------------------------------------------------------------
 # worker processes
 # ----------------------------------------------------------------------------------------------
-def _worker(conn: Connection, seed: int, steps: int, memory_mb: int) -> None:
-    """A worker: cap the address space, load the environment, then run the cases it is sent."""
+def _worker(conn: Connection, seed: int, steps: int, memory_mb: int, runner: Callable[[Case], Result]) -> None:
+    """A worker: cap the address space, load the environment, then run the cases it is sent with ``runner``."""
     import resource
 
     cap = memory_mb * 1024 * 1024
@@ -283,7 +283,7 @@ def _worker(conn: Connection, seed: int, steps: int, memory_mb: int) -> None:
         if index is None:
             return
         try:
-            result = run_case(make_case(seed, index, steps))
+            result = runner(make_case(seed, index, steps))
         except MemoryError:
             result = Result(index, "memory", "MemoryError outside the environment")
         except Exception as err:  # the generator itself failed: report it, never hide it
@@ -294,9 +294,9 @@ def _worker(conn: Connection, seed: int, steps: int, memory_mb: int) -> None:
 class _Worker:
     """A worker process and the case it runs."""
 
-    def __init__(self, ctx: Any, seed: int, steps: int, memory_mb: int) -> None:
+    def __init__(self, ctx: Any, seed: int, steps: int, memory_mb: int, runner: Callable[[Case], Result]) -> None:
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker, args=(child, seed, steps, memory_mb), daemon=True)
+        self.proc = ctx.Process(target=_worker, args=(child, seed, steps, memory_mb, runner), daemon=True)
         self.proc.start()
         child.close()
         if not self.conn.poll(START_TIMEOUT):
@@ -329,6 +329,7 @@ def run_fuzz(
     memory_mb: int = DEFAULT_MEMORY_MB,
     steps: int = DEFAULT_STEPS,
     progress: bool = True,
+    runner: Callable[[Case], Result] = run_case,
 ) -> list[Result]:
     """Run cases ``0 .. cases - 1`` of the run seeded ``seed`` in a pool of worker processes.
 
@@ -348,6 +349,10 @@ def run_fuzz(
         Most actions of an episode.
     progress : bool
         Print a progress line to stderr every 500 cases.
+    runner : callable, optional
+        What a worker does with a case (default :func:`run_case`): a module-level function (the
+        workers are spawned, so it must be importable there) taking a :class:`Case` and returning
+        its :class:`Result`, e.g. to check another property of the cases in the same sandbox.
 
     Returns
     -------
@@ -355,7 +360,7 @@ def run_fuzz(
         One per case, in case order.
     """
     ctx = mp.get_context("spawn")
-    pool = [_Worker(ctx, seed, steps, memory_mb) for _ in range(max(1, min(workers, cases)))]
+    pool = [_Worker(ctx, seed, steps, memory_mb, runner) for _ in range(max(1, min(workers, cases)))]
     todo = iter(range(cases))
     results: dict[int, Result] = {}
     reported = 0
@@ -399,7 +404,7 @@ def run_fuzz(
                 else:
                     results[index] = Result(index, "hang", f"no result within {timeout:g} s")
                 w.stop()
-                pool[i] = _Worker(ctx, seed, steps, memory_mb)
+                pool[i] = _Worker(ctx, seed, steps, memory_mb, runner)
                 feed(pool[i])
             if progress and len(results) >= reported + 500 and len(results) < cases:
                 reported = len(results) // 500 * 500

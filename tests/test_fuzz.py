@@ -23,7 +23,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import dhc_env
-from dhc_bench.bench.fuzz import BAD_OUTCOMES, make_case, names_a_field, run_case, run_fuzz
+from dhc_bench.bench.fuzz import (
+    BAD_OUTCOMES,
+    Case,
+    Result,
+    make_case,
+    names_a_field,
+    run_case,
+    run_fuzz,
+)
 from dhc_env import CylinderParams, DriftSpec, LuGreParams, Profile, SensingParams
 from dhc_env.config import STATE_LIMITS
 from dhc_env.drift import DRIFT_FIELDS, PROFILE_KINDS, PROFILE_RANGES
@@ -287,14 +295,32 @@ def test_fuzz_cases_are_deterministic() -> None:
     assert make_case(7, 3).describe() != make_case(8, 3).describe()
 
 
-@pytest.mark.slow  # timing-dependent: on a fresh clone the case meant to hang once finished in time
+#: The case of :func:`test_fuzz_pool_runs_cases_and_reports_hangs` that never ends.
+HANGING_CASE = 1
+#: The pool's time limit of a case in that test [s]: a case takes milliseconds once its worker is up (at
+#: most tens of ms with a cold numba cache: a worker loads or compiles the kernels before it reports
+#: ready, and its start has a limit of its own), the hanging one forever.
+POOL_TIMEOUT = 20.0
+
+
+def _run_case_or_hang(case: Case) -> Result:
+    """The pool's runner in the test: case :data:`HANGING_CASE` sleeps for good, the others run as usual."""
+    if case.index == HANGING_CASE:
+        time.sleep(1e6)
+    return run_case(case)
+
+
 def test_fuzz_pool_runs_cases_and_reports_hangs() -> None:
     """The worker pool returns one result per case; a case past its time limit is a hang, its worker replaced."""
-    results = run_fuzz(3, seed=0, workers=1, steps=5, progress=False)
-    assert [r.index for r in results] == [0, 1, 2]
-    assert all(r.outcome not in BAD_OUTCOMES for r in results), results
-    (hung,) = run_fuzz(1, seed=0, workers=1, timeout=1e-4, steps=5, progress=False)
-    assert hung.outcome == "hang"
+    results = run_fuzz(4, seed=0, workers=1, timeout=POOL_TIMEOUT, steps=5, progress=False, runner=_run_case_or_hang)
+    assert [r.index for r in results] == [0, 1, 2, 3]
+    hung = results[HANGING_CASE]
+    assert hung.outcome == "hang", hung
+    assert hung.detail == f"no result within {POOL_TIMEOUT:g} s"
+    # the other cases ran, the last two in the worker that replaced the hung one (there is one worker)
+    others = [r for r in results if r.index != HANGING_CASE]
+    assert all(r.outcome not in BAD_OUTCOMES for r in others), results
+    assert [r.outcome for r in others] == [run_case(make_case(0, r.index, 5)).outcome for r in others]
 
 
 @pytest.mark.parametrize(

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Callable
 from importlib.metadata import version
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -164,57 +168,155 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-def _interrupt_when(args: list[str], cwd: Path, ready, timeout: float = 120) -> tuple[subprocess.Popen, str, list[int]]:
-    """Start the CLI in its own process group, wait for ``ready()``, send SIGINT to the group (as Ctrl-C does)."""
+#: Longest wait for an interrupted command to get going [s]: with a cold numba cache its first env
+#: compiles the kernels (about a minute here), and a busy machine may take several times that.
+READY_TIMEOUT = 300.0
+#: Longest wait for an interrupted command to exit [s].
+EXIT_TIMEOUT = 60.0
+
+
+class _Output:
+    """What a process writes to one pipe, read as it comes (a progress bar ends its lines with ``\\r``)."""
+
+    def __init__(self, pipe: Any) -> None:
+        self._chunks: list[bytes] = []
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._read, args=(pipe,), daemon=True)
+        self._thread.start()
+
+    def _read(self, pipe: Any) -> None:
+        with pipe:
+            while chunk := os.read(pipe.fileno(), 65536):
+                with self._lock:
+                    self._chunks.append(chunk)
+
+    def text(self) -> str:
+        with self._lock:
+            return b"".join(self._chunks).decode(errors="replace")
+
+    def close(self, timeout: float = 10.0) -> str:
+        """The whole output, once the pipe is closed (every process holding it has exited)."""
+        self._thread.join(timeout)
+        return self.text()
+
+
+def _kill_group(pgid: int) -> None:
+    try:
+        os.killpg(pgid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _interrupt_when(
+    args: list[str], cwd: Path, ready: Callable[[str], bool], timeout: float = READY_TIMEOUT
+) -> tuple[int, str, list[int], list[int]]:
+    """Run the CLI in its own process group; once ``ready(stderr so far)``, send SIGINT to the group (as Ctrl-C does).
+
+    Returns the exit status, the whole stderr, the child processes at the interruption and those
+    of them still running 5 s after the command exited. Then (whatever happened) the group is
+    killed, so that no process outlives the test.
+    """
     proc = subprocess.Popen(
         [sys.executable, "-m", "dhc_bench", *args],
         cwd=cwd,
+        stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        text=True,
         env=_env(),
         start_new_session=True,
     )
-    t0 = time.monotonic()
-    while not ready(proc):
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() - t0 < timeout, "the command never got going"
-        time.sleep(0.1)
-    children = _children(proc.pid)
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    return proc, err, children
+    out, err = _Output(proc.stdout), _Output(proc.stderr)
+    try:
+        deadline = time.monotonic() + timeout
+        while not ready(err.text()):
+            if proc.poll() is not None:
+                pytest.fail(f"the command ended (status {proc.returncode}) before it got going:\n{err.close()}")
+            if time.monotonic() > deadline:
+                pytest.fail(f"the command did not get going within {timeout:g} s:\n{err.text()}")
+            time.sleep(0.05)
+        children = _children(proc.pid)
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            code = proc.wait(EXIT_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the command did not exit within {EXIT_TIMEOUT:g} s of the interrupt:\n{err.text()}")
+        out.close()
+        deadline = time.monotonic() + 5.0
+        while _alive(children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        return code, err.close(), children, _alive(children)
+    finally:
+        _kill_group(proc.pid)
+        proc.wait()
 
 
-@pytest.mark.slow  # timing-dependent: with a cold numba cache (a fresh clone) the interrupted run took over 60 s once
+def _alive(pids: list[int]) -> list[int]:
+    """Those of ``pids`` still running (neither gone nor zombies)."""
+    alive = []
+    for pid in pids:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            alive.append(pid)
+    return alive
+
+
+#: A frame of the evaluation's progress bar (tqdm), e.g. ``pid on standard:  13%|█▎   | 5/39 [00:02<00:19,  1.76ep/s]``.
+_PROGRESS = re.compile(r"pid on standard: +\d+%\|[^|]*\| (\d+)/(\d+) \[[^\]\r\n]*\]")
+
+
+def _progress(stderr: str) -> tuple[int, int]:
+    """``(done, total)`` of the last frame of the evaluation's progress bar, ``(0, 0)`` before the first."""
+    frames = _PROGRESS.findall(stderr)
+    return (int(frames[-1][0]), int(frames[-1][1])) if frames else (0, 0)
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc; the pool forks")
 def test_ctrl_c_during_a_parallel_evaluation(tmp_path: Path) -> None:
-    # used to print 4 KeyboardInterrupt tracebacks (one per process)
+    # used to print 4 KeyboardInterrupt tracebacks (one per process). The interrupt comes once the
+    # progress bar shows the first episodes done, not after a fixed time: the workers are then running
+    # episodes (a cold numba cache makes their start a minute long), and most of the suite is left.
     out = tmp_path / "entry.json"
-    args = ["evaluate", "pid", "--suite", "standard", "--workers", "2", "--quiet", "--json", str(out)]
-    proc, err, children = _interrupt_when(args, tmp_path, lambda p: len(_children(p.pid)) >= 2)
+    args = ["evaluate", "pid", "--suite", "standard", "--workers", "2", "--json", str(out)]
+    code, err, children, survivors = _interrupt_when(args, tmp_path, lambda e: _progress(e)[0] > 0)
+    done, total = _progress(err)
+    assert 0 < done < total, err  # interrupted during the evaluation
     assert len(children) >= 2  # the workers were running
-    assert proc.returncode == 130
-    assert err.strip() == "dhc-bench evaluate: interrupted"
+    assert code == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    # besides the progress bar's frames, one line
+    lines = [line for line in re.split(r"[\r\n]", _PROGRESS.sub("", err)) if line.strip()]
+    assert lines == ["dhc-bench evaluate: interrupted"], err
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # no partial entry, no temporary file
-    time.sleep(0.5)
-    alive = [
-        c for c in children if Path(f"/proc/{c}").exists() and "Z" not in Path(f"/proc/{c}/stat").read_text().split()[2]
-    ]
-    assert alive == [], "worker processes outlived the interruption"
+    assert survivors == [], "worker processes outlived the interruption"
 
 
-@pytest.mark.slow  # timing-dependent: on a fresh clone the short training once finished before the interrupt
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups")
 def test_ctrl_c_during_training_leaves_no_run_folder(tmp_path: Path) -> None:
     from dhc_bench.train.run import build_config, run_dir_for
 
+    # a budget far beyond what runs before the interrupt: the training cannot end first
+    timesteps = 10**8
     cfg = build_config(
-        "ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=100000, overrides={"progress_bar": False}
+        "ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=timesteps, overrides={"progress_bar": False}
     )
     run = run_dir_for(cfg, tmp_path / "runs")
-    args = ["train", "--out", "runs", "--timesteps", "100000", "--set", "progress_bar=false"]
-    proc, err, _ = _interrupt_when(args, tmp_path, lambda p: (run / "evaluations.csv").is_file())
-    assert proc.returncode == 130
+    evaluations = run / "evaluations.csv"
+
+    def learning(_stderr: str) -> bool:
+        # the held-out evaluation at the start of the training wrote its rows (its header is written
+        # before the training starts): the environments are built, their kernels loaded, learn() runs
+        try:
+            return evaluations.read_text().count("\n") >= 2
+        except OSError:
+            return False
+
+    args = ["train", "--out", "runs", "--timesteps", str(timesteps), "--set", "progress_bar=false"]
+    code, err, _, survivors = _interrupt_when(args, tmp_path, learning)
+    assert code == 130, err
+    assert survivors == []
     assert err.strip() == "dhc-bench train: interrupted"
     assert not run.exists()
+    assert sorted(p.name for p in run.parent.iterdir()) == []  # nor any other partial run folder

@@ -17,6 +17,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault(
     "DHC_BENCH_CACHE", os.path.join(os.path.dirname(os.path.dirname(__file__)), ".pytest_cache", "dhc-bench")
 )
+# numba's on-disk cache of the compiled kernels is not redirected: it stays where numba keeps it
+# ($NUMBA_CACHE_DIR, else __pycache__ next to the sources), so the tests, the CLI runs and the fuzz
+# workers they start (which inherit this environment) all use the same, warm cache when there is one.
+# A cold cache makes the first env of a process compile for about a minute; the tests that wait for
+# a subprocess wait for what it prints or writes, with limits that allow for that.
 
 import pytest
 

@@ -384,20 +384,22 @@ def run_suite(
     n_workers = max(1, min(workers or min(2, os.cpu_count() or 1), len(todo)))
     bar = tqdm(total=len(todo), desc=f"{agent_spec} on {s.name}", unit="ep", disable=not progress, leave=False)
     results: list[CellResult] = []
-    if n_workers == 1:
-        for c in todo:
-            results.append(run_cell(agent_spec, s, c))
-            bar.update()
-    else:
-        chunks = [todo[i :: n_workers * 4] for i in range(n_workers * 4)]
-        chunks = [c for c in chunks if c]
-        # fork where the platform has it (no main-module guard needed, no re-import); spawn elsewhere
-        method = "fork" if "fork" in get_all_start_methods() else "spawn"
-        with ProcessPoolExecutor(n_workers, mp_context=get_context(method), initializer=_worker_init) as pool:
-            for chunk_res in pool.map(_run_chunk, [(agent_spec, s, c) for c in chunks]):
-                results.extend(chunk_res)
-                bar.update(len(chunk_res))
-    bar.close()
+    try:
+        if n_workers == 1:
+            for c in todo:
+                results.append(run_cell(agent_spec, s, c))
+                bar.update()
+        else:
+            chunks = [todo[i :: n_workers * 4] for i in range(n_workers * 4)]
+            chunks = [c for c in chunks if c]
+            # fork where the platform has it (no main-module guard needed, no re-import); spawn elsewhere
+            method = "fork" if "fork" in get_all_start_methods() else "spawn"
+            with ProcessPoolExecutor(n_workers, mp_context=get_context(method), initializer=_worker_init) as pool:
+                for chunk_res in pool.map(_run_chunk, [(agent_spec, s, c) for c in chunks]):
+                    results.extend(chunk_res)
+                    bar.update(len(chunk_res))
+    finally:  # an interrupt leaves the terminal on a fresh line
+        bar.close()
     order = {c: i for i, c in enumerate(todo)}
     results.sort(key=lambda r: order[Cell(r.env_id, r.scenario, r.seed)])
     return results

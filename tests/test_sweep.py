@@ -224,3 +224,42 @@ def test_evaluate_on_dask_equals_local(tmp_path: Path) -> None:
         assert res.returncode == 0, res.stderr
         out[engine] = json.loads(path.read_text())["results"]
     assert out["local"] == out["dask"]
+
+
+def test_submit_ships_only_specs_that_pass_the_safety_rule(local_out, sweep_file, tmp_path, monkeypatch):
+    """With --submit, a residual spec is deployed first; one that fails is not submitted, one that
+    passes is submitted with its deployed folders, on every suite asked for."""
+    from dhc_bench.train import safety
+    from dhc_bench.train.safety import AuthorityChoice, Deployment, SafetyReport
+
+    root = tmp_path / "board"
+    (root / "entries").mkdir(parents=True)
+    calls: list[tuple[list[str], Path]] = []
+    verdict = {"ok": False}
+
+    def fake_deploy(folders, out, workers=None, log=None):
+        calls.append(([str(f) for f in folders], Path(out)))
+        choice = AuthorityChoice(0.5, {}, {"suite": "validation", "hash": "x"})
+        if not verdict["ok"]:
+            return Deployment(None, choice, SafetyReport(False, failures=["seed 1: step iae is 1.2x the base's"]))
+        deployed = [
+            safety.with_authority(f, Path(out) / f"s{i}", 0.5, choice.selected_on) for i, f in enumerate(folders)
+        ]
+        return Deployment(deployed, choice, SafetyReport(True))
+
+    monkeypatch.setattr(safety, "deploy_spec", fake_deploy)
+    res = run_sweep(sweep_file, out=local_out, resume=True, submit=True, root=root, suite=["quick"], progress=False)
+    assert res.entries == [] and list(res.rejected) == ["tiny-ppo"]
+    assert res.rejected["tiny-ppo"] == ["seed 1: step iae is 1.2x the base's"]
+    assert calls[0][1] == local_out / "deployed" / "tiny-ppo" and len(calls[0][0]) == 2
+    assert not list((root / "entries").glob("*.json"))
+
+    verdict["ok"] = True
+    res = run_sweep(sweep_file, out=local_out, resume=True, submit=True, root=root, suite=["quick"], progress=False)
+    assert res.rejected == {} and len(res.entries) == 1
+    entry = json.loads(res.entries[0].read_text())
+    assert len(entry["agents"]) == 2
+    assert all("/deployed/tiny-ppo/" in s for s in entry["agents"]), entry["agents"]
+    assert all(
+        json.loads((Path(s) / "agent.json").read_text())["deployment"]["authority"] == 0.5 for s in entry["agents"]
+    )

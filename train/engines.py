@@ -216,6 +216,9 @@ class SweepResult:
         Resubmissions (local engine) or attempts beyond the first (both engines).
     entries : list of Path
         Leaderboard entries written (``--submit``).
+    rejected : dict
+        ``{spec: failures}`` of the residual specs not submitted because they fail the safety
+        rule (:func:`dhc_bench.train.safety.deploy_spec`).
     timings : dict
         Wall times [s]: ``warm``, ``cluster`` (start), ``train``, ``evaluate``, ``total``.
     """
@@ -227,6 +230,7 @@ class SweepResult:
     failed: int = 0
     retried: int = 0
     entries: list[Path] = field(default_factory=list)
+    rejected: dict[str, list[str]] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
     errors: dict[str, str] = field(default_factory=dict)
 

@@ -32,10 +32,12 @@ from dhc_bench.eval.metrics import primary_metric
 __all__ = [
     "AUTHORITY_FACTORS",
     "AuthorityChoice",
+    "Deployment",
     "SafetyReport",
     "add_safety_arguments",
     "base_rows",
     "check_safety",
+    "deploy_spec",
     "format_report",
     "seed_rows",
     "select_authority",
@@ -144,8 +146,8 @@ def with_authority(folder: str | Path, out: str | Path, factor: float, selected_
     Parameters
     ----------
     folder : str or Path
-        A saved agent (``agent.json`` and its weights; a training curve ``evaluations.csv`` is
-        copied along when present).
+        A saved agent (``agent.json`` and its weights). Its training curve ``evaluations.csv``
+        (in the folder, or in the run folder above it, ``run/agent/``) is copied along when present.
     out : str or Path
         The deployed agent's folder (replaced if it exists).
     factor : float
@@ -170,9 +172,11 @@ def with_authority(folder: str | Path, out: str | Path, factor: float, selected_
     if dst.exists():
         shutil.rmtree(dst)
     dst.mkdir(parents=True)
-    for name in (meta["weights"]["file"], "evaluations.csv"):
-        if (src / name).is_file():
-            shutil.copy2(src / name, dst / name)
+    shutil.copy2(src / meta["weights"]["file"], dst / meta["weights"]["file"])
+    for curve in (src / "evaluations.csv", src.parent / "evaluations.csv"):  # an agent's, or its run folder's
+        if curve.is_file():
+            shutil.copy2(curve, dst / "evaluations.csv")
+            break
     (dst / "agent.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
     return dst
 
@@ -246,6 +250,95 @@ def select_authority(
     return AuthorityChoice(None, reports, selected_on)
 
 
+@dataclass
+class Deployment:
+    """The outcome of :func:`deploy_spec`.
+
+    Attributes
+    ----------
+    folders : list of Path or None
+        The deployed agents (one per seed); ``None`` when the spec must not ship.
+    choice : AuthorityChoice
+        The authority chosen on the validation suite.
+    heldout : SafetyReport or None
+        The held-out test of the choice (``None`` when no factor passed validation).
+    """
+
+    folders: list[Path] | None
+    choice: AuthorityChoice
+    heldout: SafetyReport | None
+
+    def summary(self) -> dict[str, Any]:
+        """JSON form (written as ``safety.json`` beside the deployed agents)."""
+
+        def rep(r: SafetyReport) -> dict[str, Any]:
+            worst = {f"{t}/{m}": r.worst(t, m) for (_, t, m) in r.ratios}
+            return {
+                "ok": r.ok,
+                "failures": r.failures,
+                "worst": {k: {"seed": s, "ratio": v} for k, (s, v) in sorted(worst.items())},
+            }
+
+        return {
+            "shipped": self.folders is not None,
+            "authority": self.choice.factor,
+            "validation": {
+                "suite": self.choice.selected_on,
+                **{f"{f:g}": rep(r) for f, r in self.choice.reports.items()},
+            },
+            "heldout": None if self.heldout is None else rep(self.heldout),
+        }
+
+
+def deploy_spec(
+    folders: Sequence[str | Path], out: str | Path, workers: int | None = None, log: Any = None
+) -> Deployment:
+    """Choose a residual spec's authority on ``validation``, deploy its seeds, test them on ``heldout``.
+
+    Parameters
+    ----------
+    folders : sequence of str or Path
+        The training seeds of one residual spec.
+    out : str or Path
+        Receives the deployed agents ``out/s<seed>`` and ``out/safety.json`` (:meth:`Deployment.summary`).
+    workers : int, optional
+        Worker processes per suite run.
+    log : callable, optional
+        Called with progress lines.
+
+    Returns
+    -------
+    Deployment
+        The deployed folders if the held-out test passes, else ``None`` (the spec does not ship).
+    """
+    import tempfile
+
+    from dhc_bench.eval.suite import get_suite
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="dhc-authority-") as work:
+        choice = select_authority(folders, work, workers=workers, log=log)
+    heldout = None
+    deployed: list[Path] | None = None
+    if choice.factor is not None:
+        deployed = [
+            with_authority(f, out / f"s{_training_seed(f, i)}", choice.factor, choice.selected_on)
+            for i, f in enumerate(folders)
+        ]
+        s = get_suite("heldout")
+        heldout = check_safety(seed_rows(deployed, s, workers=workers), base_rows(deployed[0], s, workers=workers))
+        if log is not None:
+            log(
+                format_report(
+                    heldout, f"{len(deployed)} seeds at authority {choice.factor:g} against their base on heldout"
+                )
+            )
+    result = Deployment(deployed if heldout is not None and heldout.ok else None, choice, heldout)
+    (out / "safety.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
+    return result
+
+
 def format_report(report: SafetyReport, title: str) -> str:
     """A plain-text table of a report: the worst seed per task and metric, terminations, verdict."""
     lines = [title, f"  {'task':10s} {'metric':22s} {'worst seed':>10s} {'ratio':>8s}"]
@@ -279,14 +372,8 @@ def add_safety_arguments(parser: Any) -> Any:
         "--select-authority",
         metavar="OUT",
         default=None,
-        help="first choose the deployed authority on the validation suite and write the deployed agents to OUT/s<seed>",
-    )
-    parser.add_argument(
-        "--factors",
-        nargs="+",
-        type=float,
-        default=list(AUTHORITY_FACTORS),
-        help=f"authority factors tried, largest first (default: {' '.join(f'{f:g}' for f in AUTHORITY_FACTORS)})",
+        help="choose the deployed authority on the validation suite, write the deployed agents to OUT/s<seed> "
+        "and test them on heldout (OUT/safety.json)",
     )
     parser.add_argument("--workers", type=int, default=None, help="worker processes per suite run (default: 2)")
     parser.set_defaults(func=_cmd_safety)
@@ -300,27 +387,17 @@ def _training_seed(folder: str | Path, default: int) -> int:
 
 
 def _cmd_safety(args: Any) -> int:
-    import tempfile
-
     from dhc_bench.board.submission import check_one_spec
     from dhc_bench.eval.suite import get_suite
 
     folders = [str(Path(a)) for a in args.agents]
     if len(folders) > 1:
         check_one_spec(folders)
-    suite = get_suite(args.suite)
     if args.select_authority:
-        with tempfile.TemporaryDirectory(prefix="dhc-authority-") as work:
-            choice = select_authority(folders, work, factors=args.factors, workers=args.workers, log=print)
-        if choice.factor is None:
-            print(f"no authority factor in {args.factors} passes on {choice.selected_on['suite']}: nothing deployed")
-            return 1
-        out = Path(args.select_authority)
-        folders = [
-            str(with_authority(f, out / f"s{_training_seed(f, i)}", choice.factor, choice.selected_on))
-            for i, f in enumerate(folders)
-        ]
-        print(f"deployed at authority {choice.factor:g}: {out}")
+        dep = deploy_spec(folders, args.select_authority, workers=args.workers, log=print)
+        print(f"{'shipped' if dep.folders else 'NOT shipped'}: {Path(args.select_authority) / 'safety.json'}")
+        return 0 if dep.folders else 1
+    suite = get_suite(args.suite)
     report = check_safety(seed_rows(folders, suite, workers=args.workers), base_rows(folders[0], suite, args.workers))
     print(format_report(report, f"{len(folders)} seeds against their base on {suite.name}"))
     return 0 if report.ok else 1

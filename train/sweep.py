@@ -74,6 +74,7 @@ the engines (a worker's task, numba's cache, the local and Dask runners) are
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 from collections.abc import Sequence
@@ -139,9 +140,10 @@ def run_sweep(
     numba_cache: str | Path | None = None,
     submit: bool = False,
     root: str | Path | None = None,
-    suite: str = "standard",
+    suite: str | Sequence[str] = "standard",
     client: Any = None,
     progress: bool = True,
+    safety: bool = True,
 ) -> SweepResult:
     """Run a sweep file (see the module docstring).
 
@@ -169,12 +171,17 @@ def run_sweep(
         Evaluate each spec's agents on ``suite`` and submit one entry per spec to ``root``.
     root : str or Path, optional
         The leaderboard folder (``submit``).
-    suite : str
-        The evaluation suite (``submit``).
+    suite : str or sequence of str
+        The evaluation suite(s) of ``submit``: one entry per spec and suite.
     client : dask.distributed.Client, optional
         An existing client (``engine="dask"``; not closed).
     progress : bool
         Print one line per finished run.
+    safety : bool
+        With ``submit``, deploy each residual spec first (:func:`dhc_bench.train.safety.deploy_spec`:
+        its authority chosen on ``validation``, tested on ``heldout``) and submit only the specs
+        that pass, with their deployed agents (``{out}/deployed/{spec}/``); the others are listed
+        in :attr:`SweepResult.rejected`. Plain specs (base ``none``) are submitted as trained.
 
     Returns
     -------
@@ -236,7 +243,10 @@ def run_sweep(
         res.timings["train"] = round(time.perf_counter() - t0, 3)
         if submit and not res.failed:
             t0 = time.perf_counter()
-            res.entries = _submit(plans, suite, str(root), engine, client, n_workers, progress)
+            suites = [suite] if isinstance(suite, str) else list(suite)
+            res.entries, res.rejected = _submit(
+                plans, suites, str(root), engine, client, n_workers, progress, Path(out_dir) if safety else None
+            )
             res.timings["evaluate"] = round(time.perf_counter() - t0, 3)
     finally:
         if own_client is not None:
@@ -248,32 +258,59 @@ def run_sweep(
 
 
 def _submit(
-    plans: Sequence[RunPlan], suite: str, root: str, engine: str, client: Any, workers: int, progress: bool
-) -> list[Path]:
-    """Evaluate every spec's agents (one per seed) on ``suite``; submit one entry per spec."""
+    plans: Sequence[RunPlan],
+    suites: Sequence[str],
+    root: str,
+    engine: str,
+    client: Any,
+    workers: int,
+    progress: bool,
+    deploy_root: Path | None,
+) -> tuple[list[Path], dict[str, list[str]]]:
+    """Evaluate every spec's agents (one per seed) on each suite; submit one entry per spec and suite.
+
+    With ``deploy_root``, a residual spec is first deployed (:func:`~dhc_bench.train.safety.deploy_spec`)
+    into ``deploy_root/deployed/{spec}``; a spec that fails is not submitted and is returned with
+    its failures.
+    """
     from dhc_bench.board.entries import submit
     from dhc_bench.board.submission import build_entry, reference_results
     from dhc_bench.eval.suite import get_suite, run_suite
+    from dhc_bench.train.safety import deploy_spec
 
-    s = get_suite(suite)
     specs: dict[str, list[str]] = {}
     for p in plans:
         specs.setdefault(p.spec, []).append(str(p.run_dir / "agent"))
-    refs = reference_results(s, root=root, workers=workers)
+    rejected: dict[str, list[str]] = {}
+    if deploy_root is not None:
+        for name, agents in list(specs.items()):
+            if json.loads((Path(agents[0]) / "agent.json").read_text())["residual"]["base"] == "none":
+                continue
+            dep = deploy_spec(agents, deploy_root / "deployed" / name, workers=workers, log=print if progress else None)
+            if dep.folders is None:
+                rejected[name] = dep.heldout.failures if dep.heldout is not None else ["no authority passes validation"]
+                del specs[name]
+                if progress:
+                    print(f"not submitted: {name} fails the safety rule ({len(rejected[name])} failures)", flush=True)
+            else:
+                specs[name] = [str(f) for f in dep.folders]
     written = []
-    for name, agents in specs.items():
-        if engine == "dask":
-            from dhc_bench.train.distributed import run_suites_dask
+    for suite in suites:
+        s = get_suite(suite)
+        refs = reference_results(s, root=root, workers=workers)
+        for name, agents in specs.items():
+            if engine == "dask":
+                from dhc_bench.train.distributed import run_suites_dask
 
-            results = run_suites_dask(agents, s, client)
-        else:
-            results = [run_suite(a, s, workers=workers, progress=False) for a in agents]
-        entry = build_entry(agents, suite=s, results=results, name=name, references=refs, progress=False, root=root)
-        path = submit(entry, root)
-        written.append(path)
-        if progress:
-            print(f"submitted {name} ({len(agents)} seeds): {path}", flush=True)
-    return written
+                results = run_suites_dask(agents, s, client)
+            else:
+                results = [run_suite(a, s, workers=workers, progress=False) for a in agents]
+            entry = build_entry(agents, suite=s, results=results, name=name, references=refs, progress=False, root=root)
+            path = submit(entry, root)
+            written.append(path)
+            if progress:
+                print(f"submitted {name} ({len(agents)} seeds) on {s.name}: {path}", flush=True)
+    return written, rejected
 
 
 # ----- command line ------------------------------------------------------------------------------
@@ -303,7 +340,14 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     )
     parser.add_argument("--submit", action="store_true", help="evaluate and submit one entry per spec (--root)")
     parser.add_argument("--root", default=None, help="leaderboard folder of --submit")
-    parser.add_argument("--suite", default="standard", help="evaluation suite of --submit (default: standard)")
+    parser.add_argument(
+        "--suite", nargs="+", default=["standard"], help="evaluation suite(s) of --submit (default: standard)"
+    )
+    parser.add_argument(
+        "--no-safety",
+        action="store_true",
+        help="submit residual specs as trained, without choosing their authority on validation and testing on heldout",
+    )
     parser.add_argument("--dry-run", action="store_true", help="list the runs and their folders, train nothing")
     parser.set_defaults(func=_cmd_sweep)
     return parser
@@ -338,6 +382,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         submit=args.submit,
         root=args.root,
         suite=args.suite,
+        safety=not args.no_safety,
     )
     t = res.timings
     print(
@@ -347,4 +392,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     for h, err in res.errors.items():
         print(f"  failed {h[:8]}: {err}")
+    for spec, failures in res.rejected.items():
+        print(f"  not submitted: {spec} ({'; '.join(failures[:3])})")
     return 1 if res.failed else 0

@@ -4,20 +4,27 @@
 2. a plot of every registered task under both baselines and a shipped residual agent, the
    randomized tracking task included;
 3. the leaderboard of the shipped entries, rendered (Markdown and HTML with plots) into ``out``
-   (the repository's own ``leaderboard/`` is left as it is).
+   (the repository's own ``leaderboard/`` is left as it is);
+4. the headline figures of those entries and, for the shipped agent folders that hold an
+   ``evaluations.csv``, their learning curves (:mod:`dhc_bench.reports.headline`) into ``out/headline``.
 """
 
 from __future__ import annotations
 
 import shutil
+import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveController
 from dhc_bench.agents.pid import PIDController
 from dhc_bench.agents.registry import ZOO_DIR, make_agent
+from dhc_bench.board.entries import load_entries
+from dhc_bench.board.render import score_entries
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
+from dhc_bench.reports.headline import write_headline
 from dhc_bench.reports.leaderboard import render
 from dhc_bench.reports.reproduce import reproduce
 
@@ -74,22 +81,30 @@ def plot_tasks(out: Path, seed: int = 0) -> Path:
 LEADERBOARD = Path(__file__).resolve().parent.parent / "leaderboard"
 
 
-def run_demo(out: str | Path = "results", leaderboard: str | Path = LEADERBOARD) -> None:
+def run_demo(
+    out: str | Path = "results",
+    leaderboard: str | Path = LEADERBOARD,
+    curve_folders: Sequence[str | Path] | None = None,
+) -> None:
     """Run the demo and write everything under ``out``.
 
     Parameters
     ----------
     out : str or Path
-        Output folder: ``reproduce/``, ``tasks.png`` and ``leaderboard/``.
+        Output folder: ``reproduce/``, ``tasks.png``, ``leaderboard/`` and ``headline/``.
     leaderboard : str or Path
         The leaderboard whose ``entries/`` are copied and rendered into ``out``.
+    curve_folders : sequence of str or Path, optional
+        Training folders with an ``evaluations.csv`` for the learning curves (default: the shipped
+        agent folders, ``agents/zoo/*/``, that hold one).
     """
     out = Path(out)
     reproduce(out / "reproduce")
     path = plot_tasks(out)
     print(f"task overview written to {path}")
     board = out / "leaderboard"
-    if (Path(leaderboard) / "entries").is_dir():
+    copied = (Path(leaderboard) / "entries").is_dir()
+    if copied:
         shutil.rmtree(board / "entries", ignore_errors=True)
         shutil.copytree(Path(leaderboard) / "entries", board / "entries")
         readme, errors = render(board)
@@ -97,3 +112,13 @@ def run_demo(out: str | Path = "results", leaderboard: str | Path = LEADERBOARD)
             print(f"rejected leaderboard entry: {err}")
         print(readme.read_text())
         print(f"leaderboard rendered to {readme} and {board / 'index.html'}")
+    t0 = time.perf_counter()
+    scored = score_entries(load_entries(board)[0])[0] if copied else []  # the render's scores, memoized
+    if curve_folders is None:
+        curve_folders = sorted(p for p in ZOO_DIR.glob("*") if (p / "evaluations.csv").is_file())
+        if not curve_folders:
+            print(f"no learning curves: no shipped agent folder ({ZOO_DIR}/*/) holds an evaluations.csv")
+    head = write_headline(scored, out / "headline", curve_folders)
+    for p in head["paths"]:
+        print(f"headline figure written to {p}")
+    print(f"headline figures took {time.perf_counter() - t0:.1f} s")

@@ -136,7 +136,7 @@ def test_installed_cli_runs_the_demo_with_the_shipped_agents(venv: Path, workdir
         "from dhc_bench.train.run import load_hyperparams\n"
         "import gymnasium as gym, numpy as np\n"
         "env = gym.make('DHC-Step-v0'); obs, _ = env.reset(seed=0)\n"
-        "acts = {p.name: float(make_agent(str(p), env).predict(obs)[0][0]) for p in sorted(ZOO_DIR.iterdir())}\n"
+        "acts = {p.name: float(make_agent(str(p), env).predict(obs)[0][0]) for p in sorted(ZOO_DIR.iterdir()) if (p / \"agent.json\").is_file()}\n"
         "assert all(np.isfinite(list(acts.values())))\n"
         "print(json.dumps({'files': [dhc_bench.__file__, dhc_env.__file__, str(ZOO_DIR)], 'agents': sorted(acts),\n"
         "                  'lr': load_hyperparams('ppo', 'DHC-Tracking-v0')['model']['learning_rate']}))\n"

@@ -237,13 +237,13 @@ def test_submit_ships_only_specs_that_pass_the_safety_rule(local_out, sweep_file
     calls: list[tuple[list[str], Path]] = []
     verdict = {"ok": False}
 
-    def fake_deploy(folders, out, workers=None, log=None):
-        calls.append(([str(f) for f in folders], Path(out)))
+    def fake_deploy(folders, out, name=None, workers=None, log=None):
+        calls.append(([str(f) for f in folders], Path(out), name))
         choice = AuthorityChoice(0.5, {}, {"suite": "validation", "hash": "x"})
         if not verdict["ok"]:
             return Deployment(None, choice, SafetyReport(False, failures=["seed 1: step iae is 1.2x the base's"]))
         deployed = [
-            safety.with_authority(f, Path(out) / f"s{i}", 0.5, choice.selected_on) for i, f in enumerate(folders)
+            safety.with_authority(f, Path(out) / f"{name}_s{i}", 0.5, choice.selected_on) for i, f in enumerate(folders)
         ]
         return Deployment(deployed, choice, SafetyReport(True))
 
@@ -251,7 +251,7 @@ def test_submit_ships_only_specs_that_pass_the_safety_rule(local_out, sweep_file
     res = run_sweep(sweep_file, out=local_out, resume=True, submit=True, root=root, suite=["quick"], progress=False)
     assert res.entries == [] and list(res.rejected) == ["tiny-ppo"]
     assert res.rejected["tiny-ppo"] == ["seed 1: step iae is 1.2x the base's"]
-    assert calls[0][1] == local_out / "deployed" / "tiny-ppo" and len(calls[0][0]) == 2
+    assert calls[0][1:] == (local_out / "deployed", "tiny-ppo") and len(calls[0][0]) == 2
     assert not list((root / "entries").glob("*.json"))
 
     verdict["ok"] = True
@@ -259,7 +259,7 @@ def test_submit_ships_only_specs_that_pass_the_safety_rule(local_out, sweep_file
     assert res.rejected == {} and len(res.entries) == 1
     entry = json.loads(res.entries[0].read_text())
     assert len(entry["agents"]) == 2
-    assert all("/deployed/tiny-ppo/" in s for s in entry["agents"]), entry["agents"]
+    assert entry["agents"] == [str(local_out / "deployed" / f"tiny-ppo_s{i}") for i in range(2)]
     assert all(
         json.loads((Path(s) / "agent.json").read_text())["deployment"]["authority"] == 0.5 for s in entry["agents"]
     )

@@ -37,6 +37,7 @@ __all__ = [
     "add_safety_arguments",
     "base_rows",
     "check_safety",
+    "copy_agent",
     "deploy_spec",
     "format_report",
     "seed_rows",
@@ -140,18 +141,49 @@ def base_rows(folder: str | Path, suite: Any, workers: int | None = None) -> lis
     return [r.to_dict() for r in run_suite(base_spec(meta["residual"]), suite, workers=workers, progress=False)]
 
 
+def copy_agent(folder: str | Path, out: str | Path, meta: Mapping[str, Any] | None = None) -> Path:
+    """Copy a saved agent's ``agent.json`` (or ``meta`` in its place), weights and training curve to ``out``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A saved agent. Its training curve ``evaluations.csv`` (in the folder, or in the run folder
+        above it, ``run/agent/``) is copied along when present.
+    out : str or Path
+        The copy (replaced if it exists).
+    meta : mapping, optional
+        The ``agent.json`` to write (default: the folder's own).
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    src, dst = Path(folder), Path(out)
+    meta = dict(meta) if meta is not None else json.loads((src / "agent.json").read_text())
+    if dst.exists():
+        shutil.rmtree(dst)
+    dst.mkdir(parents=True)
+    shutil.copy2(src / meta["weights"]["file"], dst / meta["weights"]["file"])
+    for curve in (src / "evaluations.csv", src.parent / "evaluations.csv"):  # its own, or its run folder's
+        if curve.is_file():
+            shutil.copy2(curve, dst / "evaluations.csv")
+            break
+    (dst / "agent.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    return dst
+
+
 def with_authority(folder: str | Path, out: str | Path, factor: float, selected_on: Mapping[str, Any]) -> Path:
     """Copy a saved residual agent to ``out`` with its residual scale multiplied by ``factor``.
 
     Parameters
     ----------
     folder : str or Path
-        A saved agent (``agent.json`` and its weights). Its training curve ``evaluations.csv``
-        (in the folder, or in the run folder above it, ``run/agent/``) is copied along when present.
+        A saved agent (copied as by :func:`copy_agent`).
     out : str or Path
         The deployed agent's folder (replaced if it exists).
     factor : float
-        Authority factor in (0, 1] [-].
+        Authority factor in (0, 1] [-], of the scale the agent was trained with.
     selected_on : mapping
         Where the factor was chosen (``{"suite", "hash"}``), stored under ``deployment``.
 
@@ -162,23 +194,14 @@ def with_authority(folder: str | Path, out: str | Path, factor: float, selected_
     """
     if not 0.0 < float(factor) <= 1.0:
         raise ValueError(f"factor must be in (0, 1], got {factor!r}")
-    src, dst = Path(folder), Path(out)
+    src = Path(folder)
     meta = json.loads((src / "agent.json").read_text())
     if meta["residual"]["base"] == "none":
         raise ValueError(f"{src}: a plain agent (base 'none') has no base to keep authority over")
     trained = float(meta.get("deployment", {}).get("trained_scale", meta["residual"]["scale"]))
     meta["residual"]["scale"] = trained * float(factor)
     meta["deployment"] = {"authority": float(factor), "trained_scale": trained, "selected_on": dict(selected_on)}
-    if dst.exists():
-        shutil.rmtree(dst)
-    dst.mkdir(parents=True)
-    shutil.copy2(src / meta["weights"]["file"], dst / meta["weights"]["file"])
-    for curve in (src / "evaluations.csv", src.parent / "evaluations.csv"):  # an agent's, or its run folder's
-        if curve.is_file():
-            shutil.copy2(curve, dst / "evaluations.csv")
-            break
-    (dst / "agent.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-    return dst
+    return copy_agent(src, out, meta)
 
 
 @dataclass
@@ -291,7 +314,11 @@ class Deployment:
 
 
 def deploy_spec(
-    folders: Sequence[str | Path], out: str | Path, workers: int | None = None, log: Any = None
+    folders: Sequence[str | Path],
+    out: str | Path,
+    name: str | None = None,
+    workers: int | None = None,
+    log: Any = None,
 ) -> Deployment:
     """Choose a residual spec's authority on ``validation``, deploy its seeds, test them on ``heldout``.
 
@@ -300,7 +327,10 @@ def deploy_spec(
     folders : sequence of str or Path
         The training seeds of one residual spec.
     out : str or Path
-        Receives the deployed agents ``out/s<seed>`` and ``out/safety.json`` (:meth:`Deployment.summary`).
+        Receives the deployed agents, ``out/s<seed>`` (``out/{name}_s<seed>`` with a ``name``), and
+        the report ``out/safety.json`` (``out/{name}.safety.json``), :meth:`Deployment.summary`.
+    name : str, optional
+        The spec's name (several specs deployed into one folder, e.g. ``agents/zoo``).
     workers : int, optional
         Worker processes per suite run.
     log : callable, optional
@@ -317,13 +347,14 @@ def deploy_spec(
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    prefix = f"{name}_" if name else ""
     with tempfile.TemporaryDirectory(prefix="dhc-authority-") as work:
         choice = select_authority(folders, work, workers=workers, log=log)
     heldout = None
     deployed: list[Path] | None = None
     if choice.factor is not None:
         deployed = [
-            with_authority(f, out / f"s{_training_seed(f, i)}", choice.factor, choice.selected_on)
+            with_authority(f, out / f"{prefix}s{_training_seed(f, i)}", choice.factor, choice.selected_on)
             for i, f in enumerate(folders)
         ]
         s = get_suite("heldout")
@@ -335,7 +366,7 @@ def deploy_spec(
                 )
             )
     result = Deployment(deployed if heldout is not None and heldout.ok else None, choice, heldout)
-    (out / "safety.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
+    (out / (f"{name}.safety.json" if name else "safety.json")).write_text(json.dumps(result.summary(), indent=2) + "\n")
     return result
 
 

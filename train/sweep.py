@@ -144,6 +144,7 @@ def run_sweep(
     client: Any = None,
     progress: bool = True,
     safety: bool = True,
+    deploy: str | Path | None = None,
 ) -> SweepResult:
     """Run a sweep file (see the module docstring).
 
@@ -182,6 +183,9 @@ def run_sweep(
         its authority chosen on ``validation``, tested on ``heldout``) and submit only the specs
         that pass, with their deployed agents (``{out}/deployed/{spec}/``); the others are listed
         in :attr:`SweepResult.rejected`. Plain specs (base ``none``) are submitted as trained.
+    deploy : str or Path, optional
+        With ``submit``, where the submitted agents go, ``{deploy}/{spec}_s{seed}`` (default
+        ``{out}/deployed``; ``agents/zoo`` ships them): the entries name these folders.
 
     Returns
     -------
@@ -245,7 +249,15 @@ def run_sweep(
             t0 = time.perf_counter()
             suites = [suite] if isinstance(suite, str) else list(suite)
             res.entries, res.rejected = _submit(
-                plans, suites, str(root), engine, client, n_workers, progress, Path(out_dir) if safety else None
+                plans,
+                suites,
+                str(root),
+                engine,
+                client,
+                n_workers,
+                progress,
+                Path(deploy) if deploy else Path(out_dir) / "deployed",
+                safety,
             )
             res.timings["evaluate"] = round(time.perf_counter() - t0, 3)
     finally:
@@ -265,40 +277,44 @@ def _submit(
     client: Any,
     workers: int,
     progress: bool,
-    deploy_root: Path | None,
+    deploy: Path,
+    safety: bool,
 ) -> tuple[list[Path], dict[str, list[str]]]:
-    """Evaluate every spec's agents (one per seed) on each suite; submit one entry per spec and suite.
+    """Deploy every spec's agents into ``deploy``; evaluate and submit one entry per spec and suite.
 
-    With ``deploy_root``, a residual spec is first deployed (:func:`~dhc_bench.train.safety.deploy_spec`)
-    into ``deploy_root/deployed/{spec}``; a spec that fails is not submitted and is returned with
-    its failures.
+    With ``safety``, a residual spec is deployed by :func:`~dhc_bench.train.safety.deploy_spec`; a
+    spec that fails is not submitted and is returned with its failures. Other specs are copied.
     """
     from dhc_bench.board.entries import submit
     from dhc_bench.board.submission import build_entry, reference_results
     from dhc_bench.eval.suite import get_suite, run_suite
-    from dhc_bench.train.safety import deploy_spec
+    from dhc_bench.train.safety import copy_agent, deploy_spec
 
-    specs: dict[str, list[str]] = {}
+    specs: dict[str, list[RunPlan]] = {}
     for p in plans:
-        specs.setdefault(p.spec, []).append(str(p.run_dir / "agent"))
+        specs.setdefault(p.spec, []).append(p)
     rejected: dict[str, list[str]] = {}
-    if deploy_root is not None:
-        for name, agents in list(specs.items()):
-            if json.loads((Path(agents[0]) / "agent.json").read_text())["residual"]["base"] == "none":
-                continue
-            dep = deploy_spec(agents, deploy_root / "deployed" / name, workers=workers, log=print if progress else None)
-            if dep.folders is None:
-                rejected[name] = dep.heldout.failures if dep.heldout is not None else ["no authority passes validation"]
-                del specs[name]
-                if progress:
-                    print(f"not submitted: {name} fails the safety rule ({len(rejected[name])} failures)", flush=True)
-            else:
-                specs[name] = [str(f) for f in dep.folders]
+    agents_of: dict[str, list[str]] = {}
+    for name, runs in specs.items():
+        folders = [str(p.run_dir / "agent") for p in runs]
+        plain = json.loads((Path(folders[0]) / "agent.json").read_text())["residual"]["base"] == "none"
+        if plain or not safety:
+            agents_of[name] = [
+                str(copy_agent(f, deploy / f"{name}_s{p.seed}")) for f, p in zip(folders, runs, strict=True)
+            ]
+            continue
+        dep = deploy_spec(folders, deploy, name=name, workers=workers, log=print if progress else None)
+        if dep.folders is None:
+            rejected[name] = dep.heldout.failures if dep.heldout is not None else ["no authority passes validation"]
+            if progress:
+                print(f"not submitted: {name} fails the safety rule ({len(rejected[name])} failures)", flush=True)
+        else:
+            agents_of[name] = [str(f) for f in dep.folders]
     written = []
     for suite in suites:
         s = get_suite(suite)
         refs = reference_results(s, root=root, workers=workers)
-        for name, agents in specs.items():
+        for name, agents in agents_of.items():
             if engine == "dask":
                 from dhc_bench.train.distributed import run_suites_dask
 
@@ -348,6 +364,12 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         action="store_true",
         help="submit residual specs as trained, without choosing their authority on validation and testing on heldout",
     )
+    parser.add_argument(
+        "--deploy",
+        default=None,
+        metavar="DIR",
+        help="where --submit puts the agents it submits, DIR/<spec>_s<seed> (default: OUT/deployed; agents/zoo ships)",
+    )
     parser.add_argument("--dry-run", action="store_true", help="list the runs and their folders, train nothing")
     parser.set_defaults(func=_cmd_sweep)
     return parser
@@ -383,6 +405,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         root=args.root,
         suite=args.suite,
         safety=not args.no_safety,
+        deploy=args.deploy,
     )
     t = res.timings
     print(

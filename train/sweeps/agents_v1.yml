@@ -1,4 +1,9 @@
-# The shipped learned agents of the v1 plant: `dhc-bench sweep train/sweeps/agents_v1.yml --resume`.
+# The shipped learned agents of the v1 plant. Train, deploy, test and submit them with
+#   dhc-bench sweep train/sweeps/agents_v1.yml --resume --submit --root leaderboard \
+#       --suite standard heldout --deploy agents/zoo
+# Each residual spec is deployed at the largest authority factor whose worst seed is no worse than
+# its base on the `validation` suite, then tested once on `heldout`; a spec that fails is not
+# submitted (dhc_bench.train.safety.deploy_spec, report in agents/zoo/<spec>.safety.json).
 # 35 runs: PPO residual on PID-B, PPO residual on the adaptive law, plain PPO (10 seeds each),
 # SAC residual on PID-B (5 seeds), all on DHC-Tracking-v1 under the randomized scenario (friction,
 # hydraulic and sensing variation) with a delay of 1 or 2 control periods drawn per episode.

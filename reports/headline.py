@@ -58,7 +58,8 @@ def _labels(group: Sequence[ScoredEntry]) -> list[str]:
         status = {"reference": "reference, not ranked", "provisional": "provisional"}.get(s.status, f"rank {s.rank}")
         if s.status == "provisional":
             status += f", {training_seed_count(s.entry)} seeds"
-        base = f"{plot_label(s.entry['name'])} ({status})"
+        name = plot_label(s.entry["name"])
+        base = name if status in name else f"{name} ({status})"  # the oracle's name already says it
         seen[base] = seen.get(base, 0) + 1  # a base label ends in ")", so "#k" never meets another
         out.append(base if seen[base] == 1 else f"{base} #{seen[base]}")
     return out

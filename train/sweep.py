@@ -307,7 +307,8 @@ def _submit(
         if dep.folders is None:
             rejected[name] = dep.heldout.failures if dep.heldout is not None else ["no authority passes validation"]
             if progress:
-                print(f"not submitted: {name} fails the safety rule ({len(rejected[name])} failures)", flush=True)
+                why = f"{len(rejected[name])} failures on heldout" if dep.heldout is not None else rejected[name][0]
+                print(f"not submitted: {name} fails the safety rule ({why})", flush=True)
         else:
             agents_of[name] = [str(f) for f in dep.folders]
     written = []

@@ -61,6 +61,7 @@ __all__ = [
     "submit",
     "training_seed_count",
     "validate_entry",
+    "write_json_atomic",
 ]
 
 #: Version of the entry schema; bumped whenever it changes.
@@ -457,18 +458,54 @@ def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
     final = folder / f"{_slug(entry['name'])}-{stamp}-{uuid.uuid4().hex[:8]}.json"
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=TEMP_PREFIX, suffix=".json")
+    return write_json_atomic(final, entry, temp_prefix=TEMP_PREFIX, temp_suffix=".json", allow_nan=False)
+
+
+def write_json_atomic(
+    path: str | Path,
+    data: Any,
+    *,
+    temp_prefix: str | None = None,
+    temp_suffix: str = ".tmp",
+    allow_nan: bool = True,
+) -> Path:
+    """Write ``data`` as JSON to ``path`` through a temporary file in the same folder and a rename.
+
+    The text is ``json.dump(data, indent=1)`` and a newline, flushed to disk before the rename; on
+    any error (or an interruption) the temporary file is removed and ``path`` is left as it was.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; an existing one is replaced only once the new content is complete.
+    data : Any
+        JSON-serializable data.
+    temp_prefix : str, optional
+        Name prefix of the temporary file; default ``".<name>."``.
+    temp_suffix : str
+        Name suffix of the temporary file.
+    allow_nan : bool
+        Whether NaN and infinities may be written (``json.dump``'s ``allow_nan``).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    p = Path(path)
+    prefix = f".{p.name}." if temp_prefix is None else temp_prefix
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=prefix, suffix=temp_suffix)
     try:
         with os.fdopen(fd, "w") as fh:
-            json.dump(entry, fh, indent=1, sort_keys=False, allow_nan=False)
+            json.dump(data, fh, indent=1, allow_nan=allow_nan)
             fh.write("\n")
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, final)
+        os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return final
+    return p
 
 
 @dataclass

@@ -105,6 +105,8 @@ def _check_root(root: str, flag: str = "--root", write: bool = False) -> Path:
 def write_json_atomic(path: str | Path, data: Any) -> Path:
     """Write ``data`` as JSON to ``path`` through a temporary file in the same folder and a rename.
 
+    :func:`dhc_bench.board.entries.write_json_atomic` with its defaults.
+
     Parameters
     ----------
     path : str or Path
@@ -117,22 +119,9 @@ def write_json_atomic(path: str | Path, data: Any) -> Path:
     Path
         ``path``.
     """
-    import json
-    import tempfile
+    from dhc_bench.board.entries import write_json_atomic as write
 
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
+    return write(path, data)
 
 
 # ----- subcommands -------------------------------------------------------------------------------

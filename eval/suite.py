@@ -56,6 +56,7 @@ __all__ = [
     "CellResult",
     "Suite",
     "get_suite",
+    "limit_threads",
     "run_cell",
     "run_suite",
     "training_box_corner",
@@ -332,17 +333,23 @@ def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
     return CellResult(cell.env_id, cell.task, cell.scenario, cell.seed, metrics, ep.total_reward, ep.terminated)
 
 
-def _worker_init() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops the pool
+def limit_threads() -> None:
+    """Cap this worker process at one thread: OMP and MKL (unless already set) and torch."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("MKL_NUM_THREADS", "1")
     try:
         import torch
 
         torch.set_num_threads(1)
     except ImportError:  # pragma: no cover - torch is a dependency
         pass
+
+
+def _worker_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops the pool
+    limit_threads()
 
 
 def _run_chunk(args: tuple[str, Suite, list[Cell]]) -> list[CellResult]:

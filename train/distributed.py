@@ -24,21 +24,14 @@ import os
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
-from dhc_bench.eval.suite import Cell, CellResult, Suite, get_suite, run_cell
+from dhc_bench.eval.suite import Cell, CellResult, Suite, get_suite, limit_threads, run_cell
 
 __all__ = ["NO_DASK", "dask_client", "run_cell_task", "run_suite_dask", "run_suites_dask"]
 
 
 def run_cell_task(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
-    """:func:`~dhc_bench.eval.suite.run_cell` in a worker, with torch and OMP capped at one thread."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    os.environ.setdefault("MKL_NUM_THREADS", "1")
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
+    """:func:`~dhc_bench.eval.suite.run_cell` in a worker capped at one thread (:func:`.limit_threads`)."""
+    limit_threads()
     return run_cell(agent_spec, suite, cell)
 
 

@@ -409,6 +409,22 @@ def _lanes_rhs(S, xr, vr, pr, zr, d):
         S[d + 2, j] = dz
 
 
+@nb.njit(cache=True, inline="always")
+def _lanes_stage(S, hs, xr, d, vsave):
+    """The next RK4 stage state of every lane: ``(x, v, p, z) + hs * (S[xr], dv, dp, dz of rows d..d + 2)``.
+
+    Written into the stage rows ``_XS, _VST, _PS, _ZS``, its velocity also into row ``vsave``
+    unless that is negative (the arithmetic of :func:`_rk4`).
+    """
+    for j in range(LANES):
+        S[_XS, j] = S[_X, j] + hs * S[xr, j]
+        S[_VST, j] = S[_V, j] + hs * S[d, j]
+        S[_PS, j] = S[_P, j] + hs * S[d + 1, j]
+        S[_ZS, j] = S[_Z, j] + hs * S[d + 2, j]
+        if vsave >= 0:
+            S[vsave, j] = S[_VST, j]
+
+
 @nb.njit(cache=True)
 def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
     """Integrate the cylinders ``rows[:nrows]`` (at most :data:`LANES`) over one period, in place.
@@ -491,27 +507,13 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
             continue
         # RK4 stage by stage on all lanes: the arithmetic of _rk4
         _lanes_rhs(S, _X, _V, _P, _Z, _D1)
-        for j in range(LANES):
-            S[_XS, j] = S[_X, j] + 0.5 * h * S[_V, j]
-            S[_VST, j] = S[_V, j] + 0.5 * h * S[_D1, j]
-            S[_PS, j] = S[_P, j] + 0.5 * h * S[_D1 + 1, j]
-            S[_ZS, j] = S[_Z, j] + 0.5 * h * S[_D1 + 2, j]
-            S[_V2, j] = S[_VST, j]
+        _lanes_stage(S, 0.5 * h, _V, _D1, _V2)
         _lanes_rate(S, _VST)
         _lanes_rhs(S, _XS, _VST, _PS, _ZS, _D2)
-        for j in range(LANES):
-            S[_XS, j] = S[_X, j] + 0.5 * h * S[_V2, j]
-            S[_VST, j] = S[_V, j] + 0.5 * h * S[_D2, j]
-            S[_PS, j] = S[_P, j] + 0.5 * h * S[_D2 + 1, j]
-            S[_ZS, j] = S[_Z, j] + 0.5 * h * S[_D2 + 2, j]
-            S[_V3, j] = S[_VST, j]
+        _lanes_stage(S, 0.5 * h, _V2, _D2, _V3)
         _lanes_rate(S, _VST)
         _lanes_rhs(S, _XS, _VST, _PS, _ZS, _D3)
-        for j in range(LANES):
-            S[_XS, j] = S[_X, j] + h * S[_V3, j]
-            S[_VST, j] = S[_V, j] + h * S[_D3, j]
-            S[_PS, j] = S[_P, j] + h * S[_D3 + 1, j]
-            S[_ZS, j] = S[_Z, j] + h * S[_D3 + 2, j]
+        _lanes_stage(S, h, _V3, _D3, -1)
         _lanes_rate(S, _VST)
         _lanes_rhs(S, _XS, _VST, _PS, _ZS, _D4)
         for j in range(LANES):

@@ -103,22 +103,7 @@ def _check_root(root: str, flag: str = "--root", write: bool = False) -> Path:
 
 
 def write_json_atomic(path: str | Path, data: Any) -> Path:
-    """Write ``data`` as JSON to ``path`` through a temporary file in the same folder and a rename.
-
-    :func:`dhc_bench.board.entries.write_json_atomic` with its defaults.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file; an existing one is replaced only once the new content is complete.
-    data : Any
-        JSON-serializable data.
-
-    Returns
-    -------
-    Path
-        ``path``.
-    """
+    """Write ``data`` as JSON to ``path`` atomically; :func:`dhc_bench.board.entries.write_json_atomic`."""
     from dhc_bench.board.entries import write_json_atomic as write
 
     return write(path, data)

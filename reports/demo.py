@@ -31,8 +31,15 @@ from dhc_bench.reports.reproduce import reproduce
 __all__ = ["plot_tasks", "run_demo"]
 
 
-#: A shipped residual agent drawn beside the baselines (if present).
+#: A shipped residual agent drawn beside the baselines (if present): the v0 zoo's on the v0 IDs,
+#: the v1 agent (trained on v1, deployed at its chosen authority) on the v1 IDs.
 RESIDUAL_AGENT = ZOO_DIR / "ppo_pid_s0"
+RESIDUAL_AGENT_V1 = ZOO_DIR / "ppo-residual-pid-v1_s0"
+
+
+def _residual_for(env_id: str) -> Path:
+    """The shipped residual agent drawn on ``env_id``."""
+    return RESIDUAL_AGENT_V1 if env_id.endswith("-v1") else RESIDUAL_AGENT
 
 
 def plot_tasks(out: Path, seed: int = 0) -> Path:
@@ -57,10 +64,12 @@ def plot_tasks(out: Path, seed: int = 0) -> Path:
         ("PID-B", lambda env: PIDController(env), "C0"),
         ("adaptive", lambda env: AdaptiveController(env), "C3"),
     ]
-    if (RESIDUAL_AGENT / "agent.json").is_file():
-        agents.append(("PPO residual on PID-B", lambda env: make_agent(str(RESIDUAL_AGENT), env), "C2"))
     for ax, env_id in zip(axes, ids, strict=True):
-        for label, factory, style in agents:
+        residual = _residual_for(env_id)
+        drawn = list(agents)
+        if (residual / "agent.json").is_file():
+            drawn.append(("PPO residual on PID-B", lambda env, r=residual: make_agent(str(r), env), "C2"))
+        for label, factory, style in drawn:
             ep = rollout(factory, env_id, seed=seed)
             t = ep.column("t")
             if label == "PID-B":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import multiprocessing as mp
 import shutil
@@ -55,6 +56,11 @@ def test_shipped_base_scores_0_and_the_references_rank(suite):
     # the oracle is shown, never ranked
     oracle = by_name["oracle (privileged, not ranked)"]
     assert oracle.rank is None
+    if suite == "standard":  # the headline separates every ranked entry from every other
+        cis = sorted((s.scores["overall"]["ci"], s.entry["name"]) for s in scored if s.status == "ranked")
+        assert len(cis) >= 7
+        for (lo_ci, lo_name), (hi_ci, hi_name) in itertools.pairwise(cis):
+            assert lo_ci[1] < hi_ci[0], f"{lo_name} {lo_ci} overlaps {hi_name} {hi_ci}"
     # on the paper's ideal plant the adaptive law's cost is far below the PID's on every cell
     pid_e, ada_e = by_name["PID-B"].entry, by_name["adaptive LuGre"].entry
     j_pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in pid_e["results"]}
@@ -224,3 +230,18 @@ def test_evaluate_cli_quick_suite(tmp_path):
     assert e["suite"]["hash"] == SUITES["quick"].hash
     assert len(e["results"]) == len(SUITES["quick"].cells())
     assert e["provenance"]["packages"]["numpy"] == np.__version__
+
+
+def test_shipped_residual_agents_pass_the_safety_rule_on_heldout():
+    """Every shipped learned residual entry on heldout: worst seed no worse than its base, no termination."""
+    from dhc_bench.train.safety import check_safety
+
+    entries, _ = load_entries(ROOT)
+    held = [e.entry for e in entries if e.entry["suite"]["name"] == "heldout"]
+    residual = [e for e in held if e["kind"] == "residual"]
+    assert {e["name"] for e in residual} >= {"ppo-residual-pid-v1", "sac-residual-pid-v1"}
+    for e in residual:
+        base = next(b for b in held if b["name"] == e["base"])
+        report = check_safety(e["results"], base["results"])
+        assert report.ok, (e["name"], report.failures)
+        assert len({r["agent_index"] for r in e["results"]}) == len(e["agents"]) >= 5

@@ -59,7 +59,8 @@ def _labels(group: Sequence[ScoredEntry]) -> list[str]:
         if s.status == "provisional":
             status += f", {training_seed_count(s.entry)} seeds"
         name = plot_label(s.entry["name"])
-        base = name if status in name else f"{name} ({status})"  # the oracle's name already says it
+        said = s.status == "reference" and "not ranked" in name  # the oracle's name already says it
+        base = name if said else f"{name} ({status})"
         seen[base] = seen.get(base, 0) + 1  # a base label ends in ")", so "#k" never meets another
         out.append(base if seen[base] == 1 else f"{base} #{seen[base]}")
     return out

@@ -94,7 +94,7 @@ def test_plotted_iqm_is_the_boards_recomputed_score(board):
             assert row["iqm"] == pytest.approx(stats.iqm(table.matrix()), abs=1e-12)
             assert row["ci"][0] <= row["iqm"] <= row["ci"][1]
             ref = s.status == "reference"
-            assert ref == ("reference, not ranked" in row["label"]) == (row["style"][0] == "0.55")
+            assert ref == ("not ranked" in row["label"]) == (row["style"][0] == "0.55")
             assert (s.status == "provisional") == ("provisional" in row["label"]) == (not row["style"][2])
     paper = {r["name"]: r["iqm"] for r in out["suites"]["paper"]["iqm"]}
     assert paper["adaptive LuGre"] == pytest.approx(39.4, abs=0.05)  # docs/scoring.md

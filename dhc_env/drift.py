@@ -73,6 +73,8 @@ __all__ = [
     "SENSING_DRIFT_FIELDS",
     "DriftSpec",
     "Profile",
+    "box_corner",
+    "box_face",
     "make_drift",
 ]
 
@@ -401,6 +403,61 @@ SCENARIOS["randomized"] = DriftSpec(
     },
     name="randomized",
 )
+
+
+#: Per hydraulic field, the end of its range that makes the plant softer (less stiffness, margin or supply).
+_SOFT_END: dict[str, str] = {"beta": "low", "kc": "high", "ctp": "high", "ps": "low", "m": "high"}
+
+
+def box_corner(soft: bool, scenario: str = "randomized") -> dict[str, Any]:
+    """A corner of the training distribution's hydraulic box, as a constant drift (dict form).
+
+    The ``randomized`` scenario (:data:`SCENARIOS`), on which the shipped agents train, draws each
+    hydraulic scale (:data:`HYDRAULIC_FIELDS`) from a range; the *soft* corner takes every field at the end
+    that lowers the loop's stiffness or margin (bulk modulus and supply pressure low; leakages and
+    mass high), the *stiff* corner the other end. Robust-control practice checks a design at the
+    vertices of its uncertainty box; the ``validation`` suite of :mod:`dhc_bench.eval.suite` does so
+    for learned agents.
+
+    Parameters
+    ----------
+    soft : bool
+        Which corner.
+    scenario : str
+        A scenario that draws every field of :data:`HYDRAULIC_FIELDS` from a range.
+
+    Returns
+    -------
+    dict
+        ``{"name", "profiles"}``, the dict form of a :class:`~dhc_env.drift.DriftSpec`.
+    """
+    box = make_drift(scenario).profiles
+    profiles = {}
+    for f in HYDRAULIC_FIELDS:
+        low, high = box[f].scale  # type: ignore[misc]
+        low_end = (_SOFT_END[f] == "low") == soft
+        profiles[f] = {"kind": "constant", "scale": float(low if low_end else high)}
+    return {"name": f"box_{'soft' if soft else 'stiff'}", "profiles": profiles}
+
+
+def box_face(field_name: str, scenario: str = "randomized") -> dict[str, Any]:
+    """One hydraulic field of the training box at its soft end, the others nominal (dict-form drift).
+
+    Parameters
+    ----------
+    field_name : str
+        One of ``beta``, ``kc``, ``ctp``, ``ps``, ``m``.
+    scenario : str
+        As in :func:`box_corner`.
+
+    Returns
+    -------
+    dict
+        ``{"name", "profiles"}``, the dict form of a :class:`~dhc_env.drift.DriftSpec`.
+    """
+    if field_name not in HYDRAULIC_FIELDS:
+        raise ValueError(f"unknown box field {field_name!r}; allowed: {list(HYDRAULIC_FIELDS)}")
+    return {"name": f"face_{field_name}", "profiles": {field_name: box_corner(True, scenario)["profiles"][field_name]}}
 
 
 def make_drift(drift: str | DriftSpec | Mapping[str, Any] | None) -> DriftSpec:

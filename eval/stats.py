@@ -14,8 +14,8 @@ score on a column is the mean over its evaluation seeds; the statistics below ar
   bootstrap (runs resampled with replacement within each column) with, nested, the evaluation
   seeds of each column resampled (one draw per column, shared by its runs), so that a fixed
   controller (one run) still gets the interval of its evaluation seeds;
-* :func:`performance_profile` and :func:`plot_performance_profiles` - the fraction of run-column
-  scores above each threshold, drawn with matplotlib (Agg).
+* :func:`performance_profile` - the fraction of run-column scores above each threshold (drawn by
+  :func:`dhc_bench.reports.figures.plot_performance_profiles`).
 
 :func:`summarize` gives everything an entry stores; :func:`is_provisional` says whether a learned
 entry has enough seeds (:data:`MIN_RANKED_SEEDS`) to be ranked. The rliable package itself is an
@@ -33,7 +33,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -47,7 +46,6 @@ __all__ = [
     "is_provisional",
     "optimality_gap",
     "performance_profile",
-    "plot_performance_profiles",
     "probability_of_improvement",
     "stratified_bootstrap_ci",
     "summarize",
@@ -238,53 +236,6 @@ def performance_profile(table: ScoreTable, taus: np.ndarray | Sequence[float]) -
     m = table.matrix().ravel()
     t = np.asarray(taus, dtype=float)
     return np.array([float(np.mean(m > tau)) for tau in t])
-
-
-def plot_performance_profiles(
-    tables: Mapping[str, ScoreTable],
-    path: str | Path,
-    taus: np.ndarray | Sequence[float] | None = None,
-    title: str = "Performance profiles (scale v1)",
-) -> Path:
-    """Draw the performance profiles of several agents in one figure (matplotlib, Agg) and save it.
-
-    Parameters
-    ----------
-    tables : mapping of str to ScoreTable
-        Agent name -> its scores.
-    path : str or Path
-        Output image (PNG, SVG, ... by suffix).
-    taus : array_like, optional
-        Thresholds; default -100 .. 100 in steps of 2.
-    title : str
-        Figure title.
-
-    Returns
-    -------
-    Path
-        The written file.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t = np.arange(-100.0, 100.0 + 1e-9, 2.0) if taus is None else np.asarray(taus, dtype=float)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    for name, tab in tables.items():
-        ax.plot(t, performance_profile(tab, t), label=name)
-    ax.set_xlabel("score threshold tau [-]")
-    ax.set_ylabel("fraction of runs x columns with score > tau")
-    ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
 
 
 # ----- entry summaries -------------------------------------------------------------------------

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 import dhc_env
-from dhc_env.drift import make_drift
+from dhc_env.drift import HYDRAULIC_FIELDS, box_corner, box_face, make_drift
 
 __all__ = [
     "HELDOUT_CONDITIONS",
@@ -59,8 +59,6 @@ __all__ = [
     "limit_threads",
     "run_cell",
     "run_suite",
-    "training_box_corner",
-    "training_box_face",
 ]
 
 
@@ -179,67 +177,14 @@ HELDOUT_CONDITIONS: dict[str, dict[str, Any]] = {
     "combined": {"cylinder": {**_BETA_LOW, **_LEAK_X3, **_MASS_UP, **_PS_LOW}, "delay": 2, "drift": "random"},
 }
 
-#: The hydraulic fields of the ``randomized`` training scenario that make a corner of its box.
-_BOX_FIELDS: tuple[str, ...] = ("beta", "kc", "ctp", "ps", "m")
-#: Per field, the end of its range that makes the plant softer (less stiffness, margin or supply).
-_SOFT_END: dict[str, str] = {"beta": "low", "kc": "high", "ctp": "high", "ps": "low", "m": "high"}
-
-
-def training_box_corner(soft: bool) -> dict[str, Any]:
-    """A corner of the training distribution's hydraulic box, as a constant drift (dict form).
-
-    The ``randomized`` scenario (:data:`dhc_env.drift.SCENARIOS`), on which the shipped agents
-    train, draws each hydraulic scale from a range; the *soft* corner takes every field at the end
-    that lowers the loop's stiffness or margin (bulk modulus and supply pressure low; leakages and
-    mass high), the *stiff* corner the other end. Robust-control practice checks a design at the
-    vertices of its uncertainty box; :data:`SUITES` ``["validation"]`` does so for learned agents.
-
-    Parameters
-    ----------
-    soft : bool
-        Which corner.
-
-    Returns
-    -------
-    dict
-        ``{"name", "profiles"}``, the dict form of a :class:`~dhc_env.drift.DriftSpec`.
-    """
-    box = make_drift("randomized").profiles
-    profiles = {}
-    for f in _BOX_FIELDS:
-        low, high = box[f].scale  # type: ignore[misc]
-        low_end = (_SOFT_END[f] == "low") == soft
-        profiles[f] = {"kind": "constant", "scale": float(low if low_end else high)}
-    return {"name": f"box_{'soft' if soft else 'stiff'}", "profiles": profiles}
-
-
-def training_box_face(field_name: str) -> dict[str, Any]:
-    """One hydraulic field of the training box at its soft end, the others nominal (dict-form drift).
-
-    Parameters
-    ----------
-    field_name : str
-        One of ``beta``, ``kc``, ``ctp``, ``ps``, ``m``.
-
-    Returns
-    -------
-    dict
-        ``{"name", "profiles"}``, the dict form of a :class:`~dhc_env.drift.DriftSpec`.
-    """
-    corner = training_box_corner(True)["profiles"]
-    if field_name not in corner:
-        raise ValueError(f"unknown box field {field_name!r}; allowed: {list(_BOX_FIELDS)}")
-    return {"name": f"face_{field_name}", "profiles": {field_name: corner[field_name]}}
-
-
 #: The conditions of ``validation``: the training box's soft face of every hydraulic field alone
 #: and of the delay (the training range's largest, 2 periods), its two corners (the soft one with
 #: 2 periods of delay), and the training scenario itself on validation seeds.
 VALIDATION_CONDITIONS: dict[str, dict[str, Any]] = {
-    **{f"face_{f}": {"drift": training_box_face(f)} for f in _BOX_FIELDS},
+    **{f"face_{f}": {"drift": box_face(f)} for f in HYDRAULIC_FIELDS},
     "face_delay": {"delay": 2},
-    "box_soft": {"drift": training_box_corner(True), "delay": 2},
-    "box_stiff": {"drift": training_box_corner(False), "delay": 1},
+    "box_soft": {"drift": box_corner(True), "delay": 2},
+    "box_stiff": {"drift": box_corner(False), "delay": 1},
     "randomized": {"drift": "randomized", "delay": (1, 2)},
 }
 

@@ -1,4 +1,4 @@
-"""Figures of the reproduction (the paper's Figs. 4-6 and the adaptive law's estimates), and the plotting back end.
+"""Figures: the reproduction (the paper's Figs. 4-6, the adaptive law's estimates), performance profiles.
 
 :func:`pyplot` gives matplotlib's ``pyplot`` on the non-interactive Agg back end; every report
 draws through it. The ``plot_*`` functions draw the episodes of a
@@ -7,6 +7,7 @@ draws through it. The ``plot_*`` functions draw the episodes of a
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,9 +17,10 @@ from dhc_bench.eval.metrics import detect_reversals
 from dhc_bench.eval.rollout import Episode
 
 if TYPE_CHECKING:
+    from dhc_bench.eval.stats import ScoreTable
     from dhc_bench.reports.reproduce import ReproResult
 
-__all__ = ["UM", "plot_estimates", "plot_ramp", "plot_step", "plot_triangle", "pyplot"]
+__all__ = ["UM", "plot_estimates", "plot_performance_profiles", "plot_ramp", "plot_step", "plot_triangle", "pyplot"]
 
 #: Micrometres per metre [um/m].
 UM = 1e6
@@ -127,3 +129,48 @@ def plot_estimates(res: ReproResult, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def plot_performance_profiles(
+    tables: Mapping[str, ScoreTable],
+    path: str | Path,
+    taus: np.ndarray | Sequence[float] | None = None,
+    title: str = "Performance profiles (scale v1)",
+) -> Path:
+    """Draw the performance profiles of several agents in one figure (matplotlib, Agg) and save it.
+
+    Parameters
+    ----------
+    tables : mapping of str to ScoreTable
+        Agent name -> its scores.
+    path : str or Path
+        Output image (PNG, SVG, ... by suffix).
+    taus : array_like, optional
+        Thresholds; default -100 .. 100 in steps of 2.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    from dhc_bench.eval.stats import performance_profile
+
+    plt = pyplot()
+    t = np.arange(-100.0, 100.0 + 1e-9, 2.0) if taus is None else np.asarray(taus, dtype=float)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for name, tab in tables.items():
+        ax.plot(t, performance_profile(tab, t), label=name)
+    ax.set_xlabel("score threshold tau [-]")
+    ax.set_ylabel("fraction of runs x columns with score > tau")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

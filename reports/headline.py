@@ -27,7 +27,7 @@ from dhc_bench.eval import stats
 from dhc_bench.eval.metrics import Trajectory, iae
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.eval.scores import BASE_SPEC
-from dhc_bench.reports.figures import pyplot
+from dhc_bench.reports.figures import plot_performance_profiles, pyplot
 from dhc_bench.reports.leaderboard import plot_label
 
 __all__ = ["SUITE_ORDER", "improvement_rows", "iqm_rows", "learning_curves", "plot_learning_curves", "plot_rows"]
@@ -152,7 +152,7 @@ def _profiles(scored: Sequence[ScoredEntry], suite: str, path: Path) -> dict[str
     taus = np.arange(-100.0, 100.0 + 1e-9, 2.0)
     tables = {lab: _table(s) for s, lab in zip(group, _labels(group), strict=True)}
     with pyplot().rc_context({"text.usetex": False}):
-        stats.plot_performance_profiles(tables, path, taus, title=f"Performance profiles, suite {plot_label(suite)}")
+        plot_performance_profiles(tables, path, taus, title=f"Performance profiles, suite {plot_label(suite)}")
     return {"taus": taus, "profiles": {k: stats.performance_profile(t, taus) for k, t in tables.items()}}
 
 

@@ -12,9 +12,9 @@ import pytest
 
 from dhc_bench.agents.loading import load_agent, write_safetensors
 from dhc_bench.agents.registry import ZOO_DIR, agent_card, base_spec
-from dhc_bench.eval.suite import SUITES, Cell, Suite, get_suite, training_box_corner, training_box_face
+from dhc_bench.eval.suite import SUITES, Cell, Suite, get_suite
 from dhc_bench.train.safety import select_authority, with_authority
-from dhc_env.drift import make_drift
+from dhc_env.drift import box_corner, box_face, make_drift
 
 #: One short cell: a choice made on it runs in seconds.
 ONE_CELL = Suite("one-cell", 1, env_ids=("DHC-Step-v1",), scenarios=("none",))
@@ -38,17 +38,17 @@ def _constant_agent(tmp_path: Path, name: str, residual: float) -> Path:
 def test_validation_suite_is_the_training_box_and_apart_from_heldout() -> None:
     val, held = get_suite("validation"), get_suite("heldout")
     box = make_drift("randomized").profiles
-    soft = training_box_corner(True)["profiles"]
-    stiff = training_box_corner(False)["profiles"]
+    soft = box_corner(True)["profiles"]
+    stiff = box_corner(False)["profiles"]
     for f, soft_end in (("beta", 0), ("kc", 1), ("ctp", 1), ("ps", 0), ("m", 1)):
         assert soft[f]["scale"] == box[f].scale[soft_end]
         assert stiff[f]["scale"] == box[f].scale[1 - soft_end]
     for f in ("beta", "kc", "ctp", "ps", "m"):
-        assert training_box_face(f)["profiles"] == {f: soft[f]}
-        assert val.env_kwargs_for(Cell("DHC-Step-v1", f"face_{f}", 0))["drift"] == training_box_face(f)
+        assert box_face(f)["profiles"] == {f: soft[f]}
+        assert val.env_kwargs_for(Cell("DHC-Step-v1", f"face_{f}", 0))["drift"] == box_face(f)
     assert val.env_kwargs_for(Cell("DHC-Step-v1", "face_delay", 0)) == {"drift": "none", "delay": 2}
     with pytest.raises(ValueError, match="unknown box field 'x'"):
-        training_box_face("x")
+        box_face("x")
     assert {c.seed for c in val.cells() if c.scenario == "randomized"}.isdisjoint(
         {c.seed for s in ("standard", "heldout") for c in SUITES[s].cells()}
     )

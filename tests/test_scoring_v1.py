@@ -212,7 +212,9 @@ def test_score_table_and_bootstrap():
 def test_performance_profile_and_figure(tmp_path):
     t = _table({("ramp", "none"): [[-50.0], [0.0], [50.0], [100.0]]})
     np.testing.assert_allclose(ST.performance_profile(t, [-60, -50, 0, 99, 100]), [1.0, 0.75, 0.5, 0.25, 0.0])
-    out = ST.plot_performance_profiles({"a": t}, tmp_path / "profiles.png")
+    from dhc_bench.reports.figures import plot_performance_profiles
+
+    out = plot_performance_profiles({"a": t}, tmp_path / "profiles.png")
     assert out.is_file() and out.stat().st_size > 1000
 
 

@@ -248,13 +248,15 @@ class CellResult:
         }
 
 
-def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
+def run_cell(agent_spec: Any, suite: Suite, cell: Cell) -> CellResult:
     """Run one cell with a freshly built agent (the unit of work of a worker process).
 
     Parameters
     ----------
-    agent_spec : str
-        Agent name or saved-agent folder.
+    agent_spec : str, object with ``predict``, or callable
+        Agent name or saved-agent folder (built afresh for the cell); or an object with SB3's
+        ``predict`` (reset by ``episode_start`` at the episode's first step); or a factory called
+        with the cell's env.
     suite : Suite
         The suite (its env kwargs).
     cell : Cell
@@ -269,9 +271,8 @@ def run_cell(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
     from dhc_bench.eval.metrics import Trajectory, task_metrics
     from dhc_bench.eval.rollout import rollout
 
-    ep = rollout(
-        lambda env: make_agent(agent_spec, env), cell.env_id, seed=cell.seed, env_kwargs=suite.env_kwargs_for(cell)
-    )
+    agent = (lambda env: make_agent(agent_spec, env)) if isinstance(agent_spec, str) else agent_spec
+    ep = rollout(agent, cell.env_id, seed=cell.seed, env_kwargs=suite.env_kwargs_for(cell))
     traj = Trajectory.from_infos(ep.infos, steps_per_rev=suite.env_kwargs.get("steps_per_rev"))
     metrics = task_metrics(cell.task, traj)
     metrics["final_abs_error"] = float(abs(traj.error[-1])) if np.isfinite(traj.error[-1]) else math.nan
@@ -303,7 +304,7 @@ def _run_chunk(args: tuple[str, Suite, list[Cell]]) -> list[CellResult]:
 
 
 def run_suite(
-    agent_spec: str,
+    agent_spec: Any,
     suite: str | Suite = "standard",
     workers: int | None = None,
     progress: bool = True,
@@ -313,12 +314,16 @@ def run_suite(
 
     Parameters
     ----------
-    agent_spec : str
-        Agent name or saved-agent folder (:func:`dhc_bench.agents.registry.make_agent`).
+    agent_spec : str, object with ``predict``, or callable
+        Agent name or saved-agent folder (:func:`dhc_bench.agents.registry.make_agent`), run on
+        ``workers`` processes; or any object with SB3's ``predict(obs, state, episode_start,
+        deterministic)`` (a true ``episode_start`` at each episode's first step resets it), or a
+        factory called with each cell's env: these run in this process, one cell after another.
     suite : str or Suite
         A suite or its name.
     workers : int, optional
-        Worker processes; default ``min(2, os.cpu_count())``; 1 runs in this process.
+        Worker processes; default ``min(2, os.cpu_count())``; 1 runs in this process (as does
+        an agent that is not a name or folder).
     progress : bool
         Show a progress bar.
     cells : iterable of Cell, optional
@@ -333,8 +338,10 @@ def run_suite(
 
     s = get_suite(suite)
     todo = list(s.cells() if cells is None else cells)
-    n_workers = max(1, min(workers or min(2, os.cpu_count() or 1), len(todo)))
-    bar = tqdm(total=len(todo), desc=f"{agent_spec} on {s.name}", unit="ep", disable=not progress, leave=False)
+    named = isinstance(agent_spec, str)
+    n_workers = max(1, min(workers or min(2, os.cpu_count() or 1), len(todo))) if named else 1
+    label = agent_spec if named else getattr(agent_spec, "name", type(agent_spec).__name__)
+    bar = tqdm(total=len(todo), desc=f"{label} on {s.name}", unit="ep", disable=not progress, leave=False)
     results: list[CellResult] = []
     try:
         if n_workers == 1:

@@ -116,6 +116,20 @@ def test_suite_results_do_not_depend_on_workers():
     assert [(r["env_id"], r["scenario"], r["seed"]) for r in one] == [(c.env_id, c.scenario, c.seed) for c in cells]
 
 
+def test_run_suite_takes_any_object_with_predict_and_factories():
+    """The README's promise: an object with SB3's predict (or a factory of one) is scored like a name."""
+    import gymnasium as gym
+
+    from dhc_bench.agents.pid import PIDController
+
+    cells = [Cell("DHC-Step-v0", "random", 3), Cell("DHC-Ramp-v0", "warmup", 0)]
+    by_name = [r.to_dict() for r in run_suite("pid:B", "paper", workers=1, progress=False, cells=cells)]
+    pid = PIDController(gym.make("DHC-Step-v0"))  # one object for every cell: episode_start resets it
+    by_object = [r.to_dict() for r in run_suite(pid, "paper", workers=2, progress=False, cells=cells)]
+    by_factory = [r.to_dict() for r in run_suite(PIDController, "paper", progress=False, cells=cells)]
+    assert by_object == by_name and by_factory == by_name
+
+
 def _submit_copy(args):
     entry, root = args
     return str(submit(entry, root))

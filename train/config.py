@@ -55,6 +55,8 @@ HYPERPARAMS_DIR: Path = Path(__file__).resolve().parent / "hyperparams"
 MAX_ENVS: int = 256
 MAX_DECISION_PERIOD: int = 1000
 MAX_SEED: int = 2**32 - 1
+#: Upper bound of ``residual.action_penalty`` [reward units per env step at a full residual].
+MAX_ACTION_PENALTY: float = 100.0
 #: How the training envs are stepped (``vec``): the native vector env, or SB3's DummyVecEnv.
 VEC_ENGINES: tuple[str, ...] = ("native", "dummy")
 #: Configuration keys that change how a run executes but not what it computes (not in :func:`run_hash`).
@@ -212,6 +214,7 @@ def config_schema() -> schema.Field:
                     "scale": schema.number(0.0, 1.0, exclusive_minimum=True, nullable=True),
                     "decision_period": schema.integer(1, MAX_DECISION_PERIOD),
                     "include_base_action": schema.boolean(),
+                    "action_penalty": schema.number(0.0, MAX_ACTION_PENALTY, required=False),
                 }
             ),
             "eval": schema.mapping(

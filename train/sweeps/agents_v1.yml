@@ -4,7 +4,8 @@
 # Each residual spec is deployed at the largest authority factor whose worst seed is no worse than
 # its base on the `validation` suite, then tested once on `heldout`; a spec that fails is not
 # submitted (dhc_bench.train.safety.deploy_spec, report in agents/zoo/<spec>.safety.json).
-# 35 runs: PPO residual on PID-B, PPO residual on the adaptive law, plain PPO (10 seeds each),
+# 45 runs: PPO residual on PID-B, PPO residual on the adaptive law (without and with a price on
+# its authority), plain PPO (10 seeds each),
 # SAC residual on PID-B (5 seeds), all on DHC-Tracking-v1 under the randomized scenario (friction,
 # hydraulic and sensing variation) with a delay of 1 or 2 control periods drawn per episode.
 # Budgets are the hyperparameter files' n_timesteps (PPO 300k, SAC 60k agent steps).
@@ -25,6 +26,14 @@ specs:
     algo: ppo
     base: adaptive
     seeds: 10
+  # The residual on the adaptive law, with a price on its authority (train/shaping.py): c = 0.35,
+  # the adaptive law's own mean cost per env step on the training run's evaluation cells.
+  - name: ppo-residual-adaptive-penalty-v1
+    algo: ppo
+    base: adaptive
+    seeds: 10
+    set:
+      residual.action_penalty: 0.35
   - name: ppo-plain-v1
     algo: ppo
     base: none

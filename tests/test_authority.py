@@ -136,3 +136,20 @@ def test_base_spec_names_the_configured_base(residual: dict, spec: str) -> None:
 def test_base_spec_refuses_what_no_builtin_names(residual: dict) -> None:
     with pytest.raises(ValueError, match="no built-in spec"):
         base_spec(residual)
+
+
+def test_safety_command_reports_the_worst_seed_per_task_and_metric(capsys) -> None:
+    """``dhc-bench safety`` on two training seeds: one row per task and metric, and the verdict as exit code."""
+    from dhc_bench.cli import main
+    from dhc_bench.train.safety import base_rows, check_safety, seed_rows
+
+    agents = [str(ZOO_DIR / "ppo_pid_s0"), str(ZOO_DIR / "ppo_pid_s1")]
+    rc = main(["safety", *agents, "--suite", "quick", "--workers", "1"])
+    out = capsys.readouterr().out
+    quick = get_suite("quick")
+    report = check_safety(seed_rows(agents, quick, workers=1), base_rows(agents[0], quick, workers=1))
+    assert rc == (0 if report.ok else 1)
+    assert "2 seeds against their base on quick" in out
+    for (task, metric), line in (((t, m), f"{t} {m}") for (_, t, m) in report.ratios):
+        seed, ratio = report.worst(task, metric)
+        assert any(row.split()[:4] == [task, metric, str(seed), f"{ratio:.3f}"] for row in out.splitlines()), line

@@ -20,7 +20,7 @@ from dhc_env.drift import box_corner, box_face, make_drift
 ONE_CELL = Suite("one-cell", 1, env_ids=("DHC-Step-v1",), scenarios=("none",))
 
 
-def _constant_agent(tmp_path: Path, name: str, residual: float) -> Path:
+def _constant_agent(tmp_path: Path, name: str, residual: float, seed: int = 0) -> Path:
     """A residual-on-PID agent whose residual is the constant ``residual`` (a one-layer net, zero weights)."""
     folder = tmp_path / name
     shutil.copytree(ZOO_DIR / "ppo_pid_s0", folder)
@@ -30,6 +30,7 @@ def _constant_agent(tmp_path: Path, name: str, residual: float) -> Path:
     )
     meta = json.loads((folder / "agent.json").read_text())
     meta["architecture"].update(layer_sizes=[8, 1])
+    meta["training"]["seed"] = seed
     meta["weights"]["sha256"] = hashlib.sha256((folder / "policy.safetensors").read_bytes()).hexdigest()
     (folder / "agent.json").write_text(json.dumps(meta))
     return folder
@@ -153,3 +154,27 @@ def test_safety_command_reports_the_worst_seed_per_task_and_metric(capsys) -> No
     for (task, metric), line in (((t, m), f"{t} {m}") for (_, t, m) in report.ratios):
         seed, ratio = report.worst(task, metric)
         assert any(row.split()[:4] == [task, metric, str(seed), f"{ratio:.3f}"] for row in out.splitlines()), line
+
+
+def test_deploy_spec_ships_a_safe_spec_with_its_report_and_heldout_results(tmp_path, monkeypatch) -> None:
+    """The real deployment path on one-cell stand-ins for validation and heldout: a zero residual ships."""
+    from dhc_bench.train.safety import deploy_spec
+
+    monkeypatch.setitem(SUITES, "validation", Suite("validation", 1, env_ids=("DHC-Step-v1",), scenarios=("none",)))
+    monkeypatch.setitem(SUITES, "heldout", Suite("heldout", 1, env_ids=("DHC-Ramp-v1",), scenarios=("none",)))
+    agents = [_constant_agent(tmp_path, f"zero{i}", 0.0, seed=i) for i in range(2)]
+    dep = deploy_spec(agents, tmp_path / "zoo", name="zero")
+    assert dep.choice.factor == 1.0 and dep.heldout is not None and dep.heldout.ok
+    assert [p.name for p in dep.folders] == ["zero_s0", "zero_s1"]
+    assert dep.heldout_results is not None and [len(r) for r in dep.heldout_results] == [1, 1]
+    assert all(r[0].env_id == "DHC-Ramp-v1" for r in dep.heldout_results)
+    report = json.loads((tmp_path / "zoo" / "zero.safety.json").read_text())
+    assert report["shipped"] and report["authority"] == 1.0 and report["heldout"]["ok"]
+
+
+def test_deploy_spec_refuses_repeated_training_seeds(tmp_path) -> None:
+    from dhc_bench.train.safety import deploy_spec
+
+    agents = [_constant_agent(tmp_path, f"same{i}", 0.0, seed=3) for i in range(2)]
+    with pytest.raises(ValueError, match=r"training seeds repeat \(\[3, 3\]\)"):
+        deploy_spec(agents, tmp_path / "zoo")

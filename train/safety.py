@@ -42,6 +42,8 @@ __all__ = [
     "format_report",
     "seed_rows",
     "select_authority",
+    "suite_results",
+    "tagged_rows",
     "with_authority",
 ]
 
@@ -121,15 +123,21 @@ def check_safety(
     return report
 
 
-def seed_rows(folders: Sequence[str | Path], suite: Any, workers: int | None = None) -> list[dict[str, Any]]:
-    """Every agent's rows on ``suite``, each tagged with ``agent_index`` (its place in ``folders``)."""
+def suite_results(folders: Sequence[str | Path], suite: Any, workers: int | None = None) -> list[list[Any]]:
+    """Every agent's :class:`~dhc_bench.eval.suite.CellResult` list on ``suite``, in ``folders`` order."""
     from dhc_bench.eval.suite import run_suite
 
-    rows = []
-    for i, f in enumerate(folders):
-        for r in run_suite(str(f), suite, workers=workers, progress=False):
-            rows.append({**r.to_dict(), "agent_index": i})
-    return rows
+    return [run_suite(str(f), suite, workers=workers, progress=False) for f in folders]
+
+
+def tagged_rows(results: Sequence[Sequence[Any]]) -> list[dict[str, Any]]:
+    """Result rows of several agents, each tagged with ``agent_index`` (the agent's place in ``results``)."""
+    return [{**r.to_dict(), "agent_index": i} for i, res in enumerate(results) for r in res]
+
+
+def seed_rows(folders: Sequence[str | Path], suite: Any, workers: int | None = None) -> list[dict[str, Any]]:
+    """Every agent's rows on ``suite``, each tagged with ``agent_index`` (its place in ``folders``)."""
+    return tagged_rows(suite_results(folders, suite, workers))
 
 
 def base_rows(folder: str | Path, suite: Any, workers: int | None = None) -> list[dict[str, Any]]:
@@ -285,17 +293,20 @@ class Deployment:
         The authority chosen on the validation suite.
     heldout : SafetyReport or None
         The held-out test of the choice (``None`` when no factor passed validation).
+    heldout_results : list of list of CellResult or None
+        The deployed agents' held-out results behind it, per agent (reused for their entry).
     """
 
     folders: list[Path] | None
     choice: AuthorityChoice
     heldout: SafetyReport | None
+    heldout_results: list[list[Any]] | None = None
 
     def summary(self) -> dict[str, Any]:
         """JSON form (written as ``safety.json`` beside the deployed agents)."""
 
         def rep(r: SafetyReport) -> dict[str, Any]:
-            worst = {f"{t}/{m}": r.worst(t, m) for (_, t, m) in r.ratios}
+            worst = {f"{t}/{m}": r.worst(t, m) for (t, m) in {(t, m) for (_, t, m) in r.ratios}}
             return {
                 "ok": r.ok,
                 "failures": r.failures,
@@ -345,27 +356,34 @@ def deploy_spec(
 
     from dhc_bench.eval.suite import get_suite
 
+    seeds = [_training_seed(f, i) for i, f in enumerate(folders)]
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(
+            f"the agents' training seeds repeat ({seeds}): their deployed folders would overwrite each other"
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     prefix = f"{name}_" if name else ""
     with tempfile.TemporaryDirectory(prefix="dhc-authority-") as work:
         choice = select_authority(folders, work, workers=workers, log=log)
     heldout = None
+    results = None
     deployed: list[Path] | None = None
     if choice.factor is not None:
         deployed = [
-            with_authority(f, out / f"{prefix}s{_training_seed(f, i)}", choice.factor, choice.selected_on)
-            for i, f in enumerate(folders)
+            with_authority(f, out / f"{prefix}s{seed}", choice.factor, choice.selected_on)
+            for f, seed in zip(folders, seeds, strict=True)
         ]
         s = get_suite("heldout")
-        heldout = check_safety(seed_rows(deployed, s, workers=workers), base_rows(deployed[0], s, workers=workers))
+        results = suite_results(deployed, s, workers=workers)
+        heldout = check_safety(tagged_rows(results), base_rows(deployed[0], s, workers=workers))
         if log is not None:
             log(
                 format_report(
                     heldout, f"{len(deployed)} seeds at authority {choice.factor:g} against their base on heldout"
                 )
             )
-    result = Deployment(deployed if heldout is not None and heldout.ok else None, choice, heldout)
+    result = Deployment(deployed if heldout is not None and heldout.ok else None, choice, heldout, results)
     (out / (f"{name}.safety.json" if name else "safety.json")).write_text(json.dumps(result.summary(), indent=2) + "\n")
     return result
 

@@ -74,7 +74,6 @@ the engines (a worker's task, numba's cache, the local and Dask runners) are
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from collections.abc import Sequence
@@ -295,9 +294,10 @@ def _submit(
         specs.setdefault(p.spec, []).append(p)
     rejected: dict[str, list[str]] = {}
     agents_of: dict[str, list[str]] = {}
+    heldout_of: dict[str, list[list[Any]]] = {}  # a deployment's held-out test, reused for its entry
     for name, runs in specs.items():
         folders = [str(p.run_dir / "agent") for p in runs]
-        plain = json.loads((Path(folders[0]) / "agent.json").read_text())["residual"]["base"] == "none"
+        plain = runs[0].cfg["base"] == "none"
         if plain or not safety:
             agents_of[name] = [
                 str(copy_agent(f, deploy / f"{name}_s{p.seed}")) for f, p in zip(folders, runs, strict=True)
@@ -311,12 +311,16 @@ def _submit(
                 print(f"not submitted: {name} fails the safety rule ({why})", flush=True)
         else:
             agents_of[name] = [str(f) for f in dep.folders]
+            if dep.heldout_results is not None:
+                heldout_of[name] = dep.heldout_results
     written = []
     for suite in suites:
         s = get_suite(suite)
         refs = reference_results(s, root=root, workers=workers)
         for name, agents in agents_of.items():
-            if engine == "dask":
+            if s.name == "heldout" and name in heldout_of:
+                results = heldout_of[name]
+            elif engine == "dask":
                 from dhc_bench.train.distributed import run_suites_dask
 
                 results = run_suites_dask(agents, s, client)

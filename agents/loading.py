@@ -56,6 +56,7 @@ __all__ = [
     "MLPActor",
     "activation_class",
     "actor_layers",
+    "actor_of",
     "agent_schema",
     "check_agent_json",
     "export_agent",
@@ -157,7 +158,8 @@ class MLPActor:
         mods: list[Any] = []
         n_lin = len(sizes) - 1
         for i in range(n_lin):
-            mods.append(nn.Linear(sizes[i], sizes[i + 1]))
+            # skip_init: no random initialization, so building an actor leaves torch's global RNG as it was
+            mods.append(torch.nn.utils.skip_init(nn.Linear, sizes[i], sizes[i + 1]))
             if i < n_lin - 1:
                 mods.append(_activation_module(activation))
         self.net = nn.Sequential(*mods)
@@ -250,6 +252,37 @@ def actor_layers(model: Any) -> tuple[list[Any], str, str]:
     return linears, (acts.pop() if acts else "tanh"), output
 
 
+def _actor_tensors(linears: Sequence[Any]) -> dict[str, np.ndarray]:
+    """The ``layers.{i}.weight`` / ``layers.{i}.bias`` arrays of an actor's linear layers (copies)."""
+    tensors = {}
+    for i, lin in enumerate(linears):
+        tensors[f"layers.{i}.weight"] = lin.weight.detach().cpu().numpy().copy()
+        tensors[f"layers.{i}.bias"] = lin.bias.detach().cpu().numpy().copy()
+    return tensors
+
+
+def actor_of(model: Any) -> MLPActor:
+    """A snapshot of an SB3 model's deterministic actor as an :class:`MLPActor`.
+
+    The same network, weights and output transform as :func:`export_agent` writes, without a file:
+    its actions equal what the exported agent will do, and one call costs a plain torch forward
+    (no SB3 ``predict`` overhead), which is what training evaluation needs.
+
+    Parameters
+    ----------
+    model : stable_baselines3.PPO, SAC or TD3
+        A model with an ``MlpPolicy`` (:func:`actor_layers`).
+
+    Returns
+    -------
+    MLPActor
+        A copy: later training steps of ``model`` do not change it.
+    """
+    linears, activation, output = actor_layers(model)
+    sizes = [linears[0].in_features] + [lin.out_features for lin in linears]
+    return MLPActor(sizes, activation, output, _actor_tensors(linears))
+
+
 def _sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as f:
@@ -302,10 +335,7 @@ def export_agent(
         raise ValueError(f"the model observes {obs_dim} entries but the spec gives {spec.obs_dim}")
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    tensors = {}
-    for i, lin in enumerate(linears):
-        tensors[f"layers.{i}.weight"] = lin.weight.detach().cpu().numpy()
-        tensors[f"layers.{i}.bias"] = lin.bias.detach().cpu().numpy()
+    tensors = _actor_tensors(linears)
     wpath = out / WEIGHTS_FILE
     write_safetensors(wpath, tensors, {"format": AGENT_FORMAT[0]})
     meta = {

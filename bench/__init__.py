@@ -6,7 +6,7 @@ report; :func:`run_benchmark` returns it as a dict. The report is a list of sect
 thing and returns a table (formatted rows for the report, raw numbers in ``data``). A later
 measurement is one more function appended to the list; sections may share expensive
 intermediate results through ``ctx.cache``. One module per section (:mod:`.env_step`,
-:mod:`.kernel`, :mod:`.integrators`, :mod:`.vector_env`, :mod:`.predict`, :mod:`.ppo`); the
+:mod:`.kernel`, :mod:`.integrators`, :mod:`.vector_env`, :mod:`.predict`, :mod:`.ppo`, :mod:`.train`); the
 shared types and helpers in :mod:`.context`, the report in :mod:`.report`, and the PID baselines
 as policies of the check simulator :mod:`dhc_env.validation` in :mod:`.policies`.
 
@@ -28,6 +28,9 @@ Sections
 6. ``ppo``: SB3 PPO training steps per second on the vector env (:mod:`dhc_env.sb3`) against
    SB3's ``DummyVecEnv`` of single envs, same number of envs, one torch thread; total, and the
    rollout (collection) phase alone.
+7. ``train``: ``dhc-bench train`` (PPO residual on PID-B, DHC-Tracking-v1) in agent steps per second
+   over ``learn()``, for the v1.0 and the default recipe, each on the native vector env and on
+   ``DummyVecEnv``, at the same sample budget; and the default recipe's full run, end to end.
 
 All times are wall-clock on this machine with one process; the Radau references of section 3 run
 in two worker processes before that section's timings start.
@@ -40,6 +43,7 @@ from dhc_bench.bench.kernel import bench_kernel
 from dhc_bench.bench.ppo import bench_ppo
 from dhc_bench.bench.predict import bench_predict
 from dhc_bench.bench.report import SECTIONS, main, print_report, run_benchmark
+from dhc_bench.bench.train import bench_train
 from dhc_bench.bench.vector_env import bench_vector_env
 
 __all__ = [
@@ -51,6 +55,7 @@ __all__ = [
     "bench_kernel",
     "bench_ppo",
     "bench_predict",
+    "bench_train",
     "bench_vector_env",
     "main",
     "print_report",

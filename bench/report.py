@@ -16,9 +16,10 @@ from dhc_bench.bench.integrators import bench_integrators
 from dhc_bench.bench.kernel import bench_kernel
 from dhc_bench.bench.ppo import bench_ppo
 from dhc_bench.bench.predict import bench_predict
+from dhc_bench.bench.train import bench_train
 from dhc_bench.bench.vector_env import bench_vector_env
 
-__all__ = ["SECTIONS", "main", "print_report", "run_benchmark"]
+__all__ = ["SECTIONS", "main", "print_report", "run_benchmark", "sections_named"]
 
 
 #: The report, in order. Append a function ``(BenchContext) -> Section`` to add a section.
@@ -29,7 +30,34 @@ SECTIONS: list[Callable[[BenchContext], Section]] = [
     bench_vector_env,
     bench_predict,
     bench_ppo,
+    bench_train,
 ]
+
+
+def sections_named(names: Sequence[str] | None) -> list[Callable[[BenchContext], Section]]:
+    """The sections of :data:`SECTIONS` with these keys (``"ppo"``, ``"train"``...), in report order.
+
+    Parameters
+    ----------
+    names : sequence of str or None
+        Section keys (a function ``bench_<key>``); ``None`` or empty: all of them.
+
+    Returns
+    -------
+    list of callables
+
+    Raises
+    ------
+    ValueError
+        An unknown key; the message lists the known ones.
+    """
+    known = {fn.__name__.removeprefix("bench_"): fn for fn in SECTIONS}
+    if not names:
+        return list(SECTIONS)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"unknown benchmark section(s) {unknown}: choose from {list(known)}")
+    return [fn for key, fn in known.items() if key in names]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -111,7 +139,7 @@ def run_benchmark(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dhc_bench.bench [--quick] [--json PATH] [-v]``.
+    """``python -m dhc_bench.bench [--quick] [--section KEY ...] [--json PATH] [-v]``.
 
     Parameters
     ----------
@@ -127,10 +155,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m dhc_bench.bench", description="Speed and accuracy benchmark of the environment and its kernel."
     )
     parser.add_argument("--quick", action="store_true", help="short runs, fewer repeats")
+    parser.add_argument("--section", nargs="+", metavar="KEY", help="run only these sections (e.g. train ppo)")
     parser.add_argument("--json", metavar="PATH", help="also write the result as JSON")
     parser.add_argument("-v", "--verbose", action="store_true", help="progress messages on stderr")
     args = parser.parse_args(argv)
-    result = run_benchmark(quick=args.quick, verbose=args.verbose)
+    try:
+        sections = sections_named(args.section)
+    except ValueError as exc:
+        parser.error(str(exc))
+    result = run_benchmark(quick=args.quick, sections=sections, verbose=args.verbose)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=2, default=float)

@@ -16,11 +16,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-__all__ = ["EXIT_INTERRUPTED", "EXIT_USER_ERROR", "UserError", "build_parser", "main"]
+__all__ = ["EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "EXIT_USER_ERROR", "UserError", "build_parser", "main"]
 
 #: Exit status of a user error (as argparse's) and of an interruption (128 + SIGINT).
 EXIT_USER_ERROR: int = 2
 EXIT_INTERRUPTED: int = 130
+#: Exit status when the reader of stdout closed the pipe early (128 + SIGPIPE, as a shell reports it).
+EXIT_BROKEN_PIPE: int = 141
 #: Largest ``--workers`` accepted.
 MAX_WORKERS: int = 64
 #: The leaderboard folder used when ``--root`` is not given.
@@ -125,9 +127,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from dhc_bench.bench import run_benchmark
+    from dhc_bench.bench.report import run_benchmark, sections_named
 
-    run_benchmark(quick=args.quick)
+    run_benchmark(quick=args.quick, sections=sections_named(args.section), verbose=True)
     return 0
 
 
@@ -260,6 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
         "bench", parents=[common], help="speed and accuracy benchmark (step cost vs Pendulum-v1, kernel, integrators)"
     )
     p.add_argument("--quick", action="store_true", help="fewer repeats")
+    p.add_argument(
+        "--section",
+        nargs="+",
+        metavar="KEY",
+        help="run only these sections: env_step kernel integrators vector_env predict ppo train (default: all)",
+    )
     p.set_defaults(func=_cmd_bench)
 
     from dhc_bench.train.run import add_train_arguments
@@ -401,6 +409,11 @@ def _run(argv: Sequence[str] | None) -> int:
         return EXIT_INTERRUPTED
     try:
         return int(args.func(args))
+    except BrokenPipeError:
+        # the reader of our output went away (``dhc-bench sweep --dry-run | head``): stop quietly, and
+        # point stdout at /dev/null so that the interpreter's final flush does not raise again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
         if getattr(args, "debug", False):
             raise

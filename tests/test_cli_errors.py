@@ -83,6 +83,26 @@ def test_user_errors_are_one_line(tmp_path: Path, args: list[str], words: list[s
     assert_user_error(run_cli(*args, cwd=tmp_path), *words)
 
 
+def test_a_closed_pipe_stops_quietly(tmp_path: Path) -> None:
+    """``dhc-bench ... | head``: the reader leaves early; no traceback, exit status 141 (128 + SIGPIPE)."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the first write fails with EPIPE
+    try:
+        res = subprocess.run(
+            [sys.executable, "-m", "dhc_bench", "sweep", str(REPO / "train/sweeps/agents_v1.yml"), "--dry-run"],
+            cwd=tmp_path,
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+            env=_env(),
+        )
+    finally:
+        os.close(write_end)
+    assert res.returncode == 141, res.stderr
+    assert res.stderr == ""
+
+
 def test_output_paths_are_checked_before_anything_runs(tmp_path: Path) -> None:
     # used to run the whole suite and then lose it on the bad path: the path is checked first of all
     # (before the suite name, the agents, the suite)

@@ -14,7 +14,7 @@ import pytest
 import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveController
 from dhc_bench.agents.base import PlantModel
-from dhc_bench.agents.loading import MLPActor, export_agent, load_actor, load_agent, read_agent_json
+from dhc_bench.agents.loading import MLPActor, actor_of, export_agent, load_actor, load_agent, read_agent_json
 from dhc_bench.agents.pid import PIDController
 from dhc_bench.agents.residual import (
     DEFAULT_SCALES,
@@ -343,6 +343,27 @@ def test_export_load_round_trip_equals_sb3(one_torch_thread, tmp_path, algo, inc
         max_steps=300,
     )
     np.testing.assert_array_equal(ep_loaded.column("u"), ep_sb3.column("u"))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_actor_snapshot_equals_sb3_and_leaves_torch_rng_alone(one_torch_thread, algo):
+    """Training evaluates through ``actor_of``: it must act as SB3's predict and not perturb training's RNG."""
+    import torch
+
+    spec = ResidualSpec("pid", 0.05, 1, False)
+    env = make_residual_env("DHC-Tracking-v0", "pid", {"drift": "random"}, 0.05, 1, False)
+    model = _model(algo, env)
+    _randomize_actor(model)
+    state = torch.get_rng_state()
+    actor = actor_of(model)
+    assert torch.equal(torch.get_rng_state(), state)
+    obs = np.random.default_rng(2).normal(0, 2, size=(128, spec.obs_dim)).astype(np.float32)
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actor(obs), expected)
+    before = actor(obs)
+    _randomize_actor(model, seed=3)  # a snapshot: later training does not reach it
+    np.testing.assert_array_equal(actor(obs), before)
+    assert not np.array_equal(model.predict(obs, deterministic=True)[0], before)
 
 
 @pytest.fixture

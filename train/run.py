@@ -117,16 +117,22 @@ def _model_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _evaluate(model: Any, spec: Any, eval_cfg: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Deterministic episodes of the model as a :class:`ResidualAgent` on the raw eval envs."""
+    """Deterministic episodes of the model as a :class:`ResidualAgent` on the raw eval envs.
+
+    The policy is a snapshot of the model's actor (:func:`~dhc_bench.agents.loading.actor_of`),
+    the network an exported agent runs, at a quarter of the cost of SB3's ``predict`` per step.
+    """
+    from dhc_bench.agents.loading import actor_of
     from dhc_bench.agents.residual import ResidualAgent, make_base
     from dhc_bench.eval.metrics import Trajectory, iae
     from dhc_bench.eval.rollout import rollout
 
+    actor = actor_of(model)
     rows = []
     for scen in eval_cfg["scenarios"]:
         for s in eval_cfg["seeds"]:
             ep = rollout(
-                lambda env: ResidualAgent.from_sb3(model, make_base(spec.base, env, **spec.base_kwargs), spec),
+                lambda env: ResidualAgent(make_base(spec.base, env, **spec.base_kwargs), actor, spec),
                 eval_cfg["env_id"],
                 seed=s,
                 env_kwargs={"drift": scen},

@@ -1,8 +1,8 @@
 # PPO hyperparameters of `dhc-bench train --algo ppo`, keyed by env ID; `default` applies to all.
 # Step counts are AGENT steps (one agent step = residual.decision_period env steps of 1 ms).
 default:
-  n_timesteps: 300000          # agent steps = env steps at decision_period 1; 1.5 min here (3 with a 2nd run)
-  n_envs: 4                    # DummyVecEnv (one process)
+  n_timesteps: 300000          # agent steps = env steps at decision_period 1; ~40 s on one core here
+  n_envs: 32                   # one native vector env steps all 32 together (dhc-bench bench, section 7)
   policy: MlpPolicy
   vec: native                  # native: one DHCVectorEnv (ResidualVecEnv); dummy: SB3 DummyVecEnv (same results)
   env_kwargs: {}               # keyword arguments of the training env, e.g. {delay: [1, 2]} on a v1 ID
@@ -20,7 +20,7 @@ default:
     freq: 50000
   model:
     learning_rate: 3.0e-4
-    n_steps: 1024              # per env: 4096 agent steps per update
+    n_steps: 128               # per env: 4096 agent steps per update (v1.0 of the recipe: 4 envs x 1024)
     batch_size: 256
     n_epochs: 10
     gamma: 0.98
@@ -33,7 +33,10 @@ default:
       net_arch: [64, 64]
       activation_fn: tanh
       log_std_init: -1.0       # residual noise std 0.37 x scale
-DHC-Tracking-v0: {}
+DHC-Tracking-v0:               # the v0 agents' rollout layout (agents/zoo/ppo_*_s0..2), kept so that they reproduce
+  n_envs: 4
+  model:
+    n_steps: 1024
 DHC-Tracking-v1:
   eval:
     env_id: DHC-Tracking-v1   # held-out scenarios on the plant it trains on

@@ -8,7 +8,10 @@
 # its authority), plain PPO (10 seeds each),
 # SAC residual on PID-B (5 seeds), all on DHC-Tracking-v1 under the randomized scenario (friction,
 # hydraulic and sensing variation) with a delay of 1 or 2 control periods drawn per episode.
-# Budgets are the hyperparameter files' n_timesteps (PPO 300k, SAC 60k agent steps).
+# Budgets are the hyperparameter files' n_timesteps (PPO 300k, SAC 60k agent steps). The PPO specs
+# keep the rollout layout they were trained with (recipe v1.0: 4 envs x 1024 steps per update);
+# ppo.yml's default is now 32 envs x 128 steps, the same 4096 steps per update (dhc-bench bench,
+# section 7, and docs/learned_agents.md).
 name: agents-v1
 out: runs
 defaults:
@@ -22,10 +25,14 @@ specs:
     algo: ppo
     base: pid
     seeds: 10
+    set: &v1_0_layout
+      n_envs: 4
+      model.n_steps: 1024
   - name: ppo-residual-adaptive-v1
     algo: ppo
     base: adaptive
     seeds: 10
+    set: *v1_0_layout
   # The residual on the adaptive law, with a price on its authority (train/shaping.py): c = 0.35,
   # the adaptive law's own mean cost per env step on the training run's evaluation cells.
   - name: ppo-residual-adaptive-penalty-v1
@@ -33,11 +40,13 @@ specs:
     base: adaptive
     seeds: 10
     set:
+      <<: *v1_0_layout
       residual.action_penalty: 0.35
   - name: ppo-plain-v1
     algo: ppo
     base: none
     seeds: 10
+    set: *v1_0_layout
   - name: sac-residual-pid-v1
     algo: sac
     base: pid

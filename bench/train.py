@@ -39,8 +39,9 @@ def time_train(overrides: dict[str, Any], timesteps: int | None) -> dict[str, fl
     Returns
     -------
     dict
-        ``steps`` [agent steps], ``wall`` [s] of the whole call, ``learn`` [s] of ``learn()`` (with its
-        evaluations), ``steps_per_s`` over ``learn()`` and ``n_envs``.
+        ``steps`` [agent steps], ``wall`` [s] of the whole call, ``learn`` [s] of ``learn()`` and its
+        parts [s] (``eval``: the evaluations inside it, ``collect``: the rollouts without them, ``update``: the
+        gradient phase), ``steps_per_s`` over ``learn()`` and ``n_envs``.
     """
     import json
 
@@ -57,6 +58,9 @@ def time_train(overrides: dict[str, Any], timesteps: int | None) -> dict[str, fl
         "steps": info["agent_steps"],
         "wall": wall,
         "learn": info["learn_wall_time_s"],
+        "eval": info["learn_eval_wall_time_s"],
+        "collect": info["collect_wall_time_s"],
+        "update": info["update_wall_time_s"],
         "steps_per_s": info["agent_steps"] / info["learn_wall_time_s"],
         "n_envs": info["n_envs"],
     }
@@ -94,6 +98,7 @@ def bench_train(ctx: BenchContext) -> Section:
             rate = summary([r["steps_per_s"] for r in runs])
             ref = ref or rate["median"]
             data["cases"][f"{label}, {vec}"] = {"overrides": over, "vec": vec, "runs": runs, "steps_per_s": rate}
+            part = {k: summary([r[k] for r in runs])["median"] for k in ("collect", "update", "eval")}
             rows.append(
                 [
                     label,
@@ -101,6 +106,9 @@ def bench_train(ctx: BenchContext) -> Section:
                     f"{rate['median']:,.0f}",
                     f"{rate['min']:,.0f} - {rate['max']:,.0f}",
                     f"{rate['median'] / ref:.2f}",
+                    f"{part['collect']:.1f}",
+                    f"{part['update']:.1f}",
+                    f"{part['eval']:.1f}",
                 ]
             )
     cases = data["cases"]
@@ -108,10 +116,14 @@ def bench_train(ctx: BenchContext) -> Section:
     same = cases[keys[1]]["steps_per_s"]["median"] / cases[keys[0]]["steps_per_s"]["median"]
     same_new = cases[keys[3]]["steps_per_s"]["median"] / cases[keys[2]]["steps_per_s"]["median"]
     recipe = cases[keys[3]]["steps_per_s"]["median"] / cases[keys[0]]["steps_per_s"]["median"]
+    best = cases[keys[3]]["runs"]
+    ceiling = summary([r["steps"] / r["update"] for r in best])["median"] / cases[keys[0]]["steps_per_s"]["median"]
     notes = [
         f"goal >= 2x over learn() on DummyVecEnv: the default recipe on the native env is {recipe:.2f}x the v1.0 "
         f"recipe on DummyVecEnv; with the same recipe, native / dummy is {same:.2f}x (v1.0) and {same_new:.2f}x "
         "(default).",
+        f"the gradient phase alone (PPO's 10 epochs of minibatch 256, which the env does not touch) bounds the "
+        f"ratio: with free rollouts and no evaluations the default recipe would be {ceiling:.2f}x.",
         "learn() includes the recipe's evaluations (4 deterministic episodes at 0 and 50k steps).",
     ]
     if not ctx.quick:
@@ -126,7 +138,16 @@ def bench_train(ctx: BenchContext) -> Section:
         key="train",
         title=f"7. dhc-bench train: PPO residual on PID-B, DHC-Tracking-v1, {TRAIN_BUDGET:,} agent steps "
         f"({repeats} repeats)",
-        columns=["recipe", "vec", "agent steps/s (learn)", "spread", "x v1.0 on dummy"],
+        columns=[
+            "recipe",
+            "vec",
+            "agent steps/s (learn)",
+            "spread",
+            "x v1.0 on dummy",
+            "rollouts [s]",
+            "updates [s]",
+            "evaluations [s]",
+        ],
         rows=rows,
         data=data,
         notes=notes,

@@ -40,3 +40,7 @@ def test_time_train_runs_dhc_bench_train_and_reports_its_steps(one_torch_thread,
     assert out["steps"] == 256 and out["n_envs"] == 2
     assert out["wall"] >= out["learn"] > 0
     assert out["steps_per_s"] == pytest.approx(out["steps"] / out["learn"])
+    # learn() = evaluations + rollouts + updates; the rollouts are clocked, the updates are the rest
+    assert out["collect"] > 0 and out["update"] > 0 and out["eval"] > 0
+    assert out["collect"] + out["eval"] < out["learn"]
+    assert out["collect"] + out["update"] + out["eval"] == pytest.approx(out["learn"], abs=5e-3)

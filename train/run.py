@@ -161,6 +161,8 @@ def _make_callbacks(cfg: Mapping[str, Any], spec: Any, run: Path) -> tuple[list[
             self.freq = cfg["eval"]["freq"]
             self.next_eval = 0
             self.eval_time = 0.0
+            self.collect_time = 0.0  # rollout phases of learn(), without the evaluations inside them
+            self._rollout_t0 = self._rollout_eval0 = 0.0
             self.path = run / "evaluations.csv"
             self.fields = ["timesteps", "env_id", "scenario", "seed", "iae", "total_reward", "terminated"]
             with open(self.path, "w", newline="") as f:
@@ -178,6 +180,13 @@ def _make_callbacks(cfg: Mapping[str, Any], spec: Any, run: Path) -> tuple[list[
                 vals = [r["iae"] for r in rows if r["scenario"] == scen]
                 self.logger.record(f"eval/{scen}_iae_um_s", 1e6 * sum(vals) / len(vals))
             return rows
+
+        def _on_rollout_start(self) -> None:
+            self._rollout_t0, self._rollout_eval0 = time.perf_counter(), self.eval_time
+
+        def _on_rollout_end(self) -> None:
+            spent = time.perf_counter() - self._rollout_t0
+            self.collect_time += spent - (self.eval_time - self._rollout_eval0)
 
         def _on_training_start(self) -> None:
             self.run_eval()
@@ -310,6 +319,7 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
     )
     learn_time = time.perf_counter() - t0
     learn_eval_time = evaluator.eval_time  # evaluations during learn(), not the final one below
+    collect_time = evaluator.collect_time
     model.save(run / "model.zip")
     if cfg["normalize_reward"]:
         venv.save(str(run / "vecnormalize.pkl"))
@@ -339,7 +349,10 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
         "decision_period": spec.decision_period,
         "learn_wall_time_s": round(learn_time, 3),
         "eval_wall_time_s": round(evaluator.eval_time, 3),
+        "learn_eval_wall_time_s": round(learn_eval_time, 3),
         "train_wall_time_s": round(train_time, 3),
+        "collect_wall_time_s": round(collect_time, 3),
+        "update_wall_time_s": round(max(train_time - collect_time, 0.0), 3),
         "total_wall_time_s": round(time.perf_counter() - t0, 3),
         "agent_steps_per_s": round(agent_steps / train_time, 1),
         "env_steps_per_s": round(agent_steps * spec.decision_period / train_time, 1),

@@ -127,6 +127,7 @@ class MLPActor:
 
     def __init__(self, layer_sizes: list[int], activation: str, output: str, weights: Mapping[str, np.ndarray]) -> None:
         import torch
+        import torch.nn.functional as F
         from torch import nn
 
         if activation not in ACTIVATIONS:
@@ -171,19 +172,32 @@ class MLPActor:
         self.net.eval()
         for p in self.net.parameters():
             p.requires_grad_(False)
+        # the forward pass of raw(): the net's own tensors and functions, without nn.Module's call
+        # machinery (half the cost of a one-row call, the same arithmetic bit for bit)
+        functional = {"tanh": torch.tanh, "relu": torch.relu, "elu": F.elu, "leaky_relu": F.leaky_relu}
+        self._layers = [(lin.weight, lin.bias) for lin in linears]
+        self._act = functional[activation]
+        self._low = np.full(sizes[-1], -1.0, dtype=np.float32)  # the action bounds, [-1, 1] per entry
+        self._high = np.full(sizes[-1], 1.0, dtype=np.float32)
 
     def raw(self, obs: np.ndarray) -> np.ndarray:
         """The network's output ``(m, action_dim)`` (after ``tanh`` for that output), before clipping/unscaling."""
         import torch
+        import torch.nn.functional as F
 
         x = np.asarray(obs, dtype=np.float32)
         if x.ndim != 2 or x.shape[1] != self.layer_sizes[0]:
             raise ValueError(f"obs must have shape (m, {self.layer_sizes[0]}), got {x.shape}")
-        with torch.no_grad():
-            y = self.net(torch.as_tensor(x))
+        last = len(self._layers) - 1
+        with torch.inference_mode():
+            y = torch.from_numpy(np.ascontiguousarray(x))
+            for i, (w, b) in enumerate(self._layers):
+                y = F.linear(y, w, b)
+                if i < last:
+                    y = self._act(y)
             if self.output == "tanh":
                 y = torch.tanh(y)
-        return y.cpu().numpy()
+            return y.numpy().copy()
 
     def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         """Deterministic actions ``(m, action_dim)`` in [-1, 1] for observations ``(m, obs_dim)``.
@@ -195,8 +209,7 @@ class MLPActor:
         a = self.raw(obs)
         if not np.all(np.isfinite(a)):
             raise ValueError("the actor's output is not finite (NaN) for this observation: its weights overflow")
-        low = np.full(a.shape[1], -1.0, dtype=np.float32)
-        high = np.full(a.shape[1], 1.0, dtype=np.float32)
+        low, high = self._low, self._high
         if self.output == "tanh":  # SB3's BasePolicy.unscale_action, same float32 arithmetic
             return low + (0.5 * (a + 1.0) * (high - low))
         return np.clip(a, low, high)

@@ -19,9 +19,10 @@ A shipped agent is a folder with two files:
 SB3's own ``.zip`` (pickled, for resuming training) stays in the run folder and is never needed to
 run or verify an agent.
 
-Deterministic actions of a loaded actor equal the SB3 model's bit for bit: the network is rebuilt
-from the same torch modules and the output is post-processed as SB3's ``predict`` does (PPO:
-``clip(mean, -1, 1)``; SAC and TD3: ``tanh``, then SB3's ``unscale_action`` to [-1, 1]).
+Deterministic actions of a loaded actor equal the SB3 model's bit for bit: the network runs the
+same torch operations as SB3's modules (``torch.nn.functional.linear`` and the activation, in
+float32) and the output is post-processed as SB3's ``predict`` does (PPO: ``clip(mean, -1, 1)``;
+SAC and TD3: ``tanh``, then SB3's ``unscale_action`` to [-1, 1]).
 """
 
 from __future__ import annotations
@@ -94,10 +95,6 @@ def activation_class(name: str) -> Any:
     return classes[name]
 
 
-def _activation_module(name: str) -> Any:
-    return activation_class(name)()
-
-
 def _activation_name(module: Any) -> str | None:
     for name in ACTIVATIONS:
         if type(module) is activation_class(name):
@@ -128,7 +125,6 @@ class MLPActor:
     def __init__(self, layer_sizes: list[int], activation: str, output: str, weights: Mapping[str, np.ndarray]) -> None:
         import torch
         import torch.nn.functional as F
-        from torch import nn
 
         if activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {list(ACTIVATIONS)}, got {activation!r}")
@@ -156,26 +152,14 @@ class MLPActor:
         self.layer_sizes = sizes
         self.activation = activation
         self.output = output
-        mods: list[Any] = []
-        n_lin = len(sizes) - 1
-        for i in range(n_lin):
-            # skip_init: no random initialization, so building an actor leaves torch's global RNG as it was
-            mods.append(torch.nn.utils.skip_init(nn.Linear, sizes[i], sizes[i + 1]))
-            if i < n_lin - 1:
-                mods.append(_activation_module(activation))
-        self.net = nn.Sequential(*mods)
-        linears = [m for m in self.net if isinstance(m, nn.Linear)]
-        with torch.no_grad():
-            for i, lin in enumerate(linears):
-                for part in ("weight", "bias"):
-                    getattr(lin, part).copy_(torch.from_numpy(arrays[f"layers.{i}.{part}"].copy()))
-        self.net.eval()
-        for p in self.net.parameters():
-            p.requires_grad_(False)
-        # the forward pass of raw(): the net's own tensors and functions, without nn.Module's call
-        # machinery (half the cost of a one-row call, the same arithmetic bit for bit)
+        # the layers as plain tensors, run by torch.nn.functional in raw(): the arithmetic of SB3's
+        # nn.Linear / activation modules bit for bit, without their call machinery (half the cost of
+        # a one-row call), and no module is built, so loading never draws from torch's global RNG
         functional = {"tanh": torch.tanh, "relu": torch.relu, "elu": F.elu, "leaky_relu": F.leaky_relu}
-        self._layers = [(lin.weight, lin.bias) for lin in linears]
+        self._layers = [
+            (torch.from_numpy(arrays[f"layers.{i}.weight"].copy()), torch.from_numpy(arrays[f"layers.{i}.bias"].copy()))
+            for i in range(len(sizes) - 1)
+        ]
         self._act = functional[activation]
         self._low = np.full(sizes[-1], -1.0, dtype=np.float32)  # the action bounds, [-1, 1] per entry
         self._high = np.full(sizes[-1], 1.0, dtype=np.float32)

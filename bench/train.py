@@ -94,7 +94,7 @@ def bench_train(ctx: BenchContext) -> Section:
     for label, over in RECIPES:
         for vec in ("dummy", "native"):
             ctx.log(f"train: {label}, {vec}")
-            runs = [time_train(_deep(over, vec), TRAIN_BUDGET) for _ in range(repeats)]
+            runs = [time_train({**over, "vec": vec}, TRAIN_BUDGET) for _ in range(repeats)]
             rate = summary([r["steps_per_s"] for r in runs])
             ref = ref or rate["median"]
             data["cases"][f"{label}, {vec}"] = {"overrides": over, "vec": vec, "runs": runs, "steps_per_s": rate}
@@ -152,7 +152,3 @@ def bench_train(ctx: BenchContext) -> Section:
         data=data,
         notes=notes,
     )
-
-
-def _deep(over: dict[str, Any], vec: str) -> dict[str, Any]:
-    return {**over, "vec": vec}

@@ -62,6 +62,7 @@ def assert_user_error(res: subprocess.CompletedProcess, *words: str) -> str:
         (["leaderboard", "verify", "x.json", "--workers", "0"], ["--workers", "[1, 64]"]),
         (["evaluate"], ["the following arguments are required: agent"]),
         (["frobnicate"], ["invalid choice: 'frobnicate'"]),
+        (["bench", "--section", "trian"], ["unknown benchmark section(s) ['trian']", "'train'"]),
         (["train", "--set", "bogus=1"], ["field 'bogus' is not allowed", "allowed:"]),
         (["train", "--set", "residual.decision_period"], ["KEY=VALUE"]),
         (["train", "--set", "residual.decision_period=0"], ["residual.decision_period", "[1, 1000]"]),

@@ -57,18 +57,13 @@ class GatedResidual:
         return np.clip(applied, -1.0, 1.0).astype(np.float32).reshape(1), None
 
 
-def _rows(results: list[Any], seed: int) -> list[dict[str, Any]]:
-    keys = ("task", "env_id", "scenario", "seed", "metrics", "terminated")
-    return [{**{k: getattr(r, k) for k in keys}, "agent_index": seed} for r in results]
-
-
 def main() -> None:
     """Parse the arguments, run every agent on ``validation`` behind the gate and print the verdict."""
     import torch
 
     from dhc_bench.agents.loading import load_actor
     from dhc_bench.eval.suite import get_suite, run_suite
-    from dhc_bench.train.safety import check_safety
+    from dhc_bench.train.safety import base_rows, check_safety, tagged_rows
 
     torch.set_num_threads(1)
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -82,29 +77,30 @@ def main() -> None:
     if not args.deadband >= 0.0:
         p.error(f"--deadband must be >= 0 m, got {args.deadband}")
     suite = get_suite("validation")
-    base = _rows(run_suite("adaptive", suite, workers=1, progress=False), 0)
-    rows = []
+    results, seeds = [], []
     for folder in args.agents:
         actor, meta = load_actor(folder)
         if meta["spec"].base != "adaptive" or meta["spec"].decision_period != 1 or meta["spec"].include_base_action:
             raise SystemExit(f"{folder}: the study takes residuals on the adaptive law, period 1, no base action")
-        seed = int(meta["training"]["seed"])
         scale = meta["spec"].scale * args.factor
 
         def factory(env: Any, actor: Any = actor, scale: float = scale) -> GatedResidual:
             return GatedResidual(env, actor, scale, args.gate, args.deadband)
 
-        rows += _rows(run_suite(factory, suite, progress=False), seed)
-        print(f"{Path(folder)}: seed {seed} done", flush=True)
+        results.append(run_suite(factory, suite, progress=False))
+        seeds.append(int(meta["training"]["seed"]))
+        print(f"{Path(folder)}: seed {seeds[-1]} done", flush=True)
+    # the rule's rows, tagged by place in the list as dhc-bench safety does; reported as training seeds
+    rows, base = tagged_rows(results), base_rows(args.agents[0], suite, workers=1)
     report = check_safety(rows, base)
     print(f"gate {args.gate}, factor {args.factor}, deadband {args.deadband:g} m on validation:", end=" ")
     print("PASS" if report.ok else f"FAIL ({len(report.failures)} failures)")
-    for line in report.failures:
+    for line in report.failures:  # "seed i" is the i-th folder given
         print("  ", line)
     worst: dict[tuple[str, str], tuple[int, float]] = {}
-    for (seed, task, metric), ratio in report.ratios.items():
+    for (i, task, metric), ratio in report.ratios.items():
         if ratio > worst.get((task, metric), (0, -1.0))[1]:
-            worst[(task, metric)] = (seed, ratio)
+            worst[(task, metric)] = (seeds[i], ratio)
     for (task, metric), (seed, ratio) in sorted(worst.items()):
         print(f"   worst {task:9s} {metric:20s} seed {seed}: {ratio:.4f}x the adaptive law")
 

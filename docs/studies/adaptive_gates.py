@@ -11,7 +11,7 @@ the adaptive law with its scale times ``--factor``, and its correction is passed
 The applied action is ``clip(a_base + g * factor * scale * clip(a_res, -1, 1), -1, 1)`` with the gate
 ``g`` in {0, 1}, which for ``g = 1`` is :class:`dhc_bench.agents.residual.ResidualAgent`'s.
 It prints :func:`dhc_bench.train.safety.check_safety`'s verdict against the adaptive law, the
-failures and the worst seed per task and metric. About 3 minutes per call on one core.
+failures and the worst seed per task and metric. About a minute per call for ten seeds on one core.
 
     python docs/studies/adaptive_gates.py runs/ppo/DHC-Tracking-v1_adaptive_*_89e350fa/agent ... \\
         --factor 1 --deadband 2e-6

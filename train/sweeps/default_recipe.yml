@@ -3,7 +3,7 @@
 # goals in docs/learned_agents.md ("The default recipe"): each run's wall time is in its
 # run_info.json, and the deployment and held-out test are
 #   dhc-bench sweep train/sweeps/default_recipe.yml --resume
-#   dhc-bench safety $(dhc-bench sweep train/sweeps/default_recipe.yml --dry-run | awk '{print $NF "/agent"}') \
+#   dhc-bench safety $(dhc-bench sweep train/sweeps/default_recipe.yml --dry-run | awk '$2 == "seed" {print $NF "/agent"}') \
 #       --select-authority runs/default-recipe
 # Its agents are not submitted: the shipped
 # ppo-residual-pid-v1 agents (recipe v1.0) score higher once deployed.

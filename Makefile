@@ -2,6 +2,7 @@
 #   make demo   - create .venv, install, run the benchmark demo (figures, metrics, leaderboard)
 #   make test   - create .venv, install with the dev extras, run the test suite
 #   make fuzz   - 10,000 fuzzed configs, reset states and actions in 2 worker processes (a few minutes)
+#   make lint / make typecheck - ruff (check and format) / mypy on the packages; `make check` runs both, then the tests
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -12,7 +13,7 @@ export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test test-slow bench fuzz lint format clean venv
+.PHONY: demo test test-slow bench fuzz lint typecheck check format clean venv
 
 venv: $(STAMP)
 
@@ -40,6 +41,16 @@ fuzz: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# mypy reads the packages under the names they are imported by (.ci/package_tree.py links the
+# folders as the wheel installs them); the baseline is pyproject.toml's [tool.mypy] section.
+typecheck: $(STAMP)
+	rm -rf build/typecheck
+	$(BIN)/python .ci/package_tree.py build/typecheck
+	cd build/typecheck && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml dhc_env dhc_bench
+
+# what CI runs: the code checks, then the tests
+check: lint typecheck test
 
 format: $(STAMP)
 	$(BIN)/ruff format .

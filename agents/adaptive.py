@@ -303,7 +303,11 @@ class AdaptiveController(Controller):
         return u
 
     def describe(self) -> dict[str, Any]:
-        """Gains, options and knowledge, for results and the leaderboard."""
+        """Gains, options and knowledge, for results and the leaderboard (the card's observes and knows)."""
+        told = "nominal" if self.knowledge.startswith("nominal") else "designer-supplied"
+        scale = f"{self.init_scale:g}x"
+        adapting = f"estimates of sigma0..2 start at {scale} and adapt"
+        estimates = adapting if self.adapt else f"estimates fixed at {scale}"
         return {
             "name": self.name,
             "gains": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.gains).items()},
@@ -312,6 +316,7 @@ class AdaptiveController(Controller):
             "load_feedforward": self.load_feedforward,
             "robust": self.robust,
             "parametrization": self.parametrization,
-            "observes": ["x", "v", "p", "F_L", "x_ref", "v_ref", "a_ref"],
-            "knows": self.knowledge,
+            "observes": ["error", "x_ref", "v_ref", "a_ref", "x", "v", "p", "F_L"],
+            "knows": f"{told} hydraulic and LuGre parameters ({estimates})",
+            "told": self.knowledge,
         }

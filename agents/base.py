@@ -241,3 +241,41 @@ class Controller:
                 a = 1.0 if a > 1.0 else -1.0
             out[i, 0] = a
         return (out[0] if single else out), None
+
+    def predict_rows(
+        self, observation: np.ndarray, rows: np.ndarray, n: int, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Actions for ``rows`` of a batch of ``n`` rows, advancing only those rows' internal states.
+
+        :meth:`predict` keeps one internal state per row of the batch it is called with, so calling
+        it on a subset would restart every row; this call advances the states of ``rows`` alone (as
+        one controller per env would), e.g. for a vector env where some sub-envs have ended.
+
+        Parameters
+        ----------
+        observation : numpy.ndarray
+            Observations of the rows, shape ``(len(rows), 8)``.
+        rows : numpy.ndarray
+            Indices of those rows in the batch, in ``[0, n)``.
+        n : int
+            Size of the whole batch.
+        episode_start : numpy.ndarray, optional
+            Per-row flags of ``rows``; a true flag resets that row's state.
+
+        Returns
+        -------
+        numpy.ndarray
+            Actions ``(len(rows), 1)``, float32.
+        """
+        if len(rows) == n:
+            a, _ = self.predict(observation, episode_start=episode_start)
+            return np.asarray(a, dtype=np.float32).reshape(n, 1)
+        states = self._states if len(self._states) == n else [self._new_state() for _ in range(n)]
+        self._states = [states[i] for i in rows]
+        try:
+            a, _ = self.predict(observation, episode_start=episode_start)
+            for j, i in enumerate(rows):
+                states[i] = self._states[j]
+        finally:
+            self._states = states
+        return np.asarray(a, dtype=np.float32).reshape(len(rows), 1)

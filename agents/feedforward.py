@@ -38,7 +38,7 @@ import gymnasium as gym
 from .base import PlantModel, Signals
 from .pid import PIDController
 
-__all__ = ["REFERENCE_AGENTS", "FeedforwardController"]
+__all__ = ["FeedforwardController"]
 
 
 class FeedforwardController(PIDController):
@@ -113,7 +113,8 @@ class FeedforwardController(PIDController):
         return u + self.gain * force
 
     def describe(self) -> dict[str, Any]:
-        """Gains, options and knowledge, for results and the leaderboard."""
+        """Gains, options and knowledge, for results and the leaderboard (the card's observes and knows)."""
+        told = "nominal" if self.knowledge.startswith("nominal") else "designer-supplied"
         return {
             "name": self.name,
             "gains": {**vars(self.gains), "lam": self.lam, "v_band": self.v_band},
@@ -122,37 +123,7 @@ class FeedforwardController(PIDController):
             "reference": self.use_reference,
             "hold_integrator": self.hold_integrator,
             "observes": ["error", "x_ref", "v_ref", "v", "F_L"],
-            "knows": self.knowledge,
+            "knows": f"{told} hydraulic and static friction (Stribeck) parameters; no estimation (the 0 of scale v1)",
+            "told": self.knowledge,
         }
 
-
-def _oracle(env: gym.Env) -> Any:
-    from .oracle import OracleController
-
-    return OracleController(env)
-
-
-#: Built-in specs of the scale's references defined here: ``spec -> (card, factory(env))``.
-REFERENCE_AGENTS: dict[str, tuple[dict[str, Any], Any]] = {
-    "pid+ff": (
-        {
-            "name": "PID-B + static feed-forward",
-            "kind": "fixed",
-            "base": None,
-            "observes": ["error", "x_ref", "v_ref", "v", "F_L"],
-            "knows": "nominal hydraulic and static friction (Stribeck) parameters; no estimation (the 0 of scale v1)",
-        },
-        FeedforwardController,
-    ),
-    "oracle": (
-        {
-            "name": "oracle (privileged, not ranked)",
-            "kind": "fixed",
-            "base": None,
-            "observes": ["error", "x_ref", "v_ref", "a_ref", "x", "v", "p", "F_L"],
-            "knows": "nominal hydraulic model; PRIVILEGED: the true friction force and drifted LuGre parameters",
-            "privileged": True,
-        },
-        _oracle,
-    ),
-}

@@ -155,7 +155,8 @@ class OracleController(Controller):
             "name": self.name,
             "gains": {"k": self.gains.k, "ks": self.gains.ks, "lambda_p": self.gains.lambda_p},
             "mode": self.mode,
-            "observes": ["x", "v", "p", "F_L", "x_ref", "v_ref", "a_ref"],
+            "observes": ["error", "x_ref", "v_ref", "a_ref", "x", "v", "p", "F_L"],
             "privileged": ["z", "F_f", "friction"],
-            "knows": self.knowledge,
+            "knows": "nominal hydraulic model; PRIVILEGED: the true friction force and drifted LuGre parameters",
+            "told": self.knowledge,
         }

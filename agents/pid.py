@@ -143,9 +143,12 @@ class PIDController(Controller):
 
     def describe(self) -> dict[str, Any]:
         """Gains and knowledge, for results and the leaderboard."""
+        ms = {"PID-A": "1.2", "PID-B": "1.4"}.get(self.name)
+        tuned = f"gains tuned on the frictionless linear model, Ms <= {ms}" if ms else "custom gains"
         return {
             "name": self.name,
             "gains": vars(self.gains),
-            "observes": ["x", "v", "x_ref", "v_ref"],
-            "knows": self.knowledge,
+            "observes": ["error", "v_ref", "v"],
+            "knows": f"nothing of the plant ({tuned})",
+            "told": self.knowledge,
         }

@@ -1,73 +1,255 @@
-"""Agents by name: the strings the command line and the leaderboard use to build an agent.
+"""Agents by name: one table of registered agents, saved-agent folders, and outside ``module:Class`` specs.
 
-============================  ==============================================================
-spec                          agent
-============================  ==============================================================
-``pid`` / ``pid:B``           :class:`~dhc_bench.agents.pid.PIDController`, PID-B gains (the 0 reference)
-``pid:A``                     PID-A gains
-``adaptive``                  :class:`~dhc_bench.agents.adaptive.AdaptiveController` (the 100 reference)
-``adaptive:fixed``            the adaptive law with adaptation off (estimates fixed at 0.5x)
-a folder path                 a saved agent (``agent.json`` + weights), loaded without unpickling
-============================  ==============================================================
+An agent **spec** is the string the command line and the leaderboard use to build an agent. It is,
+in the order they are tried:
+
+1. a **registered name** (:func:`register`; :func:`registered` lists them):
+
+   ============================  ==============================================================
+   spec                          agent
+   ============================  ==============================================================
+   ``pid:B`` (alias ``pid``)     :class:`~dhc_bench.agents.pid.PIDController`, PID-B gains
+   ``pid:A``                     PID-A gains
+   ``pid+ff``                    :class:`~dhc_bench.agents.feedforward.FeedforwardController` (the 0)
+   ``adaptive``                  :class:`~dhc_bench.agents.adaptive.AdaptiveController`
+   ``adaptive:fixed``            the adaptive law with adaptation off (estimates fixed at 0.5x)
+   ``oracle``                    :class:`~dhc_bench.agents.oracle.OracleController` (privileged)
+   ============================  ==============================================================
+
+2. the **folder of a saved agent** (``agent.json`` + weights), loaded without unpickling;
+3. an **outside controller** ``package.module:Class``: a class with SB3's ``predict`` whose
+   constructor takes the env (``Class(env)``), imported from the installed packages or the current
+   folder. Its card comes from its ``describe()`` (``name``, ``observes``, ``knows``, optionally
+   ``kind``) and its model hash is the SHA-256 of its module's source file, so that ``verify``
+   notices when the code changed.
+
+A registration holds a ``module:attribute`` factory (called as ``factory(env, **kwargs)``) and the
+card fields that are the registry's to say (display ``name``, ``kind``, ``base``, and
+``reference``: a reference row is shown on every suite and never ranked, e.g. a privileged
+controller). What an agent observes and knows comes from the controller itself, through its
+``describe()``, so the card cannot drift from the code. Adding a controller is one
+:func:`register` call, here or in a user's own code.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
-from collections.abc import Mapping
+import importlib
+import inspect
+import os
+import re
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import gymnasium as gym
 
-from .adaptive import AdaptiveController
 from .base import Agent
-from .feedforward import REFERENCE_AGENTS
-from .pid import PIDController
 
-__all__ = ["BUILTIN_AGENTS", "ZOO_DIR", "agent_card", "agent_folder", "base_spec", "files_hash", "make_agent"]
+__all__ = [
+    "BUILTIN_AGENTS",
+    "CARD_KINDS",
+    "ZOO_DIR",
+    "Registration",
+    "agent_card",
+    "agent_folder",
+    "base_spec",
+    "canonical",
+    "files_hash",
+    "is_reference",
+    "is_registered",
+    "make_agent",
+    "register",
+    "registered",
+    "resolve_class",
+]
 
-#: Built-in specs and their leaderboard cards.
-BUILTIN_AGENTS: dict[str, dict[str, Any]] = {
-    "pid:B": {
-        "name": "PID-B",
-        "kind": "fixed",
-        "base": None,
-        "observes": ["error", "v_ref", "v"],
-        "knows": "nothing of the plant (gains tuned on the frictionless linear model, Ms <= 1.4)",
-    },
-    "pid:A": {
-        "name": "PID-A",
-        "kind": "fixed",
-        "base": None,
-        "observes": ["error", "v_ref", "v"],
-        "knows": "nothing of the plant (gains tuned on the frictionless linear model, Ms <= 1.2)",
-    },
-    "adaptive": {
-        "name": "adaptive LuGre",
-        "kind": "fixed",
-        "base": None,
-        "observes": ["error", "x_ref", "v_ref", "a_ref", "x", "v", "p", "F_L"],
-        "knows": "nominal hydraulic and LuGre parameters (estimates of sigma0..2 start at 0.5x and adapt)",
-    },
-    "adaptive:fixed": {
-        "name": "adaptive LuGre (adaptation off)",
-        "kind": "fixed",
-        "base": None,
-        "observes": ["error", "x_ref", "v_ref", "a_ref", "x", "v", "p", "F_L"],
-        "knows": "nominal hydraulic and LuGre parameters (estimates fixed at 0.5x)",
-    },
-}
-BUILTIN_AGENTS.update({k: card for k, (card, _) in REFERENCE_AGENTS.items()})  # scale v1: the 0 and the oracle
-_ALIASES = {"pid": "pid:B", "PID-B": "pid:B", "PID-A": "pid:A"}
+#: The kinds of agent a card can state: model-based (``fixed``), learned from scratch (``rl``),
+#: a learned residual on a base (``residual``).
+CARD_KINDS: tuple[str, ...] = ("fixed", "rl", "residual")
+#: The card fields a registration states; ``observes`` and ``knows`` come from ``describe()``.
+_CARD_FIELDS: frozenset[str] = frozenset({"name", "kind", "base", "reference"})
+#: ``package.module:Class`` (dotted identifiers, one colon, an identifier).
+_FACTORY_RE = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
+#: The env a registered agent is built on to read its ``describe()`` for the card.
+_CARD_ENV_ID = "DHC-Step-v1"
+
+
+@dataclass(frozen=True)
+class Registration:
+    """One registered agent: its factory, constructor arguments and the registry's card fields.
+
+    Parameters
+    ----------
+    name : str
+        The spec (e.g. ``"pid:B"``).
+    factory : str
+        ``"package.module:attribute"``, called as ``attribute(env, **kwargs)``.
+    card : mapping
+        ``name`` (display name), ``kind`` (:data:`CARD_KINDS`), ``base`` (``None`` or a display
+        name) and optionally ``reference`` (``True``: shown, never ranked).
+    kwargs : mapping
+        Constructor keyword arguments.
+    aliases : tuple of str
+        Other names of the same agent (e.g. ``"pid"`` for ``"pid:B"``).
+    """
+
+    name: str
+    factory: str
+    card: Mapping[str, Any]
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+    aliases: tuple[str, ...] = ()
+
+
+_REGISTRY: dict[str, Registration] = {}
+_ALIASES: dict[str, str] = {}
+_CARDS: dict[str, Mapping[str, Any]] = {}
+#: The registry's card fields of every registered spec, by spec (a read-only view of the table).
+BUILTIN_AGENTS: Mapping[str, Mapping[str, Any]] = MappingProxyType(_CARDS)
+
+
+def register(
+    name: str,
+    factory: str,
+    *,
+    card: Mapping[str, Any],
+    kwargs: Mapping[str, Any] | None = None,
+    aliases: tuple[str, ...] = (),
+) -> Registration:
+    """Register an agent under ``name`` (and its ``aliases``).
+
+    Parameters
+    ----------
+    name : str
+        The spec, non-empty, printable, without whitespace or a path separator.
+    factory : str
+        ``"package.module:attribute"``; imported only when the agent is built.
+    card : mapping
+        ``name`` (display name, required), ``kind`` (one of :data:`CARD_KINDS`, required),
+        ``base`` (``None`` or the base's display name, required), ``reference`` (bool, optional).
+    kwargs : mapping, optional
+        Constructor keyword arguments (``factory(env, **kwargs)``).
+    aliases : tuple of str
+        Other names of the same agent.
+
+    Returns
+    -------
+    Registration
+        The new registration.
+
+    Raises
+    ------
+    ValueError
+        For a name or alias already taken or malformed, a factory not of the form
+        ``module:attribute``, or a card with unknown or missing fields.
+    """
+    for n in (name, *aliases):
+        if not isinstance(n, str) or not n or not n.isprintable() or any(c.isspace() or c in "/\\" for c in n):
+            raise ValueError(f"agent name must be a non-empty printable string without spaces or slashes, got {n!r}")
+        if n in _REGISTRY or n in _ALIASES:
+            raise ValueError(f"agent name {n!r} is already registered")
+    if not isinstance(factory, str) or not _FACTORY_RE.match(factory):
+        raise ValueError(f"factory of {name!r} must be 'package.module:attribute', got {factory!r}")
+    unknown = set(card) - _CARD_FIELDS
+    if unknown:
+        raise ValueError(f"card of {name!r} has unknown field(s) {sorted(unknown)}; allowed: {sorted(_CARD_FIELDS)}")
+    missing = {"name", "kind", "base"} - set(card)
+    if missing:
+        raise ValueError(f"card of {name!r} lacks field(s) {sorted(missing)}")
+    if card["kind"] not in CARD_KINDS:
+        raise ValueError(f"card kind of {name!r} must be one of {CARD_KINDS}, got {card['kind']!r}")
+    reg = Registration(name, factory, MappingProxyType(dict(card)), MappingProxyType(dict(kwargs or {})), aliases)
+    _REGISTRY[name] = reg
+    _CARDS[name] = reg.card
+    for a in aliases:
+        _ALIASES[a] = name
+    _card_of_registered.cache_clear()
+    return reg
+
+
+def registered() -> list[str]:
+    """The registered specs, in registration order (aliases not included)."""
+    return list(_REGISTRY)
+
+
+def canonical(spec: str) -> str:
+    """The registered name ``spec`` stands for (an alias resolved), or ``spec`` itself."""
+    return _ALIASES.get(spec, spec)
+
+
+def is_registered(spec: str) -> bool:
+    """Whether ``spec`` is a registered name or alias."""
+    return canonical(str(spec)) in _REGISTRY
+
+
+def is_reference(spec: str) -> bool:
+    """Whether ``spec`` is a registered reference row (shown on every suite, never ranked)."""
+    reg = _REGISTRY.get(canonical(str(spec)))
+    return bool(reg is not None and reg.card.get("reference", False))
 
 
 #: The shipped agents (``agents/zoo/`` in the repository, ``dhc_bench/agents/zoo/`` installed).
 ZOO_DIR: Path = Path(__file__).resolve().parent / "zoo"
 
 
-def _canonical(spec: str) -> str:
-    return _ALIASES.get(spec, spec)
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _import_attribute(target: str, spec: str) -> Any:
+    """``module:attribute`` imported (the current folder is searched last), or a one-line ValueError."""
+    module_name, attr = target.split(":")
+    cwd = os.getcwd()
+    if cwd not in sys.path:
+        sys.path.append(cwd)  # an outside controller in the user's folder; last, so it shadows nothing
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:  # an outside module may raise anything on import
+        raise ValueError(
+            f"agent {spec!r}: cannot import module {module_name!r} ({type(exc).__name__}: {_one_line(exc)})"
+        ) from exc
+    try:
+        return getattr(module, attr)
+    except AttributeError:
+        raise ValueError(f"agent {spec!r}: module {module_name!r} has no attribute {attr!r}") from None
+
+
+def resolve_class(spec: str) -> type:
+    """The class an outside spec ``package.module:Class`` names, checked to be a controller class.
+
+    Parameters
+    ----------
+    spec : str
+        ``"package.module:Class"``.
+
+    Returns
+    -------
+    type
+        The class (not yet instantiated).
+
+    Raises
+    ------
+    ValueError
+        One line: the spec is malformed, the module cannot be imported, the attribute is missing,
+        or it is not a class with a ``predict`` method (a function or any other object is refused
+        before it is called).
+    """
+    if not _FACTORY_RE.match(spec):
+        raise ValueError(f"agent {spec!r} is not of the form 'package.module:Class'")
+    obj = _import_attribute(spec, spec)
+    if not inspect.isclass(obj):
+        raise ValueError(f"agent {spec!r} names a {type(obj).__name__}, not a class ('package.module:Class')")
+    if not callable(getattr(obj, "predict", None)):
+        raise ValueError(f"agent {spec!r}: class {obj.__name__} has no predict(obs, state, episode_start, ...)")
+    return obj
+
+
+def _is_outside_spec(spec: str) -> bool:
+    return bool(_FACTORY_RE.match(spec)) and not is_registered(spec) and not Path(spec).exists()
 
 
 def agent_folder(spec: str | Path) -> Path:
@@ -76,7 +258,7 @@ def agent_folder(spec: str | Path) -> Path:
     Parameters
     ----------
     spec : str or Path
-        A folder path (not a built-in name).
+        A folder path (not a registered name).
 
     Returns
     -------
@@ -86,15 +268,18 @@ def agent_folder(spec: str | Path) -> Path:
     Raises
     ------
     ValueError
-        ``unknown agent ...`` for a bare name that is neither built in nor a folder; ``no such
+        ``unknown agent ...`` for a bare name that is neither registered nor a folder; ``no such
         folder: ...`` for a path that does not exist; ``not a folder`` / ``no agent.json in ...``.
     """
     path = Path(spec)
     if not path.exists():
         text = str(spec)
         if "/" not in text and "\\" not in text and not text.startswith("."):
-            raise ValueError(f"unknown agent {text!r}: not one of {sorted(BUILTIN_AGENTS)}, and no such folder")
-        raise ValueError(f"no such folder: {text} (an agent is a built-in name or a saved agent's folder)")
+            raise ValueError(
+                f"unknown agent {text!r}: not one of {registered()}, not a saved agent's folder, "
+                "and not a 'package.module:Class'"
+            )
+        raise ValueError(f"no such folder: {text} (an agent is a registered name or a saved agent's folder)")
     if not path.is_dir():
         raise ValueError(f"not a folder: {spec} (a saved agent is a folder with agent.json and its weights)")
     if not (path / "agent.json").is_file():
@@ -108,33 +293,35 @@ def make_agent(spec: str, env: gym.Env) -> Agent:
     Parameters
     ----------
     spec : str
-        A built-in name (:data:`BUILTIN_AGENTS`, or an alias ``pid``, ``PID-A``, ``PID-B``) or the
-        folder of a saved agent.
+        A registered name or alias (:func:`registered`), the folder of a saved agent, or an
+        outside ``package.module:Class``.
     env : gymnasium.Env
         The environment the agent will control (controllers read its nominal model).
 
     Returns
     -------
     Agent
-        The controller or loaded residual agent.
+        The controller, loaded residual agent, or outside controller.
 
     Raises
     ------
     ValueError
-        For an unknown name, a missing folder or an invalid saved agent (:func:`agent_folder`,
-        :func:`~dhc_bench.agents.loading.load_agent`).
+        For an unknown name, a missing folder, an invalid saved agent
+        (:func:`~dhc_bench.agents.loading.load_agent`), or an outside class that cannot be
+        imported or built, or whose instance has no ``predict``.
     """
-    spec = _canonical(spec)
-    if spec == "pid:B":
-        return PIDController(env, tuning="B")
-    if spec == "pid:A":
-        return PIDController(env, tuning="A")
-    if spec == "adaptive":
-        return AdaptiveController(env)
-    if spec == "adaptive:fixed":
-        return AdaptiveController(env, adapt=False)
-    if spec in REFERENCE_AGENTS:
-        return REFERENCE_AGENTS[spec][1](env)
+    spec = canonical(str(spec))
+    reg = _REGISTRY.get(spec)
+    if reg is not None:
+        return _import_attribute(reg.factory, spec)(env, **reg.kwargs)
+    if _is_outside_spec(spec):
+        cls = resolve_class(spec)
+        try:
+            agent = cls(env)
+        except Exception as exc:  # an outside constructor may raise anything
+            why = f"{type(exc).__name__}: {_one_line(exc)}"
+            raise ValueError(f"agent {spec!r}: {cls.__name__}(env) failed ({why})") from exc
+        return agent
     from .loading import load_agent
 
     return load_agent(agent_folder(spec), env)
@@ -153,7 +340,7 @@ def files_hash(path: str | Path) -> str:
 
 
 def base_spec(residual: Mapping[str, Any]) -> str:
-    """The built-in spec of a residual agent's base (``agent.json``'s ``residual`` block).
+    """The registered spec of a residual agent's base (``agent.json``'s ``residual`` block).
 
     Parameters
     ----------
@@ -169,7 +356,7 @@ def base_spec(residual: Mapping[str, Any]) -> str:
     Raises
     ------
     ValueError
-        For base ``"none"`` (a plain agent has no base), or base kwargs that no built-in spec names.
+        For base ``"none"`` (a plain agent has no base), or base kwargs that no registered spec names.
     """
     base, kwargs = residual.get("base"), dict(residual.get("base_kwargs") or {})
     if base == "pid" and set(kwargs) <= {"tuning"} and kwargs.get("tuning", "B") in ("A", "B"):
@@ -177,30 +364,107 @@ def base_spec(residual: Mapping[str, Any]) -> str:
     if base == "adaptive" and not kwargs:
         return "adaptive"
     raise ValueError(
-        f"no built-in spec for base {base!r} with base_kwargs {kwargs!r}; allowed: pid (tuning A or B), adaptive"
+        f"no registered spec for base {base!r} with base_kwargs {kwargs!r}; allowed: pid (tuning A or B), adaptive"
     )
+
+
+def _described(agent: Any, spec: str) -> dict[str, Any]:
+    """``observes`` and ``knows`` from the agent's ``describe()``, checked."""
+    describe: Callable[[], Any] | None = getattr(agent, "describe", None)
+    info = describe() if callable(describe) else {}
+    if not isinstance(info, Mapping):
+        raise ValueError(f"agent {spec!r}: describe() must return a dict, got {type(info).__name__}")
+    observes = info.get("observes", [])
+    if not isinstance(observes, list | tuple) or not all(isinstance(o, str) for o in observes):
+        raise ValueError(f"agent {spec!r}: describe()['observes'] must be a list of signal names, got {observes!r}")
+    knows = info.get("knows", "not stated")
+    if not isinstance(knows, str):
+        raise ValueError(f"agent {spec!r}: describe()['knows'] must be a string, got {knows!r}")
+    return {"observes": list(observes), "knows": knows, "info": info}
+
+
+@functools.cache
+def _card_of_registered(spec: str) -> tuple[tuple[str, Any], ...]:
+    reg = _REGISTRY[spec]
+    env = gym.make(_CARD_ENV_ID)
+    try:
+        d = _described(make_agent(spec, env), spec)
+    finally:
+        env.close()
+    card = {
+        "name": reg.card["name"],
+        "kind": reg.card["kind"],
+        "base": reg.card["base"],
+        "observes": d["observes"],
+        "knows": d["knows"],
+    }
+    if d["info"].get("privileged"):  # it reads the simulator's truth (its describe() lists what)
+        card["privileged"] = True
+    if reg.card.get("reference"):
+        card["reference"] = True
+    return tuple(card.items())
+
+
+def _source_hash(cls: type) -> str | None:
+    try:
+        source = inspect.getsourcefile(cls)
+    except TypeError:
+        return None
+    if source is None or not Path(source).is_file():
+        return None
+    return hashlib.sha256(Path(source).read_bytes()).hexdigest()
+
+
+def _outside_card(spec: str) -> dict[str, Any]:
+    cls = resolve_class(spec)
+    env = gym.make(_CARD_ENV_ID)
+    try:
+        agent = make_agent(spec, env)
+        d = _described(agent, spec)
+    finally:
+        env.close()
+    kind = d["info"].get("kind", "fixed")
+    if kind not in CARD_KINDS:
+        raise ValueError(f"agent {spec!r}: describe()['kind'] must be one of {CARD_KINDS}, got {kind!r}")
+    name = d["info"].get("name") or cls.__name__
+    if not isinstance(name, str) or not name.strip() or not name.isprintable():
+        raise ValueError(f"agent {spec!r}: describe()['name'] must be a non-empty printable string, got {name!r}")
+    return {
+        "name": name,
+        "kind": kind,
+        "base": None,
+        "observes": d["observes"],
+        "knows": d["knows"],
+        "spec": spec,
+        "model_hash": _source_hash(cls),
+    }
 
 
 def agent_card(spec: str) -> dict[str, Any]:
     """What the leaderboard shows of an agent: name, kind, base, observations, knowledge, model hash.
 
-    A saved agent is loaded and validated first (:func:`~dhc_bench.agents.loading.load_actor`:
-    ``agent.json``, caps, weights), so a bad folder raises ``ValueError`` naming the problem.
+    A registered agent is built once on ``DHC-Step-v1`` to read its ``describe()`` (cached); a saved
+    agent is loaded and validated first (:func:`~dhc_bench.agents.loading.load_actor`:
+    ``agent.json``, caps, weights), so a bad folder raises ``ValueError`` naming the problem; an
+    outside ``module:Class`` is imported and built (its model hash is its source file's).
 
     Parameters
     ----------
     spec : str
-        A built-in name or a saved agent's folder.
+        A registered name, a saved agent's folder, or ``package.module:Class``.
 
     Returns
     -------
     dict
         ``name``, ``kind``, ``base``, ``observes``, ``knows``, ``spec``, ``model_hash`` (and
-        ``training`` for a saved agent).
+        ``training`` for a saved agent; ``privileged`` for an agent that reads the simulator's
+        truth, ``reference`` for a reference row: both only when true).
     """
-    spec = _canonical(spec)
-    if spec in BUILTIN_AGENTS:
-        return {**BUILTIN_AGENTS[spec], "spec": spec, "model_hash": None}
+    spec = canonical(str(spec))
+    if spec in _REGISTRY:
+        return {**dict(_card_of_registered(spec)), "spec": spec, "model_hash": None}
+    if _is_outside_spec(spec):
+        return _outside_card(spec)
     from .loading import load_actor
 
     path = agent_folder(spec)
@@ -214,7 +478,7 @@ def agent_card(spec: str) -> dict[str, Any]:
     if base == "none":
         name, kind, base_name, knows = f"{algo} (plain RL)", "rl", None, f"nothing of the plant; {trained}"
     else:
-        card = BUILTIN_AGENTS[base_spec(res)]
+        card = agent_card(base_spec(res))
         name, kind, base_name = f"{algo} residual on {card['name']}", "residual", card["name"]
         knows = f"what its base knows ({card['knows']}); {trained}"
         deploy = meta.get("deployment")
@@ -231,3 +495,41 @@ def agent_card(spec: str) -> dict[str, Any]:
         "model_hash": files_hash(path),
         "training": {"algo": meta["algo"], **train, "residual": res},
     }
+
+
+# ----- the registered agents ------------------------------------------------------------------------
+register(
+    "pid:B",
+    "dhc_bench.agents.pid:PIDController",
+    kwargs={"tuning": "B"},
+    aliases=("pid", "PID-B"),
+    card={"name": "PID-B", "kind": "fixed", "base": None},
+)
+register(
+    "pid:A",
+    "dhc_bench.agents.pid:PIDController",
+    kwargs={"tuning": "A"},
+    aliases=("PID-A",),
+    card={"name": "PID-A", "kind": "fixed", "base": None},
+)
+register(
+    "adaptive",
+    "dhc_bench.agents.adaptive:AdaptiveController",
+    card={"name": "adaptive LuGre", "kind": "fixed", "base": None},
+)
+register(
+    "adaptive:fixed",
+    "dhc_bench.agents.adaptive:AdaptiveController",
+    kwargs={"adapt": False},
+    card={"name": "adaptive LuGre (adaptation off)", "kind": "fixed", "base": None},
+)
+register(
+    "pid+ff",
+    "dhc_bench.agents.feedforward:FeedforwardController",
+    card={"name": "PID-B + static feed-forward", "kind": "fixed", "base": None},
+)
+register(
+    "oracle",
+    "dhc_bench.agents.oracle:OracleController",
+    card={"name": "oracle (privileged, not ranked)", "kind": "fixed", "base": None, "reference": True},
+)

@@ -45,25 +45,35 @@ trained directly on the env's actions expects.
 :class:`ResidualVecEnv` is the vector form of :class:`ResidualWrapper` for training: one
 Stable-Baselines3 ``VecEnv`` over the native :class:`~dhc_env.vector.DHCVectorEnv`, with the base
 called once per step on the whole batch; it lives in :mod:`dhc_bench.agents.residual_vec` and is
-re-exported here with :func:`make_residual_vec_env`.
+built by :func:`~dhc_bench.agents.residual_vec.make_residual_vec_env`. The spec, the named
+bases and the residual law itself live in :mod:`dhc_bench.agents.residual_spec`.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from dhc_env import OBS_NAMES
-
-from .base import Agent, PlantModel, as_obs_batch, episode_starts
-from .names import BASE_NAMES
-from .residual_vec import _residual_vec_env_class, make_residual_vec_env
+from .base import Agent, as_obs_batch, episode_starts
+from .residual_spec import (
+    BASE_NAMES,
+    DEFAULT_SCALES,
+    ENV_OBS_DIM,
+    FULL_AUTHORITY,
+    BaseFactory,
+    ResidualSpec,
+    agent_obs,
+    check_period,
+    check_scale,
+    make_base,
+    residual_action,
+    residual_obs_names,
+    spec_default_scale,
+)
 
 __all__ = [
     "BASE_NAMES",
@@ -71,166 +81,13 @@ __all__ = [
     "FULL_AUTHORITY",
     "ResidualAgent",
     "ResidualSpec",
-    "ResidualVecEnv",  # noqa: F822  (built on first access, see __getattr__)
     "ResidualWrapper",
     "make_base",
     "make_residual_env",
-    "make_residual_vec_env",
     "residual_obs_names",
     "spec_default_scale",
     "zero_init_residual",
 ]
-
-#: Default ``scale`` per base [env action units per residual unit] of a training run; see the module docstring.
-DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.005, "none": 0.2}
-#: Scale of a plain agent (base ``"none"``) whose spec gives none: its action is the env's action.
-FULL_AUTHORITY: float = 1.0
-
-
-#: Marks a :class:`ResidualSpec` built without a scale (``None`` stays an invalid scale).
-_UNSET_SCALE: Any = type("_UnsetScale", (), {"__repr__": lambda self: "<base default>"})()
-
-
-def spec_default_scale(base: str) -> float:
-    """The scale a :class:`ResidualSpec` takes when none is given.
-
-    Parameters
-    ----------
-    base : {"pid", "adaptive", "none"}
-        The base's name.
-
-    Returns
-    -------
-    float
-        :data:`DEFAULT_SCALES` of a base; :data:`FULL_AUTHORITY` for ``"none"`` (a plain agent acts
-        with the env's own action units unless told otherwise).
-    """
-    return FULL_AUTHORITY if base == "none" else DEFAULT_SCALES[base]
-
-
-#: Number of env observation entries (``dhc_env.OBS_NAMES``).
-ENV_OBS_DIM: int = len(OBS_NAMES)
-
-BaseFactory = Callable[[Any], Agent]
-
-
-def make_base(base: str, env: gym.Env | PlantModel, **kwargs: Any) -> Agent | None:
-    """Build a named base controller for ``env``.
-
-    Parameters
-    ----------
-    base : {"pid", "adaptive", "none"}
-        ``"pid"``: :class:`~dhc_bench.agents.pid.PIDController` (PID-B unless ``tuning="A"``);
-        ``"adaptive"``: :class:`~dhc_bench.agents.adaptive.AdaptiveController`; ``"none"``: no base.
-    env : gymnasium.Env or PlantModel
-        The environment the base controls (its nominal model is used) or that model.
-    **kwargs
-        Keyword arguments of the controller's constructor (e.g. ``tuning="A"``).
-
-    Returns
-    -------
-    Agent or None
-        The controller, or ``None`` for ``"none"``.
-    """
-    if base == "pid":
-        from .pid import PIDController
-
-        return PIDController(env, **kwargs)
-    if base == "adaptive":
-        from .adaptive import AdaptiveController
-
-        return AdaptiveController(env, **kwargs)
-    if base == "none":
-        if kwargs:
-            raise ValueError(f"base_kwargs must be empty for base 'none', got {kwargs!r}")
-        return None
-    raise ValueError(f"unknown base {base!r}; allowed: {list(BASE_NAMES)} or a factory called with the env")
-
-
-def _check_scale(scale: Any) -> float:
-    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.floating, np.integer)):
-        raise ValueError(f"scale must be a number in (0, 1], got {scale!r}")
-    s = float(scale)
-    if not (math.isfinite(s) and 0.0 < s <= 1.0):
-        raise ValueError(f"scale must be in (0, 1] (env action units per residual unit), got {scale!r}")
-    return s
-
-
-def _check_period(decision_period: Any) -> int:
-    if isinstance(decision_period, bool) or not isinstance(decision_period, (int, np.integer)):
-        raise ValueError(f"decision_period must be an integer >= 1 (env steps), got {decision_period!r}")
-    if decision_period < 1:
-        raise ValueError(f"decision_period must be >= 1 (env steps), got {decision_period!r}")
-    return int(decision_period)
-
-
-@dataclass(frozen=True)
-class ResidualSpec:
-    """Everything that defines a residual task besides the env: stored in ``agent.json``.
-
-    Parameters
-    ----------
-    base : {"pid", "adaptive", "none"}
-        The base controller's name.
-    scale : float
-        Residual scale ``s`` in ``clip(a_base + s a_res, -1, 1)`` [env action units], in (0, 1];
-        when not given, :func:`spec_default_scale`: the base's default, or full authority (1)
-        for ``"none"``.
-    decision_period : int
-        The residual acts every ``decision_period`` env steps (1 = every 1 ms step) [steps].
-    include_base_action : bool
-        Whether the agent observes the base action (as ``a_base / scale``, the last entry).
-    base_kwargs : dict
-        Keyword arguments of the base's constructor (e.g. ``{"tuning": "A"}``); JSON-serializable.
-    """
-
-    base: str = "pid"
-    scale: float = _UNSET_SCALE
-    decision_period: int = 1
-    include_base_action: bool = False
-    base_kwargs: Mapping[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if self.base not in BASE_NAMES:
-            raise ValueError(f"unknown base {self.base!r}; allowed: {list(BASE_NAMES)}")
-        scale = spec_default_scale(self.base) if self.scale is _UNSET_SCALE else self.scale
-        object.__setattr__(self, "scale", _check_scale(scale))
-        object.__setattr__(self, "decision_period", _check_period(self.decision_period))
-        if not isinstance(self.include_base_action, (bool, np.bool_)):
-            raise ValueError(f"include_base_action must be a bool, got {self.include_base_action!r}")
-        if self.include_base_action and self.base == "none":
-            raise ValueError("include_base_action=True needs a base; base is 'none'")
-        if not isinstance(self.base_kwargs, Mapping):
-            raise ValueError(f"base_kwargs must be a mapping, got {self.base_kwargs!r}")
-        object.__setattr__(self, "base_kwargs", dict(self.base_kwargs))
-
-    @property
-    def obs_dim(self) -> int:
-        """Size of the agent's observation."""
-        return ENV_OBS_DIM + int(self.include_base_action)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-serializable form."""
-        return {
-            "base": self.base,
-            "base_kwargs": dict(self.base_kwargs),
-            "scale": self.scale,
-            "decision_period": self.decision_period,
-            "include_base_action": bool(self.include_base_action),
-        }
-
-
-def residual_obs_names(include_base_action: bool) -> tuple[str, ...]:
-    """Names of the agent's observation entries (the env's, then ``"base_action"`` if included)."""
-    return (*OBS_NAMES, "base_action") if include_base_action else tuple(OBS_NAMES)
-
-
-def _agent_obs(obs: np.ndarray, a_base: np.ndarray | None, include_base_action: bool, scale: float) -> np.ndarray:
-    """Rows ``(m, 8)`` of env observations (+ base actions ``(m, 1)``) -> agent observations, float32."""
-    if not include_base_action:
-        return np.asarray(obs, dtype=np.float32)
-    assert a_base is not None
-    return np.concatenate([obs, np.asarray(a_base, dtype=np.float64).reshape(-1, 1) / scale], axis=1).astype(np.float32)
 
 
 class ResidualWrapper(gym.Wrapper):
@@ -310,8 +167,8 @@ class ResidualWrapper(gym.Wrapper):
             default_scale = DEFAULT_SCALES["pid"]
         else:
             raise ValueError(f"base must be one of {list(BASE_NAMES)} or a factory called with the env, got {base!r}")
-        self.scale = _check_scale(default_scale if scale is None else scale)
-        self.decision_period = _check_period(decision_period)
+        self.scale = check_scale(default_scale if scale is None else scale)
+        self.decision_period = check_period(decision_period)
         if not isinstance(include_base_action, (bool, np.bool_)):
             raise ValueError(f"include_base_action must be a bool, got {include_base_action!r}")
         if include_base_action and base == "none":
@@ -350,7 +207,7 @@ class ResidualWrapper(gym.Wrapper):
 
     def _observation(self) -> np.ndarray:
         a = self._a_base.reshape(1, 1) if self.include_base_action else None
-        return _agent_obs(self._obs.reshape(1, -1), a, self.include_base_action, self.scale)[0]
+        return agent_obs(self._obs.reshape(1, -1), a, self.include_base_action, self.scale)[0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         """Reset the env and the base; return the agent's first observation."""
@@ -376,7 +233,7 @@ class ResidualWrapper(gym.Wrapper):
         n = 0
         for _ in range(self.decision_period):
             a_base = float(self._a_base[0])
-            applied = np.array([min(1.0, max(-1.0, a_base + self.scale * a_res))], dtype=np.float32)
+            applied = residual_action([a_base], self.scale, a_res)
             obs, reward, terminated, truncated, info = self.env.step(applied)
             n += 1
             total += float(reward)
@@ -540,19 +397,12 @@ class ResidualAgent:
             a_base = np.asarray(a, dtype=np.float32).reshape(n, 1)
         due = self._count % self.spec.decision_period == 0
         if due.any():
-            agent_obs = _agent_obs(rows[due], a_base[due], self.spec.include_base_action, self.spec.scale)
-            res = np.asarray(self.policy(agent_obs, deterministic), dtype=np.float64).reshape(-1, 1)
+            seen = agent_obs(rows[due], a_base[due], self.spec.include_base_action, self.spec.scale)
+            res = np.asarray(self.policy(seen, deterministic), dtype=np.float64).reshape(-1, 1)
             self._held[due] = np.clip(res, -1.0, 1.0)
         self._count += 1
-        applied = np.clip(a_base.astype(np.float64) + self.spec.scale * self._held, -1.0, 1.0).astype(np.float32)
+        applied = residual_action(a_base, self.spec.scale, self._held)
         return (applied[0] if single else applied), None
-
-
-def __getattr__(name: str) -> Any:
-    """``ResidualVecEnv`` is built on first access (so that importing this module does not import SB3)."""
-    if name == "ResidualVecEnv":
-        return _residual_vec_env_class()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def zero_init_residual(model: Any) -> None:

@@ -2,252 +2,236 @@
 
 :class:`ResidualVecEnv` is :class:`~dhc_bench.agents.residual.ResidualWrapper` on ``N``
 cylinders for training: one Stable-Baselines3 ``VecEnv`` over the native
-:class:`~dhc_env.vector.DHCVectorEnv`, with the base called once per step on the whole batch.
-It subclasses SB3's ``VecEnv``, so it is built on first use (:func:`_residual_vec_env_class`):
-importing this module, or :mod:`dhc_bench.agents.residual` (its public home, which re-exports
-both names), does not import Stable-Baselines3.
+:class:`~dhc_env.vector.DHCVectorEnv`, with the base called once per step on the whole batch. This
+module imports Stable-Baselines3 (its ``VecEnv``); :mod:`dhc_bench.agents.residual` does not import it.
 """
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from .base import Agent
-from .names import BASE_NAMES
+from dhc_env.vector import DHCVectorEnv, reset_sub_envs
 
-__all__ = ["make_residual_vec_env"]
+from .base import Agent, Controller
+from .residual_spec import BASE_NAMES, DEFAULT_SCALES, ResidualSpec, agent_obs, make_base, residual_action
 
-#: The module :class:`ResidualVecEnv` is reported in and looked up from (by pickle, among others):
-#: it is public there, built by that module's ``__getattr__``.
-_PUBLIC_MODULE: str = "dhc_bench.agents.residual"
+__all__ = ["ResidualVecEnv", "base_rows", "make_residual_vec_env"]
 
 
-def _predict_rows(base: Agent, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None, n: int) -> np.ndarray:
+def base_rows(base: Agent, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None, n: int) -> np.ndarray:
     """The base's actions ``(len(rows), 1)`` for ``rows`` of a batch of ``n``, advancing only their states.
 
-    A :class:`~dhc_bench.agents.base.Controller` keeps one internal state per row of the batch it
-    is called with; calling it on a subset of rows would restart every row. The rows' states are
-    therefore lent to it for the call and put back, so each row's state sees exactly its own
-    sequence of observations (as one controller per env would).
+    Parameters
+    ----------
+    base : Agent
+        The base; a :class:`~dhc_bench.agents.base.Controller` when ``rows`` is a strict subset
+        (:meth:`~dhc_bench.agents.base.Controller.predict_rows`).
+    obs : numpy.ndarray
+        Observations of the rows, ``(len(rows), 8)``.
+    rows : numpy.ndarray
+        Their indices in the batch.
+    starts : numpy.ndarray or None
+        Per-row episode starts.
+    n : int
+        Size of the batch.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(len(rows), 1)`` float32.
     """
-    if len(rows) == n:
-        a, _ = base.predict(obs, episode_start=starts, deterministic=True)
-        return np.asarray(a, dtype=np.float32).reshape(n, 1)
-    states = getattr(base, "_states", None)
-    if not isinstance(states, list):
+    if isinstance(base, Controller):
+        return base.predict_rows(obs, rows, n, starts)
+    if len(rows) != n:
         raise TypeError(f"a vectorized residual env needs a Controller base, got {type(base).__name__}")
-    if len(states) != n:
-        states = [base._new_state() for _ in range(n)]  # type: ignore[attr-defined]
-    base._states = [states[i] for i in rows]  # type: ignore[attr-defined]
-    try:
-        a, _ = base.predict(obs, episode_start=starts, deterministic=True)
-        for j, i in enumerate(rows):
-            states[i] = base._states[j]  # type: ignore[attr-defined]
-    finally:
-        base._states = states  # type: ignore[attr-defined]
-    return np.asarray(a, dtype=np.float32).reshape(len(rows), 1)
+    a, _ = base.predict(obs, episode_start=starts, deterministic=True)
+    return np.asarray(a, dtype=np.float32).reshape(n, 1)
 
 
-@functools.cache
-def _residual_vec_env_class() -> type:
-    """Build :class:`ResidualVecEnv` (on first use: it subclasses Stable-Baselines3's ``VecEnv``)."""
-    from stable_baselines3.common.vec_env import VecEnv
+class ResidualVecEnv(VecEnv):
+    r"""The residual task of :class:`~dhc_bench.agents.residual.ResidualWrapper` on ``N`` native cylinders, for SB3.
 
-    from dhc_env.vector import DHCVectorEnv, reset_sub_envs
+    Sub-env ``i`` behaves exactly (observations, rewards, dones, terminal observations) as
+    sub-env ``i`` of ``DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, **kw), ...)] * N)``
+    with the same seeds and actions: the residual is held for ``decision_period`` env steps,
+    the base acts at every one of them (called once per step on all running sub-envs, with
+    per-row ``episode_start``), rewards are summed, a sub-env whose episode ends inside the
+    period stops there (the others go on) and is reset at the end of the agent step, its last
+    observation in ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]``
+    telling whether the time limit ended it (``DummyVecEnv``'s conventions). ``reset()``
+    uses the seeds of :meth:`seed` once (sub-env ``i`` gets ``seed + i``).
 
-    from .residual import DEFAULT_SCALES, ResidualSpec, _agent_obs, make_base
+    Parameters
+    ----------
+    venv : DHCVectorEnv
+        The native vector env (its ``autoreset_mode`` does not matter: this env resets the ended
+        sub-envs itself); its time limit applies.
+    base : {"pid", "adaptive", "none"}
+        A named base (:func:`make_base`), built once for the whole batch.
+    scale : float or None
+        Residual scale [env action units], in (0, 1]; default :data:`DEFAULT_SCALES` of the base.
+    decision_period : int
+        Env steps per agent step, >= 1.
+    include_base_action : bool
+        Append ``a_base / scale`` to the observation (needs a base).
+    base_kwargs : mapping or None
+        Keyword arguments of the named base.
+    """
 
-    class ResidualVecEnv(VecEnv):
-        # documented where it is public (_PUBLIC_MODULE): its references are that module's names
-        r"""The residual task of :class:`ResidualWrapper` on ``N`` cylinders of a native vector env, for SB3.
+    def __init__(
+        self,
+        venv: DHCVectorEnv,
+        base: str = "pid",
+        scale: float | None = None,
+        decision_period: int = 1,
+        include_base_action: bool = False,
+        base_kwargs: Mapping[str, Any] | None = None,
+    ) -> None:
+        if not isinstance(venv, DHCVectorEnv):
+            raise TypeError(f"venv must be a DHCVectorEnv, got {type(venv).__name__}")
+        if not isinstance(base, str) or base not in BASE_NAMES:
+            raise ValueError(f"base must be one of {list(BASE_NAMES)}, got {base!r}")
+        self.spec_residual = ResidualSpec(
+            base,
+            DEFAULT_SCALES[base] if scale is None else scale,
+            decision_period,
+            include_base_action,
+            dict(base_kwargs or {}),
+        )
+        self.venv = venv
+        self.base_name = base
+        self.scale = self.spec_residual.scale
+        self.decision_period = self.spec_residual.decision_period
+        self.include_base_action = self.spec_residual.include_base_action
+        self.base: Agent | None = make_base(base, venv, **self.spec_residual.base_kwargs)
+        n = venv.num_envs
+        obs_space = spaces.Box(-np.inf, np.inf, shape=(self.spec_residual.obs_dim,), dtype=np.float32)
+        act_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        super().__init__(n, obs_space, act_space)
+        self._all_rows = np.arange(n)
+        self._a_base = np.zeros((n, 1), dtype=np.float32)
+        self._actions: np.ndarray | None = None
 
-        Sub-env ``i`` behaves exactly (observations, rewards, dones, terminal observations) as
-        sub-env ``i`` of ``DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, **kw), ...)] * N)``
-        with the same seeds and actions: the residual is held for ``decision_period`` env steps,
-        the base acts at every one of them (called once per step on all running sub-envs, with
-        per-row ``episode_start``), rewards are summed, a sub-env whose episode ends inside the
-        period stops there (the others go on) and is reset at the end of the agent step, its last
-        observation in ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]``
-        telling whether the time limit ended it (``DummyVecEnv``'s conventions). ``reset()``
-        uses the seeds of :meth:`seed` once (sub-env ``i`` gets ``seed + i``).
+    # ----- the native env (its step/reset of row subsets) -----------------------------------------
 
-        Parameters
-        ----------
-        venv : DHCVectorEnv
-            The native vector env (its ``autoreset_mode`` does not matter: this env resets the ended
-            sub-envs itself); its time limit applies.
-        base : {"pid", "adaptive", "none"}
-            A named base (:func:`make_base`), built once for the whole batch.
-        scale : float or None
-            Residual scale [env action units], in (0, 1]; default :data:`DEFAULT_SCALES` of the base.
-        decision_period : int
-            Env steps per agent step, >= 1.
-        include_base_action : bool
-            Append ``a_base / scale`` to the observation (needs a base).
-        base_kwargs : mapping or None
-            Keyword arguments of the named base.
-        """
+    def _base_actions(self, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None) -> np.ndarray:
+        if self.base is None:
+            return np.zeros((len(rows), 1), dtype=np.float32)
+        return base_rows(self.base, obs, rows, starts, self.num_envs)
 
-        def __init__(
-            self,
-            venv: DHCVectorEnv,
-            base: str = "pid",
-            scale: float | None = None,
-            decision_period: int = 1,
-            include_base_action: bool = False,
-            base_kwargs: Mapping[str, Any] | None = None,
-        ) -> None:
-            if not isinstance(venv, DHCVectorEnv):
-                raise TypeError(f"venv must be a DHCVectorEnv, got {type(venv).__name__}")
-            if not isinstance(base, str) or base not in BASE_NAMES:
-                raise ValueError(f"base must be one of {list(BASE_NAMES)}, got {base!r}")
-            self.spec_residual = ResidualSpec(
-                base,
-                DEFAULT_SCALES[base] if scale is None else scale,
-                decision_period,
-                include_base_action,
-                dict(base_kwargs or {}),
-            )
-            self.venv = venv
-            self.base_name = base
-            self.scale = self.spec_residual.scale
-            self.decision_period = self.spec_residual.decision_period
-            self.include_base_action = self.spec_residual.include_base_action
-            self.base: Agent | None = make_base(base, venv, **self.spec_residual.base_kwargs)
-            n = venv.num_envs
-            obs_space = spaces.Box(-np.inf, np.inf, shape=(self.spec_residual.obs_dim,), dtype=np.float32)
-            act_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-            super().__init__(n, obs_space, act_space)
-            self._all_rows = np.arange(n)
-            self._a_base = np.zeros((n, 1), dtype=np.float32)
-            self._actions: np.ndarray | None = None
+    def _observation(self, obs: np.ndarray, a_base: np.ndarray) -> np.ndarray:
+        return agent_obs(obs, a_base if self.include_base_action else None, self.include_base_action, self.scale)
 
-        # ----- the native env (its step/reset of row subsets) -----------------------------------------
+    # ----- VecEnv API -------------------------------------------------------------------------
+    def reset(self) -> np.ndarray:
+        """Reset every sub-env and the base (with the seeds and options set since the last reset, once)."""
+        obs, self.reset_infos = reset_sub_envs(self.venv, self._seeds, self._options)
+        obs = np.asarray(obs, dtype=np.float32)
+        self._reset_seeds()
+        self._reset_options()
+        if self.base is not None and hasattr(self.base, "reset"):
+            self.base.reset()
+        self._a_base = self._base_actions(obs, self._all_rows, np.ones(self.num_envs, dtype=bool))
+        return self._observation(obs, self._a_base)
 
-        def _base_actions(self, obs: np.ndarray, rows: np.ndarray, starts: np.ndarray | None) -> np.ndarray:
-            if self.base is None:
-                return np.zeros((len(rows), 1), dtype=np.float32)
-            return _predict_rows(self.base, obs, rows, starts, self.num_envs)
+    def step_async(self, actions: np.ndarray) -> None:
+        """Store the residuals, shape ``(num_envs, 1)``, for :meth:`step_wait`."""
+        self._actions = actions
 
-        def _observation(self, obs: np.ndarray, a_base: np.ndarray) -> np.ndarray:
-            return _agent_obs(obs, a_base if self.include_base_action else None, self.include_base_action, self.scale)
-
-        # ----- VecEnv API -------------------------------------------------------------------------
-        def reset(self) -> np.ndarray:
-            """Reset every sub-env and the base (with the seeds and options set since the last reset, once)."""
-            obs, self.reset_infos = reset_sub_envs(self.venv, self._seeds, self._options)
-            obs = np.asarray(obs, dtype=np.float32)
-            self._reset_seeds()
-            self._reset_options()
-            if self.base is not None and hasattr(self.base, "reset"):
-                self.base.reset()
-            self._a_base = self._base_actions(obs, self._all_rows, np.ones(self.num_envs, dtype=bool))
-            return self._observation(obs, self._a_base)
-
-        def step_async(self, actions: np.ndarray) -> None:
-            """Store the residuals, shape ``(num_envs, 1)``, for :meth:`step_wait`."""
-            self._actions = actions
-
-        def step_wait(self) -> Any:
-            """Hold each residual for ``decision_period`` env steps (see the class docstring)."""
-            n = self.num_envs
-            a = np.asarray(self._actions, dtype=np.float64)
-            if a.shape != (n, 1) and a.shape != (n,):
-                raise ValueError(f"actions must have shape ({n}, 1), got {a.shape}")
-            a = a.reshape(n, 1)
-            if not np.isfinite(a).all():
-                raise ValueError("actions must be finite (allowed range [-1, 1], clipped)")
-            a_res = np.clip(a, -1.0, 1.0)
-            venv = self.venv
-            total = np.zeros(n, dtype=np.float64)
-            active = np.ones(n, dtype=bool)
-            done = np.zeros(n, dtype=bool)
-            truncated_out = np.zeros(n, dtype=bool)
-            steps = np.zeros(n, dtype=np.int64)
-            a_base_used = self._a_base.copy()
-            applied = np.zeros((n, 1), dtype=np.float32)
-            infos: list[dict[str, Any]] = [{} for _ in range(n)]
-            obs = np.zeros((n, venv.single_observation_space.shape[0]), dtype=np.float32)
-            for _ in range(self.decision_period):
-                rows = self._all_rows if active.all() else np.flatnonzero(active)
-                a_base_used[rows] = self._a_base[rows]
-                applied[rows] = np.clip(
-                    self._a_base[rows].astype(np.float64) + self.scale * a_res[rows], -1.0, 1.0
-                ).astype(np.float32)
-                step_obs, reward, terminated, truncated = venv.step_arrays(applied, None if len(rows) == n else active)
-                obs[rows] = step_obs[rows]
-                total[rows] += reward[rows]
-                steps[rows] += 1
-                self._a_base[rows] = self._base_actions(obs[rows], rows, None)
-                ended = (terminated | truncated) & active
-                if ended.any():
-                    end_rows = np.flatnonzero(ended)
-                    term_obs = self._observation(obs[end_rows], self._a_base[end_rows])
-                    for j, (i, info) in enumerate(zip(end_rows, venv.infos_list(end_rows), strict=True)):
-                        info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                        info["terminal_observation"] = term_obs[j]
-                        infos[i] = info
-                    truncated_out[end_rows] = truncated[end_rows]
-                    done |= ended
-                    active &= ~ended
-                    if not active.any():
-                        break
-            if active.any():
-                live = np.flatnonzero(active)
-                for i, info in zip(live, venv.infos_list(live), strict=True):
-                    info["TimeLimit.truncated"] = False
+    def step_wait(self) -> Any:
+        """Hold each residual for ``decision_period`` env steps (see the class docstring)."""
+        n = self.num_envs
+        a = np.asarray(self._actions, dtype=np.float64)
+        if a.shape != (n, 1) and a.shape != (n,):
+            raise ValueError(f"actions must have shape ({n}, 1), got {a.shape}")
+        a = a.reshape(n, 1)
+        if not np.isfinite(a).all():
+            raise ValueError("actions must be finite (allowed range [-1, 1], clipped)")
+        a_res = np.clip(a, -1.0, 1.0)
+        venv = self.venv
+        total = np.zeros(n, dtype=np.float64)
+        active = np.ones(n, dtype=bool)
+        done = np.zeros(n, dtype=bool)
+        truncated_out = np.zeros(n, dtype=bool)
+        steps = np.zeros(n, dtype=np.int64)
+        a_base_used = self._a_base.copy()
+        applied = np.zeros((n, 1), dtype=np.float32)
+        infos: list[dict[str, Any]] = [{} for _ in range(n)]
+        obs = np.zeros((n, venv.single_observation_space.shape[0]), dtype=np.float32)
+        for _ in range(self.decision_period):
+            rows = self._all_rows if active.all() else np.flatnonzero(active)
+            a_base_used[rows] = self._a_base[rows]
+            applied[rows] = residual_action(self._a_base[rows], self.scale, a_res[rows])
+            step_obs, reward, terminated, truncated = venv.step_arrays(applied, None if len(rows) == n else active)
+            obs[rows] = step_obs[rows]
+            total[rows] += reward[rows]
+            steps[rows] += 1
+            self._a_base[rows] = self._base_actions(obs[rows], rows, None)
+            ended = (terminated | truncated) & active
+            if ended.any():
+                end_rows = np.flatnonzero(ended)
+                term_obs = self._observation(obs[end_rows], self._a_base[end_rows])
+                for j, (i, info) in enumerate(zip(end_rows, venv.infos_list(end_rows), strict=True)):
+                    info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                    info["terminal_observation"] = term_obs[j]
                     infos[i] = info
-            for i in range(n):
-                infos[i].update(
-                    a_base=float(a_base_used[i, 0]),
-                    a_res=float(a_res[i, 0]),
-                    a_applied=float(applied[i, 0]),
-                    env_steps=int(steps[i]),
-                )
-            if done.any():
-                rows = np.flatnonzero(done)
-                obs[rows] = venv.reset_rows(rows)
-                self._a_base[rows] = self._base_actions(obs[rows], rows, np.ones(len(rows), dtype=bool))
-                for i, info in zip(rows, venv.infos_list(rows), strict=True):
-                    self.reset_infos[i] = info
-            return self._observation(obs, self._a_base), total.astype(np.float32), done, infos
+                truncated_out[end_rows] = truncated[end_rows]
+                done |= ended
+                active &= ~ended
+                if not active.any():
+                    break
+        if active.any():
+            live = np.flatnonzero(active)
+            for i, info in zip(live, venv.infos_list(live), strict=True):
+                info["TimeLimit.truncated"] = False
+                infos[i] = info
+        for i in range(n):
+            infos[i].update(
+                a_base=float(a_base_used[i, 0]),
+                a_res=float(a_res[i, 0]),
+                a_applied=float(applied[i, 0]),
+                env_steps=int(steps[i]),
+            )
+        if done.any():
+            rows = np.flatnonzero(done)
+            obs[rows] = venv.reset_rows(rows)
+            self._a_base[rows] = self._base_actions(obs[rows], rows, np.ones(len(rows), dtype=bool))
+            for i, info in zip(rows, venv.infos_list(rows), strict=True):
+                self.reset_infos[i] = info
+        return self._observation(obs, self._a_base), total.astype(np.float32), done, infos
 
-        def close(self) -> None:
-            """Close the vector env."""
-            self.venv.close()
+    def close(self) -> None:
+        """Close the vector env."""
+        self.venv.close()
 
-        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-            """The attribute of this env (residual settings) or of the vector env (shared by every sub-env)."""
-            owner = self if attr_name in ("scale", "decision_period", "include_base_action", "base") else self.venv
-            value = getattr(owner, attr_name)
-            return [value for _ in self._get_indices(indices)]
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """The attribute of this env (residual settings) or of the vector env (shared by every sub-env)."""
+        owner = self if attr_name in ("scale", "decision_period", "include_base_action", "base") else self.venv
+        value = getattr(owner, attr_name)
+        return [value for _ in self._get_indices(indices)]
 
-        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-            """Sub-envs share their attributes: setting one is not supported."""
-            raise NotImplementedError(f"ResidualVecEnv cannot set {attr_name!r}: the sub-envs share one configuration")
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Sub-envs share their attributes: setting one is not supported."""
+        raise NotImplementedError(f"ResidualVecEnv cannot set {attr_name!r}: the sub-envs share one configuration")
 
-        def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list:
-            """Call a method of the vector env once (the sub-envs have no methods of their own)."""
-            result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
-            return [result for _ in self._get_indices(indices)]
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list:
+        """Call a method of the vector env once (the sub-envs have no methods of their own)."""
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
 
-        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-            """Sub-envs are never wrapped."""
-            return [False for _ in self._get_indices(indices)]
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        """Sub-envs are never wrapped."""
+        return [False for _ in self._get_indices(indices)]
 
-        def get_images(self) -> list[None]:
-            """No rendering."""
-            return [None for _ in range(self.num_envs)]
-
-    ResidualVecEnv.__module__ = _PUBLIC_MODULE
-    ResidualVecEnv.__qualname__ = "ResidualVecEnv"
-    return ResidualVecEnv
+    def get_images(self) -> list[None]:
+        """No rendering."""
+        return [None for _ in range(self.num_envs)]
 
 
 def make_residual_vec_env(
@@ -287,7 +271,6 @@ def make_residual_vec_env(
         The env (``VecMonitor(ResidualVecEnv)`` by default).
     """
     from gymnasium.vector import AutoresetMode
-    from stable_baselines3.common.vec_env import VecMonitor
 
     import dhc_env  # noqa: F401  (registers the IDs)
 
@@ -298,7 +281,7 @@ def make_residual_vec_env(
         autoreset_mode=AutoresetMode.DISABLED,
         **dict(env_kwargs or {}),
     )
-    env = _residual_vec_env_class()(venv.unwrapped, base, scale, decision_period, include_base_action, base_kwargs)
+    env = ResidualVecEnv(venv.unwrapped, base, scale, decision_period, include_base_action, base_kwargs)
     if seed is not None:
         env.seed(seed)
     return VecMonitor(env) if monitor else env

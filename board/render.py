@@ -28,12 +28,11 @@ from pathlib import Path
 from typing import Any
 
 from dhc_bench.board.entries import EntryError, LoadedEntry, is_ranked, training_seed_count
-from dhc_env import ENV_IDS, PAPER_IDS
+from dhc_env.tasks import board_tasks
 
 __all__ = [
-    "COLUMNS",
-    "TASKS",
     "ScoredEntry",
+    "columns",
     "md_escape",
     "ranked",
     "render_html",
@@ -42,9 +41,6 @@ __all__ = [
     "score_entries",
     "table_rows",
 ]
-
-#: The paper's tasks, one score column each.
-TASKS: tuple[str, ...] = tuple(ENV_IDS[i] for i in PAPER_IDS)
 
 #: Ranking states of an entry.
 STATUSES = ("ranked", "provisional", "reference")
@@ -196,7 +192,7 @@ def _seeds_text(e: Mapping[str, Any]) -> str:
 
 
 def table_rows(entries: Iterable[ScoredEntry]) -> list[dict[str, str]]:
-    """One row of formatted cells per entry, in the given order, keyed as :data:`COLUMNS` (and ``file``).
+    """One row of formatted cells per entry, in the given order, keyed as :func:`columns` (and ``file``).
 
     Parameters
     ----------
@@ -219,7 +215,7 @@ def table_rows(entries: Iterable[ScoredEntry]) -> list[dict[str, str]]:
                 "name": e["name"],
                 "kind": e["kind"] + (f" on {e['base']}" if e.get("base") else ""),
                 "score": _fmt_agg(s.scores["overall"]),
-                **{t: _fmt_agg(pt.get(t)) for t in TASKS},
+                **{t: _fmt_agg(pt.get(t)) for t in board_tasks()},
                 "episodes": str(len(e["results"])),
                 "seeds": _seeds_text(e),
                 "terminated": str(sum(bool(r["terminated"]) for r in e["results"])),
@@ -232,27 +228,29 @@ def table_rows(entries: Iterable[ScoredEntry]) -> list[dict[str, str]]:
     return rows
 
 
-#: The table's columns: (key of :func:`table_rows`, header).
-COLUMNS = [
-    ("rank", "#"),
-    ("name", "agent"),
-    ("kind", "kind"),
-    ("score", "score IQM [95% CI]"),
-    *((t, t) for t in TASKS),
-    ("episodes", "episodes"),
-    ("seeds", "seeds"),
-    ("terminated", "terminated"),
-    ("observes", "observes"),
-    ("knows", "knows"),
-    ("date", "date"),
-]
+def columns() -> list[tuple[str, str]]:
+    """The table's columns, ``(key of table_rows, header)``: one per board task (:func:`dhc_env.tasks.board_tasks`)."""
+    return [
+        ("rank", "#"),
+        ("name", "agent"),
+        ("kind", "kind"),
+        ("score", "score IQM [95% CI]"),
+        *((t, t) for t in board_tasks()),
+        ("episodes", "episodes"),
+        ("seeds", "seeds"),
+        ("terminated", "terminated"),
+        ("observes", "observes"),
+        ("knows", "knows"),
+        ("date", "date"),
+    ]
 
 
 # ----- Markdown -----------------------------------------------------------------------------------
 def _md_table(group: Sequence[ScoredEntry]) -> list[str]:
-    lines = ["| " + " | ".join(md_escape(h) for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    cols = columns()
+    lines = ["| " + " | ".join(md_escape(h) for _, h in cols) + " |", "|" + "---|" * len(cols)]
     for row in table_rows(group):
-        lines.append("| " + " | ".join(md_escape(row[k]) for k, _ in COLUMNS) + " |")
+        lines.append("| " + " | ".join(md_escape(row[k]) for k, _ in cols) + " |")
     return [*lines, ""]
 
 
@@ -451,7 +449,8 @@ _COMMIT = re.compile(r"[0-9a-f]{7,40}")
 def _html_board(group: Sequence[ScoredEntry], table_id: str) -> str:
     """The sortable main table of one suite: every scored entry, with its status."""
     cols = [("rank", "#"), ("name", "agent"), ("kind", "kind"), ("status", "status"), ("score", "score IQM")]
-    cols += [("ci", "95% CI")] + [(t, t) for t in TASKS]
+    tasks = board_tasks()
+    cols += [("ci", "95% CI")] + [(t, t) for t in tasks]
     cols += [("episodes", "episodes"), ("seeds", "seeds"), ("terminated", "terminated"), ("date", "date")]
     head = "".join(f'<th data-col="{k}">{_h(h)}</th>' for k, h in cols)
     body = []
@@ -464,7 +463,7 @@ def _html_board(group: Sequence[ScoredEntry], table_id: str) -> str:
             f"<td>{_h(s.status)}</td>",
             _num_td(f"{ov['iqm']:.1f}", ov["iqm"]),
             _num_td(f"[{ov['ci'][0]:.1f}, {ov['ci'][1]:.1f}]", ov["ci"][1] - ov["ci"][0]),
-            *(_num_td(f"{pt[t]['iqm']:.1f}" if t in pt else "–", pt[t]["iqm"] if t in pt else None) for t in TASKS),
+            *(_num_td(f"{pt[t]['iqm']:.1f}" if t in pt else "–", pt[t]["iqm"] if t in pt else None) for t in tasks),
             _num_td(row["episodes"], len(s.entry["results"])),
             f"<td>{_h(row['seeds'])}</td>",
             _num_td(row["terminated"], float(row["terminated"])),

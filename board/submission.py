@@ -330,13 +330,13 @@ def check_one_spec(folders: Sequence[str | Path]) -> list[int | None]:
         (algorithm, base, scale, architecture, observations) or repeated seeds, naming the difference.
     """
     from dhc_bench.agents.loading import read_agent_json
-    from dhc_bench.agents.registry import BUILTIN_AGENTS, agent_folder
+    from dhc_bench.agents.registry import agent_folder, is_registered
 
     if len(folders) < 2:
         raise ValueError(f"--seeds-of needs two or more saved-agent folders, got {len(folders)}")
     paths = []
     for f in folders:
-        if str(f) in BUILTIN_AGENTS or str(f) in ("pid", "PID-A", "PID-B"):
+        if is_registered(str(f)):
             raise ValueError(f"--seeds-of takes saved-agent folders, not the built-in {str(f)!r}")
         paths.append(agent_folder(f).resolve())
     if len(set(paths)) != len(paths):

@@ -210,6 +210,12 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     from dhc_bench.board.verify import verify_entry
     from dhc_bench.reports.leaderboard import render
 
+    if args.action == "sensitivity":
+        from dhc_bench.board.sensitivity import sensitivity_markdown, sensitivity_report
+
+        root = _check_root(args.root or DEFAULT_ROOT, write=False)
+        print(sensitivity_markdown(sensitivity_report(root, args.suite)))
+        return 0
     if args.action == "verify":
         if not args.entry:
             raise UserError("verify: give the ENTRY file to verify")
@@ -333,12 +339,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, help="scheduler address of a running Dask cluster (--engine dask)")
     p.set_defaults(func=_cmd_evaluate)
 
-    p = sub.add_parser("leaderboard", parents=[common], help="render the leaderboard, or verify an entry")
-    p.add_argument("action", nargs="?", choices=["render", "verify"], default="render")
+    p = sub.add_parser(
+        "leaderboard", parents=[common], help="render the leaderboard, verify an entry, or rank it under scale variants"
+    )
+    p.add_argument("action", nargs="?", choices=["render", "verify", "sensitivity"], default="render")
     p.add_argument("entry", nargs="?", help="entry file (for verify)")
     p.add_argument("--root", default=None, help=f"leaderboard folder, must exist (default: {DEFAULT_ROOT})")
     p.add_argument("--no-plots", action="store_true", help="no trajectory plots (tables and score chart only)")
     p.add_argument("--repo-url", default=None, help="web address of the repository, to link commits and agent files")
+    p.add_argument("--suite", nargs="+", default=None, help="suites of sensitivity (default: every current one)")
     p.add_argument(
         "--workers", type=_int_in(1, MAX_WORKERS), default=None, help=f"worker processes for verify, 1 to {MAX_WORKERS}"
     )

@@ -31,6 +31,7 @@ from .core import PlantModel
 from .drift import SCENARIOS, DriftSpec, Profile, make_drift
 from .env import ACTION_SCALE, OBS_NAMES, OBS_SCALES, OBS_UNITS, DHCEnv
 from .params import FRICTION_FIELDS, SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, paper_preset
+from .tasks import ENV_IDS, EPISODE_STEPS, TASKS, Task, register_task
 from .vector import DHCVectorEnv
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "PAPER_IDS",
     "SCENARIOS",
     "SENSING_PROFILES",
+    "TASKS",
     "V1_IDS",
     "CylinderParams",
     "DHCEnv",
@@ -52,21 +54,20 @@ __all__ = [
     "PlantModel",
     "Profile",
     "SensingParams",
+    "Task",
     "make_drift",
     "paper_preset",
+    "register_task",
 ]
 
 __version__ = "0.1.0"
 
-_TASK_NAMES = {"Step": "step", "Ramp": "ramp", "Triangle": "triangle", "Tracking": "tracking"}
-
-#: Registered IDs and their task names: the v0 (ideal, the paper's) and v1 (realistic) plants.
-ENV_IDS: dict[str, str] = {f"DHC-{name}-v{ver}": task for ver in (0, 1) for name, task in _TASK_NAMES.items()}
-
-#: The three tasks of the paper on the v0 plant (the tracking task is for training).
-PAPER_IDS: tuple[str, ...] = ("DHC-Step-v0", "DHC-Ramp-v0", "DHC-Triangle-v0")
+#: The paper's three tasks (the tracking task is for training): the suites' and the board's tasks.
+_PAPER_TASKS: tuple[str, ...] = ("step", "ramp", "triangle")
+#: The three tasks of the paper on the v0 plant.
+PAPER_IDS: tuple[str, ...] = tuple(TASKS[t].env_id(0) for t in _PAPER_TASKS)
 #: The same three tasks on the v1 plant.
-V1_IDS: tuple[str, ...] = ("DHC-Step-v1", "DHC-Ramp-v1", "DHC-Triangle-v1")
+V1_IDS: tuple[str, ...] = tuple(TASKS[t].env_id(1) for t in _PAPER_TASKS)
 
 for _id, _task in ENV_IDS.items():
     if _id not in registry:
@@ -75,7 +76,7 @@ for _id, _task in ENV_IDS.items():
             entry_point="dhc_env.env:DHCEnv",
             vector_entry_point="dhc_env.vector:DHCVectorEnv",
             kwargs={"task": _task, "version": int(_id[-1])},
-            max_episode_steps=2000,
+            max_episode_steps=EPISODE_STEPS,
         )
 
 # The v0 IDs are the paper's ideal plant, kept on purpose beside v1: Gymnasium's "out of date" warning

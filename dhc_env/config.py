@@ -17,7 +17,8 @@ import numpy as np
 from .drift import SENSING_DRIFT_FIELDS, DriftSpec, make_drift
 from .params import SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, _short, paper_preset
 from .plant import METHODS
-from .references import TASKS, Reference
+from .references import Reference
+from .tasks import TASKS
 
 __all__ = [
     "ACTION_SCALE",
@@ -208,7 +209,7 @@ class EnvConfig:
         if isinstance(task, str):
             if task not in TASKS:
                 raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
-            task_name, reference = task, TASKS[task]
+            task_name, reference = task, TASKS[task].reference
         elif isinstance(task, Reference):
             task_name, reference = type(task).__name__, task
         else:

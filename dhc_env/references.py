@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TASKS", "RampReference", "Reference", "StepReference", "TrackingReference", "TriangleReference"]
+__all__ = ["RampReference", "Reference", "StepReference", "TrackingReference", "TriangleReference"]
 
 
 class Reference:
@@ -227,11 +227,3 @@ class TrackingReference(Reference):
             out[t >= t_load, 3] = rng.uniform(-self.max_load, self.max_load)
         return out
 
-
-#: The tasks by name, as used in ``DHCEnv(task=...)``.
-TASKS: dict[str, Reference] = {
-    "step": StepReference(),
-    "ramp": RampReference(),
-    "triangle": TriangleReference(),
-    "tracking": TrackingReference(),
-}

@@ -19,7 +19,7 @@ controller output ``u`` and on the load force ``F_L`` in between) and return the
 Both take the keyword arguments of :class:`~dhc_env.env.DHCEnv` (``env_kwargs``) and resolve them
 through the environment's own constructor, so parameters, presets, stepper quantization and
 friction drift are the environment's; references come from
-:data:`dhc_env.references.TASKS` ``[task].table`` and drifted friction rows from
+:data:`dhc_env.tasks.TASKS` ``[task].reference.table`` and drifted friction rows from
 :meth:`dhc_env.drift.DriftSpec.table`, drawn in the order of ``DHCEnv.reset(seed=seed)``.
 
 A policy is a callable ``policy(meas, ref) -> u``: ``meas = (x [m], v [m/s], p [Pa])`` is the state

@@ -36,7 +36,7 @@ with complete episodes (a shorter episode has a smaller IAE): rank by ``terminat
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,6 +44,7 @@ import numpy as np
 
 from dhc_bench.eval.effort import control_total_variation, stepper_pulses
 from dhc_bench.eval.trajectory import ARRAY_FIELDS, TIME_TOL, Trajectory
+from dhc_env.tasks import Task, TaskView
 
 __all__ = [
     "ARRAY_FIELDS",
@@ -440,9 +441,8 @@ def reversal_rms_error(traj: Trajectory, reversal_times: Any | None = None, wind
 
 
 # ----- the registry ----------------------------------------------------------------------------
-#: The tasks :func:`task_metrics` knows (the env's task names).
-TASKS: tuple[str, ...] = ("step", "ramp", "triangle", "tracking")
-_ALL = TASKS
+#: The tasks :func:`task_metrics` knows (the env's task names; a view of :data:`dhc_env.tasks.TASKS`).
+TASKS: Mapping[str, Task] = TaskView(lambda t: t)
 
 
 @dataclass(frozen=True)
@@ -459,18 +459,21 @@ class Metric:
         One-line definition.
     compute : callable
         ``compute(traj) -> float`` [unit]; may raise ``ValueError`` (no sample in its window).
-    tasks : tuple of str
-        The tasks that report it.
-    primary_for : tuple of str
-        The tasks ranked by it (lower is better), see :func:`primary_metric`.
+    tasks : tuple of str, optional
+        The tasks that report it; ``None`` (default): every task (a generic metric), so that a new
+        task (:func:`dhc_env.tasks.register_task`) reports it without an edit here. The metric a
+        task is ranked by is its record's ``primary_metric``.
     """
 
     key: str
     unit: str
     description: str
     compute: Callable[[Trajectory], float]
-    tasks: tuple[str, ...] = _ALL
-    primary_for: tuple[str, ...] = ()
+    tasks: tuple[str, ...] | None = None
+
+    def reported_by(self, task: str) -> bool:
+        """Whether ``task`` reports this metric."""
+        return self.tasks is None or task in self.tasks
 
 
 def _span(w: tuple[float, float]) -> str:
@@ -490,7 +493,6 @@ METRICS: dict[str, Metric] = {
             "m*s",
             "integral of |x_ref - x| dt over the whole episode",
             lambda tr: iae(tr, 0.0),
-            primary_for=("tracking",),
         ),
         Metric(
             "iae_settled",
@@ -510,7 +512,6 @@ METRICS: dict[str, Metric] = {
             "m",
             f"max |x_ref - x| for {_SETTLE}",
             lambda tr: max_error(tr, SETTLE_TIME),
-            primary_for=("ramp",),
         ),
         Metric(
             "mean_error_pre_load",
@@ -538,7 +539,6 @@ METRICS: dict[str, Metric] = {
             "m",
             f"peak-to-peak of x over {_POST} (limit cycle after the load step)",
             lambda tr: limit_cycle_p2p(tr, STEP_POST_LOAD_WINDOW),
-            ("step",),
             ("step",),
         ),
         Metric(
@@ -581,7 +581,6 @@ METRICS: dict[str, Metric] = {
             f"max |x_ref - x| {_REV} any reversal of v_ref",
             reversal_peak_error,
             ("triangle",),
-            ("triangle",),
         ),
         Metric(
             "reversal_rms_error",
@@ -623,10 +622,12 @@ METRICS: dict[str, Metric] = {
 METRIC_UNITS: dict[str, str] = {k: m.unit for k, m in METRICS.items()}
 #: One-line definition of every key (a view of :data:`METRICS`).
 METRIC_DESCRIPTIONS: dict[str, str] = {k: m.description for k, m in METRICS.items()}
-#: The keys :func:`task_metrics` returns for each task, in order (a view of :data:`METRICS`).
-TASK_METRIC_KEYS: dict[str, tuple[str, ...]] = {t: tuple(k for k, m in METRICS.items() if t in m.tasks) for t in TASKS}
-#: The metric a task is ranked by, lower is better (a view of :data:`METRICS`).
-PRIMARY_METRICS: dict[str, str] = {t: k for k, m in METRICS.items() for t in m.primary_for}
+#: The keys :func:`task_metrics` returns for each task, in order (a view of :data:`METRICS` and the tasks).
+TASK_METRIC_KEYS: Mapping[str, tuple[str, ...]] = TaskView(
+    lambda t: tuple(k for k, m in METRICS.items() if m.reported_by(t.name))
+)
+#: The metric a task is ranked by, lower is better (a view of :data:`dhc_env.tasks.TASKS`).
+PRIMARY_METRICS: Mapping[str, str] = TaskView(lambda t: t.primary_metric)
 
 
 def primary_metric(task: str) -> str:

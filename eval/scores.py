@@ -58,6 +58,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from dhc_env.tasks import ENCODER_HALF_COUNT, Cost, TaskView
+
 __all__ = [
     "BASE_SPEC",
     "COST_COMPONENTS",
@@ -155,10 +157,6 @@ BASE_SPEC: str = "pid+ff"
 ORACLE_SPEC: str = "oracle"
 #: The reference rows every suite shows: the base (0), the two classic controllers, the oracle (not ranked).
 REFERENCE_ROWS: tuple[str, ...] = (BASE_SPEC, "pid:B", "adaptive", ORACLE_SPEC)
-#: Specs that are never ranked (privileged knowledge).
-UNRANKED_SPECS: frozenset[str] = frozenset({ORACLE_SPEC})
-#: Half a count of the v1 linear encoder (0.1 um resolution) [m]: the floor of every error cost.
-ENCODER_HALF_COUNT: float = 0.05e-6
 #: Score of a tracker at or below the floor on every cost (a perfect tracker) [-].
 PERFECT_SCORE: float = 100.0
 #: Lowest score of a cost, and the score of a terminated episode [-].
@@ -167,51 +165,10 @@ WORST_SCORE: float = -100.0
 WORSE_RANGE: float = 100.0
 #: Headroom H: where the base is within H x the floor, the improving side of a cost is scaled by log H [-].
 MIN_HEADROOM: float = 4.0
-#: Length of the window after the start transient, ``t >= 0.2 s`` of the 2-s episode [s].
-_SETTLED_SPAN = 1.8
 
 
-@dataclass(frozen=True)
-class Cost:
-    """One cost component of a task's score.
-
-    Attributes
-    ----------
-    key : str
-        A key of :data:`dhc_bench.eval.metrics.METRICS` (lower is better, >= 0).
-    floor : float
-        ``J_floor`` [the metric's unit]: the cost below which the scale does not distinguish.
-    why : str
-        What the floor is.
-    """
-
-    key: str
-    floor: float
-    why: str
-
-
-_E = ENCODER_HALF_COUNT
-_HALF = "half an encoder count (0.05 um)"
-#: The costs of each task and their floors (all after the start transient; reasons in docs/scoring.md).
-COST_COMPONENTS: dict[str, tuple[Cost, ...]] = {
-    "step": (
-        Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),
-        Cost("p2p_pre_load", 2 * _E, "one encoder count (0.1 um) of limit cycle"),
-        Cost("p2p_post_load", 2 * _E, "one encoder count (0.1 um) of limit cycle"),
-        Cost("abs_mean_error_settled", _E, _HALF),
-        Cost("load_recovery_iae", _E * 0.2, f"{_HALF} over [0.5, 0.7] s"),
-    ),
-    "ramp": (
-        Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),
-        Cost("max_error", _E, _HALF),
-        Cost("v_ripple", 0.5e-6, "1 % of the 5e-5 m/s ramp speed (0.5 um/s)"),
-    ),
-    "triangle": (
-        Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),
-        Cost("reversal_peak_error", _E, _HALF),
-    ),
-    "tracking": (Cost("iae_settled", _E * _SETTLED_SPAN, f"{_HALF} over t >= 0.2 s"),),
-}
+#: The costs of each task and their floors (a view of :data:`dhc_env.tasks.TASKS`; reasons in docs/scoring.md).
+COST_COMPONENTS: Mapping[str, tuple[Cost, ...]] = TaskView(lambda t: t.costs)
 
 
 def component_score(j: float | None, j0: float, floor: float, headroom: float = MIN_HEADROOM) -> float:
@@ -353,11 +310,17 @@ def score_cells(rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[s
 
 
 def is_ranked(spec_or_entry: str | Mapping[str, Any]) -> bool:
-    """Whether an agent (a spec, or an entry with ``agents``) may be ranked: privileged ones never are."""
+    """Whether an agent (a spec, or an entry with ``agents``) may be ranked: reference rows never are.
+
+    A spec is a reference row when its registration says so (:func:`dhc_bench.agents.registry.is_reference`,
+    e.g. the privileged oracle); the card decides, not a flag in an entry file.
+    """
+    from dhc_bench.agents.registry import is_reference
+
     if isinstance(spec_or_entry, str):
-        return spec_or_entry not in UNRANKED_SPECS
+        return not is_reference(spec_or_entry)
     agents = spec_or_entry.get("agents") or []
-    return not spec_or_entry.get("privileged", False) and not any(a in UNRANKED_SPECS for a in agents)
+    return not spec_or_entry.get("privileged", False) and not any(is_reference(a) for a in agents)
 
 
 def aggregate_entry(

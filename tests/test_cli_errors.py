@@ -28,7 +28,12 @@ def _env() -> dict[str, str]:
     return env
 
 
-def run_cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
+#: A subprocess's limit [s]: protection against a hang, not a speed assertion (a busy 2-core machine
+#: with a cold numba cache takes minutes where a quiet one takes seconds).
+HANG_TIMEOUT: float = 1800.0
+
+
+def run_cli(*args: str, cwd: Path, timeout: float = HANG_TIMEOUT) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "dhc_bench", *args],
         cwd=cwd,
@@ -95,7 +100,7 @@ def test_a_closed_pipe_stops_quietly(tmp_path: Path) -> None:
             stdout=write_end,
             stderr=subprocess.PIPE,
             text=True,
-            timeout=120,
+            timeout=HANG_TIMEOUT,
             env=_env(),
         )
     finally:
@@ -191,9 +196,9 @@ def _children(pid: int) -> list[int]:
 
 #: Longest wait for an interrupted command to get going [s]: with a cold numba cache its first env
 #: compiles the kernels (about a minute here), and a busy machine may take several times that.
-READY_TIMEOUT = 300.0
+READY_TIMEOUT = HANG_TIMEOUT
 #: Longest wait for an interrupted command to exit [s].
-EXIT_TIMEOUT = 60.0
+EXIT_TIMEOUT = 300.0
 
 
 class _Output:
@@ -221,6 +226,17 @@ class _Output:
         return self.text()
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGKILL it when the test process dies (Linux ``PR_SET_PDEATHSIG``).
+
+    The ``finally`` of :func:`_interrupt_when` kills the group when the test ends, but not when the
+    test process itself is killed; then the kernel ends the command.
+    """
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+
+
 def _kill_group(pgid: int) -> None:
     try:
         os.killpg(pgid, signal.SIGKILL)
@@ -245,6 +261,7 @@ def _interrupt_when(
         stderr=subprocess.PIPE,
         env=_env(),
         start_new_session=True,
+        preexec_fn=_die_with_parent,
     )
     out, err = _Output(proc.stdout), _Output(proc.stderr)
     try:
@@ -318,8 +335,9 @@ def test_ctrl_c_during_a_parallel_evaluation(tmp_path: Path) -> None:
 def test_ctrl_c_during_training_leaves_no_run_folder(tmp_path: Path) -> None:
     from dhc_bench.train.run import build_config, run_dir_for
 
-    # a budget far beyond what runs before the interrupt: the training cannot end first
-    timesteps = 10**8
+    # a budget far beyond what runs before the interrupt (the training cannot end first), yet one
+    # that ends on its own within minutes should the interrupt never come
+    timesteps = 2_000_000
     cfg = build_config(
         "ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=timesteps, overrides={"progress_bar": False}
     )

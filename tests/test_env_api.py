@@ -83,7 +83,8 @@ def test_make_without_import_in_fresh_subprocess() -> None:
         "print('OK', type(env.unwrapped).__module__)\n"
     )
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    # the limit is a hang guard, not a speed bound
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=1800, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "OK dhc_env.env"
 

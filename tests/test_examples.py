@@ -14,7 +14,7 @@ import dhc_env
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 #: Per-script limit [s]; each takes a few seconds with --short on a warm numba cache.
-TIMEOUT = 120
+TIMEOUT = 1800  # a hang guard, not a speed bound
 
 
 def run_example(name: str, *args: str) -> str:

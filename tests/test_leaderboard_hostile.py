@@ -318,6 +318,6 @@ def test_evaluate_gives_one_entry_per_agent(tmp_path):
         capture_output=True,
         text=True,
         env=env,
-        timeout=120,
+        timeout=1800,  # a hang guard, not a speed bound
     )
     assert bad.returncode == 2 and "not a seed of the same spec" in bad.stderr

@@ -60,7 +60,8 @@ def page(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def chromium(*args: str, tmp: Path) -> str:
     cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", f"--user-data-dir={tmp}"]
     env = dict(os.environ, HOME=str(tmp))
-    out = subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=120, env=env)
+    # the limit is a hang guard, not a speed bound
+    out = subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=1800, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout
 

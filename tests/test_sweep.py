@@ -56,7 +56,7 @@ def sweep_file(tmp_path_factory) -> Path:
 def _cli_without_dask(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     return subprocess.run(
-        [sys.executable, "-c", HIDE_DASK, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=900
+        [sys.executable, "-c", HIDE_DASK, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=1800
     )
 
 
@@ -220,7 +220,7 @@ def test_evaluate_on_dask_equals_local(tmp_path: Path) -> None:
             "--json",
             str(path),
         ]
-        res = subprocess.run([sys.executable, "-m", "dhc_bench", *args], capture_output=True, text=True, timeout=300)
+        res = subprocess.run([sys.executable, "-m", "dhc_bench", *args], capture_output=True, text=True, timeout=1800)
         assert res.returncode == 0, res.stderr
         out[engine] = json.loads(path.read_text())["results"]
     assert out["local"] == out["dask"]

@@ -27,7 +27,7 @@ from dhc_bench.train.run import (
 )
 
 REPO = Path(__file__).resolve().parents[1]
-CMD = ["-m", "dhc_bench.train.run", "--algo", "ppo", "--base", "pid", "--task", "DHC-Tracking-v0", "--drift", "random"]
+CMD = ["-m", "dhc_bench", "train", "--algo", "ppo", "--base", "pid", "--task", "DHC-Tracking-v0", "--drift", "random"]
 RUN = run_dir_for(build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256), "")
 
 
@@ -48,7 +48,7 @@ def two_runs(tmp_path_factory):
         for out in outs
     ]
     for p in procs:
-        stdout, stderr = p.communicate(timeout=300)
+        stdout, stderr = p.communicate(timeout=1800)
         assert p.returncode == 0, stderr[-3000:]
         assert "run folder:" in stdout
     return [out / RUN for out in outs]

@@ -230,8 +230,10 @@ def test_more_knowledge_is_explicit_and_on_the_card() -> None:
     env = gym.make("DHC-Step-v1", cylinder=MISMATCH)
     told = AdaptiveController(env, model=actual_model(env))
     assert told.model.cylinder.beta == 4.9e8 and told.model.cylinder.m == 750.0
-    assert told.describe()["knows"] == "designer-supplied model"
-    assert AdaptiveController(env).describe()["knows"] == "nominal (catalogue) model"
+    assert told.describe()["told"] == "designer-supplied model"
+    assert told.describe()["knows"].startswith("designer-supplied hydraulic and LuGre parameters")
+    assert AdaptiveController(env).describe()["told"] == "nominal (catalogue) model"
+    assert AdaptiveController(env).describe()["knows"].startswith("nominal hydraulic and LuGre parameters")
     assert isinstance(plant_model(env), PlantModel) and plant_model(env).cylinder.beta == 7e8
 
 

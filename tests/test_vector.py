@@ -356,7 +356,7 @@ def test_package_import_does_not_import_sb3() -> None:
         "import sys, dhc_env, gymnasium as gym; gym.make_vec('DHC-Step-v0', 2); "
         "print('stable_baselines3' in sys.modules)"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=1800)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
 

@@ -8,7 +8,8 @@ import pytest
 from stable_baselines3.common.env_util import make_vec_env
 
 import dhc_env  # noqa: F401
-from dhc_bench.agents.residual import ResidualWrapper, make_residual_vec_env
+from dhc_bench.agents.residual import ResidualWrapper
+from dhc_bench.agents.residual_vec import make_residual_vec_env
 from dhc_bench.train.run import build_config, train
 
 

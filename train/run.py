@@ -1,4 +1,4 @@
-"""Training runs of residual agents: ``dhc-bench train`` (also ``python -m dhc_bench.train.run``).
+"""Training runs of residual agents: ``dhc-bench train`` (also ``python -m dhc_bench train``).
 
 One run trains one SB3 agent (``--algo``) on the residual task of one base (``--base``) on one
 task (``--task``, by default the randomized ``DHC-Tracking-v0``) under one drift scenario
@@ -31,7 +31,7 @@ validated and hashed by :mod:`dhc_bench.train.config`, whose public names this m
 or 2 control periods drawn per episode on the v1 plant); ``vec`` chooses how the ``n_envs``
 training envs are stepped: ``native`` (default) steps them in one
 :class:`~dhc_env.vector.DHCVectorEnv` through
-:class:`~dhc_bench.agents.residual.ResidualVecEnv`, ``dummy`` in SB3's ``DummyVecEnv`` of
+:class:`~dhc_bench.agents.residual_vec.ResidualVecEnv`, ``dummy`` in SB3's ``DummyVecEnv`` of
 :class:`~dhc_bench.agents.residual.ResidualWrapper` envs. Both give the same observations,
 rewards and dones, hence the same trained weights for the same seed; ``vec`` and
 ``progress_bar`` are therefore left out of the run hash (:data:`EXECUTION_KEYS`).
@@ -47,7 +47,7 @@ import math
 import platform
 import shutil
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -88,7 +88,6 @@ __all__ = [
     "env_kwargs_of",
     "is_finished",
     "load_hyperparams",
-    "main",
     "parse_overrides",
     "run_dir_for",
     "run_hash",
@@ -261,7 +260,8 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
 
     import dhc_env
     from dhc_bench.agents.loading import export_agent
-    from dhc_bench.agents.residual import ResidualWrapper, make_residual_vec_env, zero_init_residual
+    from dhc_bench.agents.residual import ResidualWrapper, zero_init_residual
+    from dhc_bench.agents.residual_vec import make_residual_vec_env
 
     (run / "config.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     digest = config_sha256(cfg)
@@ -449,16 +449,3 @@ def run_train(args: argparse.Namespace) -> Path:
     run = train(cfg, args.out, overwrite=getattr(args, "overwrite", False))
     print(f"run folder: {run}")
     return run
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dhc_bench.train.run``: ``dhc-bench train`` with the same arguments and error handling."""
-    import sys
-
-    from dhc_bench.cli import main as cli_main
-
-    return cli_main(["train", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -12,8 +12,9 @@ Usage: ``python .ci/package_tree.py OUT``.
 from __future__ import annotations
 
 import sys
-import tomllib
 from pathlib import Path
+
+import tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -126,4 +126,3 @@ class FeedforwardController(PIDController):
             "knows": f"{told} hydraulic and static friction (Stribeck) parameters; no estimation (the 0 of scale v1)",
             "told": self.knowledge,
         }
-

@@ -112,11 +112,11 @@ def bench_integrators(ctx: BenchContext) -> Section:
     base = costs["rk4 x 20"]["median"]
 
     rows = []
-    options = {}
+    options: dict[str, dict[str, Any]] = {}
     for integ, nsub in INTEGRATOR_OPTIONS:
         name = f"{integ} x {nsub}"
         e = errors[name]
-        worst_case = max(e, key=e.get)
+        worst_case = max(e, key=lambda k: e[k])
         per_task = {t: max(v for k, v in e.items() if k.startswith(t + "/")) for t in TASKS}
         c = costs[name]["median"]
         options[name] = {

@@ -339,8 +339,9 @@ class DriftSpec:
             bad = sorted(str(k) for k in d if k not in allowed)
             if bad:
                 raise ValueError(f"unknown field(s) {bad} in drift['profiles'][{key!r}]; allowed: {allowed}")
+            given: dict[str, Any] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
             try:
-                return Profile(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+                return Profile(**given)
             except ValueError as err:
                 raise ValueError(f"drift['profiles'][{key!r}]: {err}") from None
 

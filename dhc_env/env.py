@@ -181,7 +181,7 @@ class DHCEnv(gym.Env):
     * v0: initial release, the paper's ideal plant (unchanged since).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}  # type: ignore[misc]  # gymnasium annotates it per instance
 
     def __init__(
         self,

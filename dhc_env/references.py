@@ -226,4 +226,3 @@ class TrackingReference(Reference):
             t_load = rng.uniform(min(0.1, 0.5 * t_end), t_end)
             out[t >= t_load, 3] = rng.uniform(-self.max_load, self.max_load)
         return out
-

@@ -166,7 +166,7 @@ def make_sb3_vec_env(
         autoreset_mode=AutoresetMode.SAME_STEP,
         **env_kwargs,
     )
-    sb3 = SB3VecEnv(venv.unwrapped)
+    sb3 = SB3VecEnv(venv.unwrapped)  # type: ignore[arg-type]  # the vector entry point is a DHCVectorEnv
     if seed is not None:
         sb3.seed(seed)
     return VecMonitor(sb3) if monitor else sb3

@@ -190,7 +190,7 @@ class DHCVectorEnv(VectorEnv):
         self._all_read_only = np.ones(n, dtype=np.bool_)
         self._all_read_only.flags.writeable = False
         self._k_bound = 0  # >= every sub-env's step count (tables are extended when it reaches their end)
-        self._never_reset = np.ones(n, dtype=np.bool_)
+        self._never_reset: np.ndarray | None = np.ones(n, dtype=np.bool_)
 
     # ----- seeding ------------------------------------------------------------------------------
     @property
@@ -502,7 +502,7 @@ def reset_sub_envs(
         dict per sub-env (:meth:`DHCVectorEnv.infos_list`).
     """
     if all(o == options[0] for o in options):
-        obs, _ = venv.reset(seed=seeds, options=options[0] or None)
+        obs, _ = venv.reset(seed=seeds, options=dict(options[0]) or None)
     else:  # different options per sub-env: one sub-env at a time
         for i in range(venv.num_envs):
             mask = np.zeros(venv.num_envs, dtype=np.bool_)

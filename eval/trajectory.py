@@ -117,11 +117,10 @@ class Trajectory:
             ):
                 raise ValueError(f"steps_per_rev must be None or an integer >= 1, got {self.steps_per_rev!r}")
             object.__setattr__(self, "steps_per_rev", int(self.steps_per_rev))
-        if self.k4 is None:
-            object.__setattr__(self, "k4", _default_k4())
-        if not (math.isfinite(self.k4) and self.k4 > 0):
-            raise ValueError(f"k4 must be finite and > 0, got {self.k4!r}")
-        object.__setattr__(self, "k4", float(self.k4))
+        k4 = _default_k4() if self.k4 is None else self.k4
+        if not (math.isfinite(k4) and k4 > 0):
+            raise ValueError(f"k4 must be finite and > 0, got {k4!r}")
+        object.__setattr__(self, "k4", float(k4))
         object.__setattr__(self, "terminated", bool(self.terminated))
         object.__setattr__(self, "termination_reason", str(self.termination_reason or ""))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -18,6 +19,11 @@ __all__ = ["MAX_PLOTTED", "plot_label", "plot_tasks", "render"]
 
 #: Most entries drawn in the trajectory plots (the first ones in board order).
 MAX_PLOTTED = 12
+
+
+def _build(spec: str, env: Any) -> Any:
+    """The agent of ``spec`` for ``env`` (a picklable factory for :func:`rollout`)."""
+    return make_agent(spec, env)
 
 
 def plot_label(text: Any, limit: int = 60) -> str:
@@ -66,7 +72,7 @@ def plot_tasks(entries: Sequence[ScoredEntry], out: Path) -> list[Path]:
                 spec = s.entry["agents"][0]
                 name = plot_label(s.entry["name"])
                 try:
-                    ep = rollout(lambda env, sp=spec: make_agent(sp, env), env_id, seed=0)
+                    ep = rollout(functools.partial(_build, spec), env_id, seed=0)
                 except Exception as exc:  # an agent that cannot be built or run here is skipped, named
                     ax.plot([], [], label=f"{name} (not run: {plot_label(exc, 80)})")
                     continue

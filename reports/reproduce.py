@@ -92,7 +92,7 @@ ROWS: dict[str, tuple[tuple[str, tuple[str, ...], float, bool], ...]] = {
 }
 
 #: The prototype's figures (``docs/scoring.md``), um and mm/s; None where not given.
-REFERENCE_TABLE: dict[tuple[str, str, str], tuple[float, ...] | None] = {
+REFERENCE_TABLE: dict[tuple[str, str, str], tuple[float | None, ...] | None] = {
     (STEP_ERRORS, "PID-A", "none"): (17.8, 23.9),
     (STEP_ERRORS, "PID-B", "none"): (19.1, 19.5),
     (STEP_ERRORS, "adaptive", "none"): (6.6, 0.30),

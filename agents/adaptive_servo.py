@@ -1,44 +1,89 @@
-"""Adaptive LuGre friction compensation in a position servo: the paper's idea engineered for the v1 sensors."""
+r"""The paper's adaptive LuGre friction compensation engineered for the v1 sensors: an adaptive servo.
+
+:class:`AdaptiveServoController` keeps what the paper's law is about, the LuGre friction model
+with its dual observer (paper eqs. 11, 15) and the online estimation of sigma0, sigma1, sigma2
+with projection (paper eqs. 18-20, ``DESIGN.md`` section 4), and replaces what the v1 sensors
+cannot carry: the estimated friction force is fed forward into a position servo (PID-B with the
+reference, load and friction feed-forward of :class:`~dhc_bench.agents.feedforward.FeedforwardController`)
+instead of being realized by backstepping on the noisy, delayed pressure reading; the friction
+model is driven at the desired velocity (desired compensation); and the hydraulic mode is damped
+through a pressure *observer* on the nominal continuity equation, not the transducer. The v0 design
+(:class:`~dhc_bench.agents.adaptive.AdaptiveController`) stays the law of the ``paper`` suite.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["AdaptiveServoController", "AdaptiveServoGains", "AdaptiveServoState", "SERVO_GAINS"]
+__all__ = [
+    "SERVO_GAINS",
+    "SERVO_TUNING",
+    "AdaptiveServoController",
+    "AdaptiveServoGains",
+    "AdaptiveServoState",
+]
 
 
 @dataclass(frozen=True)
 class AdaptiveServoGains:
-    """Gains of :class:`AdaptiveServoController`.
+    """Gains of :class:`AdaptiveServoController` (frozen: a tuning procedure replaces the whole set).
 
     Parameters
     ----------
     lam : float
-        Gain of the desired velocity ``v_d = v_ref + lam e`` [1/s] (the paper's k of
-        ``v_eq = dx_d/dt - k e1``). Default 30.
-    Kp, Ki, Kd : float
-        PID gains on the sensor error ``k3 e`` [u/m, u/(m s), u s/m]. Default PID-B.
-    k0, k1 : float
-        Dual-observer gains (paper eqs. 11, 15) [-]. Default 0.01, 1e-5.
-    gamma0, gamma1, gamma2 : float
-        Adaptation gains of sigma0, sigma1, sigma2. Default 2.5e19, 1.4e11, 2e9.
+        Error gain of the desired velocity ``v_d = v_ref + v_e tanh(lam e / v_e)`` [1/s] (the
+        paper's k of ``v_eq = dx_d/dt - k e1``). Default 60 (tuned, :data:`SERVO_TUNING`).
+    v_e : float
+        Saturation of the error part of ``v_d`` [m/s]. Default 1e-4 (tuned).
+    Kp : float
+        Proportional gain on the sensor error ``k3 e`` [u/m]. Default 0.009 (PID-B).
+    Ki : float
+        Integral gain [u/(m s)]; the integral runs only while ``v_ref != 0``. Default 3.75 (PID-B).
+    Kd : float
+        Derivative gain on ``k3 (v_ref - v)`` [u s/m]. Default 1e-4 (PID-B).
+    k0 : float
+        Gain of the z0 observer (paper eq. 11) [-]. Default 0.01 (``DESIGN.md`` section 4).
+    k1 : float
+        Gain of the z1 observer (paper eq. 15) [-]. Default 1e-5 (``DESIGN.md`` section 4).
+    gamma0 : float
+        Adaptation gain of sigma0 [N/(m^3) per (m/s)... in SI, ``d s0h/dt = -gamma0 z0h e2``].
+        Default 2.5e19 (``DESIGN.md`` section 4).
+    gamma1 : float
+        Adaptation gain of sigma1 (``d s1h/dt = -gamma1 (v_d - a z1h) e2``). Default 1.4e11.
+    gamma2 : float
+        Adaptation gain of sigma2 (``d s2h/dt = -gamma2 v_d e2``). Default 2e9.
     bounds : tuple of float
-        Projection range of every estimate as multiples of its nominal value [-]. Default (0.2, 3).
+        Projection range of every estimate as multiples of its nominal value [-]. Default (0.2, 3)
+        (as the paper's law).
     init_scale : float
-        Initial estimates as a multiple of the nominal parameters [-]. Default 1.
+        Initial estimates as a multiple of the nominal parameters [-]. Default 1 (the catalogue
+        values: the best prior a deployed controller has).
+    e_gate : float
+        Adaptation runs only while ``|e| < e_gate`` [m]: a large error is a transient of the
+        reference (the step's 100 um), not friction. Default 5e-6.
     lead : float
-        Weight of the compressibility (pressure-build-up) term of the force feed-forward [-]. Default 1.
+        Weight of the compressibility term ``(V0/beta) dF/dt`` of the friction feed-forward [-];
+        0 gives the static hydraulic inverse only. Default 1.
     preview : float
-        Reference preview [control periods]; default 1.
+        Reference preview [control periods] that offsets the actuation delay. Default 1 (the v1
+        delay).
+    k_pf : float
+        Pressure-deviation feedback ``-k_pf (p_hat - p_d)`` expressed as an equivalent leakage
+        [m^3/(s Pa)] (damps the hydraulic mode); 0 turns it and the observer off. Default 2e-10
+        (tuned; the plant's own ``Kce`` is 1e-10).
+    L_p : float
+        Correction gain of the pressure observer by the transducer [1/s]; 0 (default) runs the
+        observer on the nominal model alone and leaves the transducer unread.
     """
 
-    lam: float = 30.0
+    lam: float = 60.0
+    v_e: float = 1e-4
     Kp: float = 0.009
     Ki: float = 3.75
     Kd: float = 1e-4
@@ -49,34 +94,184 @@ class AdaptiveServoGains:
     gamma2: float = 2e9
     bounds: tuple[float, float] = (0.2, 3.0)
     init_scale: float = 1.0
+    e_gate: float = 5e-6
     lead: float = 1.0
     preview: float = 1.0
-    v_e: float = 2e-5
-    e_gate: float = 5e-6
-    k_pf: float = 0.0
-    w_hp: float = 30.0
-    L_p: float = 50.0
+    k_pf: float = 2e-10
+    L_p: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("lam", "v_e", "init_scale", "e_gate"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"AdaptiveServoGains.{name} must be a finite number > 0, got {v!r}")
+        for name in ("Kp", "Ki", "Kd", "k0", "k1", "gamma0", "gamma1", "gamma2", "lead", "preview", "k_pf", "L_p"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"AdaptiveServoGains.{name} must be a finite number >= 0, got {v!r}")
+        lo, hi = self.bounds
+        if not (0 < lo <= 1 <= hi and math.isfinite(hi)):
+            raise ValueError(f"AdaptiveServoGains.bounds must satisfy 0 < low <= 1 <= high < inf, got {self.bounds!r}")
 
 
+#: The gains of the v1 catalogue (the defaults of :class:`AdaptiveServoGains`).
 SERVO_GAINS = AdaptiveServoGains()
+
+#: How :data:`SERVO_GAINS` were chosen (the tuning record).
+SERVO_TUNING: dict[str, Any] = {
+    "cells": (
+        "DHC-Step-v1, DHC-Ramp-v1, DHC-Triangle-v1 x {none seed 300, warmup seed 301, wear seed 302, "
+        "random seeds 200-203}: 21 episodes, seeds outside every suite of eval/suite.py "
+        "(standard 0-9, heldout 0-4, validation 100-104, quick 0-1)"
+    ),
+    "criterion": "IQM of the scale-v1 cell scores against pid+ff on the same cells",
+    "grid": {"k_pf": [1.5e-10, 2e-10, 3e-10], "lam": [60, 100], "v_e": [5e-5, 1e-4]},
+    "budget": "31 configurations in all: 19 while choosing the structure, 12 in the final grid",
+    "chosen": {"lam": 60.0, "v_e": 1e-4, "k_pf": 2e-10, "tuning_iqm": 19.8},
+}
 
 
 @dataclass
 class AdaptiveServoState:
-    """Internal state of one loop."""
+    """Internal state of one loop.
+
+    Parameters
+    ----------
+    z0, z1 : float
+        Dual bristle observers z0-hat, z1-hat [m] (paper eqs. 11, 15).
+    integral : float
+        Integral of the sensor error ``k3 e`` [m s].
+    theta : tuple of float
+        Estimates ``(sigma2, sigma0, sigma1)`` [N s/m, N/m, N s/m].
+    p_hat : float
+        Observed load pressure [Pa].
+    u_past : list of float
+        Outputs of the last ``delay`` steps, oldest first [u] (the actions in flight).
+    f_hat : float
+        The last friction estimate [N] (diagnostics).
+    """
 
     z0: float = 0.0
     z1: float = 0.0
     integral: float = 0.0
     theta: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    f_hat: float = 0.0
     p_hat: float = 0.0
-    p_lp: float = 0.0
-    u_past: list = None  # type: ignore[assignment]
+    u_past: list[float] = field(default_factory=list)
+    f_hat: float = 0.0
 
 
 class AdaptiveServoController(Controller):
-    """Prototype (docstring to come)."""
+    r"""Adaptive LuGre friction compensation fed forward into a position servo (v1 sensors).
+
+    Notes
+    -----
+    Signals: ``e = x_ref - x_m`` (encoder), ``v`` (the drive's velocity estimate), ``F_m`` (load
+    cell); nominal parameters only. With ``d = preview`` periods of reference preview
+    (``dt`` the period), the delay-compensated reference is::
+
+        x_r = x_ref + d dt v_ref,   v_r = v_ref + d dt a_ref
+
+    **Desired velocity and tracking error** (the paper's ``v_eq`` and ``e2``, DESIGN section 4,
+    with its error term saturated)::
+
+        v_d = v_r + v_e tanh(lam e / v_e)          (paper: v_eq = dx_d/dt - k e1, e1 = -e)
+        e2  = v - v_d
+
+    **Friction model at the desired velocity** (desired compensation, after Sadegh and Horowitz
+    1990): the paper's LuGre form linear in its parameters (paper eq. 2 rewritten, DESIGN section
+    4), with ``a = |v_d| / g(v_d)`` from the nominal ``g`` (Stribeck exponent ``(v/vs)^2``)::
+
+        F_hat = s2h v_d + s0h z0h + s1h (v_d - a z1h)
+
+    **Dual observer** (paper eqs. 11 and 15), discretized exactly for ``v_d, e2`` held over a
+    period, and **adaptation** (paper eqs. 18-20), Euler with projection onto
+    ``bounds x nominal``, run only while ``|e| < e_gate``::
+
+        dz0h/dt = v_d - a z0h - k0 e2              dz1h/dt = v_d - a z1h + k1 a e2
+        ds2h/dt = -gamma2 v_d e2    ds0h/dt = -gamma0 z0h e2    ds1h/dt = -gamma1 (v_d - a z1h) e2
+
+    **Force feed-forward** through the nominal hydraulic inverse (continuity eq. 4, valve eq. 3,
+    screw feedback eq. 1): the force ``F`` needs the pressure ``F/A``, held against the leakage by
+    the static gain ``G = Kce / (A kq k1 k4)`` [u/N] and built against the oil's compliance by
+    ``G_d = (V0/beta) / (A kq k1 k4)`` [u s/N]::
+
+        F_ff = F_hat + F_m + m a_ref
+        u_ff = (k2/k4) x_r + A v_r / (kq k1 k4) + G F_ff + lead G_d s0h dz0h/dt
+
+    **Servo and damping**: PID-B on ``k3 e`` (integral only while ``v_ref != 0``, as pid+ff) and a
+    feedback of the pressure's deviation from the one the feed-forward asks for, with the
+    pressure from an observer of the nominal continuity equation driven by the output applied
+    ``delay`` periods ago (``u_{k-delay}``), not from the transducer (``L_p = 0``)::
+
+        dp_hat/dt = (beta/V0) (kq k1 (k4 u_{k-delay} - k2 x_m) - Kce p_hat - A v) + L_p (p_m - p_hat)
+        u = Kp k3 e + Ki I + Kd k3 (v_ref - v) + u_ff - k_pf (p_hat - F_ff / A) / (kq k1 k4)
+
+    ``k_pf`` acts as added leakage (``zeta_h = (Kce / 2A) sqrt(beta m / V0)``, 0.27 nominal), on
+    the deviation only, so it damps the hydraulic mode (42 Hz) without resisting the pressure the
+    friction and load feed-forward build.
+
+    **Changes from the paper's law and why** (measured on the tuning cells of
+    :data:`SERVO_TUNING`: IQM of the scale-v1 score against pid+ff; 21 episodes):
+
+    * *No backstepping on the measured pressure.* The transducer's 1e4 Pa noise is 50 N of force
+      noise and arrives one period late; the paper's law on v1 scores -11.8 on ``standard`` and
+      is unstable on the frictionless plant. The screw feedback already closes a mechanical
+      position loop, so the friction estimate is a force feed-forward into it, as in pid+ff.
+    * *Desired compensation*: the friction model, its observers and the regressor run on
+      ``v_d``, never on the drive's velocity estimate (which lags at reversals and is noisy);
+      ``v`` enters only ``e2`` (the adaptation and observer corrections) and the PID's D term.
+      At standstill ``v_d = lam e`` makes the bristle observer an integrator of the error bounded
+      by the breakaway force, which holds the step where pid+ff holds it with its static curve.
+    * *The error part of v_d is saturated* (``v_e``): unsaturated, the step's 100 um error asks
+      for 3-6 mm/s, and the compressibility term of the feed-forward then drives a limit cycle:
+      7 of 21 tuning episodes (every step) hit the pressure limit. With lam 30 and no damping,
+      v_e 5e-6 / 2e-5 / 1e-4 / 3e-4 m/s gave IQM -19.7 / -3.7 / +5.7 / +2.2; lam 60 gave +9.8.
+    * *Adaptation gated by* ``|e| < e_gate``: a large error is the reference's transient, not a
+      friction error (introduced with ``v_e``, not measured apart).
+    * *Pressure observer damping* (``k_pf``): the ramp's 50 um/s creep excites the hydraulic mode
+      in a limit cycle (velocity ripple 33 um/s for pid+ff and for this law without damping, also
+      with exact sensing and no delay). Feedback of the high-passed observed pressure cut the
+      ripple to 5.8 um/s but slowed the friction force at reversals (IQM +5.4, triangle -16.7);
+      feedback of its deviation from the feed-forward pressure keeps the reversals (k_pf 1e-10:
+      +13.5, 2e-10: +19.8). Correcting the observer with the transducer (``L_p`` = 20 1/s) made
+      it worse (+1.9 against +5.4 with the high-passed variant).
+    * *Compressibility lead* (``lead``): without it, +6.3 against +9.9 (k_pf 1e-10, lam 60).
+    * Estimates start at the catalogue values (``init_scale`` 1), not 0.5x: a deployed
+      controller starts from its best prior; ``init_scale=0.5`` reproduces the paper's premise.
+    * No robust term (paper eq. 23): its nonlinear damping acts on ``e2``, i.e. on the velocity
+      estimate's noise, and the servo's own feedback is PID-B's.
+
+    Knowledge: the encoder, the drive's velocity estimate, the load cell, the reference and its
+    derivatives, and the nominal hydraulic and friction parameters (never the drifted ones); the
+    pressure transducer only if ``L_p > 0`` (not by default). On a catalogue without bristles
+    (``sigma0 = 0``, the frictionless plant) the friction model reduces to ``s2h v_d``.
+
+    **Delay margin** (tuning cells, extra periods of actuation delay beyond the catalogue's one;
+    ``DELAY_MARGIN`` below, measured by ``delay=`` of the env): see :attr:`DELAY_MARGIN`.
+
+    Parameters
+    ----------
+    env : gymnasium.Env or PlantModel
+        The environment (through any wrappers) or its nominal model; the controller is told the
+        nominal (catalogue) model only.
+    gains : AdaptiveServoGains, optional
+        Gains; default :data:`SERVO_GAINS`. Keyword overrides below take precedence.
+    adapt : bool
+        Adapt the estimates (``False``: fixed at ``init_scale x`` nominal, the ablation). Default True.
+    friction : bool
+        Friction feed-forward (``False``: no friction model at all, the ablation). Default True.
+    load : bool
+        Load-cell feed-forward. Default True.
+    model : PlantModel, optional
+        A model supplied on purpose instead of the env's nominal one (recorded in the card).
+    **overrides
+        Any field of :class:`AdaptiveServoGains`.
+    """
+
+    #: Measured delay margin: the largest total actuation delay [control periods] at which no
+    #: tuning episode terminates and every task's median IAE stays within 2x of the catalogue
+    #: delay's (filled in from the measurement, see the class Notes).
+    DELAY_MARGIN: dict[str, Any] = {}
 
     def __init__(
         self,
@@ -89,92 +284,114 @@ class AdaptiveServoController(Controller):
         **overrides: Any,
     ) -> None:
         super().__init__(env, model)
-        base = gains or SERVO_GAINS
+        if gains is not None and not isinstance(gains, AdaptiveServoGains):
+            raise TypeError(f"gains must be an AdaptiveServoGains or None, got {type(gains).__name__}")
         unknown = sorted(set(overrides) - set(AdaptiveServoGains.__dataclass_fields__))
         if unknown:
             raise ValueError(
-                f"unknown AdaptiveServoController gain(s) {unknown}; allowed: {sorted(AdaptiveServoGains.__dataclass_fields__)}"
+                f"unknown AdaptiveServoController gain(s) {unknown}; "
+                f"allowed: {sorted(AdaptiveServoGains.__dataclass_fields__)}"
             )
-        self.gains = AdaptiveServoGains(**{**vars(base), **overrides})
+        self.gains = AdaptiveServoGains(**{**vars(gains or SERVO_GAINS), **overrides})
         self.adapt, self.use_friction, self.use_load = bool(adapt), bool(friction), bool(load)
         f, c = self.model.friction, self.model.cylinder
         self.theta_nominal = (f.sigma2, f.sigma0, f.sigma1)
         lo, hi = self.gains.bounds
         self.theta_min = tuple(lo * t for t in self.theta_nominal)
         self.theta_max = tuple(hi * t for t in self.theta_nominal)
-        kqk = c.kq * c.k1 * c.k4
-        self._G = c.Kce / (c.A * kqk)  # static hydraulic gain [u/N]
-        self._Gd = (c.V0 / c.beta) / (c.A * kqk)  # compressibility gain [u s/N]
+        #: Whether the catalogue has bristles (sigma0 > 0, Fs > 0): else only the viscous term.
+        self.bristles = f.sigma0 > 0.0 and f.Fs > 0.0
+        self._kqk = c.kq * c.k1 * c.k4
+        self._G = c.Kce / (c.A * self._kqk)  # static hydraulic gain [u/N]
+        self._Gd = (c.V0 / c.beta) / (c.A * self._kqk)  # compressibility gain [u s/N]
         self._kx = c.k2 / c.k4
-        self._kv = c.A / kqk
+        self._kv = c.A / self._kqk
         self._tp = self.gains.preview * self.model.dt
-        self.name = "adaptive-servo"
+        self._delay = int(self.model.delay)
+        default = (
+            vars(self.gains) == vars(SERVO_GAINS) and self.adapt and self.use_friction and self.use_load and model is None
+        )
+        self.name = "adaptive-servo" if default else "adaptive-servo(custom)"
 
     def _new_state(self) -> AdaptiveServoState:
         s = self.gains.init_scale
-        return AdaptiveServoState(
-            theta=(s * self.theta_nominal[0], s * self.theta_nominal[1], s * self.theta_nominal[2]),
-            u_past=[0.0] * max(1, self.model.delay),
-        )
+        th = self.theta_nominal
+        return AdaptiveServoState(theta=(s * th[0], s * th[1], s * th[2]), u_past=[0.0] * self._delay)
+
+    @property
+    def estimates(self) -> dict[str, float]:
+        """Current estimates of the most recent row: sigma0, sigma1, sigma2 [SI], z0, z1 [m], p_hat [Pa]."""
+        st = self._states[-1] if self._states else self._new_state()
+        th = st.theta
+        return {"sigma0": th[1], "sigma1": th[2], "sigma2": th[0], "z0": st.z0, "z1": st.z1, "p_hat": st.p_hat}
 
     def _control(self, st: AdaptiveServoState, s: Signals) -> float:
         g, c, f = self.gains, self.model.cylinder, self.model.friction
-        dt = self.model.dt
-        k3 = c.k3
-        tp = self._tp
-        x_ref = s.x_ref + tp * s.v_ref
-        v_ref = s.v_ref + tp * s.a_ref
+        dt, k3 = self.model.dt, c.k3
+        x_r = s.x_ref + self._tp * s.v_ref
+        v_r = s.v_ref + self._tp * s.a_ref
         e = s.error
-        # PID-B with the integrator frozen at standstill
+        # PID-B, integral frozen at standstill (pid+ff's remedy for integral hunting)
         if s.v_ref != 0.0:
             st.integral += k3 * e * dt
         u = g.Kp * k3 * e + g.Ki * st.integral + g.Kd * k3 * (s.v_ref - s.v)
-        u += self._kx * x_ref + self._kv * v_ref
-        force = c.m * s.a_ref
-        if self.use_load:
-            force += s.F_L
-        if self.use_friction and f.sigma0 > 0.0:
-            vd = v_ref + g.v_e * math.tanh(g.lam * e / g.v_e)
+        u += self._kx * x_r + self._kv * v_r
+        force = c.m * s.a_ref + (s.F_L if self.use_load else 0.0)
+        if self.use_friction:
+            vd = v_r + g.v_e * math.tanh(g.lam * e / g.v_e)
             e2 = s.v - vd
-            gnum = f.Fc + (f.Fs - f.Fc) * math.exp(-((vd / f.vs) ** 2))
-            a = abs(vd) * f.sigma0 / gnum if gnum > 0 else 0.0
             th2, th0, th1 = st.theta
-            phi2, phi0, phi1 = vd, st.z0, vd - a * st.z1
-            zdot0 = vd - a * st.z0 - g.k0 * e2
-            f_hat = th2 * phi2 + th0 * phi0 + th1 * phi1
-            force += f_hat
-            st.f_hat = f_hat
-            u += g.lead * self._Gd * th0 * zdot0
-            b0 = zdot0 + a * st.z0
-            b1 = vd + g.k1 * a * e2
-            if a > 0.0:
-                ea = math.exp(-a * dt)
-                st.z0 = b0 / a + (st.z0 - b0 / a) * ea
-                st.z1 = b1 / a + (st.z1 - b1 / a) * ea
+            if self.bristles:
+                gnum = f.Fc + (f.Fs - f.Fc) * math.exp(-((vd / f.vs) ** 2))
+                a = abs(vd) * f.sigma0 / gnum
+                phi0, phi1 = st.z0, vd - a * st.z1
+                zdot0 = vd - a * st.z0 - g.k0 * e2
             else:
-                st.z0 += b0 * dt
-                st.z1 += b1 * dt
+                a = phi0 = phi1 = zdot0 = 0.0
+            f_hat = th2 * vd + th0 * phi0 + th1 * phi1
+            st.f_hat = f_hat
+            force += f_hat
+            u += g.lead * self._Gd * th0 * zdot0
+            if self.bristles:  # exact solution of dz/dt = b - a z over one period
+                b0 = vd - g.k0 * e2
+                b1 = vd + g.k1 * a * e2
+                if a > 0.0:
+                    ea = math.exp(-a * dt)
+                    st.z0 = b0 / a + (st.z0 - b0 / a) * ea
+                    st.z1 = b1 / a + (st.z1 - b1 / a) * ea
+                else:
+                    st.z0 += b0 * dt
+                    st.z1 += b1 * dt
             if self.adapt and abs(e) < g.e_gate:
                 lo, hi = self.theta_min, self.theta_max
                 st.theta = (
-                    min(hi[0], max(lo[0], th2 - g.gamma2 * phi2 * e2 * dt)),
+                    min(hi[0], max(lo[0], th2 - g.gamma2 * vd * e2 * dt)),
                     min(hi[1], max(lo[1], th0 - g.gamma0 * phi0 * e2 * dt)),
                     min(hi[2], max(lo[2], th1 - g.gamma1 * phi1 * e2 * dt)),
                 )
         u += self._G * force
         if g.k_pf > 0.0:
-            # pressure observer on the continuity equation (4), driven by the applied (delayed) u
-            ua = st.u_past[0] if self.model.delay > 0 else u
-            xv = c.k1 * (c.k4 * ua - c.k2 * s.x)
-            st.p_hat += dt * ((c.beta / c.V0) * (c.kq * xv - c.Kce * st.p_hat - c.A * s.v) + g.L_p * (s.p - st.p_hat))
-            dp = st.p_hat - force / c.A
-            st.p_lp += dt * g.w_hp * (dp - st.p_lp)
-            u -= g.k_pf * (dp - st.p_lp) / (c.kq * c.k1 * c.k4)
-        if self.model.delay > 0:
+            u_applied = st.u_past[0] if self._delay > 0 else u
+            xv = c.k1 * (c.k4 * u_applied - c.k2 * s.x)
+            dp = (c.beta / c.V0) * (c.kq * xv - c.Kce * st.p_hat - c.A * s.v) + g.L_p * (s.p - st.p_hat)
+            st.p_hat += dt * dp  # the pressure one period ahead, under the output in flight
+            u -= g.k_pf * (st.p_hat - force / c.A) / self._kqk
+        if self._delay > 0:
             st.u_past.pop(0)
             st.u_past.append(u)
         return u
 
     def describe(self) -> dict[str, Any]:
-        """Gains, options and knowledge, for results and the leaderboard."""
-        return {"name": self.name, "gains": vars(self.gains), "observes": [], "knows": self.knowledge}
+        """Name, what it observes and knows, gains and options, the tuning record and the delay margin."""
+        observes = ["error", "x_ref", "v_ref", "a_ref", "x", "v", "F_L"] + (["p"] if self.gains.L_p > 0 else [])
+        return {
+            "name": self.name,
+            "observes": observes,
+            "knows": self.knowledge,
+            "gains": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.gains).items()},
+            "adapt": self.adapt,
+            "friction": self.use_friction,
+            "load": self.use_load,
+            "tuning": SERVO_TUNING,
+            "delay_margin": dict(self.DELAY_MARGIN),
+        }

@@ -22,6 +22,7 @@ import gymnasium as gym
 from .base import Controller, PlantModel, Signals
 
 __all__ = [
+    "SERVO_DELAY_MARGIN",
     "SERVO_GAINS",
     "SERVO_TUNING",
     "AdaptiveServoController",
@@ -80,6 +81,11 @@ class AdaptiveServoGains:
     L_p : float
         Correction gain of the pressure observer by the transducer [1/s]; 0 (default) runs the
         observer on the nominal model alone and leaves the transducer unread.
+    w_pf : float
+        High-pass corner of the pressure-deviation feedback [rad/s]: the feedback acts on the
+        deviation minus its low-passed part, so that it leaves the static stiffness alone; 0
+        (default) feeds the whole deviation back (measured: 5 rad/s scored 18.2 against 19.8 on
+        the tuning cells, not adopted).
     """
 
     lam: float = 60.0
@@ -99,13 +105,14 @@ class AdaptiveServoGains:
     preview: float = 1.0
     k_pf: float = 2e-10
     L_p: float = 0.0
+    w_pf: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("lam", "v_e", "init_scale", "e_gate"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"AdaptiveServoGains.{name} must be a finite number > 0, got {v!r}")
-        for name in ("Kp", "Ki", "Kd", "k0", "k1", "gamma0", "gamma1", "gamma2", "lead", "preview", "k_pf", "L_p"):
+        for name in ("Kp", "Ki", "Kd", "k0", "k1", "gamma0", "gamma1", "gamma2", "lead", "preview", "k_pf", "L_p", "w_pf"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"AdaptiveServoGains.{name} must be a finite number >= 0, got {v!r}")
@@ -126,8 +133,23 @@ SERVO_TUNING: dict[str, Any] = {
     ),
     "criterion": "IQM of the scale-v1 cell scores against pid+ff on the same cells",
     "grid": {"k_pf": [1.5e-10, 2e-10, 3e-10], "lam": [60, 100], "v_e": [5e-5, 1e-4]},
-    "budget": "31 configurations in all: 19 while choosing the structure, 12 in the final grid",
+    "budget": (
+        "32 configurations in all: 19 while choosing the structure (class Notes), 12 in the final grid, "
+        "1 check of w_pf = 5 rad/s (18.2, not adopted); a 33rd, e_gate = 2e-5 m, was measured after the budget "
+        "was spent (21.5, step +23.4) and is not adopted: a candidate for the shared re-tune"
+    ),
     "chosen": {"lam": 60.0, "v_e": 1e-4, "k_pf": 2e-10, "tuning_iqm": 19.8},
+}
+
+#: The measured delay margin of :data:`SERVO_GAINS` (``docs/studies/adaptive_servo.py delay``): the
+#: largest total actuation delay [control periods] (the catalogue's is 1) at which none of the 21
+#: tuning episodes terminates and every task's median IAE stays within 2x of its value at the
+#: catalogue's delay, on the nominal plant and on the frictionless plant (controller told the
+#: frictionless catalogue).
+SERVO_DELAY_MARGIN: dict[str, Any] = {
+    "criterion": "no termination in the 21 tuning episodes and median IAE of every task <= 2x its value at delay 1",
+    "nominal": {"max_delay": None, "extra_periods": None},
+    "frictionless": {"max_delay": 4, "extra_periods": 3},
 }
 
 
@@ -156,6 +178,7 @@ class AdaptiveServoState:
     integral: float = 0.0
     theta: tuple[float, float, float] = (0.0, 0.0, 0.0)
     p_hat: float = 0.0
+    p_dc: float = 0.0
     u_past: list[float] = field(default_factory=list)
     f_hat: float = 0.0
 
@@ -246,8 +269,42 @@ class AdaptiveServoController(Controller):
     pressure transducer only if ``L_p > 0`` (not by default). On a catalogue without bristles
     (``sigma0 = 0``, the frictionless plant) the friction model reduces to ``s2h v_d``.
 
-    **Delay margin** (tuning cells, extra periods of actuation delay beyond the catalogue's one;
-    ``DELAY_MARGIN`` below, measured by ``delay=`` of the env): see :attr:`DELAY_MARGIN`.
+    **Delay margin** (:data:`SERVO_DELAY_MARGIN`; ``docs/studies/adaptive_servo.py delay``: the
+    21 tuning episodes with ``delay=`` 1-10 periods, the catalogue's being 1). Median IAE step /
+    ramp / triangle [um s] and terminations:
+
+    ============  ==========================  ==========================
+    delay         nominal plant               frictionless plant
+    ============  ==========================  ==========================
+    1 (catalogue) 2.28 / 0.25 / 0.45, 0/21    2.69 / 0.10 / 0.38, 0/21
+    2             2.59 / 0.26 / 0.46, 0/21    2.88 / 0.11 / 0.43, 0/21
+    3             3.05 / 0.24 / 0.52, 0/21    3.08 / 0.12 / 0.52, 0/21
+    4             2.92 / 0.26 / 0.56, 0/21    3.27 / 0.17 / 0.74, 0/21
+    5             3.09 / 0.33 / 0.63, 0/21    3.48 / 0.21 / 1.27, 0/21
+    ============  ==========================  ==========================
+
+    On the frictionless plant (told the frictionless catalogue, where the law reduces to PID-B,
+    the reference, load and viscous feed-forward and the observer damping) it stays within 2x
+    up to 4 periods (3 extra); on the nominal plant up to at least 5 (4 extra). The paper's law
+    with :data:`~dhc_bench.agents.adaptive.V1_GAINS` terminates in all 39 frictionless episodes
+    at the catalogue's delay.
+
+    **Measured on** ``standard`` (39 cells, the board's score against pid+ff, IQM [95 %]):
+    +20.9 [+18.5, +22.9] overall; step -26.0 [-35.7, -16.6], ramp +9.4 [+6.8, +12.0], triangle
+    +41.4 [+41.4, +44.1] (the paper's law: -11.8 [-13.4, -9.8]). Ablations: adaptation off +11.5
+    [+8.2, +14.6] (step +7.3, ramp +25.5, triangle -8.7); friction compensation off -64.4
+    [-68.2, -61.0]; estimates starting at 0.5x -27.4 [-32.8, -21.3], and fixed there -57.9
+    [-62.0, -55.3]. On the frictionless plant (same cells, everything told the frictionless
+    catalogue): no termination, +3.1 [+2.7, +3.4] against pid+ff on that plant.
+
+    **Known limit: the step's hold.** In 6 of the 13 ``standard`` step cells (and 2 of the 7
+    tuning ones) the piston overshoots the 100 um step by a few um and sticks 5-7 um off target:
+    the saturated desired velocity caps the friction feed-forward at about
+    ``s0h g(v_e) ~ Fs s0h/sigma0``, the drifted breakaway force is higher, and with
+    ``|e| > e_gate`` the adaptation that would raise ``s0h`` is off; the load step at 0.5 s
+    shakes it loose. A wider gate (``e_gate`` 2e-5 m) scored +21.5 on the tuning cells (step
+    +23.4 against +3.5), measured after the tuning budget was spent and not adopted
+    (:data:`SERVO_TUNING`).
 
     Parameters
     ----------
@@ -267,11 +324,6 @@ class AdaptiveServoController(Controller):
     **overrides
         Any field of :class:`AdaptiveServoGains`.
     """
-
-    #: Measured delay margin: the largest total actuation delay [control periods] at which no
-    #: tuning episode terminates and every task's median IAE stays within 2x of the catalogue
-    #: delay's (filled in from the measurement, see the class Notes).
-    DELAY_MARGIN: dict[str, Any] = {}
 
     def __init__(
         self,
@@ -309,7 +361,11 @@ class AdaptiveServoController(Controller):
         self._tp = self.gains.preview * self.model.dt
         self._delay = int(self.model.delay)
         default = (
-            vars(self.gains) == vars(SERVO_GAINS) and self.adapt and self.use_friction and self.use_load and model is None
+            vars(self.gains) == vars(SERVO_GAINS)
+            and self.adapt
+            and self.use_friction
+            and self.use_load
+            and model is None
         )
         self.name = "adaptive-servo" if default else "adaptive-servo(custom)"
 
@@ -375,7 +431,9 @@ class AdaptiveServoController(Controller):
             xv = c.k1 * (c.k4 * u_applied - c.k2 * s.x)
             dp = (c.beta / c.V0) * (c.kq * xv - c.Kce * st.p_hat - c.A * s.v) + g.L_p * (s.p - st.p_hat)
             st.p_hat += dt * dp  # the pressure one period ahead, under the output in flight
-            u -= g.k_pf * (st.p_hat - force / c.A) / self._kqk
+            dev = st.p_hat - force / c.A
+            st.p_dc += dt * g.w_pf * (dev - st.p_dc)  # the slow part of the deviation (high-pass corner w_pf)
+            u -= g.k_pf * (dev - st.p_dc) / self._kqk
         if self._delay > 0:
             st.u_past.pop(0)
             st.u_past.append(u)
@@ -393,5 +451,5 @@ class AdaptiveServoController(Controller):
             "friction": self.use_friction,
             "load": self.use_load,
             "tuning": SERVO_TUNING,
-            "delay_margin": dict(self.DELAY_MARGIN),
+            "delay_margin": SERVO_DELAY_MARGIN,
         }

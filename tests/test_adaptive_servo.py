@@ -56,7 +56,7 @@ def hand_steps(model: PlantModel, g: AdaptiveServoGains, rows: list[Signals]) ->
         u += (c.k2 / c.k4) * x_r + c.A * v_r / kqk + G * f_ff + g.lead * Gd * th[1] * dz0
         p_hat += dt * (c.beta / c.V0) * (c.kq * c.k1 * (c.k4 * past[0] - c.k2 * s.x) - c.Kce * p_hat - c.A * s.v)
         u -= g.k_pf * (p_hat - f_ff / c.A) / kqk
-        past = past[1:] + [u]
+        past = [*past[1:], u]
         # observers (exact for v_d, e2 held) and adaptation (projected Euler)
         b0, b1 = vd - g.k0 * e2, vd + g.k1 * a * e2
         ea = math.exp(-a * dt)
@@ -126,7 +126,13 @@ def test_estimates_stay_in_projection_bounds() -> None:
 
 def test_estimates_in_bounds_over_a_drifting_episode() -> None:
     lo, hi = SERVO_GAINS.bounds
-    ep = rollout(AdaptiveServoController, "DHC-Triangle-v1", seed=300, env_kwargs={"drift": "warmup"}, record=lambda c: c.estimates)
+    ep = rollout(
+        AdaptiveServoController,
+        "DHC-Triangle-v1",
+        seed=300,
+        env_kwargs={"drift": "warmup"},
+        record=lambda c: c.estimates,
+    )
     nom = v1_model().friction
     for name, n in (("sigma0", nom.sigma0), ("sigma1", nom.sigma1), ("sigma2", nom.sigma2)):
         series = ep.extras[name]
@@ -181,7 +187,9 @@ def test_v1_episode_without_termination(env_id: str) -> None:
 def test_frictionless_episode_without_termination(env_id: str) -> None:
     def make(env: gym.Env) -> AdaptiveServoController:
         nominal = plant_model(env)
-        return AdaptiveServoController(env, model=dataclasses.replace(nominal, friction=nominal.friction.replace(**FRICTIONLESS)))
+        return AdaptiveServoController(
+            env, model=dataclasses.replace(nominal, friction=nominal.friction.replace(**FRICTIONLESS))
+        )
 
     ep = rollout(make, env_id, seed=300, env_kwargs={"friction": FRICTIONLESS})
     assert not ep.terminated, ep.termination_reason

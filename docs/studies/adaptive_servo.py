@@ -11,7 +11,9 @@ A measurement script, not part of the package. Every score is the board's
   off, estimates starting at 0.5x), the paper's adaptive law and pid+ff; overall and per task
   with 95 % intervals.
 * ``frictionless``: the ``standard`` cells on the frictionless plant (``Fc = Fs = sigma0 =
-  sigma1 = 0``, viscous ``sigma2`` kept), every controller told the frictionless catalogue.
+  sigma1 = 0``, viscous ``sigma2`` kept), every controller told the frictionless catalogue;
+  scored against pid+ff on the frictionless plant, and against pid+ff on ``standard`` (the
+  friction attribution: what removing friction would give the entry on the same scale).
 * ``delay``: the tuning cells at 1-5 periods of actuation delay, nominal and frictionless plant:
   terminations and median IAE per task (the delay margin).
 * ``timing``: the cost of one ``predict`` call on one observation (median over repeats).
@@ -38,7 +40,6 @@ from dhc_bench.agents.feedforward import FeedforwardController
 from dhc_bench.board.submission import score_results
 from dhc_bench.eval.scores import iqm, score_cells
 from dhc_bench.eval.suite import SUITES, Cell, Suite, run_suite
-from dhc_env import LuGreParams
 
 #: The tuning cells: the three v1 tasks under each friction scenario, on seeds no suite uses.
 TUNING_CELLS = [
@@ -187,10 +188,14 @@ def cmd_frictionless() -> None:
     std = SUITES["standard"]
     suite = dataclasses.replace(std, name="standard-frictionless", env_kwargs={"friction": FRICTIONLESS})
     base = rows_of(frictionless_factory(FeedforwardController), suite)
+    std_base = rows_of(FeedforwardController, std)
     print("pid+ff (frictionless catalogue):", iae_line(base), flush=True)
+    print(board_line("pid+ff vs pid+ff on standard", base, std_base), flush=True)
     for label, cls in (("adaptive-servo", AdaptiveServoController), ("adaptive (paper's law)", AdaptiveController)):
         rows = rows_of(frictionless_factory(cls), suite)
         print(board_line(label, rows, base), "|", iae_line(rows), flush=True)
+        # friction attribution: the frictionless rows scored against pid+ff on the plant with friction
+        print(board_line(f"{label} vs pid+ff on standard", rows, std_base), flush=True)
 
 
 def cmd_delay(delays: Sequence[int]) -> None:

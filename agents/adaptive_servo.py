@@ -53,12 +53,14 @@ class AdaptiveServoGains:
     k1 : float
         Gain of the z1 observer (paper eq. 15) [-]. Default 1e-5 (``DESIGN.md`` section 4).
     gamma0 : float
-        Adaptation gain of sigma0 [N/(m^3) per (m/s)... in SI, ``d s0h/dt = -gamma0 z0h e2``].
-        Default 2.5e19 (``DESIGN.md`` section 4).
+        Adaptation gain of sigma0, ``d s0h/dt = -gamma0 z0h e2`` [N/m^3]. Default 2.5e19
+        (``DESIGN.md`` section 4).
     gamma1 : float
-        Adaptation gain of sigma1 (``d s1h/dt = -gamma1 (v_d - a z1h) e2``). Default 1.4e11.
+        Adaptation gain of sigma1, ``d s1h/dt = -gamma1 (v_d - a z1h) e2`` [N s^2/m^3]. Default
+        1.4e11 (``DESIGN.md`` section 4).
     gamma2 : float
-        Adaptation gain of sigma2 (``d s2h/dt = -gamma2 v_d e2``). Default 2e9.
+        Adaptation gain of sigma2, ``d s2h/dt = -gamma2 v_d e2`` [N s^2/m^3]. Default 2e9
+        (``DESIGN.md`` section 4).
     bounds : tuple of float
         Projection range of every estimate as multiples of its nominal value [-]. Default (0.2, 3)
         (as the paper's law).
@@ -79,13 +81,13 @@ class AdaptiveServoGains:
         [m^3/(s Pa)] (damps the hydraulic mode); 0 turns it and the observer off. Default 2e-10
         (tuned; the plant's own ``Kce`` is 1e-10).
     L_p : float
-        Correction gain of the pressure observer by the transducer [1/s]; 0 (default) runs the
-        observer on the nominal model alone and leaves the transducer unread.
+        Correction gain of the pressure observer by the transducer [1/s]. Default 0: the observer
+        runs on the nominal model alone and the transducer is not read.
     w_pf : float
         High-pass corner of the pressure-deviation feedback [rad/s]: the feedback acts on the
-        deviation minus its low-passed part, so that it leaves the static stiffness alone; 0
-        (default) feeds the whole deviation back (measured: 5 rad/s scored 18.2 against 19.8 on
-        the tuning cells, not adopted).
+        deviation minus its low-passed part, so that it leaves the static stiffness alone.
+        Default 0: the whole deviation is fed back (measured: 5 rad/s scored 18.2 against 19.8
+        on the tuning cells, not adopted).
     """
 
     lam: float = 60.0
@@ -112,7 +114,21 @@ class AdaptiveServoGains:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"AdaptiveServoGains.{name} must be a finite number > 0, got {v!r}")
-        for name in ("Kp", "Ki", "Kd", "k0", "k1", "gamma0", "gamma1", "gamma2", "lead", "preview", "k_pf", "L_p", "w_pf"):
+        for name in (
+            "Kp",
+            "Ki",
+            "Kd",
+            "k0",
+            "k1",
+            "gamma0",
+            "gamma1",
+            "gamma2",
+            "lead",
+            "preview",
+            "k_pf",
+            "L_p",
+            "w_pf",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"AdaptiveServoGains.{name} must be a finite number >= 0, got {v!r}")
@@ -148,8 +164,9 @@ SERVO_TUNING: dict[str, Any] = {
 #: frictionless catalogue).
 SERVO_DELAY_MARGIN: dict[str, Any] = {
     "criterion": "no termination in the 21 tuning episodes and median IAE of every task <= 2x its value at delay 1",
-    "nominal": {"max_delay": None, "extra_periods": None},
-    "frictionless": {"max_delay": 4, "extra_periods": 3},
+    "nominal": {"max_delay": 6, "extra_periods": 5, "first_termination": "none up to delay 10"},
+    "frictionless": {"max_delay": 4, "extra_periods": 3, "first_termination": "delay 8 (2 of 21 episodes)"},
+    "measured_delays": [1, 2, 3, 4, 5, 6, 8, 10],
 }
 
 
@@ -281,13 +298,17 @@ class AdaptiveServoController(Controller):
     3             3.05 / 0.24 / 0.52, 0/21    3.08 / 0.12 / 0.52, 0/21
     4             2.92 / 0.26 / 0.56, 0/21    3.27 / 0.17 / 0.74, 0/21
     5             3.09 / 0.33 / 0.63, 0/21    3.48 / 0.21 / 1.27, 0/21
+    6             3.24 / 0.48 / 0.65, 0/21    3.85 / 0.29 / 2.25, 0/21
+    8             6.10 / 0.62 / 0.81, 0/21    187 / 0.91 / 2.36, 2/21
+    10            6.68 / 0.74 / 0.96, 0/21    74 / 107 / 125, 13/21
     ============  ==========================  ==========================
 
     On the frictionless plant (told the frictionless catalogue, where the law reduces to PID-B,
     the reference, load and viscous feed-forward and the observer damping) it stays within 2x
-    up to 4 periods (3 extra); on the nominal plant up to at least 5 (4 extra). The paper's law
-    with :data:`~dhc_bench.agents.adaptive.V1_GAINS` terminates in all 39 frictionless episodes
-    at the catalogue's delay.
+    up to 4 periods (**3 extra**) and terminates first at 8; on the nominal plant within 2x up to
+    6 periods (**5 extra**), with no termination up to 10. The paper's law with
+    :data:`~dhc_bench.agents.adaptive.V1_GAINS` terminates in all 39 frictionless episodes at the
+    catalogue's delay.
 
     **Measured on** ``standard`` (39 cells, the board's score against pid+ff, IQM [95 %]):
     +20.9 [+18.5, +22.9] overall; step -26.0 [-35.7, -16.6], ramp +9.4 [+6.8, +12.0], triangle
@@ -295,7 +316,9 @@ class AdaptiveServoController(Controller):
     [+8.2, +14.6] (step +7.3, ramp +25.5, triangle -8.7); friction compensation off -64.4
     [-68.2, -61.0]; estimates starting at 0.5x -27.4 [-32.8, -21.3], and fixed there -57.9
     [-62.0, -55.3]. On the frictionless plant (same cells, everything told the frictionless
-    catalogue): no termination, +3.1 [+2.7, +3.4] against pid+ff on that plant.
+    catalogue): no termination, +3.1 [+2.7, +3.4] against pid+ff on that plant; scored against
+    pid+ff on the plant with friction, +30.7 [+29.0, +34.3] (pid+ff itself: +37.5), so friction
+    costs this law 9.8 points, 15 % of its gap to the perfect tracker's 86.5 (pid+ff: 43 %).
 
     **Known limit: the step's hold.** In 6 of the 13 ``standard`` step cells (and 2 of the 7
     tuning ones) the piston overshoots the 100 um step by a few um and sticks 5-7 um off target:

@@ -195,3 +195,14 @@ def test_frictionless_episode_without_termination(env_id: str) -> None:
     assert not ep.terminated, ep.termination_reason
     err = np.array([i["x_ref"] - i["x"] for i in ep.infos[200:]])
     assert np.max(np.abs(err)) < 5e-6  # tracks within a few um: a stable loop, not an oscillation
+
+
+def test_every_gain_documented_with_unit_and_default() -> None:
+    import inspect
+    import re
+
+    doc = inspect.getdoc(AdaptiveServoGains) or ""
+    for f in dataclasses.fields(AdaptiveServoGains):
+        m = re.search(rf"^{f.name} : .*?\n((?:    .*\n?)+)", doc, flags=re.M)
+        assert m, f"AdaptiveServoGains.{f.name} is not documented"
+        assert "[" in m.group(1) and "Default" in m.group(1), f"AdaptiveServoGains.{f.name}: no unit or default"

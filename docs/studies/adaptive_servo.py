@@ -7,9 +7,9 @@ A measurement script, not part of the package. Every score is the board's
   ``adapt``, ``friction``, ``load``) on the tuning cells of
   :data:`~dhc_bench.agents.adaptive_servo.SERVO_TUNING` (seeds outside every suite); prints the
   IQM of the cell scores against pid+ff on the same cells, per task, terminations, median IAE.
-* ``suite``: ``standard`` for the servo, its ablations (adaptation off, friction compensation
-  off, estimates starting at 0.5x), the paper's adaptive law and pid+ff; overall and per task
-  with 95 % intervals.
+* ``suite [--suite NAME] [--no-ablations]``: ``standard`` (default) for the servo, its
+  ablations (adaptation off, friction compensation off, estimates starting at 0.5x), the paper's
+  adaptive law and pid+ff; overall and per task with 95 % intervals.
 * ``frictionless``: the ``standard`` cells on the frictionless plant (``Fc = Fs = sigma0 =
   sigma1 = 0``, viscous ``sigma2`` kept), every controller told the frictionless catalogue;
   scored against pid+ff on the frictionless plant, and against pid+ff on ``standard`` (the
@@ -165,9 +165,17 @@ def cmd_tune(configs: list[dict[str, Any]]) -> None:
         )
 
 
-def cmd_suite() -> None:
-    """The servo, its ablations, the paper's law and pid+ff on ``standard``."""
-    suite = SUITES["standard"]
+def cmd_suite(name: str = "standard", ablations: bool = True) -> None:
+    """The servo, its ablations, the paper's law and pid+ff on a suite.
+
+    Parameters
+    ----------
+    name : str
+        Suite name (default ``standard``).
+    ablations : bool
+        Also run the ablations (default True).
+    """
+    suite = SUITES[name]
     base = rows_of(FeedforwardController, suite)
     variants: list[tuple[str, Any]] = [
         ("pid+ff", FeedforwardController),
@@ -178,6 +186,8 @@ def cmd_suite() -> None:
         ("adaptive-servo, init 0.5x", lambda env: AdaptiveServoController(env, init_scale=0.5)),
         ("adaptive-servo, init 0.5x, adapt off", lambda env: AdaptiveServoController(env, init_scale=0.5, adapt=False)),
     ]
+    if not ablations:
+        variants = variants[:3]
     for label, fac in variants:
         rows = base if label == "pid+ff" else rows_of(fac, suite)
         print(board_line(label, rows, base), flush=True)
@@ -267,7 +277,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     sub = p.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("tune")
     t.add_argument("configs", help="JSON list of dicts of gain overrides")
-    sub.add_parser("suite")
+    su = sub.add_parser("suite")
+    su.add_argument("--suite", default="standard", choices=sorted(SUITES))
+    su.add_argument("--no-ablations", action="store_true", help="only pid+ff, the paper's law and the servo")
     sub.add_parser("frictionless")
     d = sub.add_parser("delay")
     d.add_argument("--delays", type=int, nargs="+", default=[1, 2, 3, 4, 5])
@@ -276,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if a.cmd == "tune":
         cmd_tune(json.loads(a.configs))
     elif a.cmd == "suite":
-        cmd_suite()
+        cmd_suite(a.suite, not a.no_ablations)
     elif a.cmd == "frictionless":
         cmd_frictionless()
     elif a.cmd == "delay":

@@ -183,7 +183,9 @@ class AdaptiveServoState:
     theta : tuple of float
         Estimates ``(sigma2, sigma0, sigma1)`` [N s/m, N/m, N s/m].
     p_hat : float
-        Observed load pressure [Pa].
+        Observed load pressure, one period ahead [Pa].
+    p_dc : float
+        Low-passed pressure deviation [Pa] (only with ``w_pf > 0``).
     u_past : list of float
         Outputs of the last ``delay`` steps, oldest first [u] (the actions in flight).
     f_hat : float
@@ -248,7 +250,8 @@ class AdaptiveServoController(Controller):
 
     ``k_pf`` acts as added leakage (``zeta_h = (Kce / 2A) sqrt(beta m / V0)``, 0.27 nominal), on
     the deviation only, so it damps the hydraulic mode (42 Hz) without resisting the pressure the
-    friction and load feed-forward build.
+    friction and load feed-forward build. At standstill it also softens the screw's position loop
+    against the forces the feed-forward misses, by ``(Kce + k_pf) / Kce`` (3x at the default).
 
     **Changes from the paper's law and why** (measured on the tuning cells of
     :data:`SERVO_TUNING`: IQM of the scale-v1 score against pid+ff; 21 episodes):
@@ -320,13 +323,17 @@ class AdaptiveServoController(Controller):
     pid+ff on the plant with friction, +30.7 [+29.0, +34.3] (pid+ff itself: +37.5), so friction
     costs this law 9.8 points, 15 % of its gap to the perfect tracker's 86.5 (pid+ff: 43 %).
 
+    **Cost**: one ``predict`` call on one observation, median 110 us (pid+ff 174 us, the paper's
+    law 235 us in the same run; ``docs/studies/adaptive_servo.py timing``, one core of the shared
+    2-core machine under a load of about 17), within the 1 ms control period.
+
     **Known limit: the step's hold.** In 6 of the 13 ``standard`` step cells (and 2 of the 7
-    tuning ones) the piston overshoots the 100 um step by a few um and sticks 5-7 um off target:
+    tuning ones) the piston overshoots the 100 um step by a few um and sticks 5-27 um off target:
     the saturated desired velocity caps the friction feed-forward at about
     ``s0h g(v_e) ~ Fs s0h/sigma0``, the drifted breakaway force is higher, and with
-    ``|e| > e_gate`` the adaptation that would raise ``s0h`` is off; the load step at 0.5 s
-    shakes it loose. A wider gate (``e_gate`` 2e-5 m) scored +21.5 on the tuning cells (step
-    +23.4 against +3.5), measured after the tuning budget was spent and not adopted
+    ``|e| > e_gate`` the adaptation that would raise ``s0h`` is off (the load step at 0.5 s
+    shakes it loose in some cells). A wider gate (``e_gate`` 2e-5 m) scored +21.5 on the tuning
+    cells (step +23.4 against +3.5), measured after the tuning budget was spent and not adopted
     (:data:`SERVO_TUNING`).
 
     Parameters
@@ -475,4 +482,5 @@ class AdaptiveServoController(Controller):
             "load": self.use_load,
             "tuning": SERVO_TUNING,
             "delay_margin": SERVO_DELAY_MARGIN,
+            "step_time": "110 us median per predict call on one core (docs/studies/adaptive_servo.py timing)",
         }

@@ -27,7 +27,7 @@ def obs_of(**sig: float) -> np.ndarray:
     return (np.array(vals) / OBS_SCALES).astype(np.float32)
 
 
-def hand_steps(model: PlantModel, g: AdaptiveServoGains, rows: list[Signals]) -> list[float]:
+def hand_steps(model: PlantModel, g: AdaptiveServoGains, rows: list[Signals], final: dict | None = None) -> list[float]:
     """The class Notes' equations, written out step by step (Euler p_hat, exact z, projected Euler theta)."""
     c, f, dt, d = model.cylinder, model.friction, model.dt, model.delay
     kqk = c.kq * c.k1 * c.k4
@@ -66,6 +66,8 @@ def hand_steps(model: PlantModel, g: AdaptiveServoGains, rows: list[Signals]) ->
             gam = np.array([g.gamma2, g.gamma0, g.gamma1])
             th = np.clip(th - gam * phi * e2 * dt, g.bounds[0] * nominal, g.bounds[1] * nominal)
         out.append(u)
+    if final is not None:
+        final.update(sigma2=th[0], sigma0=th[1], sigma1=th[2], z0=z0, z1=z1, p_hat=p_hat)
     return out
 
 
@@ -80,12 +82,15 @@ def test_equals_documented_equations_on_hand_steps() -> None:
         obs_of(error=4e-6, x_ref=1.0e-4, v_ref=0.0, a_ref=0.0, x=0.96e-4, v=-2.0e-5, p=0.0, F_L=102.0),
     ]
     rows = [Signals.from_obs(o) for o in obs]
-    expected = hand_steps(model, SERVO_GAINS, rows)
+    final: dict = {}
+    expected = hand_steps(model, SERVO_GAINS, rows, final)
     got = [ctrl.predict(o, episode_start=(k == 0))[0][0] for k, o in enumerate(obs)]
     np.testing.assert_allclose(got, np.float32(np.array(expected) / model.action_scale), rtol=1e-6, atol=0)
-    # the hand steps move the estimates (the adaptation ran) and the state carried over
-    assert ctrl.estimates["sigma0"] != model.friction.sigma0
-    assert ctrl.estimates["p_hat"] != 0.0
+    # the internal state after the steps: observers, estimates (the adaptation ran) and p_hat
+    est = ctrl.estimates
+    for k, v in final.items():
+        assert est[k] == pytest.approx(v, rel=1e-12, abs=1e-300), k
+    assert est["sigma0"] != model.friction.sigma0 and est["p_hat"] != 0.0
 
 
 def test_ablations_remove_their_terms() -> None:

@@ -287,7 +287,10 @@ class AdaptiveServoController(Controller):
     Knowledge: the encoder, the drive's velocity estimate, the load cell, the reference and its
     derivatives, and the nominal hydraulic and friction parameters (never the drifted ones); the
     pressure transducer only if ``L_p > 0`` (not by default). On a catalogue without bristles
-    (``sigma0 = 0``, the frictionless plant) the friction model reduces to ``s2h v_d``.
+    (``sigma0 = 0``, the frictionless plant) the friction model reduces to ``s2h v_d``. Told the
+    catalogue *with* friction on the frictionless plant (a mismatch), it does not terminate in
+    the 21 tuning episodes (median IAE 8.2 / 7.7 / 8.2 um s): the projection's floor, 0.2 sigma0,
+    leaves about 160 N of feed-forward against a friction that is not there.
 
     **Delay margin** (:data:`SERVO_DELAY_MARGIN`; ``docs/studies/adaptive_servo.py delay``: the
     21 tuning episodes with ``delay=`` 1-10 periods, the catalogue's being 1). Median IAE step /

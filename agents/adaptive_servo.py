@@ -325,6 +325,8 @@ class AdaptiveServoController(Controller):
     catalogue): no termination, +3.1 [+2.7, +3.4] against pid+ff on that plant; scored against
     pid+ff on the plant with friction, +30.7 [+29.0, +34.3] (pid+ff itself: +37.5), so friction
     costs this law 9.8 points, 15 % of its gap to the perfect tracker's 86.5 (pid+ff: 43 %).
+    On ``heldout`` (33 cells of plant mismatch, told the nominal model): +14.2 [+10.9, +17.5];
+    step -15.2, ramp +6.5, triangle +36.4; no termination (the paper's law: -8.7 [-10.0, -8.2]).
 
     **Cost**: one ``predict`` call on one observation, median 110 us (pid+ff 174 us, the paper's
     law 235 us in the same run; ``docs/studies/adaptive_servo.py timing``, one core of the shared

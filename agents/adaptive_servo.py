@@ -477,10 +477,20 @@ class AdaptiveServoController(Controller):
     def describe(self) -> dict[str, Any]:
         """Name, what it observes and knows, gains and options, the tuning record and the delay margin."""
         observes = ["error", "x_ref", "v_ref", "a_ref", "x", "v", "F_L"] + (["p"] if self.gains.L_p > 0 else [])
+        told = "nominal" if self.knowledge.startswith("nominal") else "designer-supplied"
+        scale = f"{self.gains.init_scale:g}x"
+        estimates = f"sigma0..2 start at {scale} and adapt" if self.adapt else f"sigma0..2 fixed at {scale}"
+        margin = SERVO_DELAY_MARGIN
+        knows = (
+            f"{told} hydraulic and LuGre parameters ({estimates}); delay margin "
+            f"{margin['nominal']['extra_periods']} extra periods, "
+            f"{margin['frictionless']['extra_periods']} on the frictionless plant"
+        )
         return {
             "name": self.name,
             "observes": observes,
-            "knows": self.knowledge,
+            "knows": knows,
+            "told": self.knowledge,
             "gains": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.gains).items()},
             "adapt": self.adapt,
             "friction": self.use_friction,

@@ -13,6 +13,8 @@ in the order they are tried:
    ``pid+ff``                    :class:`~dhc_bench.agents.feedforward.FeedforwardController` (the 0)
    ``adaptive``                  :class:`~dhc_bench.agents.adaptive.AdaptiveController`
    ``adaptive:fixed``            the adaptive law with adaptation off (estimates fixed at 0.5x)
+   ``adaptive:v1``               :class:`~dhc_bench.agents.adaptive_servo.AdaptiveServoController`,
+                                 the paper's adaptive LuGre compensation engineered for the v1 sensors
    ``oracle``                    :class:`~dhc_bench.agents.oracle.OracleController` (privileged)
    ============================  ==============================================================
 
@@ -522,6 +524,11 @@ register(
     "dhc_bench.agents.adaptive:AdaptiveController",
     kwargs={"adapt": False},
     card={"name": "adaptive LuGre (adaptation off)", "kind": "fixed", "base": None},
+)
+register(
+    "adaptive:v1",
+    "dhc_bench.agents.adaptive_servo:AdaptiveServoController",
+    card={"name": "adaptive LuGre servo (v1 sensors)", "kind": "fixed", "base": None},
 )
 register(
     "pid+ff",

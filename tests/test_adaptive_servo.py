@@ -161,7 +161,8 @@ def test_told_only_the_nominal_model(kwargs: dict) -> None:
     catalogue = gym.make("DHC-Step-v1").unwrapped.nominal
     assert ctrl.model == catalogue
     assert ctrl.theta_nominal == (catalogue.friction.sigma2, catalogue.friction.sigma0, catalogue.friction.sigma1)
-    assert ctrl.describe()["knows"] == "nominal (catalogue) model"
+    assert ctrl.describe()["told"] == "nominal (catalogue) model"
+    assert ctrl.describe()["knows"].startswith("nominal hydraulic and LuGre parameters")
     vec = gym.make_vec("DHC-Ramp-v1", num_envs=2, **kwargs)
     assert AdaptiveServoController(vec).model == catalogue
 

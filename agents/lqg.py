@@ -79,9 +79,9 @@ class LQGDesign:
 
     x_tol: float = 1e-6
     v_tol: float = 1e-3
-    u_tol: float = 5e-6
+    u_tol: float = 5e-8
     force_noise: float = 50.0
-    disturbance_rate: float = 2000.0
+    disturbance_rate: float = 1000.0
     min_x_noise: float = 1e-9
     min_p_noise: float = 10.0
 
@@ -249,7 +249,7 @@ class LQGController(Controller):
         load: bool = True,
         disturbance: bool = True,
         use_pressure: bool = True,
-        lam: float = 30.0,
+        lam: float = 10.0,
         v_band: float = 2e-5,
         delay: int | None = None,
         model: PlantModel | None = None,

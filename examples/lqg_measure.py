@@ -1,0 +1,154 @@
+"""Measure the delay-aware LQG servo: suite score against pid+ff, frictionless plant, delay margin, step time.
+
+Needs the ``control`` extra (``pip install dhc-bench[control]``). Prints:
+
+* the ``standard`` suite scored the leaderboard's way (scale v1, against the base pid+ff run
+  here): overall IQM with its 95 % interval and per task, and the mean IAE per task of the LQG
+  and pid+ff;
+* the frictionless plant (``friction={"Fc": 0, "Fs": 0, "sigma0": 0, "sigma1": 0}``) with the
+  controller told the frictionless catalogue: termination and IAE per task;
+* the delay margin: IAE per task with 0, 1, 2, ... extra periods of actuation delay (env kwarg
+  ``delay=``) on the nominal and frictionless plants, the controller designed for the catalogue's;
+* the time of one ``predict`` call (median and 99th percentile over an episode).
+
+Run::
+
+    python examples/lqg_measure.py            # everything, about a minute after the compile
+    python examples/lqg_measure.py --skip-suite
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import dhc_env
+from dhc_bench.agents.lqg import LQGController
+
+#: The frictionless plant: no LuGre friction except the viscous term.
+FRICTIONLESS = {"Fc": 0.0, "Fs": 0.0, "sigma0": 0.0, "sigma1": 0.0}
+
+
+def episode_iae(factory: Callable[[gym.Env], Any], env_id: str, seed: int = 0, **env_kwargs: Any) -> tuple[bool, float]:
+    """IAE of one episode [m s] and whether it terminated.
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the controller from the env.
+    env_id : str
+        Registered ID.
+    seed : int
+        Reset seed.
+    **env_kwargs
+        Options of ``gym.make``.
+
+    Returns
+    -------
+    tuple
+        ``(terminated, IAE)``.
+    """
+    env = gym.make(env_id, **env_kwargs)
+    ctrl = factory(env)
+    obs, _ = env.reset(seed=seed)
+    iae, start = 0.0, True
+    for _ in range(2000):
+        a, _ = ctrl.predict(obs, episode_start=start)
+        start = False
+        obs, _, term, _, info = env.step(a)
+        iae += abs(info["x_ref"] - info["x"]) * env.unwrapped.dt
+        if term:
+            return True, iae
+    return False, iae
+
+
+def frictionless_lqg(env: gym.Env) -> LQGController:
+    """An LQG told the frictionless catalogue (the nominal model with :data:`FRICTIONLESS` friction).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        The environment.
+
+    Returns
+    -------
+    LQGController
+        The controller.
+    """
+    nominal = env.unwrapped.nominal
+    return LQGController(env, model=dataclasses.replace(nominal, friction=nominal.friction.replace(**FRICTIONLESS)))
+
+
+def suite_scores() -> None:
+    """Score the LQG on ``standard`` against pid+ff, the leaderboard's way."""
+    from dhc_bench.board.submission import score_results, trusted_references
+    from dhc_bench.eval.suite import run_suite
+
+    t0 = time.perf_counter()
+    rows = [r.to_dict() for r in run_suite(LQGController, "standard", progress=False)]
+    refs = trusted_references("standard")
+    sc = score_results(rows, refs)
+    o = sc["overall"]
+    print(f"LQG on standard: score {o['iqm']:.1f} [{o['ci'][0]:.1f}, {o['ci'][1]:.1f}] ({time.perf_counter() - t0:.0f} s)")
+    for task, agg in sc["per_task"].items():
+        mine = np.mean([r["metrics"]["iae"] for r in rows if r["task"] == task]) * 1e6
+        base = np.mean([r["metrics"]["iae"] for r in next(iter(refs.values())) if r["task"] == task]) * 1e6
+        print(
+            f"  {task:9s} {agg['iqm']:6.1f} [{agg['ci'][0]:.1f}, {agg['ci'][1]:.1f}]"
+            f"  mean IAE {mine:.3f} um s (pid+ff {base:.3f}); terminated "
+            f"{sum(r['terminated'] for r in rows if r['task'] == task)}"
+        )
+    for key, agg in sc["per_scenario"].items():
+        print(f"    {key:22s} {agg['iqm']:6.1f}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the measurements.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments.
+    """
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skip-suite", action="store_true", help="skip the standard suite")
+    ap.add_argument("--max-extra-delay", type=int, default=6, help="largest extra delay tried [periods]")
+    args = ap.parse_args(argv)
+    if not args.skip_suite:
+        suite_scores()
+    print("frictionless plant, controller told the frictionless catalogue (terminated, IAE um s):")
+    for env_id in dhc_env.V1_IDS:
+        term, iae = episode_iae(frictionless_lqg, env_id, friction=FRICTIONLESS)
+        print(f"  {env_id:18s} {term!s:5s} {iae * 1e6:.3f}")
+    print("delay margin: IAE [um s] per task with extra periods of delay (T: terminated)")
+    for label, factory, kw in (
+        ("nominal", LQGController, {}),
+        ("frictionless", frictionless_lqg, {"friction": FRICTIONLESS}),
+    ):
+        for extra in range(args.max_extra_delay + 1):
+            cells = []
+            for env_id in dhc_env.V1_IDS:
+                term, iae = episode_iae(factory, env_id, delay=1 + extra, **kw)
+                cells.append(f"{'T' if term else ''}{iae * 1e6:.3f}")
+            print(f"  {label:12s} +{extra}: " + " / ".join(cells))
+    env = gym.make("DHC-Triangle-v1")
+    ctrl = LQGController(env)
+    obs, _ = env.reset(seed=0)
+    times = []
+    for k in range(2000):
+        t = time.perf_counter()
+        a, _ = ctrl.predict(obs, episode_start=k == 0)
+        times.append(time.perf_counter() - t)
+        obs, *_ = env.step(a)
+    us = np.array(times) * 1e6
+    print(f"predict: median {np.median(us):.1f} us, 99th percentile {np.percentile(us, 99):.1f} us per step (budget 1000)")
+
+
+if __name__ == "__main__":
+    main()

@@ -9,12 +9,15 @@ Needs the ``control`` extra (``pip install dhc-bench[control]``). Prints:
   controller told the frictionless catalogue: termination and IAE per task;
 * the delay margin: IAE per task with 0, 1, 2, ... extra periods of actuation delay (env kwarg
   ``delay=``) on the nominal and frictionless plants, the controller designed for the catalogue's;
-* the time of one ``predict`` call (median and 99th percentile over an episode).
+* the time of one ``predict`` call over an episode: median and 99th percentile of the wall clock, mean
+  of the process's CPU time.
 
 Run::
 
-    python examples/lqg_measure.py            # everything, about a minute after the compile
-    python examples/lqg_measure.py --skip-suite
+    python examples/lqg_measure.py                      # standard suite and the rest, about 5 min
+    python examples/lqg_measure.py --suite              # no suite: frictionless, delay margin, step time
+    python examples/lqg_measure.py --suite heldout --skip-rest
+    python examples/lqg_measure.py --short              # a few seconds (the smoke test)
 """
 
 from __future__ import annotations
@@ -85,17 +88,25 @@ def frictionless_lqg(env: gym.Env) -> LQGController:
     return LQGController(env, model=dataclasses.replace(nominal, friction=nominal.friction.replace(**FRICTIONLESS)))
 
 
-def suite_scores() -> None:
-    """Score the LQG on ``standard`` against pid+ff, the leaderboard's way."""
+def suite_scores(suite: str = "standard") -> None:
+    """Score the LQG on a suite against pid+ff, the leaderboard's way.
+
+    Parameters
+    ----------
+    suite : str
+        Suite name.
+    """
     from dhc_bench.board.submission import score_results, trusted_references
     from dhc_bench.eval.suite import run_suite
 
     t0 = time.perf_counter()
-    rows = [r.to_dict() for r in run_suite(LQGController, "standard", progress=False)]
-    refs = trusted_references("standard")
+    rows = [r.to_dict() for r in run_suite(LQGController, suite, progress=False)]
+    refs = trusted_references(suite)
     sc = score_results(rows, refs)
     o = sc["overall"]
-    print(f"LQG on standard: score {o['iqm']:.1f} [{o['ci'][0]:.1f}, {o['ci'][1]:.1f}] ({time.perf_counter() - t0:.0f} s)")
+    print(
+        f"LQG on standard: score {o['iqm']:.1f} [{o['ci'][0]:.1f}, {o['ci'][1]:.1f}] ({time.perf_counter() - t0:.0f} s)"
+    )
     for task, agg in sc["per_task"].items():
         mine = np.mean([r["metrics"]["iae"] for r in rows if r["task"] == task]) * 1e6
         base = np.mean([r["metrics"]["iae"] for r in next(iter(refs.values())) if r["task"] == task]) * 1e6
@@ -117,13 +128,22 @@ def main(argv: list[str] | None = None) -> None:
         Command-line arguments.
     """
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--skip-suite", action="store_true", help="skip the standard suite")
+    ap.add_argument("--suite", nargs="*", default=["standard"], help="suites to score on (none: skip)")
+    ap.add_argument("--skip-rest", action="store_true", help="only the suites")
     ap.add_argument("--max-extra-delay", type=int, default=6, help="largest extra delay tried [periods]")
+    ap.add_argument("--short", action="store_true", help="a few seconds: no suite, the step task, one extra period")
     args = ap.parse_args(argv)
-    if not args.skip_suite:
-        suite_scores()
+    if args.max_extra_delay < 0:
+        ap.error(f"--max-extra-delay must be >= 0, got {args.max_extra_delay}")
+    ids = dhc_env.V1_IDS[:1] if args.short else dhc_env.V1_IDS
+    if args.short:
+        args.suite, args.max_extra_delay = [], 1
+    for suite in args.suite:
+        suite_scores(suite)
+    if args.skip_rest:
+        return
     print("frictionless plant, controller told the frictionless catalogue (terminated, IAE um s):")
-    for env_id in dhc_env.V1_IDS:
+    for env_id in ids:
         term, iae = episode_iae(frictionless_lqg, env_id, friction=FRICTIONLESS)
         print(f"  {env_id:18s} {term!s:5s} {iae * 1e6:.3f}")
     print("delay margin: IAE [um s] per task with extra periods of delay (T: terminated)")
@@ -133,21 +153,26 @@ def main(argv: list[str] | None = None) -> None:
     ):
         for extra in range(args.max_extra_delay + 1):
             cells = []
-            for env_id in dhc_env.V1_IDS:
+            for env_id in ids:
                 term, iae = episode_iae(factory, env_id, delay=1 + extra, **kw)
                 cells.append(f"{'T' if term else ''}{iae * 1e6:.3f}")
             print(f"  {label:12s} +{extra}: " + " / ".join(cells))
     env = gym.make("DHC-Triangle-v1")
     ctrl = LQGController(env)
     obs, _ = env.reset(seed=0)
-    times = []
-    for k in range(2000):
-        t = time.perf_counter()
+    times, cpu = [], 0.0
+    for k in range(200 if args.short else 2000):
+        t, c = time.perf_counter(), time.process_time()
         a, _ = ctrl.predict(obs, episode_start=k == 0)
+        cpu += time.process_time() - c
         times.append(time.perf_counter() - t)
         obs, *_ = env.step(a)
     us = np.array(times) * 1e6
-    print(f"predict: median {np.median(us):.1f} us, 99th percentile {np.percentile(us, 99):.1f} us per step (budget 1000)")
+    med, p99, mean_cpu = np.median(us), np.percentile(us, 99), cpu / len(times) * 1e6
+    print(
+        f"predict: median {med:.1f} us wall, 99th percentile {p99:.1f} us wall, mean {mean_cpu:.1f} us of CPU "
+        "per step (budget 1000; wall-clock outliers are other processes on a loaded machine)"
+    )
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import builtins
+import importlib.util
 import math
 
 import gymnasium as gym
@@ -12,12 +13,12 @@ import scipy.linalg as sla
 
 import dhc_env
 from dhc_bench.agents.base import Signals
+from dhc_bench.agents.lqg import P_UNIT, V_UNIT, X_UNIT, LQGController, LQGDesign
 from dhc_bench.agents.pid import PIDController
 from dhc_bench.eval.rollout import rollout
 
-pytest.importorskip("control")
-
-from dhc_bench.agents.lqg import P_UNIT, V_UNIT, X_UNIT, LQGController, LQGDesign  # noqa: E402
+#: The tests that design a controller need the optional extra; the ImportError test does not.
+needs_control = pytest.mark.skipif(importlib.util.find_spec("control") is None, reason="needs dhc-bench[control]")
 
 
 def _independent_matrices(model, delay):
@@ -47,6 +48,7 @@ def _obs(x_ref, v_ref, a_ref, x, v, p, F_L):
     return (vals / dhc_env.OBS_SCALES).astype(np.float32)
 
 
+@needs_control
 def test_gains_solve_the_documented_riccati_equations():
     env = gym.make("DHC-Step-v1")
     c = LQGController(env)
@@ -88,6 +90,7 @@ def test_gains_solve_the_documented_riccati_equations():
     np.testing.assert_allclose(c.M, M, rtol=1e-6, atol=1e-12)
 
 
+@needs_control
 def test_steps_equal_the_documented_equations():
     """Three steps by hand from the documented matrices and equations (Notes, 'One step')."""
     env = gym.make("DHC-Ramp-v1")
@@ -125,6 +128,7 @@ def test_steps_equal_the_documented_equations():
     assert abs(a) > 1e-4  # the check compared something
 
 
+@needs_control
 def test_told_only_the_nominal_model():
     mismatched = gym.make(
         "DHC-Step-v1",
@@ -143,6 +147,7 @@ def test_told_only_the_nominal_model():
     assert a.describe()["knows"] == "nominal (catalogue) model"
 
 
+@needs_control
 @pytest.mark.parametrize("env_id", [*dhc_env.V1_IDS, "DHC-Tracking-v1"])
 def test_one_episode_of_each_v1_task(env_id):
     ep = rollout(LQGController, env_id, seed=0)
@@ -168,6 +173,7 @@ def test_missing_python_control_names_the_extra(monkeypatch):
         LQGController(gym.make("DHC-Step-v1"))
 
 
+@needs_control
 def test_bad_design_field_is_a_one_line_error():
     env = gym.make("DHC-Step-v1")
     with pytest.raises(ValueError, match="x_tol"):

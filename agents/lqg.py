@@ -23,12 +23,37 @@ import numpy as np
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["LQGController", "LQGDesign", "LQGState", "import_control"]
+__all__ = ["TUNING", "LQGController", "LQGDesign", "LQGState", "import_control", "linear_model"]
 
 #: Design units of the scaled model: position [m], velocity [m/s], pressure [Pa] per unit.
 X_UNIT, V_UNIT, P_UNIT = 1e-6, 1e-3, 1e5
 
 _EXTRA = "pip install dhc-bench[control]"
+
+#: The tuning record of the defaults (``u_tol`` of :class:`LQGDesign`, ``disturbance_rate``, and the
+#: controller's ``lam``); every other weight follows from the catalogue by the stated rules.
+TUNING: dict[str, Any] = {
+    "cells": "DHC-Step-v1, DHC-Ramp-v1, DHC-Triangle-v1; drift none; reset seeds 200, 201, 202 (no suite "
+    "uses them: suites reset with 0-9 and 100-104)",
+    "criterion": "least IAE summed over the three tasks among the points without a limit cycle "
+    "(max error after 0.2 s below 1 um on the step and the ramp); a coordinate-wise search on seed 200, "
+    "then its two best points (lam 5 and 10 at u_tol 5e-8, disturbance_rate 1000) on the three seeds: "
+    "mean summed IAE 3.142 (lam 5) and 3.124 um s (lam 10)",
+    "grid": {
+        "u_tol [u]": [5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 3e-8, 2e-8, 1e-8],
+        "lam [1/s]": [0, 3, 5, 10, 30],
+        "disturbance_rate [N/sqrt(s)]": [20, 200, 1000, 2000],
+    },
+    "budget": "about 45 points of the grid (searched coordinate-wise, not as a full product), one "
+    "episode per task each, plus the three-seed comparison: about 150 episodes",
+    "chosen": {"u_tol": 5e-8, "lam": 10.0, "disturbance_rate": 1000.0},
+    "measured_iae_um_s": {
+        "LQG, seed 200 (step / ramp / triangle)": [1.004, 0.221, 1.952],
+        "LQG, seeds 201 and 202": [[1.006, 0.219, 1.796], [0.999, 0.227, 1.947]],
+        "LQG with lam 5, seeds 200, 201, 202": [[1.111, 0.218, 1.740], [1.111, 0.216, 1.912], [1.139, 0.222, 1.757]],
+        "pid+ff, seed 200": [1.374, 0.202, 0.397],
+    },
+}
 
 
 def import_control() -> Any:
@@ -58,18 +83,23 @@ class LQGDesign:
     Parameters
     ----------
     x_tol : float
-        Acceptable position error of Bryson's rule, ``Q_x = 1 / x_tol^2`` [m]. Default 1e-6.
+        Acceptable position error of Bryson's rule, ``Q_x = 1 / x_tol^2`` [m]. Default 1e-6 (ten
+        encoder counts, the error scale of the tasks: pid+ff's reversal peak is 0.75 um).
     v_tol : float
-        Acceptable velocity error, ``Q_v = 1 / v_tol^2`` [m/s]; ``inf`` for no weight. Default 1e-3.
+        Acceptable velocity error, ``Q_v = 1 / v_tol^2`` [m/s]; ``inf`` for no weight. Default
+        1e-3 (twenty times the creep speed of the tasks; it damps the hydraulic mode).
     u_tol : float
         Acceptable deviation of the controller output from its feed-forward, ``R = 1 / u_tol^2``
-        [u]. Default 5e-6 (a tenth of the action scale).
+        [u]. Default 5e-8 (1e-3 of the action scale; the one weight chosen on tuning cells, see
+        :data:`TUNING`).
     force_noise : float
         Standard deviation of the unmodelled force acting on the piston, per control period, of
-        the filter's process model [N]. Default 50.
+        the filter's process model [N]. Default 50 (the load step of the step task, 100 N, is
+        then tracked within a few periods).
     disturbance_rate : float
         Standard deviation of the change per second of the integrating force disturbance (a
-        random walk: ``sigma = disturbance_rate sqrt(dt)`` per period) [N/sqrt(s)]. Default 2000.
+        random walk: ``sigma = disturbance_rate sqrt(dt)`` per period) [N/sqrt(s)]. Default 1000
+        (chosen on tuning cells, :data:`TUNING`).
     min_x_noise : float
         Floor of the encoder's noise standard deviation used by the filter, so that ideal
         sensing still gives a well-posed filter [m]. Default 1e-9.
@@ -86,10 +116,12 @@ class LQGDesign:
     min_p_noise: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("x_tol", "v_tol", "u_tol", "min_x_noise", "min_p_noise"):
+        for name in ("x_tol", "u_tol", "min_x_noise", "min_p_noise"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v > 0):
-                raise ValueError(f"LQGDesign.{name} must be a number > 0, got {v!r}")
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"LQGDesign.{name} must be a finite number > 0, got {v!r}")
+        if not (isinstance(self.v_tol, (int, float)) and self.v_tol > 0):
+            raise ValueError(f"LQGDesign.v_tol must be a number > 0 (inf: no weight), got {self.v_tol!r}")
         for name in ("force_noise", "disturbance_rate"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):

@@ -105,7 +105,7 @@ def suite_scores(suite: str = "standard") -> None:
     sc = score_results(rows, refs)
     o = sc["overall"]
     print(
-        f"LQG on standard: score {o['iqm']:.1f} [{o['ci'][0]:.1f}, {o['ci'][1]:.1f}] ({time.perf_counter() - t0:.0f} s)"
+        f"LQG on {suite}: score {o['iqm']:.1f} [{o['ci'][0]:.1f}, {o['ci'][1]:.1f}] ({time.perf_counter() - t0:.0f} s)"
     )
     for task, agg in sc["per_task"].items():
         mine = np.mean([r["metrics"]["iae"] for r in rows if r["task"] == task]) * 1e6

@@ -194,21 +194,28 @@ class LQGController(Controller):
     discretized with a zero-order hold over the control period ``dt`` (``control.c2d``):
     ``s_{k+1} = Phi s_k + Gam a_(applied, k) + Gam_f f_k``.
 
-    **Delay** (Åström & Wittenmark, *Computer-Controlled Systems*, 3rd ed., §2.3, "Sampling a
-    system with time delay"): with ``d`` periods of actuation delay the action given at step ``k``
+    **Delay** (Åström & Wittenmark, *Computer-Controlled Systems*, 3rd ed., ch. 2, sampling a
+    system with a time delay): with ``d`` periods of actuation delay the action given at step ``k``
     acts during period ``k + d``; the actions in flight ``b_k = (a_{k-d}, ..., a_{k-1})`` join the
     state, ``s_{k+1} = Phi s_k + Gam b_k[0]``, ``b_{k+1} = (b_k[1:], a_k)``, so that ``xi =
     (s, b)`` of dimension ``3 + d`` obeys ``xi_{k+1} = Phi_a xi_k + Gam_a a_k``.
 
-    **LQR** (Franklin, Powell & Workman, *Digital Control of Dynamic Systems*, 3rd ed., §9.3;
-    weights by Bryson's rule, ibid. §9.3.5): ``K = dlqr(Phi_a, Gam_a, Q, R)`` minimizes
-    ``sum xi~' Q xi~ + R a~^2`` with
+    **LQR** (Franklin, Powell & Workman, *Digital Control of Dynamic Systems*, 3rd ed., ch. 9;
+    weights by Bryson's rule, Bryson & Ho, *Applied Optimal Control*, 1975: each weight is one over
+    the square of the largest acceptable value of its variable): ``K = dlqr(Phi_a, Gam_a, Q, R)``
+    minimizes ``sum xi~' Q xi~ + R a~^2`` over the deviations ``xi~`` from the reference state and
+    ``a~`` from the feed-forward action, in design units::
 
-    ``Q = diag(1/x_tol^2, 1/v_tol^2, 0, 0...)`` (in design units), ``R = (U/u_tol)^2``
+        Q = diag((X/x_tol)^2, (V/v_tol)^2, 0, 0, ...)     (pressure and actions in flight free)
+        R = (U/u_tol)^2
 
-    and the deviations ``xi~`` from the reference state, ``a~`` from the feed-forward action.
+    With the defaults (``x_tol`` 1 um, ``v_tol`` 1 mm/s, ``u_tol`` 1e-3 of the action scale) the
+    regulator's poles on the v1 catalogue are -168 and -86 +- 286j rad/s (the nominal loop alone:
+    -75 and -34 +- 253j), and a deadbeat one (z = 0) for the action in flight. Only ``u_tol``, the
+    filter's ``disturbance_rate`` and ``lam`` were chosen on tuning cells (:data:`TUNING`).
 
-    **Kalman filter** (ibid. §9.4, the *current estimator*; ``control.dlqe``). Estimator state
+    **Kalman filter** (ibid. ch. 8 and 9: the *current estimator* with the steady-state Kalman
+    gain; ``control.dlqe``). Estimator state
     ``z = (x, v, p, f)`` with the integrating disturbance ``f_{k+1} = f_k + w_f`` (it removes the
     static error); process noise ``w = (w_F, w_f)`` entering as force (``Gam_f``) and as the
     disturbance's random walk, ``QN = diag(force_noise^2, disturbance_rate^2 dt)`` (scaled);
@@ -234,9 +241,30 @@ class LQGController(Controller):
     where ``b*_k`` are the feed-forward actions ``a*`` stored with the actions in flight. Without
     the disturbance state (``disturbance=False``) ``f`` is dropped and the static error remains.
 
+    With the defaults the filter's poles on the v1 catalogue are -140 (the disturbance), -605 and
+    -850 +- 1053j rad/s.
+
     Knowledge: the nominal hydraulic and friction parameters, the catalogue's sensing and delay;
     it observes the measured position, pressure and load and the reference (not the drive's
     velocity estimate: the filter estimates the velocity from the encoder itself).
+
+    Measured (``examples/lqg_measure.py``; scale v1, IQM [95 % interval]): ``standard`` 15.9
+    [12.3, 18.8] (step 6.7, ramp 33.4, triangle -10.6), ``heldout`` 4.3 [2.4, 7.9]; pid+ff is 0
+    and the adaptive law -11.8 on ``standard``. The action never saturates on ``standard`` (0 of
+    78 000 steps), so the bound ``|a| <= 1`` that a constrained MPC would add is never active.
+    Delay margin: with two extra periods of delay beyond the catalogue's one, the step's IAE grows
+    from 1.0 to 2.3 um s (frictionless: 1.0 to 2.2); with three the step hunts (43 um s, and the
+    frictionless plant terminates). What limits it is the velocity reversal: the piston sticks
+    while the feed-forward flips sign, and the filter takes the unmoved piston for a disturbance
+    that cancels the feed-forward (triangle peak error 3.6 um against pid+ff's 0.75).
+
+    Measured on the tuning cells and left out, each worse: the Stribeck feed-forward at
+    ``lam = 30`` (pid+ff's; a +-10 um limit cycle through the regulator's pressure feedback), the
+    friction model of the filter driven by its own velocity estimate (3 to 90 um s), a
+    pressure-rate feed-forward ``(V0/beta) dp*/dt`` (step 8.5 um s), a high-pass of the friction
+    feed-forward beside a filter that estimates all the friction (triangle 1.5 to 15 um s), and
+    freezing the disturbance estimate for 10-30 ms after a reversal (triangle 1.0 um s on one
+    seed, excursions of 12 to 50 um on the others).
 
     Parameters
     ----------
@@ -267,8 +295,9 @@ class LQGController(Controller):
     References
     ----------
     G. F. Franklin, J. D. Powell, M. L. Workman, *Digital Control of Dynamic Systems*, 3rd ed.,
-    Addison-Wesley, 1998, ch. 9. K. J. Åström, B. Wittenmark, *Computer-Controlled Systems:
-    Theory and Design*, 3rd ed., Prentice Hall, 1997, §2.3 and ch. 11.
+    Addison-Wesley, 1998, ch. 8 and 9. K. J. Åström, B. Wittenmark, *Computer-Controlled Systems:
+    Theory and Design*, 3rd ed., Prentice Hall, 1997, ch. 2 and 11. A. E. Bryson, Y.-C. Ho,
+    *Applied Optimal Control*, Hemisphere, 1975.
     """
 
     name = "LQG"

@@ -5,6 +5,12 @@ from __future__ import annotations
 import builtins
 import importlib.util
 import math
+import os
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -183,3 +189,30 @@ def test_bad_design_field_is_a_one_line_error():
     with pytest.raises(ValueError, match="delay"):
         LQGController(env, delay=-1)
     assert isinstance(LQGDesign(), LQGDesign)
+
+
+@needs_control
+def test_measure_example_runs_short():
+    """``examples/lqg_measure.py --short`` prints the frictionless IAE, the delay rows and the step time."""
+    script = Path(__file__).resolve().parent.parent / "examples" / "lqg_measure.py"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, str(script), "--short"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        out, err = proc.communicate(timeout=900)  # a guard against hangs only
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert re.search(r"DHC-Step-v1\s+False\s+[0-9.]+", out), out
+    assert re.search(r"nominal\s+\+1: [0-9.]+", out), out
+    assert re.search(r"frictionless \+1: [0-9.]+", out), out
+    m = re.search(r"mean ([0-9.]+) us of CPU", out)
+    assert m and float(m.group(1)) > 0, out

@@ -30,8 +30,9 @@ X_UNIT, V_UNIT, P_UNIT = 1e-6, 1e-3, 1e5
 
 _EXTRA = "pip install dhc-bench[control]"
 
-#: The tuning record of the defaults (``u_tol`` of :class:`LQGDesign`, ``disturbance_rate``, and the
-#: controller's ``lam``); every other weight follows from the catalogue by the stated rules.
+#: The tuning record of the defaults (``u_tol`` and ``disturbance_rate`` of :class:`LQGDesign`, and the
+#: controller's ``lam`` and ``reversal_hold``); every other weight follows from the catalogue by the
+#: stated rules.
 TUNING: dict[str, Any] = {
     "cells": "DHC-Step-v1, DHC-Ramp-v1, DHC-Triangle-v1; drift none; reset seeds 200, 201, 202 (no suite "
     "uses them: suites reset with 0-9 and 100-104)",
@@ -43,14 +44,34 @@ TUNING: dict[str, Any] = {
         "u_tol [u]": [5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 3e-8, 2e-8, 1e-8],
         "lam [1/s]": [0, 3, 5, 10, 30],
         "disturbance_rate [N/sqrt(s)]": [20, 200, 1000, 2000],
+        "reversal_hold [s]": [0, 0.01, 0.02, 0.03, 0.04, 0.06, 0.1],
     },
     "budget": "about 45 points of the grid (searched coordinate-wise, not as a full product), one "
-    "episode per task each, plus the three-seed comparison: about 150 episodes",
-    "chosen": {"u_tol": 5e-8, "lam": 10.0, "disturbance_rate": 1000.0},
+    "episode per task each, plus the three-seed comparison of lam; then reversal_hold on the three "
+    "seeds at the chosen rest: about 200 episodes",
+    "chosen": {"u_tol": 5e-8, "lam": 10.0, "disturbance_rate": 1000.0, "reversal_hold": 0.06},
     "measured_iae_um_s": {
-        "LQG, seed 200 (step / ramp / triangle)": [1.004, 0.221, 1.952],
-        "LQG, seeds 201 and 202": [[1.006, 0.219, 1.796], [0.999, 0.227, 1.947]],
-        "LQG with lam 5, seeds 200, 201, 202": [[1.111, 0.218, 1.740], [1.111, 0.216, 1.912], [1.139, 0.222, 1.757]],
+        "LQG, seeds 200, 201, 202 (step / ramp / triangle)": [
+            [1.004, 0.221, 0.623],
+            [1.006, 0.219, 0.635],
+            [0.999, 0.227, 0.645],
+        ],
+        "triangle, mean over the three seeds, by reversal_hold": {
+            "0": 1.898,
+            "0.01 (seeds 200, 201)": 0.927,
+            "0.02": 0.801,
+            "0.03": 0.764,
+            "0.04": 0.684,
+            "0.06": 0.634,
+            "0.1": 0.977,
+        },
+        "LQG without the hold, seed 200 (step / ramp / triangle)": [1.004, 0.221, 1.952],
+        "LQG without the hold, seeds 201 and 202": [[1.006, 0.219, 1.796], [0.999, 0.227, 1.947]],
+        "LQG with lam 5 without the hold, seeds 200, 201, 202": [
+            [1.111, 0.218, 1.740],
+            [1.111, 0.216, 1.912],
+            [1.139, 0.222, 1.757],
+        ],
         "pid+ff, seed 200": [1.374, 0.202, 0.397],
     },
 }
@@ -140,11 +161,20 @@ class LQGState:
         Actions in flight ``(a_{k-d}, ..., a_{k-1})`` [-] (empty without delay).
     ff : numpy.ndarray
         Feed-forward actions ``a*`` computed with those actions, same order [-].
+    sign : int
+        Last nonzero sign of the reference velocity (0 before the first).
+    hold : int
+        Steps of the reversal hold still to run.
+    d_held : float
+        Disturbance force held during the reversal hold [N].
     """
 
     z: np.ndarray
     buf: np.ndarray
     ff: np.ndarray
+    sign: int = 0
+    hold: int = 0
+    d_held: float = 0.0
 
 
 def linear_model(model: PlantModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -229,7 +259,7 @@ class LQGController(Controller):
         z+   = z- + M (y_k - C z-)                                    measurement update
         v_d  = v_ref + lam (x_ref - x+)                               desired velocity
         F_ff = F_Lm + (Fc + (Fs - Fc) exp(-(v_d/vs)^2)) tanh(v_d / v_b)   load + Stribeck feed-forward
-        F_c  = F_ff + A P f+                                          force to hold
+        F_c  = F_ff + A P f_c                                         force to hold
         tau  = (d + 1/2) dt                                           middle of the period a_k acts in
         x*   = x_ref + v_ref tau + a_ref tau^2/2,  v* = v_ref + a_ref tau
         p*   = (m a_ref + sigma2 v* + F_c) / A
@@ -240,6 +270,15 @@ class LQGController(Controller):
 
     where ``b*_k`` are the feed-forward actions ``a*`` stored with the actions in flight. Without
     the disturbance state (``disturbance=False``) ``f`` is dropped and the static error remains.
+
+    **Reversal hold.** ``f_c = f+``, except for ``reversal_hold`` seconds (``N_h = round(
+    reversal_hold / dt)`` steps) from a step at which the sign of ``v_ref`` turns to the opposite
+    of its last nonzero sign: there ``f_c`` is the ``f+`` of that step, held (the filter itself
+    runs on). The reason: at a reversal the piston sticks while the feed-forward flips by about
+    ``2 Fs``; the filter reads the unmoved piston as a disturbance and within a few milliseconds
+    cancels the feed-forward, so the pressure does not swing and the piston stays stuck until the
+    position error has grown. Holding the compensation's estimate through the breakaway keeps the
+    feed-forward; a start from rest (sign from 0) is no reversal.
 
     With the defaults the filter's poles on the v1 catalogue are -140 (the disturbance), -605 and
     -850 +- 1053j rad/s.
@@ -282,11 +321,16 @@ class LQGController(Controller):
     use_pressure : bool
         Feed the pressure reading to the filter. Default True.
     lam : float
-        Error gain of the desired velocity ``v_d`` [1/s]; default 30 (as pid+ff).
+        Error gain of the desired velocity ``v_d`` [1/s]; default 10 (chosen on tuning cells,
+        :data:`TUNING`; pid+ff's 30 makes a limit cycle here).
     v_band : float
         Smoothing band of the friction sign ``tanh(v_d / v_band)`` [m/s]; default 2e-5 (as pid+ff).
     delay : int, optional
         Actuation delay the design assumes [control periods]; default the model's.
+    reversal_hold : float
+        Time for which the compensation holds the disturbance estimate after a reversal of the
+        reference velocity [s]; 0 turns it off. Default 0.06 (chosen on tuning cells,
+        :data:`TUNING`).
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one (recorded in the card).
     **overrides
@@ -313,6 +357,7 @@ class LQGController(Controller):
         lam: float = 10.0,
         v_band: float = 2e-5,
         delay: int | None = None,
+        reversal_hold: float = 0.06,
         model: PlantModel | None = None,
         **overrides: float,
     ) -> None:
@@ -336,6 +381,10 @@ class LQGController(Controller):
         self.use_friction, self.use_load = bool(friction), bool(load)
         self.use_disturbance, self.use_pressure = bool(disturbance), bool(use_pressure)
         self.lam, self.v_band = float(lam), float(v_band)
+        if not (math.isfinite(reversal_hold) and reversal_hold >= 0):
+            raise ValueError(f"reversal_hold must be finite and >= 0 [s], got {reversal_hold!r}")
+        self.reversal_hold = float(reversal_hold)
+        self._n_hold = round(self.reversal_hold / self.model.dt)
         self._design(control)
         self.name = "LQG"
 
@@ -442,7 +491,17 @@ class LQGController(Controller):
         f_ff = s.F_L if self.use_load else 0.0
         if self.use_friction:
             f_ff += self.static_friction(s.v_ref + self.lam * (s.x_ref - x_hat))
-        f_c = f_ff + (z[3] * self._fu if self.use_disturbance else 0.0)
+        d_hat = z[3] * self._fu if self.use_disturbance else 0.0
+        if self._n_hold:
+            sgn = (s.v_ref > 0.0) - (s.v_ref < 0.0)
+            if sgn != 0 and sgn != st.sign:
+                if st.sign != 0:
+                    st.hold, st.d_held = self._n_hold, d_hat
+                st.sign = sgn
+            if st.hold > 0:
+                d_hat = st.d_held
+                st.hold -= 1
+        f_c = f_ff + d_hat
         tau = self._tau
         x_s = s.x_ref + tau * (s.v_ref + 0.5 * tau * s.a_ref)
         v_s = s.v_ref + tau * s.a_ref

@@ -97,21 +97,30 @@ def test_gains_solve_the_documented_riccati_equations():
 
 
 @needs_control
-def test_steps_equal_the_documented_equations():
-    """Three steps by hand from the documented matrices and equations (Notes, 'One step')."""
+@pytest.mark.parametrize("hold", [0.06, 0.002])
+def test_steps_equal_the_documented_equations(hold):
+    """Five steps by hand from the documented matrices and equations (Notes, 'One step' and the hold).
+
+    The reference velocity reverses at step 2: the compensation holds that step's disturbance
+    estimate for ``round(hold / dt)`` steps (all the rest with 0.06 s, steps 2 and 3 with 0.002 s).
+    """
     env = gym.make("DHC-Ramp-v1")
-    c = LQGController(env)
+    c = LQGController(env, reversal_hold=hold)
     assert (c.lam, c.v_band) == (10.0, 2e-5)  # the documented defaults used below
     mdl = env.unwrapped.nominal
     cy, fr = mdl.cylinder, mdl.friction
     U, dt, fu = mdl.action_scale, mdl.dt, cy.A * P_UNIT
+    n_hold = round(hold / dt)
     obs_seq = [
         _obs(0.0, 5e-5, 0.0, 0.0, 0.0, 0.0, 2.0),
         _obs(5e-8, 5e-5, 0.0, 3e-7, 1e-5, 2e4, 1.0),
-        _obs(1e-7, 5e-5, 0.0, -2e-7, 2e-5, 1.2e5, 3.0),
+        _obs(1e-7, -5e-5, 0.0, -2e-7, 2e-5, 1.2e5, 3.0),
+        _obs(5e-8, -5e-5, 0.0, 4e-7, -1e-5, 9e4, 2.5),
+        _obs(0.0, -5e-5, 0.0, 1e-7, -3e-5, -4e4, 1.5),
     ]
     z = np.zeros(4)
     buf, ff = 0.0, 0.0  # d = 1: one action in flight and its feed-forward
+    held, left = None, 0
     for k, o in enumerate(obs_seq):
         action, _ = c.predict(o, episode_start=(k == 0))
         s = Signals.from_obs(o)
@@ -119,7 +128,10 @@ def test_steps_equal_the_documented_equations():
         zp = z + c.M @ (y - np.array([z[0], z[2]]))
         v_d = s.v_ref + 10.0 * (s.x_ref - zp[0] * X_UNIT)
         f_ff = s.F_L + (fr.Fc + (fr.Fs - fr.Fc) * math.exp(-((v_d / fr.vs) ** 2))) * math.tanh(v_d / 2e-5)
-        f_c = f_ff + fu * zp[3]
+        if k == 2:  # the reversal
+            held, left = fu * zp[3], n_hold
+        f_c = f_ff + (held if left > 0 else fu * zp[3])
+        left -= 1
         tau = 1.5 * dt
         x_s = s.x_ref + s.v_ref * tau + s.a_ref * tau**2 / 2
         v_s = s.v_ref + s.a_ref * tau
@@ -132,6 +144,7 @@ def test_steps_equal_the_documented_equations():
         z = c.Phi_e @ zp + c.Gam_e[:, 0] * buf + c.Gam_fe[:, 0] * (f_ff / fu)
         buf, ff = a, a_s
     assert abs(a) > 1e-4  # the check compared something
+    assert held is not None and abs(held - fu * zp[3]) > 1.0  # the held and the live estimates differ
 
 
 @needs_control
@@ -188,6 +201,8 @@ def test_bad_design_field_is_a_one_line_error():
         LQGController(env, q_x=1.0)
     with pytest.raises(ValueError, match="delay"):
         LQGController(env, delay=-1)
+    with pytest.raises(ValueError, match="reversal_hold"):
+        LQGController(env, reversal_hold=float("nan"))
     assert isinstance(LQGDesign(), LQGDesign)
 
 

@@ -88,35 +88,54 @@ def frictionless_lqg(env: gym.Env) -> LQGController:
     return LQGController(env, model=dataclasses.replace(nominal, friction=nominal.friction.replace(**FRICTIONLESS)))
 
 
-def suite_scores(suite: str = "standard") -> None:
-    """Score the LQG on a suite against pid+ff, the leaderboard's way.
+def suite_scores(suite: str = "standard", compare: tuple[str, ...] = ()) -> None:
+    """Score the LQG on a suite against pid+ff, the leaderboard's way, and print the scored costs.
 
     Parameters
     ----------
     suite : str
         Suite name.
+    compare : tuple of str
+        Other agent specs (e.g. ``"adaptive"``) whose scored costs are printed beside.
     """
     from dhc_bench.board.submission import score_results, trusted_references
+    from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS
     from dhc_bench.eval.suite import run_suite
 
     t0 = time.perf_counter()
-    rows = [r.to_dict() for r in run_suite(LQGController, suite, progress=False)]
+    made: list[LQGController] = []
+
+    def factory(env: gym.Env) -> LQGController:
+        made.append(LQGController(env))
+        return made[-1]
+
+    rows = [r.to_dict() for r in run_suite(factory, suite, progress=False)]
     refs = trusted_references(suite)
     sc = score_results(rows, refs)
     o = sc["overall"]
-    print(
-        f"LQG on {suite}: score {o['iqm']:.1f} [{o['ci'][0]:.1f}, {o['ci'][1]:.1f}] ({time.perf_counter() - t0:.0f} s)"
-    )
+    took = time.perf_counter() - t0
+    print(f"LQG on {suite}: score {o['iqm']:.1f} [{o['ci'][0]:.1f}, {o['ci'][1]:.1f}] ({took:.0f} s)")
+    print(f"  saturated steps: {sum(c.saturated_steps for c in made)} of {2000 * len(made)}")
     for task, agg in sc["per_task"].items():
-        mine = np.mean([r["metrics"]["iae"] for r in rows if r["task"] == task]) * 1e6
-        base = np.mean([r["metrics"]["iae"] for r in next(iter(refs.values())) if r["task"] == task]) * 1e6
         print(
-            f"  {task:9s} {agg['iqm']:6.1f} [{agg['ci'][0]:.1f}, {agg['ci'][1]:.1f}]"
-            f"  mean IAE {mine:.3f} um s (pid+ff {base:.3f}); terminated "
+            f"  {task:9s} {agg['iqm']:6.1f} [{agg['ci'][0]:.1f}, {agg['ci'][1]:.1f}]; terminated "
             f"{sum(r['terminated'] for r in rows if r['task'] == task)}"
         )
     for key, agg in sc["per_scenario"].items():
         print(f"    {key:22s} {agg['iqm']:6.1f}")
+    others = {"LQG": rows, BASE_SPEC: refs[BASE_SPEC]}
+    for spec in compare:
+        others[spec] = [r.to_dict() for r in run_suite(spec, suite, workers=1, progress=False)]
+    print("  median over the cells of each scored cost [um, um s or um/s]: " + " | ".join(others))
+    for task, costs in COST_COMPONENTS.items():
+        for cost in costs:
+            vals = []
+            for r in others.values():
+                got = [x["metrics"].get(cost.key) for x in r if x["task"] == task]
+                got = [v for v in got if v is not None]
+                vals.append(f"{np.median(got) * 1e6:.3f}" if got else "-")
+            if any(v != "-" for v in vals):
+                print(f"    {task:9s} {cost.key:24s} " + " | ".join(vals))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -130,6 +149,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", nargs="*", default=["standard"], help="suites to score on (none: skip)")
     ap.add_argument("--skip-rest", action="store_true", help="only the suites")
+    ap.add_argument("--compare", nargs="*", default=[], help="agent specs whose costs are printed beside")
     ap.add_argument("--max-extra-delay", type=int, default=6, help="largest extra delay tried [periods]")
     ap.add_argument("--short", action="store_true", help="a few seconds: no suite, the step task, one extra period")
     args = ap.parse_args(argv)
@@ -139,7 +159,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.short:
         args.suite, args.max_extra_delay = [], 1
     for suite in args.suite:
-        suite_scores(suite)
+        suite_scores(suite, tuple(args.compare))
     if args.skip_rest:
         return
     print("frictionless plant, controller told the frictionless catalogue (terminated, IAE um s):")

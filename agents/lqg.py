@@ -287,23 +287,27 @@ class LQGController(Controller):
     it observes the measured position, pressure and load and the reference (not the drive's
     velocity estimate: the filter estimates the velocity from the encoder itself).
 
-    Measured (``examples/lqg_measure.py``; scale v1, IQM [95 % interval]): ``standard`` 15.9
-    [12.3, 18.8] (step 6.7, ramp 33.4, triangle -10.6), ``heldout`` 4.3 [2.4, 7.9]; pid+ff is 0
+    Measured (``examples/lqg_measure.py``; scale v1, IQM [95 % interval]): ``standard`` 17.1
+    [14.4, 20.4] (step 6.7, ramp 33.4, triangle 3.4), ``heldout`` 8.7 [7.1, 11.4]; pid+ff is 0
     and the adaptive law -11.8 on ``standard``. The action never saturates on ``standard`` (0 of
-    78 000 steps), so the bound ``|a| <= 1`` that a constrained MPC would add is never active.
-    Delay margin: with two extra periods of delay beyond the catalogue's one, the step's IAE grows
-    from 1.0 to 2.3 um s (frictionless: 1.0 to 2.2); with three the step hunts (43 um s, and the
-    frictionless plant terminates). What limits it is the velocity reversal: the piston sticks
-    while the feed-forward flips sign, and the filter takes the unmoved piston for a disturbance
-    that cancels the feed-forward (triangle peak error 3.6 um against pid+ff's 0.75).
+    78 000 steps without the reversal hold), so the bound ``|a| <= 1`` that a constrained MPC
+    would add is not active. Delay margin (IAE step / ramp / triangle, um s, with extra periods
+    of delay beyond the catalogue's one): nominal plant 1.00 / 0.22 / 0.63, +1 1.21 / 0.80 / 0.90,
+    +2 2.31 / 0.91 / 0.91, +3 the step hunts (43), +4 it terminates; frictionless plant (told the
+    frictionless catalogue) 1.02 / 0.04 / 0.19, +1 1.24 / 0.05 / 0.22, +2 2.24 / 0.09 / 0.23, +3
+    the step terminates. What limits it is the velocity reversal and the breakaway: the piston
+    sticks while the feed-forward flips sign, and the filter takes the unmoved piston for a
+    disturbance that cancels the feed-forward; the reversal hold bridges part of it (triangle
+    IAE on the tuning cells 1.90 without, 0.63 um s with it; pid+ff 0.40).
 
     Measured on the tuning cells and left out, each worse: the Stribeck feed-forward at
     ``lam = 30`` (pid+ff's; a +-10 um limit cycle through the regulator's pressure feedback), the
     friction model of the filter driven by its own velocity estimate (3 to 90 um s), a
     pressure-rate feed-forward ``(V0/beta) dp*/dt`` (step 8.5 um s), a high-pass of the friction
     feed-forward beside a filter that estimates all the friction (triangle 1.5 to 15 um s), and
-    freezing the disturbance estimate for 10-30 ms after a reversal (triangle 1.0 um s on one
-    seed, excursions of 12 to 50 um on the others).
+    freezing the filter's own disturbance update (rather than the compensation's estimate) for
+    10-30 ms after a reversal (triangle 1.0 um s on one seed, excursions of 12 to 50 um on the
+    others).
 
     Parameters
     ----------

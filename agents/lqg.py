@@ -49,9 +49,13 @@ TUNING: dict[str, Any] = {
     "budget": "about 45 points of the grid (searched coordinate-wise, not as a full product), one "
     "episode per task each, plus the three-seed comparison of lam; then reversal_hold on the three "
     "seeds at the chosen rest: about 200 episodes",
-    "chosen": {"u_tol": 5e-8, "lam": 10.0, "disturbance_rate": 1000.0, "reversal_hold": 0.06},
+    "chosen": {"u_tol": 5e-8, "lam": 10.0, "disturbance_rate": 1000.0, "reversal_hold": 0.0},
+    "reversal_hold": "0.06 s is the best on the tuning cells (triangle 1.90 -> 0.63 um s), but on "
+    "DHC-Tracking-v1 (seeds 0-3, IAE um s) it gives 13.18 / 3.24 / 12.29 / 7.91 against 7.95 / 1.93 / "
+    "6.46 / 6.00 without (pid+ff 12.34 / 8.85 / 9.94 / 12.09): at the faster reversals of that task "
+    "the held residual has the wrong sign. Off by default; an option",
     "measured_iae_um_s": {
-        "LQG, seeds 200, 201, 202 (step / ramp / triangle)": [
+        "LQG with reversal_hold 0.06, seeds 200, 201, 202 (step / ramp / triangle)": [
             [1.004, 0.221, 0.623],
             [1.006, 0.219, 0.635],
             [0.999, 0.227, 0.645],
@@ -65,7 +69,7 @@ TUNING: dict[str, Any] = {
             "0.06": 0.634,
             "0.1": 0.977,
         },
-        "LQG without the hold, seed 200 (step / ramp / triangle)": [1.004, 0.221, 1.952],
+        "LQG (defaults, no hold), seed 200 (step / ramp / triangle)": [1.004, 0.221, 1.952],
         "LQG without the hold, seeds 201 and 202": [[1.006, 0.219, 1.796], [0.999, 0.227, 1.947]],
         "LQG with lam 5 without the hold, seeds 200, 201, 202": [
             [1.111, 0.218, 1.740],
@@ -278,7 +282,7 @@ class LQGController(Controller):
     ``2 Fs``; the filter reads the unmoved piston as a disturbance and within a few milliseconds
     cancels the feed-forward, so the pressure does not swing and the piston stays stuck until the
     position error has grown. Holding the compensation's estimate through the breakaway keeps the
-    feed-forward; a start from rest (sign from 0) is no reversal.
+    feed-forward; a start from rest (sign from 0) is no reversal. Off by default.
 
     With the defaults the filter's poles on the v1 catalogue are -140 (the disturbance), -605 and
     -850 +- 1053j rad/s.
@@ -287,18 +291,21 @@ class LQGController(Controller):
     it observes the measured position, pressure and load and the reference (not the drive's
     velocity estimate: the filter estimates the velocity from the encoder itself).
 
-    Measured (``examples/lqg_measure.py``; scale v1, IQM [95 % interval]): ``standard`` 17.1
-    [14.4, 20.4] (step 6.7, ramp 33.4, triangle 3.4), ``heldout`` 8.7 [7.1, 11.4]; pid+ff is 0
-    and the adaptive law -11.8 on ``standard``. The action never saturates on ``standard`` (0 of
-    78 000 steps without the reversal hold), so the bound ``|a| <= 1`` that a constrained MPC
-    would add is not active. Delay margin (IAE step / ramp / triangle, um s, with extra periods
-    of delay beyond the catalogue's one): nominal plant 1.00 / 0.22 / 0.63, +1 1.21 / 0.80 / 0.90,
-    +2 2.31 / 0.91 / 0.91, +3 the step hunts (43), +4 it terminates; frictionless plant (told the
-    frictionless catalogue) 1.02 / 0.04 / 0.19, +1 1.24 / 0.05 / 0.22, +2 2.24 / 0.09 / 0.23, +3
-    the step terminates. What limits it is the velocity reversal and the breakaway: the piston
-    sticks while the feed-forward flips sign, and the filter takes the unmoved piston for a
-    disturbance that cancels the feed-forward; the reversal hold bridges part of it (triangle
-    IAE on the tuning cells 1.90 without, 0.63 um s with it; pid+ff 0.40).
+    Measured with the defaults (``examples/lqg_measure.py``; scale v1, IQM [95 % interval]):
+    ``standard`` 15.9 [12.3, 18.8] (step 6.7, ramp 33.4, triangle -10.6), ``heldout`` 4.3 [2.4,
+    7.9]; pid+ff is 0 and the adaptive law -11.8 on ``standard``. With ``reversal_hold=0.06``:
+    ``standard`` 17.1 [14.4, 20.4] (triangle 3.4), ``heldout`` 8.7 [7.1, 11.4]. The action never
+    saturates on ``standard`` (0 of 78 000 steps, with or without the hold), so the bound
+    ``|a| <= 1`` that a constrained MPC would add is not active. Delay margin (IAE step / ramp /
+    triangle, um s, with extra periods of delay beyond the catalogue's one): nominal plant 1.00 /
+    0.22 / 1.74, +1 1.21 / 0.80 / 2.78, +2 2.31 / 0.91 / 3.65, +3 the step hunts (43), +4 it
+    terminates; frictionless plant (told the frictionless catalogue) 1.02 / 0.04 / 0.06, +1 1.24
+    / 0.05 / 0.08, +2 2.24 / 0.09 / 0.14, +3 the step terminates. What limits it is the velocity
+    reversal and the breakaway: the piston sticks while the feed-forward flips sign, and the
+    filter takes the unmoved piston for a disturbance that cancels the feed-forward (triangle
+    peak error 3.6 um on the tuning cells; pid+ff 0.75). The reversal hold bridges that on the
+    benchmark's triangle, but carries a wrong-signed residual through the faster reversals of the
+    tracking task (:data:`TUNING`).
 
     Measured on the tuning cells and left out, each worse: the Stribeck feed-forward at
     ``lam = 30`` (pid+ff's; a +-10 um limit cycle through the regulator's pressure feedback), the
@@ -333,8 +340,9 @@ class LQGController(Controller):
         Actuation delay the design assumes [control periods]; default the model's.
     reversal_hold : float
         Time for which the compensation holds the disturbance estimate after a reversal of the
-        reference velocity [s]; 0 turns it off. Default 0.06 (chosen on tuning cells,
-        :data:`TUNING`).
+        reference velocity [s]; 0 (default) turns it off. 0.06 is the best value on the tuning
+        cells (:data:`TUNING`); it is off by default because it makes the randomized tracking task
+        worse (see Notes).
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one (recorded in the card).
     **overrides
@@ -361,7 +369,7 @@ class LQGController(Controller):
         lam: float = 10.0,
         v_band: float = 2e-5,
         delay: int | None = None,
-        reversal_hold: float = 0.06,
+        reversal_hold: float = 0.0,
         model: PlantModel | None = None,
         **overrides: float,
     ) -> None:

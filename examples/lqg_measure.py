@@ -33,12 +33,15 @@ import numpy as np
 
 import dhc_env
 from dhc_bench.agents.lqg import LQGController
+from dhc_env import PlantModel
 
 #: The frictionless plant: no LuGre friction except the viscous term.
 FRICTIONLESS = {"Fc": 0.0, "Fs": 0.0, "sigma0": 0.0, "sigma1": 0.0}
 
 
-def episode_iae(factory: Callable[[gym.Env], Any], env_id: str, seed: int = 0, **env_kwargs: Any) -> tuple[bool, float]:
+def episode_iae(
+    factory: Callable[[gym.Env], Any], env_id: str, *, seed: int = 0, **env_kwargs: Any
+) -> tuple[bool, float]:
     """IAE of one episode [m s] and whether it terminated.
 
     Parameters
@@ -58,6 +61,7 @@ def episode_iae(factory: Callable[[gym.Env], Any], env_id: str, seed: int = 0, *
         ``(terminated, IAE)``.
     """
     env = gym.make(env_id, **env_kwargs)
+    dt = float(env.get_wrapper_attr("dt"))
     ctrl = factory(env)
     obs, _ = env.reset(seed=seed)
     iae, start = 0.0, True
@@ -65,7 +69,7 @@ def episode_iae(factory: Callable[[gym.Env], Any], env_id: str, seed: int = 0, *
         a, _ = ctrl.predict(obs, episode_start=start)
         start = False
         obs, _, term, _, info = env.step(a)
-        iae += abs(info["x_ref"] - info["x"]) * env.unwrapped.dt
+        iae += abs(info["x_ref"] - info["x"]) * dt
         if term:
             return True, iae
     return False, iae
@@ -84,7 +88,7 @@ def frictionless_lqg(env: gym.Env) -> LQGController:
     LQGController
         The controller.
     """
-    nominal = env.unwrapped.nominal
+    nominal: PlantModel = env.get_wrapper_attr("nominal")
     return LQGController(env, model=dataclasses.replace(nominal, friction=nominal.friction.replace(**FRICTIONLESS)))
 
 
@@ -167,10 +171,11 @@ def main(argv: list[str] | None = None) -> None:
         term, iae = episode_iae(frictionless_lqg, env_id, friction=FRICTIONLESS)
         print(f"  {env_id:18s} {term!s:5s} {iae * 1e6:.3f}")
     print("delay margin: IAE [um s] per task with extra periods of delay (T: terminated)")
-    for label, factory, kw in (
+    cases: tuple[tuple[str, Callable[[gym.Env], Any], dict[str, Any]], ...] = (
         ("nominal", LQGController, {}),
         ("frictionless", frictionless_lqg, {"friction": FRICTIONLESS}),
-    ):
+    )
+    for label, factory, kw in cases:
         for extra in range(args.max_extra_delay + 1):
             cells = []
             for env_id in ids:

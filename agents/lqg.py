@@ -48,19 +48,28 @@ TUNING: dict[str, Any] = {
     },
     "budget": "about 45 points of the grid (searched coordinate-wise, not as a full product), one "
     "episode per task each, plus the three-seed comparison of lam; then reversal_hold on the three "
-    "seeds at the chosen rest: about 200 episodes",
-    "chosen": {"u_tol": 5e-8, "lam": 10.0, "disturbance_rate": 1000.0, "reversal_hold": 0.0},
-    "reversal_hold": "0.06 s is the best on the tuning cells (triangle 1.90 -> 0.63 um s), but on "
-    "DHC-Tracking-v1 (seeds 0-3, IAE um s) it gives 13.18 / 3.24 / 12.29 / 7.91 against 7.95 / 1.93 / "
-    "6.46 / 6.00 without (pid+ff 12.34 / 8.85 / 9.94 / 12.09): at the faster reversals of that task "
-    "the held residual has the wrong sign. Off by default; an option",
+    "seeds at the chosen rest, and the hold variants on four tracking episodes each: about 240 episodes",
+    "chosen": {"u_tol": 5e-8, "lam": 10.0, "disturbance_rate": 1000.0, "reversal_hold": 0.06},
+    "reversal_hold": "first measured as holding the estimate from before the reversal: best at 0.06 s on "
+    "the triangle (1.90 -> 0.63 um s), but on DHC-Tracking-v1 (seeds 0-3, in no suite; IAE um s) "
+    "13.18 / 3.24 / 12.29 / 7.91 against 7.95 / 1.93 / 6.46 / 6.00 without any hold (pid+ff 12.34 / "
+    "8.85 / 9.94 / 12.09): at the faster reversals of that task the held residual has the wrong sign. "
+    "Leaving the estimate out instead (f_c = 0 during the hold): triangle mean over seeds 200-202 "
+    "0.994 / 0.931 / 0.699 and tracking summed over seeds 0-3 20.32 / 19.19 / 21.69 for 0.03 / 0.06 / "
+    "0.1 s (no hold: 1.898 and 22.34). Chosen: 0.06 s, the least tracking IAE among the holds that "
+    "improve the triangle",
     "measured_iae_um_s": {
-        "LQG with reversal_hold 0.06, seeds 200, 201, 202 (step / ramp / triangle)": [
+        "LQG (defaults), seeds 200, 201, 202 (step / ramp / triangle)": [
+            [1.004, 0.221, 0.978],
+            [1.006, 0.219, 0.895],
+            [0.999, 0.227, 0.919],
+        ],
+        "LQG holding the estimate for 0.06 s, seeds 200, 201, 202 (step / ramp / triangle)": [
             [1.004, 0.221, 0.623],
             [1.006, 0.219, 0.635],
             [0.999, 0.227, 0.645],
         ],
-        "triangle, mean over the three seeds, by reversal_hold": {
+        "triangle, mean over the three seeds, by the time the estimate is held": {
             "0": 1.898,
             "0.01 (seeds 200, 201)": 0.927,
             "0.02": 0.801,
@@ -69,7 +78,7 @@ TUNING: dict[str, Any] = {
             "0.06": 0.634,
             "0.1": 0.977,
         },
-        "LQG (defaults, no hold), seed 200 (step / ramp / triangle)": [1.004, 0.221, 1.952],
+        "LQG without a hold, seed 200 (step / ramp / triangle)": [1.004, 0.221, 1.952],
         "LQG without the hold, seeds 201 and 202": [[1.006, 0.219, 1.796], [0.999, 0.227, 1.947]],
         "LQG with lam 5 without the hold, seeds 200, 201, 202": [
             [1.111, 0.218, 1.740],
@@ -169,8 +178,6 @@ class LQGState:
         Last nonzero sign of the reference velocity (0 before the first).
     hold : int
         Steps of the reversal hold still to run.
-    d_held : float
-        Disturbance force held during the reversal hold [N].
     """
 
     z: np.ndarray
@@ -178,7 +185,6 @@ class LQGState:
     ff: np.ndarray
     sign: int = 0
     hold: int = 0
-    d_held: float = 0.0
 
 
 def linear_model(model: PlantModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -277,12 +283,14 @@ class LQGController(Controller):
 
     **Reversal hold.** ``f_c = f+``, except for ``reversal_hold`` seconds (``N_h = round(
     reversal_hold / dt)`` steps) from a step at which the sign of ``v_ref`` turns to the opposite
-    of its last nonzero sign: there ``f_c`` is the ``f+`` of that step, held (the filter itself
-    runs on). The reason: at a reversal the piston sticks while the feed-forward flips by about
-    ``2 Fs``; the filter reads the unmoved piston as a disturbance and within a few milliseconds
-    cancels the feed-forward, so the pressure does not swing and the piston stays stuck until the
-    position error has grown. Holding the compensation's estimate through the breakaway keeps the
-    feed-forward; a start from rest (sign from 0) is no reversal. Off by default.
+    of its last nonzero sign: there ``f_c = 0``, the compensation is the nominal feed-forward alone
+    (the filter itself runs on). The reason: at a reversal the piston sticks while the
+    feed-forward flips by about ``2 Fs``; the filter reads the unmoved piston as a disturbance and
+    within a few milliseconds cancels the feed-forward, so the pressure does not swing and the
+    piston stays stuck until the position error has grown. Leaving the estimate out through the
+    breakaway keeps the feed-forward; and the estimate from before the reversal, a residual of the
+    friction in the old direction, no longer applies (holding it instead was measured worse on
+    the tracking task, :data:`TUNING`). A start from rest (sign from 0) is no reversal.
 
     With the defaults the filter's poles on the v1 catalogue are -140 (the disturbance), -605 and
     -850 +- 1053j rad/s.
@@ -339,10 +347,9 @@ class LQGController(Controller):
     delay : int, optional
         Actuation delay the design assumes [control periods]; default the model's.
     reversal_hold : float
-        Time for which the compensation holds the disturbance estimate after a reversal of the
-        reference velocity [s]; 0 (default) turns it off. 0.06 is the best value on the tuning
-        cells (:data:`TUNING`); it is off by default because it makes the randomized tracking task
-        worse (see Notes).
+        Time for which the compensation leaves out the disturbance estimate after a reversal of
+        the reference velocity [s]; 0 turns it off. Default 0.06 (chosen on tuning cells,
+        :data:`TUNING`).
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one (recorded in the card).
     **overrides
@@ -369,7 +376,7 @@ class LQGController(Controller):
         lam: float = 10.0,
         v_band: float = 2e-5,
         delay: int | None = None,
-        reversal_hold: float = 0.0,
+        reversal_hold: float = 0.06,
         model: PlantModel | None = None,
         **overrides: float,
     ) -> None:
@@ -508,10 +515,10 @@ class LQGController(Controller):
             sgn = (s.v_ref > 0.0) - (s.v_ref < 0.0)
             if sgn != 0 and sgn != st.sign:
                 if st.sign != 0:
-                    st.hold, st.d_held = self._n_hold, d_hat
+                    st.hold = self._n_hold
                 st.sign = sgn
-            if st.hold > 0:
-                d_hat = st.d_held
+            if st.hold > 0:  # the residual of the friction before the reversal no longer applies
+                d_hat = 0.0
                 st.hold -= 1
         f_c = f_ff + d_hat
         tau = self._tau

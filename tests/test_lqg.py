@@ -101,8 +101,8 @@ def test_gains_solve_the_documented_riccati_equations():
 def test_steps_equal_the_documented_equations(hold):
     """Five steps by hand from the documented matrices and equations (Notes, 'One step' and the hold).
 
-    The reference velocity reverses at step 2: the compensation holds that step's disturbance
-    estimate for ``round(hold / dt)`` steps (all the rest with 0.06 s, steps 2 and 3 with 0.002 s).
+    The reference velocity reverses at step 2: the compensation leaves out the disturbance estimate
+    for ``round(hold / dt)`` steps (all the rest with 0.06 s, steps 2 and 3 with 0.002 s).
     """
     env = gym.make("DHC-Ramp-v1")
     c = LQGController(env, reversal_hold=hold)
@@ -120,7 +120,7 @@ def test_steps_equal_the_documented_equations(hold):
     ]
     z = np.zeros(4)
     buf, ff = 0.0, 0.0  # d = 1: one action in flight and its feed-forward
-    held, left = None, 0
+    left, left_out = 0, []
     for k, o in enumerate(obs_seq):
         action, _ = c.predict(o, episode_start=(k == 0))
         s = Signals.from_obs(o)
@@ -129,8 +129,10 @@ def test_steps_equal_the_documented_equations(hold):
         v_d = s.v_ref + 10.0 * (s.x_ref - zp[0] * X_UNIT)
         f_ff = s.F_L + (fr.Fc + (fr.Fs - fr.Fc) * math.exp(-((v_d / fr.vs) ** 2))) * math.tanh(v_d / 2e-5)
         if k == 2:  # the reversal
-            held, left = fu * zp[3], n_hold
-        f_c = f_ff + (held if left > 0 else fu * zp[3])
+            left = n_hold
+        if left > 0:
+            left_out.append(fu * zp[3])
+        f_c = f_ff + (0.0 if left > 0 else fu * zp[3])
         left -= 1
         tau = 1.5 * dt
         x_s = s.x_ref + s.v_ref * tau + s.a_ref * tau**2 / 2
@@ -144,7 +146,7 @@ def test_steps_equal_the_documented_equations(hold):
         z = c.Phi_e @ zp + c.Gam_e[:, 0] * buf + c.Gam_fe[:, 0] * (f_ff / fu)
         buf, ff = a, a_s
     assert abs(a) > 1e-4  # the check compared something
-    assert held is not None and abs(held - fu * zp[3]) > 1.0  # the held and the live estimates differ
+    assert len(left_out) == min(n_hold, 3) and max(abs(d) for d in left_out) > 1.0  # the hold changed something
 
 
 @needs_control

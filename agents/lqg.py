@@ -300,20 +300,20 @@ class LQGController(Controller):
     velocity estimate: the filter estimates the velocity from the encoder itself).
 
     Measured with the defaults (``examples/lqg_measure.py``; scale v1, IQM [95 % interval]):
-    ``standard`` 15.9 [12.3, 18.8] (step 6.7, ramp 33.4, triangle -10.6), ``heldout`` 4.3 [2.4,
-    7.9]; pid+ff is 0 and the adaptive law -11.8 on ``standard``. With ``reversal_hold=0.06``:
-    ``standard`` 17.1 [14.4, 20.4] (triangle 3.4), ``heldout`` 8.7 [7.1, 11.4]. The action never
-    saturates on ``standard`` (0 of 78 000 steps, with or without the hold), so the bound
-    ``|a| <= 1`` that a constrained MPC would add is not active. Delay margin (IAE step / ramp /
-    triangle, um s, with extra periods of delay beyond the catalogue's one): nominal plant 1.00 /
-    0.22 / 1.74, +1 1.21 / 0.80 / 2.78, +2 2.31 / 0.91 / 3.65, +3 the step hunts (43), +4 it
-    terminates; frictionless plant (told the frictionless catalogue) 1.02 / 0.04 / 0.06, +1 1.24
-    / 0.05 / 0.08, +2 2.24 / 0.09 / 0.14, +3 the step terminates. What limits it is the velocity
-    reversal and the breakaway: the piston sticks while the feed-forward flips sign, and the
-    filter takes the unmoved piston for a disturbance that cancels the feed-forward (triangle
-    peak error 3.6 um on the tuning cells; pid+ff 0.75). The reversal hold bridges that on the
-    benchmark's triangle, but carries a wrong-signed residual through the faster reversals of the
-    tracking task (:data:`TUNING`).
+    ``standard`` 19.9 [16.5, 23.9] (step 6.7, ramp 33.4, triangle 5.4), ``heldout`` 14.3 [12.3,
+    17.3]; pid+ff is 0 and the adaptive law -11.8 on ``standard``. Without the reversal hold
+    (``reversal_hold=0``): ``standard`` 15.9 [12.3, 18.8] (triangle -10.6), ``heldout`` 4.3 [2.4,
+    7.9]. The action never saturates (0 of 78 000 steps on ``standard``, 0 of 66 000 on
+    ``heldout``), so the bound ``|a| <= 1`` that a constrained MPC would add is not active. Delay
+    margin (IAE step / ramp / triangle, um s, with extra periods of delay beyond the catalogue's
+    one): nominal plant 1.00 / 0.22 / 0.79, +1 1.21 / 0.80 / 1.06, +2 2.31 / 0.91 / 0.96, +3 the
+    step hunts (43), +4 it terminates; frictionless plant (told the frictionless catalogue) 1.02 /
+    0.04 / 0.08, +1 1.24 / 0.05 / 0.10, +2 2.24 / 0.09 / 0.13, +3 the step terminates: a margin
+    of two extra periods on both. What limits it is the velocity reversal and the breakaway: the
+    piston sticks while the feed-forward flips sign (triangle reversal peak error, median over the
+    ``standard`` cells, 2.13 um; pid+ff 3.19, the adaptive law 1.09), and the step's limit cycle
+    and load recovery, where pid+ff is already within a few encoder counts (p-p before the load
+    step 0.21 um against 0.14).
 
     Measured on the tuning cells and left out, each worse: the Stribeck feed-forward at
     ``lam = 30`` (pid+ff's; a +-10 um limit cycle through the regulator's pressure feedback), the

@@ -5,7 +5,9 @@ catalogue: a steady-state Kalman filter on the encoder (and the pressure transdu
 linearized valve/nut/cylinder loop, the actuation delay as extra states, an integrating force
 disturbance that the filter estimates (it removes the static error, as an integrator does), the
 nominal static (Stribeck) friction at the desired velocity and the measured load as force
-feed-forward, and an LQR on the augmented state. The gains come from ``python-control``
+feed-forward, and an LQR on the augmented state; for a short time after a reversal of the
+reference velocity the compensation leaves the disturbance estimate out (the breakaway). The gains
+come from ``python-control``
 (``control.dlqr``, ``control.dlqe``) at construction; one step is a few small matrix-vector
 products.
 
@@ -319,10 +321,11 @@ class LQGController(Controller):
     ``lam = 30`` (pid+ff's; a +-10 um limit cycle through the regulator's pressure feedback), the
     friction model of the filter driven by its own velocity estimate (3 to 90 um s), a
     pressure-rate feed-forward ``(V0/beta) dp*/dt`` (step 8.5 um s), a high-pass of the friction
-    feed-forward beside a filter that estimates all the friction (triangle 1.5 to 15 um s), and
-    freezing the filter's own disturbance update (rather than the compensation's estimate) for
-    10-30 ms after a reversal (triangle 1.0 um s on one seed, excursions of 12 to 50 um on the
-    others).
+    feed-forward beside a filter that estimates all the friction (triangle 1.5 to 15 um s),
+    freezing the filter's own disturbance update for 10-30 ms after a reversal (triangle 1.0 um s
+    on one seed, excursions of 12 to 50 um on the others), and holding the compensation's
+    estimate from before a reversal (best on the triangle, worse on the tracking task,
+    :data:`TUNING`).
 
     Parameters
     ----------

@@ -7,9 +7,8 @@ disturbance that the filter estimates (it removes the static error, as an integr
 nominal static (Stribeck) friction at the desired velocity and the measured load as force
 feed-forward, and an LQR on the augmented state; for a short time after a reversal of the
 reference velocity the compensation leaves the disturbance estimate out (the breakaway). The gains
-come from ``python-control``
-(``control.dlqr``, ``control.dlqe``) at construction; one step is a few small matrix-vector
-products.
+come from ``python-control`` (``control.dlqr``, ``control.dlqe``) at construction; one step is a
+few small matrix-vector products.
 
 python-control is an optional dependency: ``pip install dhc-bench[control]``.
 """

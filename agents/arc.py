@@ -32,10 +32,12 @@ class ARCGains:
     k : float
         Position-error gain of the desired velocity ``alpha = v_ref - k e1`` [1/s]. Default 100.
     ks : float
-        Linear stabilizing feedback on ``z2 = v - alpha`` [N s/m]. Default 1e5.
+        Linear stabilizing feedback on ``z2 = v - alpha`` [N s/m]. Default 0 (see :data:`ARC_GAINS`:
+        the linear feedback is the position gain ``k`` of step 1 and the slope ``h^2 / eps`` of
+        the robust term).
     eps : float
         Robustness tolerance ``eps`` of the smooth robust feedback [W]: the guaranteed bound on
-        ``z2 (u_s - theta_t . phi + Delta)`` is ``0.2785 eps``. Larger is softer. Default 50.
+        ``z2 (u_s - theta_t . phi + Delta)`` is ``0.2785 eps``. Larger is softer. Default 300.
     delta : float
         Bound on the force not covered by the parametric model (unmodelled friction dynamics,
         load-cell offset, hydraulic mismatch) [N]. Default 100.
@@ -43,7 +45,7 @@ class ARCGains:
         Smoothing band of the friction sign, ``tanh(alpha / v_band)`` [m/s]. Default 2e-5.
     gamma : tuple of float
         Diagonal of the adaptation rate matrix Gamma for ``(theta_c, theta_v, theta_d)``:
-        [1/(N m/s s)], [N s/m per (N m^2/s^2) s], [N per (N m/s) s]. Default (500, 1e12, 1e8).
+        [1/(N m/s s)], [N s/m per (N m^2/s^2) s], [N per (N m/s) s]. Default (10, 0, 3e7).
     scale_bounds : tuple of float
         Projection range of the friction-level scale ``theta_c`` [-] (multiple of the nominal
         static curve). Default (0, 2).
@@ -54,10 +56,13 @@ class ARCGains:
         Projection range of the lumped force offset ``theta_d`` [N]. Default (-300, 300).
     tau_f : float
         Time constant of the filtered derivative of the desired force used by the compressibility
-        feed-forward [s]; 0 turns that feed-forward off. Default 2e-3.
+        feed-forward [s]; 0 (default) turns that feed-forward off.
     lambda_p : float
         Pressure-error gain of the full backstepping step [1/s]; used only with
         ``pressure_step=True``. Default 100.
+    k_f : float
+        Position-error gain of the friction model's desired velocity ``alpha_f = v_ref - k_f e1``
+        [1/s] (pid+ff's ``lam``). Default 50.
     v_adapt : float
         The estimates adapt while ``|v_ref| > v_adapt`` [m/s] (frozen at standstill, where the
         regressor carries no excitation and stiction makes the friction force indeterminate).
@@ -65,20 +70,21 @@ class ARCGains:
     """
 
     k: float = 100.0
-    ks: float = 1e5
-    eps: float = 50.0
+    ks: float = 0.0
+    eps: float = 300.0
     delta: float = 100.0
     v_band: float = 2e-5
-    gamma: tuple[float, float, float] = (500.0, 1e12, 1e8)
+    gamma: tuple[float, float, float] = (10.0, 0.0, 3e7)
     scale_bounds: tuple[float, float] = (0.0, 2.0)
     viscous_bounds: tuple[float, float] = (0.0, 3.0)
     offset_bounds: tuple[float, float] = (-300.0, 300.0)
-    tau_f: float = 2e-3
+    tau_f: float = 0.0
     lambda_p: float = 100.0
     v_adapt: float = 0.0
+    k_f: float = 50.0
 
     def __post_init__(self) -> None:
-        for name in ("k", "ks", "eps", "delta", "v_band", "tau_f", "lambda_p", "v_adapt"):
+        for name in ("k", "ks", "eps", "delta", "v_band", "tau_f", "lambda_p", "v_adapt", "k_f"):
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= 0):
                 raise ValueError(f"ARCGains.{name} must be a finite number >= 0, got {val!r}")
@@ -95,7 +101,36 @@ class ARCGains:
             raise ValueError("ARCGains.scale_bounds and viscous_bounds must be >= 0 (friction is dissipative)")
 
 
-#: The default gains (see the tuning record in :class:`ARCController`'s Notes).
+#: The default gains, chosen on the v1 catalogue by a stated rule on tuning cells that no suite uses.
+#:
+#: * **Tuning cells**: the three v1 tasks x (``none`` seed 200, ``warmup`` seed 201, ``random``
+#:   seeds 202 and 203): 12 episodes a set; the suites use seeds 0-9 (``standard``, ``paper``),
+#:   0-4 (``heldout``), 100-104 (``validation``) and seed 0 for their deterministic scenarios.
+#:   Each candidate ran two sets: the catalogue plant, and the same cells with one extra period
+#:   of delay (``delay=2``). Scores as the board computes them (``score_results`` against pid+ff
+#:   on the same cells), IQM over cells and costs.
+#: * **Rule**: among the candidates with no terminated episode in either set, the largest
+#:   nominal score.
+#: * **Budget**: 4 structural probes and 12 grid points, 32 sets (384 episodes) in all, plus the
+#:   two variants below. Grid: ``k`` in {100, 150} x ``k_f`` in {50, k} x ``gamma_d`` in {3e7, 1e8}
+#:   x (robust term and level adaptation off, or ``eps = 300``, ``gamma_c = 10``), ``ks = 0``,
+#:   ``gamma_v = 0``, ``tau_f = 0``; the quarter ``k = k_f = 150`` was not run, since every
+#:   ``k = 150`` point had already lost the step (3-4 terminated episodes; ``k`` is bounded by
+#:   the hydraulic mode, about 2 Kv, with the delay).
+#: * **Result**: ``k 100, k_f 50, gamma (10, 0, 3e7), eps 300``: +7.2 [6.4, 8.2]
+#:   nominal (step +6.6, ramp -5.9, triangle +38.3), -13.5 with the extra delay. The same without
+#:   the robust term and the level adaptation: -3.2; with ``k_f = k = 100``: 0.0; with
+#:   ``gamma_d = 1e8``: 0.0.
+#: * **Measured and left out**, each with these gains on the same 12 cells: the full pressure
+#:   backstepping (``pressure_step=True``, ``lambda_p = 100``): -34.5 (step -70.5), the 1e4 Pa
+#:   transducer noise and the stale pressure are what the reduced design avoids; the
+#:   compressibility feed-forward (``tau_f = 2e-3``): 10 of 12 episodes terminate, since the
+#:   derivative of the desired force carries the encoder noise through the steep friction sign.
+#:   ``ks = 2e4`` was neutral in the probes (-0.5 against -0.6); the velocity feedback of step 2
+#:   goes through the leakage path, the drive's 300 rad/s estimate and the delay, and a first
+#:   structural run with ``ks = 1e5`` lost every task. ``gamma_v = 0``: at the tasks' 50 um/s the
+#:   viscous force is 0.1 N, so sigma2 is neither identifiable nor worth adapting; it stays at its
+#:   nominal value inside its bounds.
 ARC_GAINS = ARCGains()
 
 
@@ -156,11 +191,16 @@ class ARCController(Controller):
         (V0/beta) dp/dt = Q - Kce p - A v
 
     **Parametrized force** (the friction and the unmeasured load in the form linear in the
-    parameters, at the desired velocity ``alpha``; Yao's desired compensation)::
+    parameters, at desired velocities; Yao's desired compensation)::
 
         F_f + (F_L,true - F_L) = theta . phi + Delta,     |Delta| <= delta
-        phi = (S(alpha), alpha, 1),   theta = (theta_c, theta_v, theta_d)
+        phi = (S(alpha_f), alpha, 1),   theta = (theta_c, theta_v, theta_d)
+        alpha_f = v_d - k_f e1
         S(w) = (Fc + (Fs - Fc) exp(-(w/vs)^2)) tanh(w / v_b)        (nominal Fc, Fs, vs)
+
+    The static curve is taken at ``alpha_f``, the reference velocity plus a correction towards the
+    target (as pid+ff does), so that the compensation also acts at standstill; its own gain
+    ``k_f`` sets how hard it pushes against stiction per unit of position error.
 
     ``theta_c`` scales the nominal static (Stribeck) curve (nominal 1), ``theta_v`` is the viscous
     coefficient (nominal sigma2), ``theta_d`` a lumped force offset (nominal 0).
@@ -213,8 +253,8 @@ class ARCController(Controller):
     which makes ``F_t`` decay at ``lambda_p`` on the nominal model. Why the reduced design is the
     default on v1: the transducer's 1e4 Pa noise is 50 N of force, and through ``Kce p_m`` and
     ``lambda_p`` it enters the flow with the full bandwidth of the sampler, while the actuation
-    delay of one period makes the measured pressure one period stale; the measured comparison is in
-    ``docs`` of the issue notes and in :data:`ARC_GAINS`' record.
+    delay of one period makes the measured pressure one period stale (measured: see
+    :data:`ARC_GAINS`).
 
     **Velocity.** The velocity is the drive's estimate (v1: a 300 rad/s tracking observer on the
     encoder). It enters only ``z2`` and ``alpha_dot``; the friction model and the regressor use the
@@ -321,7 +361,7 @@ class ARCController(Controller):
         alpha = s.v_ref - g.k * e1
         z2 = s.v - alpha
         alpha_dot = s.a_ref - g.k * (s.v - s.v_ref)
-        phi = (self.stribeck(alpha), alpha, 1.0)
+        phi = (self.stribeck(s.v_ref - g.k_f * e1), alpha, 1.0)
         th = st.theta
         load = s.F_L if self.load_feedforward else 0.0
         f_a = c.m * alpha_dot + load + th[0] * phi[0] + th[1] * phi[1] + th[2] * phi[2]

@@ -29,16 +29,17 @@ def _si(obs: np.ndarray) -> list[float]:
 def _hand_step(model: PlantModel, g: ARCGains, theta: list[float], sig: list[float], pressure_step: bool = False):
     """The documented equations, written out term by term (no code shared with the controller)."""
     c, f = model.cylinder, model.friction
-    error, x_ref, v_ref, a_ref, x, v, p, F_L = sig
+    error, _x_ref, v_ref, a_ref, x, v, p, F_L = sig
     e1 = -error  # x - x_ref, from the observed tracking error
     alpha = v_ref - g.k * e1
     z2 = v - alpha
     alpha_dot = a_ref - g.k * (v - v_ref)
-    S = (f.Fc + (f.Fs - f.Fc) * math.exp(-((alpha / f.vs) ** 2))) * math.tanh(alpha / g.v_band)
+    alpha_f = v_ref - g.k_f * e1
+    S = (f.Fc + (f.Fs - f.Fc) * math.exp(-((alpha_f / f.vs) ** 2))) * math.tanh(alpha_f / g.v_band)
     phi = [S, alpha, 1.0]
     lo = [g.scale_bounds[0], g.viscous_bounds[0] * f.sigma2, g.offset_bounds[0]]
     hi = [g.scale_bounds[1], g.viscous_bounds[1] * f.sigma2, g.offset_bounds[1]]
-    F_a = c.m * alpha_dot + F_L + sum(t * ph for t, ph in zip(theta, phi))
+    F_a = c.m * alpha_dot + F_L + sum(t * ph for t, ph in zip(theta, phi, strict=True))
     h = sum((hi[i] - lo[i]) * abs(phi[i]) for i in range(3)) + g.delta
     F_d = F_a - g.ks * z2 - h * math.tanh(h * z2 / g.eps)
     kq_k1 = c.kq * c.k1
@@ -54,7 +55,7 @@ def _hand_step(model: PlantModel, g: ARCGains, theta: list[float], sig: list[flo
 @pytest.mark.parametrize("pressure_step", [False, True])
 def test_equals_documented_equations_on_hand_computed_steps(pressure_step):
     env = gym.make("DHC-Ramp-v1")
-    g = ARCGains(k=120.0, ks=3e4, eps=500.0, delta=80.0, gamma=(40.0, 5e11, 2e7), tau_f=0.0)
+    g = ARCGains(k=120.0, k_f=60.0, ks=3e4, eps=500.0, delta=80.0, gamma=(40.0, 5e11, 2e7), tau_f=0.0)
     ctrl = ARCController(env, gains=g, pressure_step=pressure_step)
     model = ctrl.model
     theta = [1.0, model.friction.sigma2, 0.0]
@@ -161,15 +162,15 @@ def test_bad_arguments_are_one_line_errors():
     env = gym.make("DHC-Step-v1")
     with pytest.raises(ValueError, match="bogus"):
         ARCController(env, bogus=1.0)
-    with pytest.raises(ValueError, match="ARCGains.k "):
+    with pytest.raises(ValueError, match=r"ARCGains\.k "):
         ARCController(env, k=-1.0)
-    with pytest.raises(ValueError, match="ARCGains.eps"):
+    with pytest.raises(ValueError, match=r"ARCGains\.eps"):
         ARCGains(eps=0.0)
-    with pytest.raises(ValueError, match="ARCGains.gamma"):
+    with pytest.raises(ValueError, match=r"ARCGains\.gamma"):
         ARCGains(gamma=(1.0, float("nan"), 1.0))
-    with pytest.raises(ValueError, match="ARCGains.offset_bounds"):
+    with pytest.raises(ValueError, match=r"ARCGains\.offset_bounds"):
         ARCGains(offset_bounds=(1.0, -1.0))
-    with pytest.raises(ValueError, match="ARCGains.scale_bounds"):
+    with pytest.raises(ValueError, match=r"ARCGains\.scale_bounds"):
         ARCGains(scale_bounds=(-1.0, 2.0))
 
 

@@ -20,7 +20,7 @@ import gymnasium as gym
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["ARC_GAINS", "ARCController", "ARCGains", "ARCState", "project"]
+__all__ = ["ARC_GAINS", "ARC_GAINS_SLOW_OFFSET", "ARCController", "ARCGains", "ARCState", "project"]
 
 
 @dataclass(frozen=True)
@@ -132,6 +132,12 @@ class ARCGains:
 #:   viscous force is 0.1 N, so sigma2 is neither identifiable nor worth adapting; it stays at its
 #:   nominal value inside its bounds.
 ARC_GAINS = ARCGains()
+
+#: The rule's gains with a ten times slower offset adaptation (``gamma_d = 3e6``): measured after
+#: the grid, not selected by the rule (+6.9 [6.0, 7.8] nominal on the tuning cells against +7.2,
+#: -5.4 against -13.5 with the extra delay), but stable on the frictionless plant, where the
+#: default's offset estimate destabilizes the hydraulic mode (see :class:`ARCController`, Notes).
+ARC_GAINS_SLOW_OFFSET = ARCGains(gamma=(10.0, 0.0, 3e6))
 
 
 def project(theta: float, step: float, low: float, high: float) -> float:
@@ -260,6 +266,22 @@ class ARCController(Controller):
     encoder). It enters only ``z2`` and ``alpha_dot``; the friction model and the regressor use the
     desired velocity ``alpha``, which is why a LuGre observer (driven by the measured velocity, with
     a presliding range of 0.8 um below the encoder's resolution) was not used.
+
+    **Measured** (v1, :data:`ARC_GAINS`; IAE in um s, drift ``none``, seed 0):
+
+    * ``standard`` suite, scored as the board scores it against pid+ff: +9.2 [5.2, 11.7] overall
+      (step +6.6 [6.6, 6.6], ramp -1.8 [-5.2, -1.8], triangle +22.8 [19.2, 30.6]); the adaptive
+      law -11.8 [-13.4, -9.8]. No episode terminates.
+    * Delay (``delay=`` 1 to 7 periods, catalogue plant): no termination up to 7 periods, but the
+      step's IAE grows from 1.75 to 16.9 with one extra period (ramp 0.22 -> 0.28, triangle
+      0.28 -> 0.32); the triangle oscillates from 6 periods (IAE 118).
+    * Frictionless plant (friction zeroed, controller told the frictionless catalogue): no
+      termination, but not stable on the moving tasks: the offset estimate, at ``gamma_d = 3e7``,
+      destabilizes the hydraulic mode, which the friction damps on the real plant, and the
+      projection bounds the oscillation (ramp and triangle IAE 272; step 10.2, a slow decaying
+      oscillation). With :data:`ARC_GAINS_SLOW_OFFSET` the ramp and triangle are stable
+      (IAE 0.14 and 0.31, and no termination up to 7 periods of delay), at +6.1 [3.4, 6.7] on
+      ``standard``.
 
     Sources: B. Yao and M. Tomizuka, "Adaptive robust control of SISO nonlinear systems in a
     semi-strict feedback form", Automatica 33(5), 1997 (the ARC framework, discontinuous projection,

@@ -264,8 +264,16 @@ class ARCController(Controller):
 
     **Velocity.** The velocity is the drive's estimate (v1: a 300 rad/s tracking observer on the
     encoder). It enters only ``z2`` and ``alpha_dot``; the friction model and the regressor use the
-    desired velocity ``alpha``, which is why a LuGre observer (driven by the measured velocity, with
-    a presliding range of 0.8 um below the encoder's resolution) was not used.
+    desired velocities ``alpha`` and ``alpha_f`` (reference and encoder only). This is why the
+    continuous static model is used rather than LuGre with a bristle observer: that observer is
+    driven by the measured velocity, whose lag at reversals and noise the adaptive law's record
+    shows it amplifies (:data:`dhc_bench.agents.adaptive.V1_GAINS`), and its presliding range
+    (``Fs / sigma0`` = 0.8 um) is finer than the encoder's resolution and noise can resolve.
+
+    Against Yao et al. (2000): the valve is the linearized one of DESIGN section 1 (``kq``,
+    ``Kce``) rather than the square-root orifice law, the rod is double-acting with one load
+    pressure rather than two chamber pressures, and the spool is set through the stepper and nut
+    loop, so the valve command carries the screw feedback ``kq k1 k2 x``.
 
     **Measured** (v1, :data:`ARC_GAINS`; IAE in um s, drift ``none``, seed 0):
 

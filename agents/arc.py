@@ -20,7 +20,7 @@ import gymnasium as gym
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["ARC_GAINS", "ARC_GAINS_SLOW_OFFSET", "ARCController", "ARCGains", "ARCState", "project"]
+__all__ = ["ARC_GAINS", "ARCController", "ARCGains", "ARCState", "project"]
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class ARCGains:
     Parameters
     ----------
     k : float
-        Position-error gain of the desired velocity ``alpha = v_ref - k e1`` [1/s]. Default 100.
+        Position-error gain of the desired velocity ``alpha = v_ref - k e1`` [1/s]. Default 80.
     ks : float
         Linear stabilizing feedback on ``z2 = v - alpha`` [N s/m]. Default 0 (see :data:`ARC_GAINS`:
         the linear feedback is the position gain ``k`` of step 1 and the slope ``h^2 / eps`` of
@@ -45,7 +45,7 @@ class ARCGains:
         Smoothing band of the friction sign, ``tanh(alpha / v_band)`` [m/s]. Default 2e-5.
     gamma : tuple of float
         Diagonal of the adaptation rate matrix Gamma for ``(theta_c, theta_v, theta_d)``:
-        [1/(N m/s s)], [N s/m per (N m^2/s^2) s], [N per (N m/s) s]. Default (10, 0, 3e7).
+        [1/(N m/s s)], [N s/m per (N m^2/s^2) s], [N per (N m/s) s]. Default (10, 0, 3e6).
     scale_bounds : tuple of float
         Projection range of the friction-level scale ``theta_c`` [-] (multiple of the nominal
         static curve). Default (0, 2).
@@ -69,12 +69,12 @@ class ARCGains:
         Default 0.
     """
 
-    k: float = 100.0
+    k: float = 80.0
     ks: float = 0.0
     eps: float = 300.0
     delta: float = 100.0
     v_band: float = 2e-5
-    gamma: tuple[float, float, float] = (10.0, 0.0, 3e7)
+    gamma: tuple[float, float, float] = (10.0, 0.0, 3e6)
     scale_bounds: tuple[float, float] = (0.0, 2.0)
     viscous_bounds: tuple[float, float] = (0.0, 3.0)
     offset_bounds: tuple[float, float] = (-300.0, 300.0)
@@ -111,33 +111,32 @@ class ARCGains:
 #:   on the same cells), IQM over cells and costs.
 #: * **Rule**: among the candidates with no terminated episode in either set, the largest
 #:   nominal score.
-#: * **Budget**: 4 structural probes and 12 grid points, 32 sets (384 episodes) in all, plus the
-#:   two variants below. Grid: ``k`` in {100, 150} x ``k_f`` in {50, k} x ``gamma_d`` in {3e7, 1e8}
-#:   x (robust term and level adaptation off, or ``eps = 300``, ``gamma_c = 10``), ``ks = 0``,
-#:   ``gamma_v = 0``, ``tau_f = 0``; the quarter ``k = k_f = 150`` was not run, since every
-#:   ``k = 150`` point had already lost the step (3-4 terminated episodes; ``k`` is bounded by
-#:   the hydraulic mode, about 2 Kv, with the delay).
-#: * **Result**: ``k 100, k_f 50, gamma (10, 0, 3e7), eps 300``: +7.2 [6.4, 8.2]
-#:   nominal (step +6.6, ramp -5.9, triangle +38.3), -13.5 with the extra delay. The same without
-#:   the robust term and the level adaptation: -3.2; with ``k_f = k = 100``: 0.0; with
-#:   ``gamma_d = 1e8``: 0.0.
-#: * **Measured and left out**, each with these gains on the same 12 cells: the full pressure
-#:   backstepping (``pressure_step=True``, ``lambda_p = 100``): -34.5 (step -70.5), the 1e4 Pa
-#:   transducer noise and the stale pressure are what the reduced design avoids; the
-#:   compressibility feed-forward (``tau_f = 2e-3``): 10 of 12 episodes terminate, since the
-#:   derivative of the desired force carries the encoder noise through the steep friction sign.
-#:   ``ks = 2e4`` was neutral in the probes (-0.5 against -0.6); the velocity feedback of step 2
-#:   goes through the leakage path, the drive's 300 rad/s estimate and the delay, and a first
-#:   structural run with ``ks = 1e5`` lost every task. ``gamma_v = 0``: at the tasks' 50 um/s the
-#:   viscous force is 0.1 N, so sigma2 is neither identifiable nor worth adapting; it stays at its
-#:   nominal value inside its bounds.
+#: * **Budget**: 21 candidates, 42 sets (504 episodes): three stages and the two variants left out.
+#:
+#:   1. Four structural probes (``k = k_f = 100``, robust term off): ``ks = 2e4`` neutral (-0.5
+#:      against -0.6), ``k = 150`` loses the step (3 terminated), ``gamma_c = 50`` -2.3.
+#:   2. A grid of 12: ``k`` in {100, 150} x ``k_f`` in {50, k} x ``gamma_d`` in {3e7, 1e8} x
+#:      (robust term and level adaptation off, or ``eps = 300``, ``gamma_c = 10``), with ``ks = 0``,
+#:      ``gamma_v = 0``, ``tau_f = 0``. Every ``k = 150`` point lost the step (3-4 terminated), so
+#:      the quarter ``k = k_f = 150`` was not run; best ``k 100, k_f 50, gamma_d 3e7, eps 300``:
+#:      +7.2 [6.4, 8.2], -13.5 with the extra delay (without the robust term and the level
+#:      adaptation: -3.2; with ``k_f = 100``: 0.0; with ``gamma_d = 1e8``: 0.0).
+#:   3. Since the best ``k`` sat on the grid's lower edge and ``gamma_d`` on its lower edge, both
+#:      extended by one point: ``k 80`` +11.7 [5.8, 16.4] (-1.1 delayed), ``gamma_d 3e6`` at
+#:      ``k 100`` +6.9 [6.0, 7.8] (-5.4), and ``k 80, gamma_d 3e6`` **+13.3 [7.4, 17.2]** (step
+#:      +15.6, ramp -1.1, triangle +34.0; +2.4 with the extra delay): the rule's choice.
+#:
+#: * **Measured and left out**, each at ``k 100, k_f 50, gamma_d 3e7, eps 300`` on the same 12
+#:   cells: the full pressure backstepping (``pressure_step=True``, ``lambda_p = 100``): -34.5
+#:   (step -70.5) against +7.2, from the 1e4 Pa transducer noise and the stale pressure that the
+#:   reduced design avoids; the compressibility feed-forward (``tau_f = 2e-3``): 10 of 12
+#:   episodes terminate, since the derivative of the desired force carries the encoder noise
+#:   through the steep friction sign. ``ks = 0``: the velocity feedback of step 2 reaches the
+#:   valve through the leakage path, after the drive's 300 rad/s estimate and the delay; a
+#:   first structural run with ``ks = 1e5`` lost every task. ``gamma_v = 0``: at the tasks'
+#:   50 um/s the viscous force is 0.1 N, so sigma2 is neither identifiable nor worth adapting;
+#:   it stays at its nominal value inside its bounds.
 ARC_GAINS = ARCGains()
-
-#: The rule's gains with a ten times slower offset adaptation (``gamma_d = 3e6``): measured after
-#: the grid, not selected by the rule (+6.9 [6.0, 7.8] nominal on the tuning cells against +7.2,
-#: -5.4 against -13.5 with the extra delay), but stable on the frictionless plant, where the
-#: default's offset estimate destabilizes the hydraulic mode (see :class:`ARCController`, Notes).
-ARC_GAINS_SLOW_OFFSET = ARCGains(gamma=(10.0, 0.0, 3e6))
 
 
 def project(theta: float, step: float, low: float, high: float) -> float:
@@ -277,19 +276,19 @@ class ARCController(Controller):
 
     **Measured** (v1, :data:`ARC_GAINS`; IAE in um s, drift ``none``, seed 0):
 
-    * ``standard`` suite, scored as the board scores it against pid+ff: +9.2 [5.2, 11.7] overall
-      (step +6.6 [6.6, 6.6], ramp -1.8 [-5.2, -1.8], triangle +22.8 [19.2, 30.6]); the adaptive
-      law -11.8 [-13.4, -9.8]. No episode terminates.
-    * Delay (``delay=`` 1 to 7 periods, catalogue plant): no termination up to 7 periods, but the
-      step's IAE grows from 1.75 to 16.9 with one extra period (ramp 0.22 -> 0.28, triangle
-      0.28 -> 0.32); the triangle oscillates from 6 periods (IAE 118).
-    * Frictionless plant (friction zeroed, controller told the frictionless catalogue): no
-      termination, but not stable on the moving tasks: the offset estimate, at ``gamma_d = 3e7``,
-      destabilizes the hydraulic mode, which the friction damps on the real plant, and the
-      projection bounds the oscillation (ramp and triangle IAE 272; step 10.2, a slow decaying
-      oscillation). With :data:`ARC_GAINS_SLOW_OFFSET` the ramp and triangle are stable
-      (IAE 0.14 and 0.31, and no termination up to 7 periods of delay), at +6.1 [3.4, 6.7] on
-      ``standard``.
+    * ``standard`` suite, scored as the board scores it against pid+ff: +3.5 [2.8, 7.2] overall
+      (step +3.2 [-6.1, 14.0], ramp -5.1 [-7.2, -2.7], triangle +15.3 [9.9, 20.6]); the adaptive
+      law -11.8 [-13.4, -9.8]. No episode terminates. (The stage-2 best, ``k 100, gamma_d 3e7``,
+      which the rule did not choose, scores +9.2 [5.2, 11.7] there, but loses the step with one
+      extra period of delay and oscillates on the frictionless plant.)
+    * Delay margin (``delay=`` 1 to 7 periods, catalogue plant): 4 extra periods. Up to 5 periods
+      every IAE stays within 1.3x of nominal (step 1.38 -> 1.72, ramp 0.18 -> 0.28, triangle
+      0.31 -> 0.33); at 6 the step limit-cycles (IAE 25.5); nothing terminates up to 7.
+    * Frictionless plant (friction zeroed, controller told the frictionless catalogue): stable,
+      IAE 2.52 / 0.041 / 0.137 (step / ramp / triangle), and stable with every delay tried up to
+      7 periods (6 extra; step 2.88, ramp 0.044, triangle 0.254 at 7). A ten times faster offset
+      adaptation (``gamma_d = 3e7``) destabilizes the hydraulic mode there, which friction damps on
+      the real plant (ramp and triangle IAE 51, bounded by the projection).
 
     Sources: B. Yao and M. Tomizuka, "Adaptive robust control of SISO nonlinear systems in a
     semi-strict feedback form", Automatica 33(5), 1997 (the ARC framework, discontinuous projection,

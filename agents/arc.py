@@ -279,8 +279,9 @@ class ARCController(Controller):
     * ``standard`` suite, scored as the board scores it against pid+ff: +3.5 [2.8, 7.2] overall
       (step +3.2 [-6.1, 14.0], ramp -5.1 [-7.2, -2.7], triangle +15.3 [9.9, 20.6]); the adaptive
       law -11.8 [-13.4, -9.8]. No episode terminates. (The stage-2 best, ``k 100, gamma_d 3e7``,
-      which the rule did not choose, scores +9.2 [5.2, 11.7] there, but loses the step with one
-      extra period of delay and oscillates on the frictionless plant.)
+      which the rule did not choose, scores +9.2 [5.2, 11.7] there, but its step limit-cycles
+      with one extra period of delay (IAE 1.75 -> 16.9) and it oscillates on the frictionless
+      plant.)
     * Delay margin (``delay=`` 1 to 7 periods, catalogue plant): 4 extra periods. Up to 5 periods
       every IAE stays within 1.3x of nominal (step 1.38 -> 1.72, ramp 0.18 -> 0.28, triangle
       0.31 -> 0.33); at 6 the step limit-cycles (IAE 25.5); nothing terminates up to 7.

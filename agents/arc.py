@@ -282,6 +282,9 @@ class ARCController(Controller):
       which the rule did not choose, scores +9.2 [5.2, 11.7] there, but its step limit-cycles
       with one extra period of delay (IAE 1.75 -> 16.9) and it oscillates on the frictionless
       plant.)
+    * ``heldout`` suite (plant mismatch), same scoring: +6.8 [4.8, 8.5] (step -0.7 [-3.7, 2.1],
+      ramp +1.4 [-2.3, 1.7], triangle +20.9 [17.6, 20.9]); the adaptive law -8.7 [-10.0, -8.2].
+      No episode terminates.
     * Delay margin (``delay=`` 1 to 7 periods, catalogue plant): 4 extra periods. Up to 5 periods
       every IAE stays within 1.3x of nominal (step 1.38 -> 1.72, ramp 0.18 -> 0.28, triangle
       0.31 -> 0.33); at 6 the step limit-cycles (IAE 25.5); nothing terminates up to 7.

@@ -431,7 +431,12 @@ class ARCController(Controller):
         return {
             "name": self.name,
             "observes": observes if self.load_feedforward else [o for o in observes if o != "F_L"],
-            "knows": self.knowledge,
+            "knows": (
+                f"{'nominal' if self.knowledge.startswith('nominal') else 'designer-supplied'} hydraulic model and "
+                "static friction (Stribeck); friction level, viscous coefficient and a force offset estimated online "
+                "within stated bounds"
+            ),
+            "told": self.knowledge,
             "gains": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.gains).items()},
             "bounds": {
                 "theta_c": [self.theta_min[0], self.theta_max[0]],

@@ -571,5 +571,10 @@ class LQGController(Controller):
             "disturbance": self.use_disturbance,
             "use_pressure": self.use_pressure,
             "observes": ["x_ref", "v_ref", "a_ref", "x", *(["p"] if self.use_pressure else []), "F_L"],
-            "knows": self.knowledge,
+            "knows": (
+                f"{'nominal' if self.knowledge.startswith('nominal') else 'designer-supplied'} hydraulic model "
+                f"(linearized, {self.delay} period(s) of delay), sensor noise levels and static friction (Stribeck); "
+                "a force disturbance estimated online"
+            ),
+            "told": self.knowledge,
         }

@@ -10,6 +10,9 @@ in the order they are tried:
    ============================  ==============================================================
    ``pid:B`` (alias ``pid``)     :class:`~dhc_bench.agents.pid.PIDController`, PID-B gains
    ``pid:A``                     PID-A gains
+   ``lqg``                       :class:`~dhc_bench.agents.lqg.LQGController`, a delay-aware LQG
+                                 (needs the ``control`` extra)
+   ``arc``                       :class:`~dhc_bench.agents.arc.ARCController`, adaptive robust control
    ``pid+ff``                    :class:`~dhc_bench.agents.feedforward.FeedforwardController` (the 0)
    ``adaptive``                  :class:`~dhc_bench.agents.adaptive.AdaptiveController`
    ``adaptive:fixed``            the adaptive law with adaptation off (estimates fixed at 0.5x)
@@ -529,6 +532,16 @@ register(
     "adaptive:v1",
     "dhc_bench.agents.adaptive_servo:AdaptiveServoController",
     card={"name": "adaptive LuGre servo (v1 sensors)", "kind": "fixed", "base": None},
+)
+register(
+    "lqg",
+    "dhc_bench.agents.lqg:LQGController",
+    card={"name": "LQG (delay-aware Kalman filter + LQR)", "kind": "fixed", "base": None},
+)
+register(
+    "arc",
+    "dhc_bench.agents.arc:ARCController",
+    card={"name": "ARC (adaptive robust control)", "kind": "fixed", "base": None},
 )
 register(
     "pid+ff",

@@ -150,11 +150,11 @@ def test_told_only_the_nominal_model_whatever_env():
     assert ctrl.model.cylinder.beta == 7e8 and ctrl.model.delay == 1
     assert ctrl.theta_max[1] == ARC_GAINS.viscous_bounds[1] * LuGreParams().sigma2
     card = ctrl.describe()
-    assert card["knows"] == "nominal (catalogue) model"
+    assert card["told"] == "nominal (catalogue) model" and card["knows"].startswith("nominal hydraulic model")
     assert set(card) >= {"name", "observes", "knows", "gains", "bounds"}
     assert "p" not in card["observes"]
     told = ARCController(mismatched, model=PlantModel(ctrl.model.cylinder, LuGreParams.frictionless(), 1e-3))
-    assert told.describe()["knows"] == "designer-supplied model"
+    assert told.describe()["told"] == "designer-supplied model"
     assert told.stribeck(1e-3) == 0.0 and told.theta_max[1] == 0.0
 
 

@@ -165,7 +165,7 @@ def test_told_only_the_nominal_model():
     np.testing.assert_array_equal(a.K, b.K)
     np.testing.assert_array_equal(a.M, b.M)
     assert a.describe() == b.describe()
-    assert a.describe()["knows"] == "nominal (catalogue) model"
+    assert a.describe()["told"] == "nominal (catalogue) model"
 
 
 @needs_control

@@ -38,7 +38,14 @@ import gymnasium as gym
 from .base import PlantModel, Signals
 from .pid import PIDController
 
-__all__ = ["REFERENCE_AGENTS", "FeedforwardController"]
+__all__ = ["REFERENCE_AGENTS", "TUNED", "TUNED_RECORD", "FeedforwardController"]
+
+#: The tuned preset (``FeedforwardController(env, tuned=True)``): the configuration chosen by the
+#: benchmark's one tuning procedure (:func:`dhc_bench.eval.tuning.tune`, budget 32, seed 0, on the
+#: tuning cells no suite uses); its record, with every configuration tried, is :data:`TUNED_RECORD`.
+TUNED: dict[str, float] = {"v_band": 2e-5, "lam": 30.0, "Kp": 0.009, "Ki": 3.75, "Kd": 1e-4}
+#: The tuning record of :data:`TUNED` (repository path, from the repository root).
+TUNED_RECORD: str = "agents/tuned/pid_ff.json"
 
 
 class FeedforwardController(PIDController):
@@ -48,10 +55,12 @@ class FeedforwardController(PIDController):
     ----------
     env : gymnasium.Env or PlantModel
         The environment (through any wrappers) or its nominal model.
-    lam : float
-        Error gain of the desired velocity ``v_d = v_ref + lam e`` [1/s]; default 30.
-    v_band : float
-        Smoothing band of the friction sign, ``tanh(v_d / v_band)`` [m/s]; default 2e-5.
+    lam : float, optional
+        Error gain of the desired velocity ``v_d = v_ref + lam e`` [1/s]; default 30 (tuned preset:
+        :data:`TUNED`).
+    v_band : float, optional
+        Smoothing band of the friction sign, ``tanh(v_d / v_band)`` [m/s]; default 2e-5 (tuned
+        preset: :data:`TUNED`).
     friction : bool
         Static friction feed-forward; default True.
     load : bool
@@ -62,20 +71,38 @@ class FeedforwardController(PIDController):
         Keep integrating at standstill (``False``, default: integrate only while ``v_ref != 0``).
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one.
+    Kp, Ki, Kd : float, optional
+        PID gains [u/m, u/(m s), u s/m]; default PID-B's (tuned preset: :data:`TUNED`).
+    tuned : bool
+        Take the defaults of ``lam``, ``v_band``, ``Kp``, ``Ki``, ``Kd`` from the tuned preset
+        :data:`TUNED` (arguments given explicitly still win); default False (today's zero).
     """
 
     def __init__(
         self,
         env: gym.Env | PlantModel,
-        lam: float = 30.0,
-        v_band: float = 2e-5,
+        lam: float | None = None,
+        v_band: float | None = None,
         friction: bool = True,
         load: bool = True,
         reference: bool = True,
         hold_integrator: bool = False,
         model: PlantModel | None = None,
+        Kp: float | None = None,
+        Ki: float | None = None,
+        Kd: float | None = None,
+        tuned: bool = False,
     ) -> None:
-        super().__init__(env, tuning="B", model=model)
+        if tuned:
+            lam = TUNED["lam"] if lam is None else lam
+            v_band = TUNED["v_band"] if v_band is None else v_band
+            Kp = TUNED["Kp"] if Kp is None else Kp
+            Ki = TUNED["Ki"] if Ki is None else Ki
+            Kd = TUNED["Kd"] if Kd is None else Kd
+        lam = 30.0 if lam is None else lam
+        v_band = 2e-5 if v_band is None else v_band
+        super().__init__(env, tuning="B", Kp=Kp, Ki=Ki, Kd=Kd, model=model)
+        self.tuned = bool(tuned)
         if not (math.isfinite(lam) and lam >= 0):
             raise ValueError(f"lam must be finite and >= 0 [1/s], got {lam!r}")
         if not (math.isfinite(v_band) and v_band > 0):
@@ -88,7 +115,7 @@ class FeedforwardController(PIDController):
         self.gain = c.Kce / (c.A * c.kq * c.k1 * c.k4)
         self._kx = c.k2 / c.k4
         self._kv = c.A / (c.kq * c.k1 * c.k4)
-        self.name = "PID-B+FF"
+        self.name = "PID-B+FF (tuned)" if tuned else "PID-B+FF"
 
     def static_friction(self, v_d: float, v_ref: float) -> float:
         """Nominal static friction force [N] at the desired velocity ``v_d`` (viscous part on ``v_ref``)."""
@@ -114,7 +141,7 @@ class FeedforwardController(PIDController):
 
     def describe(self) -> dict[str, Any]:
         """Gains, options and knowledge, for results and the leaderboard."""
-        return {
+        card = {
             "name": self.name,
             "gains": {**vars(self.gains), "lam": self.lam, "v_band": self.v_band},
             "friction": self.use_friction,
@@ -124,6 +151,9 @@ class FeedforwardController(PIDController):
             "observes": ["error", "x_ref", "v_ref", "v", "F_L"],
             "knows": self.knowledge,
         }
+        if self.tuned:
+            card["tuned"] = {"record": TUNED_RECORD, "procedure": "dhc_bench.eval.tuning.tune"}
+        return card
 
 
 def _oracle(env: gym.Env) -> Any:

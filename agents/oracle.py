@@ -36,7 +36,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from .adaptive import AdaptiveGains
+from .adaptive import AdaptiveGains, default_gains
 from .base import Controller, Signals
 
 __all__ = ["FrictionTruth", "OracleController", "OracleState"]
@@ -75,11 +75,12 @@ class FrictionTruth:
         Returns
         -------
         dict
-            ``z`` (bristle deflection [m]), ``F_f`` (friction force [N]) and ``friction`` (the
-            current, drifted ``Fc, Fs, vs, sigma0, sigma1, sigma2`` [SI]).
+            ``z`` (bristle deflection [m]), ``F_f`` (friction force [N]), ``friction`` (the
+            current, drifted ``Fc, Fs, vs, sigma0, sigma1, sigma2`` [SI]) and ``F_L`` (the true
+            load force [N], without the load cell's noise and offset).
         """
         info = self._env._batch.info(0)  # the simulator's SI truth (what the env puts in info)
-        return {"z": info["z"], "F_f": info["F_f"], "friction": info["friction"]}
+        return {"z": info["z"], "F_f": info["F_f"], "friction": info["friction"], "F_L": info["F_L"]}
 
 
 @dataclass
@@ -97,7 +98,10 @@ class OracleController(Controller):
     env : gymnasium.Env
         A single DHC environment (the oracle needs its :class:`FrictionTruth`).
     gains : AdaptiveGains, optional
-        ``k``, ``ks`` and ``lambda_p`` are used (defaults of the adaptive law).
+        ``k``, ``ks`` and ``lambda_p`` are used. Default: the gains the adaptive law picks for the
+        catalogue the oracle is told (:func:`~dhc_bench.agents.adaptive.default_gains`: the paper's
+        design on the v0 catalogue, :data:`~dhc_bench.agents.adaptive.V1_GAINS` on v1). Pass
+        ``AdaptiveGains()`` to reproduce the entries scored before this default (v0 gains on v1).
     mode : {"model", "force"}
         ``"force"`` (default): the simulator's friction force at the observation; ``"model"``: the
         LuGre force from the true ``z`` and parameters at the measured velocity.
@@ -112,7 +116,7 @@ class OracleController(Controller):
         if mode not in ("model", "force"):
             raise ValueError(f"mode must be 'model' or 'force', got {mode!r}")
         self.truth = FrictionTruth(env)
-        self.gains = gains or AdaptiveGains()
+        self.gains = gains or default_gains(self.model)
         self.mode = mode
         self.knowledge = "nominal hydraulic model; PRIVILEGED: the true friction state and drifted parameters"
         c = self.model.cylinder

@@ -1,0 +1,650 @@
+r"""One tuning procedure for every model-based controller: the same cells, the same budget, the board's score.
+
+Every model-based baseline and contender is tuned the same way, so that a ranking compares
+controllers, not the care their authors took:
+
+* **Tuning cells** (:data:`TUNING_CELLS`): the v1 tasks (step, ramp, triangle) under the friction
+  drift scenarios of ``standard`` (``none``, ``warmup``, ``wear``: seeds :data:`TUNING_SEEDS_FIXED`;
+  ``random``: seeds :data:`TUNING_SEEDS_RANDOM`). Their seeds are used by no suite: the sensor
+  noise of every cell and the friction drawn by ``random`` are draws no suite scores
+  (``tests/test_tuning.py`` checks every cell against every suite of
+  :data:`dhc_bench.eval.suite.SUITES`). No plant mismatch of ``heldout`` is tuned on.
+* **A search space per controller, declared as data** (:data:`SPACES`): for each parameter its
+  range, whether it is searched on a log scale, and the controller's default.
+* **One budget for all** (:data:`DEFAULT_BUDGET` configurations): the default configuration first,
+  then the first points of a scrambled Halton sequence (:class:`scipy.stats.qmc.Halton`, seeded) over
+  the unit cube, mapped to the ranges. Deterministic: same space, budget and seed, same
+  configurations and (the plant and controllers being deterministic) the same record.
+* **The objective is the board's own score** on the tuning cells: each cell scored against the
+  board's zero (:data:`dhc_bench.eval.scores.BASE_SPEC`) on the same cell
+  (:func:`dhc_bench.eval.scores.score_cells`), then the IQM over the ``(task, scenario)`` columns
+  (:func:`dhc_bench.eval.stats.iqm` of :meth:`~dhc_bench.eval.stats.ScoreTable.matrix`), the point
+  estimate :func:`dhc_bench.eval.scores.aggregate_entry` reports as ``score``. The configuration of
+  highest objective is chosen (ties: the earliest, so the default wins a tie).
+* **A tuning record** (:class:`TuningRecord`, JSON): the cells, the space, the budget and seed,
+  every configuration with its objective and per-task IQMs, the chosen point and the CPU time.
+
+Public API: :func:`tune` ``(factory, space, budget, seed) -> TuningRecord``;
+:func:`evaluate_on_suite` (a controller's board scores on a suite against the zero);
+:data:`TUNING_CELLS`, :data:`SPACES`, :data:`DEFAULT_BUDGET`. ``python -m dhc_bench.eval.tuning
+tune pid+ff --out FILE`` tunes a controller of :data:`FACTORIES` and writes its record;
+``python -m dhc_bench.eval.tuning score oracle`` prints a reference's scores on ``standard`` and
+``heldout`` against the zero (:data:`REFERENCES`).
+
+Notes
+-----
+With the configurations :math:`\theta_0` (the default) and :math:`\theta_1 \dots \theta_{N-1}`
+(Halton points :math:`h_i \in [0, 1)^d` mapped per parameter as :math:`\ell + h (u - \ell)`, or
+:math:`\ell (u / \ell)^h` on a log scale), the chosen point is
+
+.. math:: \hat\theta = \arg\max_i \; \mathrm{IQM}_{c}\Big(\frac{1}{|S_c|}\sum_{s \in S_c}
+          \mathrm{score}(J_{c,s}(\theta_i);\, J_{c,s}(\text{zero}))\Big)
+
+over the columns :math:`c` = (task, scenario) and their seeds :math:`S_c`. A random or
+quasi-random search of a fixed budget is the baseline of hyperparameter optimization that
+Bergstra and Bengio (2012) showed to match grid search with far fewer trials.
+
+References
+----------
+.. [1] J. Bergstra, Y. Bengio, "Random Search for Hyper-Parameter Optimization", JMLR 13, 2012.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field, replace
+from functools import partial
+from multiprocessing import get_all_start_methods, get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import dhc_env
+from dhc_bench.eval.suite import Cell, Suite, get_suite, run_suite
+
+__all__ = [
+    "DEFAULT_BUDGET",
+    "FACTORIES",
+    "REFERENCES",
+    "SPACES",
+    "TUNING_CELLS",
+    "TUNING_SCENARIOS",
+    "TUNING_SEEDS_FIXED",
+    "TUNING_SEEDS_RANDOM",
+    "TUNING_SUITE",
+    "Param",
+    "Trial",
+    "TuningRecord",
+    "configurations",
+    "evaluate_on_suite",
+    "parse_space",
+    "score_rows",
+    "shared_cells",
+    "tune",
+]
+
+#: The friction drift scenarios tuned on (those of ``standard``; none of ``heldout``'s mismatches).
+TUNING_SCENARIOS: tuple[str, ...] = ("none", "warmup", "wear", "random")
+#: Seed of the deterministic scenarios (``none``, ``warmup``, ``wear``): a sensor-noise draw no
+#: suite uses (the suites run these scenarios at seed 0).
+TUNING_SEEDS_FIXED: tuple[int, ...] = (200,)
+#: Seeds of ``random`` (friction scales and drifts drawn from the seed): no suite uses 200-205.
+TUNING_SEEDS_RANDOM: tuple[int, ...] = tuple(range(200, 206))
+#: The suite whose env kwargs the tuning cells run with (v1, the scenarios above); its own
+#: :meth:`~dhc_bench.eval.suite.Suite.cells` are *not* the tuning cells (they would run the
+#: deterministic scenarios at seed 0, as ``standard`` does): :data:`TUNING_CELLS` are.
+TUNING_SUITE: Suite = Suite("tuning", 1, env_ids=dhc_env.V1_IDS, scenarios=TUNING_SCENARIOS)
+#: The tuning cells: 3 tasks x (3 deterministic scenarios x 1 seed + ``random`` x 6 seeds) = 27.
+TUNING_CELLS: tuple[Cell, ...] = tuple(
+    Cell(e, s, seed)
+    for e in dhc_env.V1_IDS
+    for s in TUNING_SCENARIOS
+    for seed in (TUNING_SEEDS_RANDOM if s == "random" else TUNING_SEEDS_FIXED)
+)
+#: The budget of every controller: configurations evaluated on all the tuning cells (the default first).
+DEFAULT_BUDGET: int = 32
+
+
+def _episode_key(suite: Suite, cell: Cell) -> tuple[str, str, int]:
+    kwargs = json.dumps(suite.env_kwargs_for(cell), sort_keys=True, default=str)
+    return (cell.env_id, kwargs, int(cell.seed))
+
+
+def shared_cells(cells: Sequence[Cell], suites: Iterable[Suite]) -> list[Cell]:
+    """The tuning cells that some suite also runs: same ID, same env kwargs, same reset seed.
+
+    Parameters
+    ----------
+    cells : sequence of Cell
+        Cells run with :data:`TUNING_SUITE`'s env kwargs.
+    suites : iterable of Suite
+        The suites to check against (e.g. ``SUITES.values()``).
+
+    Returns
+    -------
+    list of Cell
+        The cells of ``cells`` that are episodes of a suite (empty for :data:`TUNING_CELLS`).
+    """
+    used = {_episode_key(s, c) for s in suites for c in s.cells()}
+    return [c for c in cells if _episode_key(TUNING_SUITE, c) in used]
+
+
+@dataclass(frozen=True)
+class Param:
+    """One searched parameter.
+
+    Attributes
+    ----------
+    low, high : float
+        Range searched, ``low < high`` (both > 0 on a log scale) [the parameter's unit].
+    default : float
+        The controller's own default (evaluated first) [the parameter's unit].
+    log : bool
+        Search on a log scale.
+    unit : str
+        Unit, for the record.
+    """
+
+    low: float
+    high: float
+    default: float
+    log: bool = True
+    unit: str = ""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ValueError(f"a parameter range needs finite low < high, got [{self.low!r}, {self.high!r}]")
+        if self.log and self.low <= 0:
+            raise ValueError(f"a log-scale range needs low > 0, got {self.low!r}")
+        if not (self.low <= self.default <= self.high):
+            raise ValueError(f"default {self.default!r} lies outside [{self.low!r}, {self.high!r}]")
+
+    def at(self, h: float) -> float:
+        """The value at the unit coordinate ``h`` in [0, 1)."""
+        if self.log:
+            return float(self.low * (self.high / self.low) ** h)
+        return float(self.low + h * (self.high - self.low))
+
+
+#: The search spaces, by controller name: ``{param: {"low", "high", "default", "log", "unit"}}``.
+#: ``pid+ff``: :class:`~dhc_bench.agents.feedforward.FeedforwardController` (v_band and lam of the
+#: friction feed-forward, the PID gains around PID-B's); ``privileged``: the same structure reading
+#: the true friction (:class:`~dhc_bench.agents.privileged.FrictionPrivilegedController`).
+SPACES: dict[str, dict[str, dict[str, Any]]] = {
+    "pid+ff": {
+        "v_band": {"low": 1e-6, "high": 5e-5, "default": 2e-5, "log": True, "unit": "m/s"},
+        "lam": {"low": 5.0, "high": 300.0, "default": 30.0, "log": True, "unit": "1/s"},
+        "Kp": {"low": 3e-3, "high": 3e-2, "default": 0.009, "log": True, "unit": "u/m"},
+        "Ki": {"low": 0.5, "high": 15.0, "default": 3.75, "log": True, "unit": "u/(m s)"},
+        "Kd": {"low": 2e-5, "high": 5e-4, "default": 1e-4, "log": True, "unit": "u s/m"},
+    },
+}
+#: The privileged reference searches the same ranges from the best configuration known before tuning
+#: (the zero's, with v_band = 5 um/s: +13.1 on ``standard`` measured in issue 18).
+SPACES["privileged"] = {k: dict(v) for k, v in SPACES["pid+ff"].items()}
+SPACES["privileged"]["v_band"]["default"] = 5e-6
+
+
+def parse_space(space: Mapping[str, Any] | str) -> dict[str, Param]:
+    """A search space from its data form (or the name of one in :data:`SPACES`).
+
+    Parameters
+    ----------
+    space : mapping or str
+        ``{param: {"low", "high", "default", "log" (default True), "unit"}}`` or a :class:`Param`
+        per name, or a key of :data:`SPACES`.
+
+    Returns
+    -------
+    dict of str to Param
+        The parameters, in the order given.
+
+    Raises
+    ------
+    ValueError
+        For an unknown space name, an empty space or a malformed parameter (naming it).
+    """
+    if isinstance(space, str):
+        if space not in SPACES:
+            raise ValueError(f"unknown search space {space!r}; allowed: {sorted(SPACES)}")
+        space = SPACES[space]
+    if not space:
+        raise ValueError("a search space needs at least one parameter")
+    out: dict[str, Param] = {}
+    for name, p in space.items():
+        if isinstance(p, Param):
+            out[name] = p
+            continue
+        try:
+            out[name] = Param(
+                float(p["low"]), float(p["high"]), float(p["default"]), bool(p.get("log", True)), str(p.get("unit", ""))
+            )
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"space parameter {name!r} needs low, high and default: {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"space parameter {name!r}: {exc}") from None
+    return out
+
+
+def configurations(space: Mapping[str, Any] | str, budget: int, seed: int = 0) -> list[dict[str, float]]:
+    """The configurations a tuning run evaluates: the default, then scrambled Halton points.
+
+    Parameters
+    ----------
+    space : mapping or str
+        The search space (:func:`parse_space`).
+    budget : int
+        Number of configurations, >= 1 (the default counts as one).
+    seed : int
+        Seed of the Halton scrambling.
+
+    Returns
+    -------
+    list of dict
+        ``budget`` configurations ``{param: value}``.
+    """
+    from scipy.stats import qmc
+
+    params = parse_space(space)
+    if not (isinstance(budget, (int, np.integer)) and budget >= 1):
+        raise ValueError(f"budget must be an integer >= 1 (configurations), got {budget!r}")
+    out = [{k: p.default for k, p in params.items()}]
+    if budget > 1:
+        pts = qmc.Halton(d=len(params), scramble=True, seed=np.random.default_rng(seed)).random(int(budget) - 1)
+        for row in pts:
+            out.append({k: p.at(float(h)) for (k, p), h in zip(params.items(), row, strict=True)})
+    return out
+
+
+def score_rows(rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The board's score point estimates of result rows against the zero's rows on the same cells.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        Result rows (:meth:`~dhc_bench.eval.suite.CellResult.to_dict`).
+    base_rows : sequence of mapping
+        The zero's rows on the same cells.
+
+    Returns
+    -------
+    dict
+        ``score`` (IQM over the (task, scenario) columns [-]), ``per_task`` ({task: IQM}),
+        ``terminated`` (number of terminated episodes).
+    """
+    from dhc_bench.eval import stats
+    from dhc_bench.eval.scores import score_cells
+
+    cell = score_cells(rows, base_rows)
+    table = stats.ScoreTable.from_rows(rows, cell)
+    per_task = {t: stats.iqm(table.matrix(table.task_columns(t))) for t in sorted({c[0] for c in table.columns})}
+    return {
+        "score": stats.iqm(table.matrix()),
+        "per_task": per_task,
+        "terminated": sum(bool(r.get("terminated")) for r in rows),
+    }
+
+
+@dataclass
+class Trial:
+    """One configuration of a tuning run and its objective.
+
+    Attributes
+    ----------
+    index : int
+        Position in the run (0: the default).
+    params : dict
+        The configuration.
+    objective : float
+        The board's score on the tuning cells [-].
+    per_task : dict
+        IQM per task [-].
+    terminated : int
+        Terminated episodes.
+    cpu_s : float
+        CPU time of its evaluation [s].
+    """
+
+    index: int
+    params: dict[str, float]
+    objective: float
+    per_task: dict[str, float]
+    terminated: int
+    cpu_s: float
+
+
+@dataclass
+class TuningRecord:
+    """What a tuning run did and found (written as JSON beside the tuned preset).
+
+    Attributes
+    ----------
+    controller : str
+        Name of the controller tuned.
+    cells : list
+        The tuning cells ``[env_id, scenario, seed]``.
+    suite_hash : str
+        Hash of :data:`TUNING_SUITE`'s definition (the env kwargs of the cells).
+    base : str
+        The zero the objective is scored against.
+    space : dict
+        The search space (data form).
+    budget : int
+        Configurations evaluated.
+    seed : int
+        Seed of the search.
+    trials : list of Trial
+        Every configuration, in order.
+    best : int
+        Index of the chosen configuration.
+    cpu_s : float
+        CPU time of the whole run, the zero's cells included [s].
+    package_version : str
+        ``dhc_env.__version__``.
+    """
+
+    controller: str
+    cells: list[list[Any]]
+    suite_hash: str
+    base: str
+    space: dict[str, dict[str, Any]]
+    budget: int
+    seed: int
+    trials: list[Trial] = field(default_factory=list)
+    best: int = 0
+    cpu_s: float = 0.0
+    package_version: str = dhc_env.__version__
+
+    @property
+    def chosen(self) -> dict[str, float]:
+        """The chosen configuration."""
+        return dict(self.trials[self.best].params)
+
+    @property
+    def default_objective(self) -> float:
+        """Objective of the default configuration (trial 0) [-]."""
+        return self.trials[0].objective
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (with ``chosen`` and its objective spelled out)."""
+        d = asdict(self)
+        d["chosen"] = self.chosen
+        d["chosen_objective"] = self.trials[self.best].objective
+        d["default_objective"] = self.default_objective
+        return d
+
+    def save(self, path: str | Path) -> Path:
+        """Write the record as JSON (indented) and return the path."""
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        return p
+
+    @classmethod
+    def load(cls, path: str | Path) -> TuningRecord:
+        """Read a record written by :meth:`save`."""
+        d = json.loads(Path(path).read_text())
+        for k in ("chosen", "chosen_objective", "default_objective"):
+            d.pop(k, None)
+        d["trials"] = [Trial(**t) for t in d["trials"]]
+        return cls(**d)
+
+
+def _space_data(params: Mapping[str, Param]) -> dict[str, dict[str, Any]]:
+    return {k: asdict(p) for k, p in params.items()}
+
+
+def _rows(agent: Any, cells: Sequence[Cell], suite: Suite = TUNING_SUITE) -> list[dict[str, Any]]:
+    return [r.to_dict() for r in run_suite(agent, suite, workers=1, progress=False, cells=list(cells))]
+
+
+def _evaluate(
+    factory: Callable[..., Any], params: Mapping[str, float], cells: Sequence[Cell], base_rows: Sequence[Any]
+) -> tuple[dict[str, Any], float]:
+    t0 = time.process_time()
+    rows = _rows(partial(factory, **params), cells)
+    return score_rows(rows, base_rows), time.process_time() - t0
+
+
+def _evaluate_job(args: tuple[Callable[..., Any], dict[str, float], list[Cell], list[Any]]) -> tuple[dict, float]:
+    from dhc_bench.eval.suite import limit_threads
+
+    limit_threads()
+    return _evaluate(*args)
+
+
+def tune(
+    factory: Callable[..., Any],
+    space: Mapping[str, Any] | str,
+    budget: int = DEFAULT_BUDGET,
+    seed: int = 0,
+    name: str | None = None,
+    cells: Sequence[Cell] = TUNING_CELLS,
+    workers: int = 1,
+    progress: bool = True,
+) -> TuningRecord:
+    """Tune a controller by the benchmark's one procedure and return the record.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(env, **params) -> agent`` (an object with SB3's ``predict``), e.g. a controller
+        class; with ``workers > 1`` it must be picklable (a module-level class or function).
+    space : mapping or str
+        The search space (:func:`parse_space`; a name of :data:`SPACES`); its keys are the
+        factory's keyword arguments.
+    budget : int
+        Configurations evaluated, the default first; default :data:`DEFAULT_BUDGET`, the same for
+        every controller on the board.
+    seed : int
+        Seed of the quasi-random search (deterministic).
+    name : str, optional
+        The controller's name in the record (default the factory's ``__name__``).
+    cells : sequence of Cell
+        The cells (default :data:`TUNING_CELLS`; a subset only for tests).
+    workers : int
+        Processes evaluating configurations (>= 1; fork where the platform has it).
+    progress : bool
+        One line per configuration on stderr.
+
+    Returns
+    -------
+    TuningRecord
+        Every configuration with its objective, the chosen one (highest objective, earliest on a
+        tie) and the CPU time.
+    """
+    from dhc_bench.eval.scores import BASE_SPEC
+
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    params = parse_space(space)
+    configs = configurations(params, budget, seed)
+    cells = list(cells)
+    label = name or getattr(factory, "__name__", type(factory).__name__)
+    t0 = time.process_time()
+    base_rows = _rows(BASE_SPEC, cells)
+    base_cpu = time.process_time() - t0
+    if progress:
+        head = f"tune {label}: {len(configs)} configurations x {len(cells)} cells"
+        print(f"{head}, zero {BASE_SPEC!r} ({base_cpu:.1f} CPU-s)", file=sys.stderr, flush=True)
+    record = TuningRecord(
+        controller=label,
+        cells=[[c.env_id, c.scenario, c.seed] for c in cells],
+        suite_hash=TUNING_SUITE.hash,
+        base=BASE_SPEC,
+        space=_space_data(params),
+        budget=int(budget),
+        seed=int(seed),
+    )
+    jobs = [(factory, c, cells, base_rows) for c in configs]
+    if workers == 1:
+        results = map(lambda j: _evaluate(*j), jobs)
+        pool = None
+    else:
+        method = "fork" if "fork" in get_all_start_methods() else "spawn"
+        pool = ProcessPoolExecutor(workers, mp_context=get_context(method))
+        results = pool.map(_evaluate_job, jobs)
+    best = -math.inf
+    try:
+        for i, (res, cpu) in enumerate(results):
+            trial = Trial(i, dict(configs[i]), float(res["score"]), res["per_task"], int(res["terminated"]), cpu)
+            record.trials.append(trial)
+            if trial.objective > best:
+                best, record.best = trial.objective, i
+            if progress:
+                shown = " ".join(f"{k}={v:.3g}" for k, v in trial.params.items())
+                line = f"  [{i + 1}/{len(configs)}] {trial.objective:+7.2f}  best {best:+7.2f}  {shown}"
+                print(line, file=sys.stderr, flush=True)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    record.cpu_s = base_cpu + sum(t.cpu_s for t in record.trials)
+    return record
+
+
+def evaluate_on_suite(
+    agent: Any, suite: str | Suite = "standard", exact_sensing: bool = False, progress: bool = True
+) -> dict[str, Any]:
+    """A controller's board scores on a suite, against the zero's rows on the same cells.
+
+    The scores are what :func:`dhc_bench.board.submission.score_results` gives an entry (the
+    stratified bootstrap of :func:`dhc_bench.eval.scores.aggregate_entry`): the overall IQM with its
+    95 % interval and the same per task.
+
+    Parameters
+    ----------
+    agent : str, object with ``predict``, or callable
+        What :func:`~dhc_bench.eval.suite.run_suite` runs (a factory is called with each cell's env).
+    suite : str or Suite
+        The suite.
+    exact_sensing : bool
+        Run the agent on the suite's cells with exact signals and no delay (``sensing="ideal"``,
+        ``delay=0`` in every cell's env kwargs; a condition's own delay still applies), scored
+        against the zero's rows on the realistic cells (same keys): the full-information reference.
+    progress : bool
+        Progress bars on stderr.
+
+    Returns
+    -------
+    dict
+        ``score``, ``ci``, ``per_task`` ({task: {"iqm", "ci"}}), ``terminated``, ``rows`` (the
+        agent's result rows).
+    """
+    from dhc_bench.eval.scores import BASE_SPEC, aggregate_entry
+
+    s = get_suite(suite)
+    base_rows = [r.to_dict() for r in run_suite(BASE_SPEC, s, progress=progress)]
+    run_on = replace(s, env_kwargs={**dict(s.env_kwargs), "sensing": "ideal", "delay": 0}) if exact_sensing else s
+    rows = [r.to_dict() for r in run_suite(agent, run_on, workers=1, progress=progress, cells=s.cells())]
+    agg = aggregate_entry(rows, base_rows)
+    return {
+        "score": agg["score"],
+        "ci": agg["ci"],
+        "per_task": agg["per_task"],
+        "terminated": sum(bool(r["terminated"]) for r in rows),
+        "rows": rows,
+    }
+
+
+def _pid_ff(env: Any, **params: Any) -> Any:
+    from dhc_bench.agents.feedforward import FeedforwardController
+
+    return FeedforwardController(env, **params)
+
+
+def _privileged(env: Any, **params: Any) -> Any:
+    from dhc_bench.agents.privileged import FrictionPrivilegedController
+
+    return FrictionPrivilegedController(env, **params)
+
+
+def _oracle(env: Any, **params: Any) -> Any:
+    from dhc_bench.agents.oracle import OracleController
+
+    return OracleController(env, **params)
+
+
+def _oracle_v0(env: Any) -> Any:
+    from dhc_bench.agents.adaptive import AdaptiveGains
+    from dhc_bench.agents.oracle import OracleController
+
+    return OracleController(env, gains=AdaptiveGains())
+
+
+def _full_information(env: Any) -> Any:
+    from dhc_bench.agents.privileged import FullInformationController
+
+    return FullInformationController(env)
+
+
+#: The controllers ``python -m dhc_bench.eval.tuning tune`` tunes, by the name of their space.
+FACTORIES: dict[str, Callable[..., Any]] = {"pid+ff": _pid_ff, "privileged": _privileged}
+#: What ``python -m dhc_bench.eval.tuning score`` scores: name -> (factory(env), exact sensing).
+REFERENCES: dict[str, tuple[Callable[..., Any], bool]] = {
+    "pid+ff:tuned": (partial(_pid_ff, tuned=True), False),
+    "oracle": (_oracle, False),
+    "oracle:v0-gains": (_oracle_v0, False),
+    "privileged": (_privileged, False),
+    "full-information": (_full_information, True),
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m dhc_bench.eval.tuning {tune,score} ...``: tune a controller, or score a reference.
+
+    ``tune NAME --out FILE`` tunes a controller of :data:`FACTORIES` and writes its record;
+    ``score NAME [--suite S ...]`` prints the board's scores of a controller of :data:`REFERENCES`
+    against the zero (overall and per task, IQM with its 95 % interval).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
+    ap = argparse.ArgumentParser(prog="python -m dhc_bench.eval.tuning", description="Tune or score a controller.")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("tune", help="tune a controller on the tuning cells and write its record")
+    t.add_argument("name", choices=sorted(FACTORIES))
+    t.add_argument("--budget", type=int, default=DEFAULT_BUDGET)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--workers", type=int, default=1)
+    t.add_argument("--out", type=Path, required=True, help="the record's JSON file")
+    sc = sub.add_parser("score", help="score a reference on suites against the zero")
+    sc.add_argument("name", choices=sorted(REFERENCES))
+    sc.add_argument("--suite", nargs="+", default=["standard", "heldout"])
+    a = ap.parse_args(argv)
+    if a.cmd == "tune":
+        rec = tune(FACTORIES[a.name], a.name, budget=a.budget, seed=a.seed, name=a.name, workers=a.workers)
+        rec.save(a.out)
+        best = rec.trials[rec.best]
+        found = f"chosen {best.params} objective {best.objective:+.2f} (default {rec.default_objective:+.2f})"
+        print(f"{a.name}: {found}; {rec.cpu_s:.0f} CPU-s -> {a.out}")
+        return 0
+    factory, exact = REFERENCES[a.name]
+    for suite in a.suite:
+        t0 = time.process_time()
+        res = evaluate_on_suite(factory, suite, exact_sensing=exact, progress=False)
+        tasks = "  ".join(
+            f"{k} {v['iqm']:+.1f} [{v['ci'][0]:+.1f}, {v['ci'][1]:+.1f}]" for k, v in res["per_task"].items()
+        )
+        where = f"{a.name} on {suite}" + (" (exact sensing, no delay)" if exact else "")
+        overall = f"{res['score']:+.1f} [{res['ci'][0]:+.1f}, {res['ci'][1]:+.1f}]"
+        cpu = time.process_time() - t0
+        print(f"{where}: {overall}  {tasks}  terminated {res['terminated']}  ({cpu:.0f} CPU-s)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

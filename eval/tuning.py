@@ -72,6 +72,7 @@ from dhc_bench.eval.suite import Cell, Suite, get_suite, run_suite
 __all__ = [
     "DEFAULT_BUDGET",
     "FACTORIES",
+    "LOCAL_WIDTH",
     "REFERENCES",
     "SPACES",
     "TUNING_CELLS",
@@ -84,6 +85,7 @@ __all__ = [
     "TuningRecord",
     "configurations",
     "evaluate_on_suite",
+    "local_configurations",
     "parse_space",
     "score_rows",
     "shared_cells",
@@ -110,6 +112,8 @@ TUNING_CELLS: tuple[Cell, ...] = tuple(
 )
 #: The budget of every controller: configurations evaluated on all the tuning cells (the default first).
 DEFAULT_BUDGET: int = 32
+#: Width of the local stage's box, per parameter, as a fraction of its (log) range [-].
+LOCAL_WIDTH: float = 0.25
 
 
 def _episode_key(suite: Suite, cell: Cell) -> tuple[str, str, int]:
@@ -165,6 +169,12 @@ class Param:
             raise ValueError(f"a log-scale range needs low > 0, got {self.low!r}")
         if not (self.low <= self.default <= self.high):
             raise ValueError(f"default {self.default!r} lies outside [{self.low!r}, {self.high!r}]")
+
+    def to_unit(self, value: float) -> float:
+        """The unit coordinate in [0, 1] of ``value`` (the inverse of :meth:`at`)."""
+        if self.log:
+            return float(math.log(value / self.low) / math.log(self.high / self.low))
+        return float((value - self.low) / (self.high - self.low))
 
     def at(self, h: float) -> float:
         """The value at the unit coordinate ``h`` in [0, 1)."""
@@ -233,8 +243,20 @@ def parse_space(space: Mapping[str, Any] | str) -> dict[str, Param]:
     return out
 
 
+def _halton(d: int, n: int, seed: int) -> np.ndarray:
+    from scipy.stats import qmc
+
+    return qmc.Halton(d=d, scramble=True, seed=np.random.default_rng(seed)).random(n)
+
+
+def _check_budget(budget: Any) -> int:
+    if not (isinstance(budget, (int, np.integer)) and not isinstance(budget, bool) and budget >= 1):
+        raise ValueError(f"budget must be an integer >= 1 (configurations), got {budget!r}")
+    return int(budget)
+
+
 def configurations(space: Mapping[str, Any] | str, budget: int, seed: int = 0) -> list[dict[str, float]]:
-    """The configurations a tuning run evaluates: the default, then scrambled Halton points.
+    """The global stage of a tuning run: the default, then scrambled Halton points over the whole box.
 
     Parameters
     ----------
@@ -250,16 +272,52 @@ def configurations(space: Mapping[str, Any] | str, budget: int, seed: int = 0) -
     list of dict
         ``budget`` configurations ``{param: value}``.
     """
-    from scipy.stats import qmc
-
     params = parse_space(space)
-    if not (isinstance(budget, (int, np.integer)) and budget >= 1):
-        raise ValueError(f"budget must be an integer >= 1 (configurations), got {budget!r}")
+    n = _check_budget(budget)
     out = [{k: p.default for k, p in params.items()}]
-    if budget > 1:
-        pts = qmc.Halton(d=len(params), scramble=True, seed=np.random.default_rng(seed)).random(int(budget) - 1)
-        for row in pts:
+    if n > 1:
+        for row in _halton(len(params), n - 1, seed):
             out.append({k: p.at(float(h)) for (k, p), h in zip(params.items(), row, strict=True)})
+    return out
+
+
+def local_configurations(
+    space: Mapping[str, Any] | str, centre: Mapping[str, float], budget: int, seed: int = 0, width: float = LOCAL_WIDTH
+) -> list[dict[str, float]]:
+    """The local stage of a tuning run: scrambled Halton points in a box around ``centre``.
+
+    Parameters
+    ----------
+    space : mapping or str
+        The search space (:func:`parse_space`).
+    centre : mapping
+        The configuration the box is centred on (the best of the global stage).
+    budget : int
+        Number of configurations, >= 1.
+    seed : int
+        Seed of the Halton scrambling (the stream after the global stage's: ``seed + 1``).
+    width : float
+        Width of the box per parameter, as a fraction of its (log) range, in (0, 1].
+
+    Returns
+    -------
+    list of dict
+        ``budget`` configurations, each parameter within ``width / 2`` of the centre's unit
+        coordinate, clipped to the range.
+    """
+    params = parse_space(space)
+    n = _check_budget(budget)
+    if not 0 < width <= 1:
+        raise ValueError(f"width must be in (0, 1] (a fraction of each range), got {width!r}")
+    u0 = {k: p.to_unit(float(centre[k])) for k, p in params.items()}
+    out = []
+    for row in _halton(len(params), n, seed + 1):
+        out.append(
+            {
+                k: p.at(min(1.0, max(0.0, u0[k] + (float(h) - 0.5) * width)))
+                for (k, p), h in zip(params.items(), row, strict=True)
+            }
+        )
     return out
 
 
@@ -310,6 +368,9 @@ class Trial:
         Terminated episodes.
     cpu_s : float
         CPU time of its evaluation [s].
+    stage : str
+        ``"global"`` (the default and Halton points over the whole box) or ``"local"`` (around the
+        best of the global stage).
     """
 
     index: int
@@ -318,6 +379,7 @@ class Trial:
     per_task: dict[str, float]
     terminated: int
     cpu_s: float
+    stage: str = "global"
 
 
 @dataclass
@@ -465,14 +527,16 @@ def tune(
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     params = parse_space(space)
-    configs = configurations(params, budget, seed)
+    n_total = _check_budget(budget)
+    n_global = (n_total + 1) // 2
     cells = list(cells)
     label = name or getattr(factory, "__name__", type(factory).__name__)
     t0 = time.process_time()
     base_rows = _rows(BASE_SPEC, cells)
     base_cpu = time.process_time() - t0
     if progress:
-        head = f"tune {label}: {len(configs)} configurations x {len(cells)} cells"
+        head = f"tune {label}: {n_total} configurations ({n_global} global, {n_total - n_global} local)"
+        head += f" x {len(cells)} cells"
         print(f"{head}, zero {BASE_SPEC!r} ({base_cpu:.1f} CPU-s)", file=sys.stderr, flush=True)
     record = TuningRecord(
         controller=label,
@@ -480,28 +544,35 @@ def tune(
         suite_hash=TUNING_SUITE.hash,
         base=BASE_SPEC,
         space=_space_data(params),
-        budget=int(budget),
+        budget=n_total,
         seed=int(seed),
     )
-    jobs = [(factory, c, cells, base_rows) for c in configs]
-    if workers == 1:
-        results = map(lambda j: _evaluate(*j), jobs)
-        pool = None
-    else:
+    pool = None
+    if workers > 1:
         method = "fork" if "fork" in get_all_start_methods() else "spawn"
         pool = ProcessPoolExecutor(workers, mp_context=get_context(method))
-        results = pool.map(_evaluate_job, jobs)
     best = -math.inf
     try:
-        for i, (res, cpu) in enumerate(results):
-            trial = Trial(i, dict(configs[i]), float(res["score"]), res["per_task"], int(res["terminated"]), cpu)
-            record.trials.append(trial)
-            if trial.objective > best:
-                best, record.best = trial.objective, i
-            if progress:
-                shown = " ".join(f"{k}={v:.3g}" for k, v in trial.params.items())
-                line = f"  [{i + 1}/{len(configs)}] {trial.objective:+7.2f}  best {best:+7.2f}  {shown}"
-                print(line, file=sys.stderr, flush=True)
+        stages = [("global", n_global), ("local", n_total - n_global)]
+        for stage, n in stages:
+            if n == 0:
+                continue
+            if stage == "global":
+                configs = configurations(params, n, seed)
+            else:
+                configs = local_configurations(params, record.chosen, n, seed)
+            jobs = [(factory, c, cells, base_rows) for c in configs]
+            results = map(lambda j: _evaluate(*j), jobs) if pool is None else pool.map(_evaluate_job, jobs)
+            for cfg, (res, cpu) in zip(configs, results, strict=True):
+                i = len(record.trials)
+                trial = Trial(i, dict(cfg), float(res["score"]), res["per_task"], int(res["terminated"]), cpu, stage)
+                record.trials.append(trial)
+                if trial.objective > best:
+                    best, record.best = trial.objective, i
+                if progress:
+                    shown = " ".join(f"{k}={v:.3g}" for k, v in trial.params.items())
+                    line = f"  [{i + 1}/{n_total} {stage}] {trial.objective:+7.2f}  best {best:+7.2f}  {shown}"
+                    print(line, file=sys.stderr, flush=True)
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)

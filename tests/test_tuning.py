@@ -89,17 +89,31 @@ def test_bad_budget_is_refused():
         T.configurations("pid+ff", 0)
 
 
+def test_local_stage_stays_in_its_box_around_the_centre():
+    space = T.parse_space("pid+ff")
+    centre = T.configurations("pid+ff", 5)[4]
+    local = T.local_configurations("pid+ff", centre, 12)
+    assert local == T.local_configurations("pid+ff", centre, 12)
+    for cfg in local:
+        for k, p in space.items():
+            assert abs(p.to_unit(cfg[k]) - p.to_unit(centre[k])) <= T.LOCAL_WIDTH / 2 + 1e-12
+            assert p.low <= cfg[k] <= p.high
+    with pytest.raises(ValueError, match="width must be in"):
+        T.local_configurations("pid+ff", centre, 2, width=0.0)
+
+
 # ----- a tuning run ------------------------------------------------------------------------------
 def test_tune_scores_the_default_zero_at_zero_chooses_the_best_and_is_deterministic(tmp_path):
     cells = [Cell("DHC-Ramp-v1", "none", 200), Cell("DHC-Triangle-v1", "random", 201)]
-    kw = {"budget": 3, "seed": 0, "cells": cells, "progress": False}
+    kw = {"budget": 4, "seed": 0, "cells": cells, "progress": False}
     rec = T.tune(FeedforwardController, "pid+ff", name="pid+ff", **kw)
     assert rec.trials[0].params == {k: p.default for k, p in T.parse_space("pid+ff").items()}
     assert rec.trials[0].objective == 0.0  # the zero against itself, by construction of the scale
     objs = [t.objective for t in rec.trials]
     assert rec.best == int(np.argmax(objs)) and rec.chosen == rec.trials[rec.best].params
     assert rec.cpu_s > 0 and all(t.cpu_s > 0 for t in rec.trials)
-    assert rec.cells == [[c.env_id, c.scenario, c.seed] for c in cells] and rec.budget == 3
+    assert rec.cells == [[c.env_id, c.scenario, c.seed] for c in cells] and rec.budget == 4
+    assert [t.stage for t in rec.trials] == ["global", "global", "local", "local"]
     again = T.tune(FeedforwardController, "pid+ff", name="pid+ff", **kw)
     assert [t.objective for t in again.trials] == objs
     path = rec.save(tmp_path / "rec.json")
@@ -128,7 +142,13 @@ def test_tuned_presets_are_the_chosen_points_of_their_records(preset, path):
     assert rec.cells == [[c.env_id, c.scenario, c.seed] for c in T.TUNING_CELLS]
     assert rec.suite_hash == T.TUNING_SUITE.hash
     assert rec.trials[rec.best].objective == max(t.objective for t in rec.trials)
-    assert T.configurations(rec.space, rec.budget, rec.seed) == [t.params for t in rec.trials]
+    n_global = (rec.budget + 1) // 2
+    glob = rec.trials[:n_global]
+    assert [t.params for t in glob] == T.configurations(rec.space, n_global, rec.seed)
+    centre = max(glob, key=lambda t: t.objective).params  # the earliest best: max keeps the first
+    local = T.local_configurations(rec.space, centre, rec.budget - n_global, rec.seed)
+    assert [t.params for t in rec.trials[n_global:]] == local
+    assert [t.stage for t in rec.trials] == ["global"] * n_global + ["local"] * (rec.budget - n_global)
 
 
 def test_tuned_option_uses_the_preset_and_default_is_unchanged():

@@ -44,6 +44,8 @@ from .feedforward import FeedforwardController
 from .oracle import FrictionTruth, OracleController
 
 __all__ = [
+    "FULL_INFORMATION_TUNED",
+    "FULL_INFORMATION_TUNED_RECORD",
     "PRIVILEGED_TUNED",
     "PRIVILEGED_TUNED_RECORD",
     "FrictionPrivilegedController",
@@ -55,6 +57,11 @@ __all__ = [
 PRIVILEGED_TUNED: dict[str, float] = {"v_band": 5e-6, "lam": 30.0, "Kp": 0.009, "Ki": 3.75, "Kd": 1e-4}
 #: The tuning record of :data:`PRIVILEGED_TUNED` (repository path, from the repository root).
 PRIVILEGED_TUNED_RECORD: str = "agents/tuned/privileged.json"
+#: The gains the tuning procedure chose for the full-information reference (on the exact-sensing
+#: variants of the tuning cells); its record is :data:`FULL_INFORMATION_TUNED_RECORD`.
+FULL_INFORMATION_TUNED: dict[str, float] = {"k": 200.0, "ks": 1e5, "lambda_p": 300.0}
+#: The tuning record of :data:`FULL_INFORMATION_TUNED` (repository path, from the repository root).
+FULL_INFORMATION_TUNED_RECORD: str = "agents/tuned/full_information.json"
 
 
 class FrictionPrivilegedController(FeedforwardController):
@@ -153,8 +160,9 @@ class FullInformationController(OracleController):
     """The full-information reference: exact state, no delay, the true friction force (privileged, never ranked).
 
     The oracle's law (:class:`~dhc_bench.agents.oracle.OracleController`, ``mode="force"``: the
-    simulator's friction force cancelled) with the paper's gains for exact signals
-    (:class:`~dhc_bench.agents.adaptive.AdaptiveGains` defaults), run on an env made with
+    simulator's friction force cancelled) with its gains ``k``, ``ks``, ``lambda_p`` tuned by the
+    benchmark's procedure on the exact-sensing variants of the tuning cells
+    (:data:`FULL_INFORMATION_TUNED`; the paper's design for exact signals is its default), run on an env made with
     ``sensing="ideal"`` and ``delay=0``, whose observation then carries the true position, velocity,
     pressure and load. It is the ceiling that control reaches on this plant with today's structure:
     the exact-sensing variants of a suite's cells (:func:`dhc_bench.eval.tuning.evaluate_on_suite`
@@ -165,7 +173,10 @@ class FullInformationController(OracleController):
     env : gymnasium.Env
         A single DHC environment with exact sensing and no delay.
     gains : AdaptiveGains, optional
-        ``k``, ``ks``, ``lambda_p`` (default the paper's design, ``AdaptiveGains()``).
+        ``k``, ``ks``, ``lambda_p``; default :data:`FULL_INFORMATION_TUNED` (``AdaptiveGains()``,
+        the paper's design, with ``tuned=False``).
+    tuned : bool
+        Default gains from the tuned preset; default True.
 
     Raises
     ------
@@ -178,8 +189,10 @@ class FullInformationController(OracleController):
 
     name = "full-information"
 
-    def __init__(self, env: gym.Env, gains: AdaptiveGains | None = None) -> None:
-        super().__init__(env, gains=gains or AdaptiveGains(), mode="force")
+    def __init__(self, env: gym.Env, gains: AdaptiveGains | None = None, tuned: bool = True) -> None:
+        if gains is None:
+            gains = AdaptiveGains(**FULL_INFORMATION_TUNED) if tuned else AdaptiveGains()
+        super().__init__(env, gains=gains, mode="force")
         base = self.truth._env
         if not (base.sensing.is_ideal and tuple(base.delay) == (0, 0)):
             raise ValueError(

@@ -85,6 +85,7 @@ __all__ = [
     "TuningRecord",
     "configurations",
     "evaluate_on_suite",
+    "exact_variant",
     "local_configurations",
     "parse_space",
     "score_rows",
@@ -113,7 +114,7 @@ TUNING_CELLS: tuple[Cell, ...] = tuple(
 #: The budget of every controller: configurations evaluated on all the tuning cells (the default first).
 DEFAULT_BUDGET: int = 32
 #: Width of the local stage's box, per parameter, as a fraction of its (log) range [-].
-LOCAL_WIDTH: float = 0.25
+LOCAL_WIDTH: float = 0.5
 
 
 def _episode_key(suite: Suite, cell: Cell) -> tuple[str, str, int]:
@@ -185,21 +186,30 @@ class Param:
 
 #: The search spaces, by controller name: ``{param: {"low", "high", "default", "log", "unit"}}``.
 #: ``pid+ff``: :class:`~dhc_bench.agents.feedforward.FeedforwardController` (v_band and lam of the
-#: friction feed-forward, the PID gains around PID-B's); ``privileged``: the same structure reading
+#: friction feed-forward over wide ranges; the PID gains within x/÷ 2 of PID-B's for Kp and Kd and
+#: x/÷ 3 for Ki: PID-B was designed for a sensitivity peak Ms <= 1.4, and gains far from it
+#: destabilize the loop, which a 32-point search would spend its budget on); ``privileged``: the same structure reading
 #: the true friction (:class:`~dhc_bench.agents.privileged.FrictionPrivilegedController`).
 SPACES: dict[str, dict[str, dict[str, Any]]] = {
     "pid+ff": {
         "v_band": {"low": 1e-6, "high": 5e-5, "default": 2e-5, "log": True, "unit": "m/s"},
         "lam": {"low": 5.0, "high": 300.0, "default": 30.0, "log": True, "unit": "1/s"},
-        "Kp": {"low": 3e-3, "high": 3e-2, "default": 0.009, "log": True, "unit": "u/m"},
-        "Ki": {"low": 0.5, "high": 15.0, "default": 3.75, "log": True, "unit": "u/(m s)"},
-        "Kd": {"low": 2e-5, "high": 5e-4, "default": 1e-4, "log": True, "unit": "u s/m"},
+        "Kp": {"low": 4.5e-3, "high": 1.8e-2, "default": 0.009, "log": True, "unit": "u/m"},
+        "Ki": {"low": 1.25, "high": 11.25, "default": 3.75, "log": True, "unit": "u/(m s)"},
+        "Kd": {"low": 5e-5, "high": 2e-4, "default": 1e-4, "log": True, "unit": "u s/m"},
     },
 }
 #: The privileged reference searches the same ranges from the best configuration known before tuning
 #: (the zero's, with v_band = 5 um/s: +13.1 on ``standard`` measured in issue 18).
 SPACES["privileged"] = {k: dict(v) for k, v in SPACES["pid+ff"].items()}
 SPACES["privileged"]["v_band"]["default"] = 5e-6
+#: The full-information reference (:class:`~dhc_bench.agents.privileged.FullInformationController`):
+#: the gains of the oracle's force-then-pressure law, from the paper's design for exact signals.
+SPACES["full-information"] = {
+    "k": {"low": 50.0, "high": 1000.0, "default": 200.0, "log": True, "unit": "1/s"},
+    "ks": {"low": 3e4, "high": 1e6, "default": 1e5, "log": True, "unit": "N s/m"},
+    "lambda_p": {"low": 100.0, "high": 2000.0, "default": 300.0, "log": True, "unit": "1/s"},
+}
 
 
 def parse_space(space: Mapping[str, Any] | str) -> dict[str, Param]:
@@ -410,6 +420,8 @@ class TuningRecord:
         CPU time of the whole run, the zero's cells included [s].
     package_version : str
         ``dhc_env.__version__``.
+    exact_sensing : bool
+        The controller ran on the exact-sensing variants of the cells (:func:`exact_variant`).
     """
 
     controller: str
@@ -423,6 +435,7 @@ class TuningRecord:
     best: int = 0
     cpu_s: float = 0.0
     package_version: str = dhc_env.__version__
+    exact_sensing: bool = False
 
     @property
     def chosen(self) -> dict[str, float]:
@@ -467,15 +480,38 @@ def _rows(agent: Any, cells: Sequence[Cell], suite: Suite = TUNING_SUITE) -> lis
     return [r.to_dict() for r in run_suite(agent, suite, workers=1, progress=False, cells=list(cells))]
 
 
+def exact_variant(suite: Suite) -> Suite:
+    """The same cells with exact signals and no actuation delay (``sensing="ideal"``, ``delay=0``).
+
+    A condition's own ``delay`` (``heldout``'s ``delay_2``, ``combined``) still applies: its cells
+    keep their kwargs over the suite's.
+
+    Parameters
+    ----------
+    suite : Suite
+        A suite (v1).
+
+    Returns
+    -------
+    Suite
+        A copy with ``sensing="ideal"`` and ``delay=0`` added to its env kwargs (same cells, same names).
+    """
+    return replace(suite, env_kwargs={**dict(suite.env_kwargs), "sensing": "ideal", "delay": 0})
+
+
 def _evaluate(
-    factory: Callable[..., Any], params: Mapping[str, float], cells: Sequence[Cell], base_rows: Sequence[Any]
+    factory: Callable[..., Any],
+    params: Mapping[str, float],
+    cells: Sequence[Cell],
+    base_rows: Sequence[Any],
+    exact: bool = False,
 ) -> tuple[dict[str, Any], float]:
     t0 = time.process_time()
-    rows = _rows(partial(factory, **params), cells)
+    rows = _rows(partial(factory, **params), cells, exact_variant(TUNING_SUITE) if exact else TUNING_SUITE)
     return score_rows(rows, base_rows), time.process_time() - t0
 
 
-def _evaluate_job(args: tuple[Callable[..., Any], dict[str, float], list[Cell], list[Any]]) -> tuple[dict, float]:
+def _evaluate_job(args: tuple[Callable[..., Any], dict[str, float], list[Cell], list[Any], bool]) -> tuple[dict, float]:
     from dhc_bench.eval.suite import limit_threads
 
     limit_threads()
@@ -491,6 +527,7 @@ def tune(
     cells: Sequence[Cell] = TUNING_CELLS,
     workers: int = 1,
     progress: bool = True,
+    exact_sensing: bool = False,
 ) -> TuningRecord:
     """Tune a controller by the benchmark's one procedure and return the record.
 
@@ -515,6 +552,9 @@ def tune(
         Processes evaluating configurations (>= 1; fork where the platform has it).
     progress : bool
         One line per configuration on stderr.
+    exact_sensing : bool
+        Run the controller on the exact-sensing variants of the cells (:func:`exact_variant`),
+        scored against the zero on the realistic cells: for the full-information reference only.
 
     Returns
     -------
@@ -546,6 +586,7 @@ def tune(
         space=_space_data(params),
         budget=n_total,
         seed=int(seed),
+        exact_sensing=bool(exact_sensing),
     )
     pool = None
     if workers > 1:
@@ -561,7 +602,7 @@ def tune(
                 configs = configurations(params, n, seed)
             else:
                 configs = local_configurations(params, record.chosen, n, seed)
-            jobs = [(factory, c, cells, base_rows) for c in configs]
+            jobs = [(factory, c, cells, base_rows, exact_sensing) for c in configs]
             results = map(lambda j: _evaluate(*j), jobs) if pool is None else pool.map(_evaluate_job, jobs)
             for cfg, (res, cpu) in zip(configs, results, strict=True):
                 i = len(record.trials)
@@ -612,7 +653,7 @@ def evaluate_on_suite(
 
     s = get_suite(suite)
     base_rows = [r.to_dict() for r in run_suite(BASE_SPEC, s, progress=progress)]
-    run_on = replace(s, env_kwargs={**dict(s.env_kwargs), "sensing": "ideal", "delay": 0}) if exact_sensing else s
+    run_on = exact_variant(s) if exact_sensing else s
     rows = [r.to_dict() for r in run_suite(agent, run_on, workers=1, progress=progress, cells=s.cells())]
     agg = aggregate_entry(rows, base_rows)
     return {
@@ -649,14 +690,21 @@ def _oracle_v0(env: Any) -> Any:
     return OracleController(env, gains=AdaptiveGains())
 
 
-def _full_information(env: Any) -> Any:
+def _full_information(env: Any, **gains: float) -> Any:
+    from dhc_bench.agents.adaptive import AdaptiveGains
     from dhc_bench.agents.privileged import FullInformationController
 
-    return FullInformationController(env)
+    return FullInformationController(env, gains=AdaptiveGains(**gains) if gains else None)
 
 
 #: The controllers ``python -m dhc_bench.eval.tuning tune`` tunes, by the name of their space.
-FACTORIES: dict[str, Callable[..., Any]] = {"pid+ff": _pid_ff, "privileged": _privileged}
+FACTORIES: dict[str, Callable[..., Any]] = {
+    "pid+ff": _pid_ff,
+    "privileged": _privileged,
+    "full-information": _full_information,
+}
+#: The controllers tuned on the exact-sensing variants of the tuning cells.
+EXACT_SENSING: frozenset[str] = frozenset({"full-information"})
 #: What ``python -m dhc_bench.eval.tuning score`` scores: name -> (factory(env), exact sensing).
 REFERENCES: dict[str, tuple[Callable[..., Any], bool]] = {
     "pid+ff:tuned": (partial(_pid_ff, tuned=True), False),
@@ -697,7 +745,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     sc.add_argument("--suite", nargs="+", default=["standard", "heldout"])
     a = ap.parse_args(argv)
     if a.cmd == "tune":
-        rec = tune(FACTORIES[a.name], a.name, budget=a.budget, seed=a.seed, name=a.name, workers=a.workers)
+        exact = a.name in EXACT_SENSING
+        rec = tune(FACTORIES[a.name], a.name, a.budget, a.seed, name=a.name, workers=a.workers, exact_sensing=exact)
         rec.save(a.out)
         best = rec.trials[rec.best]
         found = f"chosen {best.params} objective {best.objective:+.2f} (default {rec.default_objective:+.2f})"

@@ -13,7 +13,12 @@ from dhc_bench.agents.adaptive import V1_GAINS, AdaptiveGains
 from dhc_bench.agents.base import Signals
 from dhc_bench.agents.feedforward import FeedforwardController
 from dhc_bench.agents.oracle import FrictionTruth, OracleController
-from dhc_bench.agents.privileged import PRIVILEGED_TUNED, FrictionPrivilegedController, FullInformationController
+from dhc_bench.agents.privileged import (
+    FULL_INFORMATION_TUNED,
+    PRIVILEGED_TUNED,
+    FrictionPrivilegedController,
+    FullInformationController,
+)
 
 
 # ----- the oracle's gains ----------------------------------------------------------------------------
@@ -92,7 +97,9 @@ def test_full_information_reference_needs_exact_sensing_and_no_delay():
         FullInformationController(gym.make("DHC-Step-v1"))
     with pytest.raises(ValueError, match="sensing='ideal' and delay=0"):
         FullInformationController(gym.make("DHC-Step-v1", sensing="ideal"))
-    ctrl = FullInformationController(gym.make("DHC-Step-v1", sensing="ideal", delay=0))
-    assert ctrl.gains == AdaptiveGains() and ctrl.mode == "force" and ctrl.privileged
+    env = gym.make("DHC-Step-v1", sensing="ideal", delay=0)
+    ctrl = FullInformationController(env)
+    assert ctrl.gains == AdaptiveGains(**FULL_INFORMATION_TUNED) and ctrl.mode == "force" and ctrl.privileged
+    assert FullInformationController(env, tuned=False).gains == AdaptiveGains()
     card = ctrl.describe()
     assert card["name"] == "full-information" and "no actuation delay" in card["privileged"]

@@ -12,7 +12,12 @@ import pytest
 
 import dhc_env
 from dhc_bench.agents.feedforward import TUNED, TUNED_RECORD, FeedforwardController
-from dhc_bench.agents.privileged import PRIVILEGED_TUNED, PRIVILEGED_TUNED_RECORD
+from dhc_bench.agents.privileged import (
+    FULL_INFORMATION_TUNED,
+    FULL_INFORMATION_TUNED_RECORD,
+    PRIVILEGED_TUNED,
+    PRIVILEGED_TUNED_RECORD,
+)
 from dhc_bench.eval import tuning as T
 from dhc_bench.eval.suite import SUITES, Cell
 
@@ -134,10 +139,17 @@ def test_score_rows_is_the_board_score_point():
 
 
 # ----- the tuned preset --------------------------------------------------------------------------
-@pytest.mark.parametrize(("preset", "path"), [(TUNED, TUNED_RECORD), (PRIVILEGED_TUNED, PRIVILEGED_TUNED_RECORD)])
-def test_tuned_presets_are_the_chosen_points_of_their_records(preset, path):
+@pytest.mark.parametrize(
+    ("preset", "path", "exact"),
+    [
+        (TUNED, TUNED_RECORD, False),
+        (PRIVILEGED_TUNED, PRIVILEGED_TUNED_RECORD, False),
+        (FULL_INFORMATION_TUNED, FULL_INFORMATION_TUNED_RECORD, True),
+    ],
+)
+def test_tuned_presets_are_the_chosen_points_of_their_records(preset, path, exact):
     rec = T.TuningRecord.load(ROOT / path)
-    assert rec.chosen == preset
+    assert rec.chosen == preset and rec.exact_sensing is exact
     assert rec.budget == T.DEFAULT_BUDGET and rec.seed == 0
     assert rec.cells == [[c.env_id, c.scenario, c.seed] for c in T.TUNING_CELLS]
     assert rec.suite_hash == T.TUNING_SUITE.hash

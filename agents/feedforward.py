@@ -43,7 +43,13 @@ __all__ = ["REFERENCE_AGENTS", "TUNED", "TUNED_RECORD", "FeedforwardController"]
 #: The tuned preset (``FeedforwardController(env, tuned=True)``): the configuration chosen by the
 #: benchmark's one tuning procedure (:func:`dhc_bench.eval.tuning.tune`, budget 32, seed 0, on the
 #: tuning cells no suite uses); its record, with every configuration tried, is :data:`TUNED_RECORD`.
-TUNED: dict[str, float] = {"v_band": 2e-5, "lam": 30.0, "Kp": 0.009, "Ki": 3.75, "Kd": 1e-4}
+TUNED: dict[str, float] = {
+    "v_band": 8.874670609540102e-06,
+    "lam": 13.668451231827863,
+    "Kp": 0.0063362691342760055,
+    "Ki": 1.8917348924293407,
+    "Kd": 5.3955106335218396e-05,
+}
 #: The tuning record of :data:`TUNED` (repository path, from the repository root).
 TUNED_RECORD: str = "agents/tuned/pid_ff.json"
 

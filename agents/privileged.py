@@ -54,7 +54,13 @@ __all__ = [
 
 #: The configuration the tuning procedure chose for this reference (``tuned=True``); its record is
 #: :data:`PRIVILEGED_TUNED_RECORD`.
-PRIVILEGED_TUNED: dict[str, float] = {"v_band": 5e-6, "lam": 30.0, "Kp": 0.009, "Ki": 3.75, "Kd": 1e-4}
+PRIVILEGED_TUNED: dict[str, float] = {
+    "v_band": 8.874670609540102e-06,
+    "lam": 13.668451231827863,
+    "Kp": 0.0063362691342760055,
+    "Ki": 1.8917348924293407,
+    "Kd": 5.3955106335218396e-05,
+}
 #: The tuning record of :data:`PRIVILEGED_TUNED` (repository path, from the repository root).
 PRIVILEGED_TUNED_RECORD: str = "agents/tuned/privileged.json"
 #: The gains the tuning procedure chose for the full-information reference (on the exact-sensing

@@ -65,7 +65,11 @@ PRIVILEGED_TUNED: dict[str, float] = {
 PRIVILEGED_TUNED_RECORD: str = "agents/tuned/privileged.json"
 #: The gains the tuning procedure chose for the full-information reference (on the exact-sensing
 #: variants of the tuning cells); its record is :data:`FULL_INFORMATION_TUNED_RECORD`.
-FULL_INFORMATION_TUNED: dict[str, float] = {"k": 200.0, "ks": 1e5, "lambda_p": 300.0}
+FULL_INFORMATION_TUNED: dict[str, float] = {
+    "k": 604.9499967081413,
+    "ks": 229446.51409737335,
+    "lambda_p": 840.5617677530822,
+}
 #: The tuning record of :data:`FULL_INFORMATION_TUNED` (repository path, from the repository root).
 FULL_INFORMATION_TUNED_RECORD: str = "agents/tuned/full_information.json"
 

@@ -483,8 +483,9 @@ def _rows(agent: Any, cells: Sequence[Cell], suite: Suite = TUNING_SUITE) -> lis
 def exact_variant(suite: Suite) -> Suite:
     """The same cells with exact signals and no actuation delay (``sensing="ideal"``, ``delay=0``).
 
-    A condition's own ``delay`` (``heldout``'s ``delay_2``, ``combined``) still applies: its cells
-    keep their kwargs over the suite's.
+    The delay is removed from the conditions too (``heldout``'s ``delay_2`` then runs the nominal
+    cylinder, ``combined`` its cylinder changes and friction drift): the full-information
+    reference has no delay by definition. Every other mismatch of a condition stays.
 
     Parameters
     ----------
@@ -494,9 +495,11 @@ def exact_variant(suite: Suite) -> Suite:
     Returns
     -------
     Suite
-        A copy with ``sensing="ideal"`` and ``delay=0`` added to its env kwargs (same cells, same names).
+        A copy with ``sensing="ideal"`` and ``delay=0`` in its env kwargs and its conditions (same
+        cells, same names).
     """
-    return replace(suite, env_kwargs={**dict(suite.env_kwargs), "sensing": "ideal", "delay": 0})
+    conditions = {k: {**dict(v), "delay": 0} if "delay" in v else dict(v) for k, v in suite.conditions.items()}
+    return replace(suite, env_kwargs={**dict(suite.env_kwargs), "sensing": "ideal", "delay": 0}, conditions=conditions)
 
 
 def _evaluate(
@@ -637,9 +640,9 @@ def evaluate_on_suite(
     suite : str or Suite
         The suite.
     exact_sensing : bool
-        Run the agent on the suite's cells with exact signals and no delay (``sensing="ideal"``,
-        ``delay=0`` in every cell's env kwargs; a condition's own delay still applies), scored
-        against the zero's rows on the realistic cells (same keys): the full-information reference.
+        Run the agent on the suite's cells with exact signals and no delay (:func:`exact_variant`),
+        scored against the zero's rows on the realistic cells (same keys): the full-information
+        reference.
     progress : bool
         Progress bars on stderr.
 

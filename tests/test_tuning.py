@@ -184,3 +184,17 @@ def test_default_zero_reproduces_its_stored_entry():
     assert (row["env_id"], row["scenario"], row["seed"]) == ("DHC-Step-v1", "none", 0)
     got = run_cell(FeedforwardController, SUITES["standard"], Cell("DHC-Step-v1", "none", 0))
     assert got.metrics["iae"] == row["metrics"]["iae"]
+
+
+def test_exact_variant_removes_sensing_and_every_delay_and_keeps_the_other_mismatches():
+    held = SUITES["heldout"]
+    ex = T.exact_variant(held)
+    assert ex.cells() == held.cells()
+    for c in held.cells():
+        kw = ex.env_kwargs_for(c)
+        assert kw["sensing"] == "ideal" and kw["delay"] == 0
+        orig = held.env_kwargs_for(c)
+        assert {k: v for k, v in kw.items() if k not in ("sensing", "delay")} == {
+            k: v for k, v in orig.items() if k not in ("sensing", "delay")
+        }
+    assert held.conditions["delay_2"]["delay"] == 2  # the suite itself is untouched

@@ -718,12 +718,37 @@ REFERENCES: dict[str, tuple[Callable[..., Any], bool]] = {
 }
 
 
+def _print_rebased(suite: str) -> None:
+    """Print every reference's score on ``suite`` against today's zero and against the tuned zero."""
+    from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, aggregate_entry, score_cell
+
+    s = get_suite(suite)
+    rows = {"pid+ff": [r.to_dict() for r in run_suite(BASE_SPEC, s, workers=1, progress=False)]}
+    for name in ("pid+ff:tuned", "oracle", "privileged"):
+        rows[name] = [r.to_dict() for r in run_suite(REFERENCES[name][0], s, progress=False)]
+    rows["pid:B"] = [r.to_dict() for r in run_suite("pid:B", s, workers=1, progress=False)]
+    rows["perfect tracker"] = [
+        {**r, "metrics": dict.fromkeys(r["metrics"], 0.0), "terminated": False} for r in rows["pid+ff"]
+    ]
+    for zero in ("pid+ff", "pid+ff:tuned"):
+        base = rows[zero]
+        capped = sum(len(score_cell(r["task"], r["metrics"], r["metrics"]).capped) for r in base)
+        n_costs = sum(len(COST_COMPONENTS[r["task"]]) for r in base)
+        print(f"zero = {zero} on {suite}: capped cost-cells {capped}/{n_costs}")
+        for name, rr in rows.items():
+            agg = aggregate_entry(rr, base)
+            tasks = " / ".join(f"{t} {v['iqm']:+.1f}" for t, v in agg["per_task"].items())
+            print(f"  {name:16s} {agg['score']:+6.1f} [{agg['ci'][0]:+.1f}, {agg['ci'][1]:+.1f}]  {tasks}", flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m dhc_bench.eval.tuning {tune,score} ...``: tune a controller, or score a reference.
 
     ``tune NAME --out FILE`` tunes a controller of :data:`FACTORIES` and writes its record;
     ``score NAME [--suite S ...]`` prints the board's scores of a controller of :data:`REFERENCES`
-    against the zero (overall and per task, IQM with its 95 % interval).
+    against the zero (overall and per task, IQM with its 95 % interval); ``zero [--suite S]``
+    prints the references' scores against today's zero and against the tuned one (what changing
+    the zero would move).
 
     Parameters
     ----------
@@ -746,7 +771,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     sc = sub.add_parser("score", help="score a reference on suites against the zero")
     sc.add_argument("name", choices=sorted(REFERENCES))
     sc.add_argument("--suite", nargs="+", default=["standard", "heldout"])
+    z = sub.add_parser("zero", help="score the references against today's zero and against the tuned zero")
+    z.add_argument("--suite", default="standard")
     a = ap.parse_args(argv)
+    if a.cmd == "zero":
+        _print_rebased(a.suite)
+        return 0
     if a.cmd == "tune":
         exact = a.name in EXACT_SENSING
         rec = tune(FACTORIES[a.name], a.name, a.budget, a.seed, name=a.name, workers=a.workers, exact_sensing=exact)

@@ -18,6 +18,11 @@ in the order they are tried:
    ``adaptive:fixed``            the adaptive law with adaptation off (estimates fixed at 0.5x)
    ``adaptive:v1``               :class:`~dhc_bench.agents.adaptive_servo.AdaptiveServoController`,
                                  the paper's adaptive LuGre compensation engineered for the v1 sensors
+   ``pid+ff:tuned``              the same, gains and bands from :func:`dhc_bench.eval.tuning.tune`
+   ``privileged``                :class:`~dhc_bench.agents.privileged.FrictionPrivilegedController`
+                                 (reads the true friction and load; a reference row)
+   ``full-information``          :class:`~dhc_bench.agents.privileged.FullInformationController`
+                                 (exact sensing, no delay, true friction; a reference row)
    ``oracle``                    :class:`~dhc_bench.agents.oracle.OracleController` (privileged)
    ============================  ==============================================================
 
@@ -64,6 +69,7 @@ __all__ = [
     "agent_folder",
     "base_spec",
     "canonical",
+    "card_env",
     "files_hash",
     "is_reference",
     "is_registered",
@@ -101,6 +107,9 @@ class Registration:
         Constructor keyword arguments.
     aliases : tuple of str
         Other names of the same agent (e.g. ``"pid"`` for ``"pid:B"``).
+    env_kwargs : mapping
+        Keyword arguments of ``gym.make("DHC-Step-v1", ...)`` for the env its card is read on (and
+        the benchmark times it on): empty, or e.g. exact sensing for a reference that needs it.
     """
 
     name: str
@@ -108,6 +117,7 @@ class Registration:
     card: Mapping[str, Any]
     kwargs: Mapping[str, Any] = field(default_factory=dict)
     aliases: tuple[str, ...] = ()
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
 
 _REGISTRY: dict[str, Registration] = {}
@@ -124,6 +134,7 @@ def register(
     card: Mapping[str, Any],
     kwargs: Mapping[str, Any] | None = None,
     aliases: tuple[str, ...] = (),
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> Registration:
     """Register an agent under ``name`` (and its ``aliases``).
 
@@ -140,6 +151,9 @@ def register(
         Constructor keyword arguments (``factory(env, **kwargs)``).
     aliases : tuple of str
         Other names of the same agent.
+    env_kwargs : mapping, optional
+        The env the agent's card is read on, as ``gym.make("DHC-Step-v1", **env_kwargs)``
+        (default the registered plant as it is).
 
     Returns
     -------
@@ -167,7 +181,14 @@ def register(
         raise ValueError(f"card of {name!r} lacks field(s) {sorted(missing)}")
     if card["kind"] not in CARD_KINDS:
         raise ValueError(f"card kind of {name!r} must be one of {CARD_KINDS}, got {card['kind']!r}")
-    reg = Registration(name, factory, MappingProxyType(dict(card)), MappingProxyType(dict(kwargs or {})), aliases)
+    reg = Registration(
+        name,
+        factory,
+        MappingProxyType(dict(card)),
+        MappingProxyType(dict(kwargs or {})),
+        aliases,
+        MappingProxyType(dict(env_kwargs or {})),
+    )
     _REGISTRY[name] = reg
     _CARDS[name] = reg.card
     for a in aliases:
@@ -179,6 +200,23 @@ def register(
 def registered() -> list[str]:
     """The registered specs, in registration order (aliases not included)."""
     return list(_REGISTRY)
+
+
+def card_env(spec: str) -> gym.Env:
+    """A new env a registered agent can be built on: ``DHC-Step-v1`` with its registration's ``env_kwargs``.
+
+    Parameters
+    ----------
+    spec : str
+        A registered name or alias.
+
+    Returns
+    -------
+    gymnasium.Env
+        The env (the caller closes it).
+    """
+    reg = _REGISTRY[canonical(str(spec))]
+    return gym.make(_CARD_ENV_ID, **dict(reg.env_kwargs))
 
 
 def canonical(spec: str) -> str:
@@ -391,7 +429,7 @@ def _described(agent: Any, spec: str) -> dict[str, Any]:
 @functools.cache
 def _card_of_registered(spec: str) -> tuple[tuple[str, Any], ...]:
     reg = _REGISTRY[spec]
-    env = gym.make(_CARD_ENV_ID)
+    env = card_env(spec)
     try:
         d = _described(make_agent(spec, env), spec)
     finally:
@@ -547,6 +585,23 @@ register(
     "pid+ff",
     "dhc_bench.agents.feedforward:FeedforwardController",
     card={"name": "PID-B + static feed-forward", "kind": "fixed", "base": None},
+)
+register(
+    "pid+ff:tuned",
+    "dhc_bench.agents.feedforward:FeedforwardController",
+    kwargs={"tuned": True},
+    card={"name": "PID-B + static feed-forward, tuned", "kind": "fixed", "base": None},
+)
+register(
+    "privileged",
+    "dhc_bench.agents.privileged:FrictionPrivilegedController",
+    card={"name": "friction-privileged pid+ff (not ranked)", "kind": "fixed", "base": None, "reference": True},
+)
+register(
+    "full-information",
+    "dhc_bench.agents.privileged:FullInformationController",
+    card={"name": "full information (exact sensing, not ranked)", "kind": "fixed", "base": None, "reference": True},
+    env_kwargs={"sensing": "ideal", "delay": 0},
 )
 register(
     "oracle",

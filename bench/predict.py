@@ -58,21 +58,19 @@ def bench_predict(ctx: BenchContext) -> Section:
     Section
         Rows per controller and batch: median time per call and per row [us], calls/s.
     """
-    import gymnasium as gym
-
     import dhc_env  # noqa: F401  (registers the DHC environments)
-    from dhc_bench.agents.registry import make_agent, registered
+    from dhc_bench.agents.registry import card_env, make_agent, registered
 
     repeats = 3 if ctx.quick else 7
     n_obs = 500 if ctx.quick else 2000
     obs = recorded_observations(n_obs)
-    env = gym.make(ENV_ID)
     data: dict[str, Any] = {"repeats": repeats, "observations": n_obs, "env_id": ENV_ID}
     rows = []
     single_only = []
     for name in registered():
+        own = card_env(name)  # the plant it is built on (exact sensing for the full-information reference)
         for batch in (1, 64):
-            ctrl = make_agent(name, env)
+            ctrl = make_agent(name, own)
             no_start = np.zeros(batch, dtype=bool)
             inputs = (
                 [obs[k] for k in range(n_obs)]
@@ -103,7 +101,7 @@ def bench_predict(ctx: BenchContext) -> Section:
                     f"{1.0 / s['median']:,.0f}",
                 ]
             )
-    env.close()
+        own.close()
     notes = ["predict() loops over rows in Python (one internal state per row); the env step is in section 1."]
     if single_only:
         notes.append(f"batch 64 not run for {', '.join(single_only)}: it controls one env (batch 1 only).")

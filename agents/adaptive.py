@@ -8,6 +8,8 @@ from typing import Any
 
 import gymnasium as gym
 
+from dhc_env.params import stribeck
+
 from .base import Controller, PlantModel, Signals
 
 __all__ = ["V1_GAINS", "AdaptiveController", "AdaptiveGains", "AdaptiveState", "default_gains"]
@@ -267,7 +269,7 @@ class AdaptiveController(Controller):
         if g.v_blend > 0.0:
             w = 1.0 - math.exp(-((s.v_ref / g.v_blend) ** 2))
             vf = w * s.v_ref + (1.0 - w) * v
-        gnum = f.Fc + (f.Fs - f.Fc) * math.exp(-((vf / f.vs) ** 2))
+        gnum = stribeck(vf, f.Fc, f.Fs, f.vs)
         a = abs(vf) * f.sigma0 / gnum if gnum > 0 else 0.0
         # regressor phi and estimates theta
         if self.parametrization == "design":

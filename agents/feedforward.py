@@ -35,6 +35,8 @@ from typing import Any
 
 import gymnasium as gym
 
+from dhc_env.params import stribeck
+
 from .base import PlantModel, Signals
 from .pid import PIDController
 
@@ -93,8 +95,7 @@ class FeedforwardController(PIDController):
     def static_friction(self, v_d: float, v_ref: float) -> float:
         """Nominal static friction force [N] at the desired velocity ``v_d`` (viscous part on ``v_ref``)."""
         f = self.model.friction
-        stribeck = f.Fc + (f.Fs - f.Fc) * math.exp(-((v_d / f.vs) ** 2))
-        return stribeck * math.tanh(v_d / self.v_band) + f.sigma2 * v_ref
+        return stribeck(v_d, f.Fc, f.Fs, f.vs) * math.tanh(v_d / self.v_band) + f.sigma2 * v_ref
 
     def _control(self, state: list[float], s: Signals) -> float:
         k3, dt, g = self.model.cylinder.k3, self.model.dt, self.gains

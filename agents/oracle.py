@@ -30,11 +30,12 @@ the feedback, so it dithers by a few encoder counts), and it knows nothing of hy
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
+
+from dhc_env.params import stribeck
 
 from .adaptive import AdaptiveGains
 from .base import Controller, Signals
@@ -129,7 +130,7 @@ class OracleController(Controller):
         if self.mode == "force":
             return float(tr["F_f"])
         f, z = tr["friction"], tr["z"]
-        gnum = f["Fc"] + (f["Fs"] - f["Fc"]) * math.exp(-((v / f["vs"]) ** 2))
+        gnum = stribeck(v, f["Fc"], f["Fs"], f["vs"])
         a = abs(v) * f["sigma0"] / gnum if gnum > 0 else 0.0
         return f["sigma0"] * z + f["sigma1"] * (v - a * z) + f["sigma2"] * v
 

@@ -28,11 +28,12 @@ single env always did) and :func:`_observe_rows` finishes. A reset draws, from t
 and in this order: the reference table, the drift table, the initial position (``random_init``),
 the v0 observation noise, the sensor seed (non-ideal sensing), the delay (when it is a range).
 
-Info buffer layout: ``buf[j, i]`` is value ``j`` of row ``i``, ``j`` in :data:`INFO_COLUMNS`
-(``t, x, v, p, z, F_f, u, x_ref, v_ref, F_L``, then the friction parameters in
-:data:`~dhc_env.params.FRICTION_FIELDS` order, then the hydraulic ones in
+Info buffer layout (generated, :mod:`dhc_env.layout`): ``buf[j, i]`` is value ``j`` of row ``i``,
+``j`` in :data:`INFO_COLUMNS` (``t, x, v, p, z, F_f, u, x_ref, v_ref, F_L``, then the friction
+parameters in :data:`~dhc_env.params.FRICTION_FIELDS` order, then the hydraulic ones in
 :data:`~dhc_env.drift.HYDRAULIC_FIELDS` order), then the reward, the termination code, the
-clipped action, the applied load and three noise draws.
+clipped action, the applied load and three noise draws. The info dict is built from the same
+layout (:attr:`dhc_env.layout.KernelLayout.info_dict`).
 """
 
 from __future__ import annotations
@@ -45,15 +46,19 @@ import numba as nb
 import numpy as np
 
 from . import config as _config
+from . import drift as _drift
+from . import layout as _layout
+from . import params as _params
 from . import plant as _plant
 from .config import ACTION_SCALE, MAX_DELAY, MAX_TABLE_ROWS, VERSIONS, EnvConfig, PlantModel, initial_state
 from .drift import HYDRAULIC_FIELDS
 from .jit import entry_point, refresh_cache
+from .layout import INFO_SCALARS as INFO_SCALARS  # the scalar info keys (dhc_env.vector reads them here)
+from .layout import KERNEL, Layout
 from .params import FRICTION_FIELDS
 from .plant import (
     I_CDW,
     I_CTP,
-    I_FC,
     I_FN,
     I_FO,
     I_KC,
@@ -112,34 +117,31 @@ TERMINATION_PENALTY = 1e4
 #: ``info["termination_reason"]`` by termination code (0: the episode goes on).
 TERMINATION_REASONS: tuple[str, ...] = ("", "non_finite", "position_limit", "pressure_limit", "integration_limit")
 
-#: Scalar info keys, in the order of the info dict and of the rows of the info buffer.
-INFO_SCALARS: tuple[str, ...] = ("t", "x", "v", "p", "z", "F_f", "u", "x_ref", "v_ref", "F_L")
 #: Rows of the info buffer that are reported: the scalars, ``info["friction"]``, ``info["hydraulics"]``.
-INFO_COLUMNS: tuple[str, ...] = INFO_SCALARS + FRICTION_FIELDS + HYDRAULIC_FIELDS
+INFO_COLUMNS: tuple[str, ...] = KERNEL.info_columns
 
 
-# rows of the info buffer (module constants: literals for numba)
-B_T, B_X, B_V, B_P, B_Z, B_FF, B_U, B_XREF, B_VREF, B_FL = range(10)
-B_FRIC = 10  # .. 15
-B_HYD = 16  # .. 20: beta, kc, ctp, ps, m
-B_REWARD = 21
-B_REASON = 22
-B_ACTION = 23
-B_LOAD = 24
-B_NOISE = 25  # .. 27
-NBUF = 28
+# rows of the info buffer, from the generated layout (dhc_env.layout; module constants: literals for numba)
+_INFO = KERNEL.info
+B_T, B_X, B_V, B_P, B_Z, B_FF, B_U = _INFO.rows("t", "x", "v", "p", "z", "F_f", "u")
+B_XREF, B_VREF, B_FL = _INFO.rows("x_ref", "v_ref", "F_L")
+B_FRIC = _INFO[FRICTION_FIELDS[0]]  # the friction fields, then the hydraulic ones
+B_HYD = _INFO[HYDRAULIC_FIELDS[0]]
+B_REWARD, B_REASON, B_ACTION, B_LOAD, B_NOISE = _INFO.rows("reward", "reason", "action", "load", "noise")
+NBUF = _INFO.size
+# the friction and hydraulic columns of a packed row, copied to the info rows from B_FRIC on at every step
+_P_REPORTED = KERNEL.reported.start
+_N_REPORTED = KERNEL.reported.stop - KERNEL.reported.start
 
-# entries of the config array
-C_DT, C_NSUB, C_METHOD, C_XLIM, C_PS, C_DRIFT, C_NOISE = range(7)
-C_STD = 7  # .. 9: v0 noise standard deviations of x, v, p
-C_SENSE = 10  # sensors modelled (non-ideal sensing)
-C_HYDRIFT = 11  # hydraulic fields drift: recompute kq and Kce
-NCFG = 12
+# entries of the config array: v0 noise standard deviations of x, v, p (3); sensors modelled
+# (non-ideal sensing); hydraulic fields drift (recompute kq and Kce)
+_CFG = Layout.of("dt", "nsub", "method", "x_limit", "ps", "drift", "noise", ("std", 3), "sense", "hydrift")
+C_DT, C_NSUB, C_METHOD, C_XLIM = _CFG.rows("dt", "nsub", "method", "x_limit")
+C_PS, C_DRIFT, C_NOISE = _CFG.rows("ps", "drift", "noise")
+C_STD, C_SENSE, C_HYDRIFT = _CFG.rows("std", "sense", "hydrift")
+NCFG = _CFG.size
 
 _R_NON_FINITE, _R_POSITION, _R_PRESSURE, _R_INTEGRATION = 1, 2, 3, 4
-_NFRIC = len(FRICTION_FIELDS)
-_HYD_COLS = (_plant.I_BETA, I_KC, I_CTP, I_PS, _plant.I_M)
-_H0, _H1, _H2, _H3, _H4 = _HYD_COLS
 _OBS_SCALES = tuple(float(s) for s in OBS_SCALES)
 _OS0, _OS1, _OS2, _OS3, _OS4, _OS5, _OS6, _OS7 = _OBS_SCALES
 _GAMMA = np.uint64(0x9E3779B97F4A7C15)  # splitmix64's increment
@@ -293,10 +295,8 @@ def _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seeds):
     buf[B_T, i] = k * cfg[C_DT]
     buf[B_X, i], buf[B_V, i], buf[B_P, i], buf[B_Z, i] = x, v, p, z
     buf[B_XREF, i], buf[B_VREF, i], buf[B_FL, i] = r0, r1, r3
-    for j in range(_NFRIC):
-        buf[B_FRIC + j, i] = prm[i, I_FC + j]
-    buf[B_HYD, i], buf[B_HYD + 1, i], buf[B_HYD + 2, i] = prm[i, _H0], prm[i, _H1], prm[i, _H2]
-    buf[B_HYD + 3, i], buf[B_HYD + 4, i] = prm[i, _H3], prm[i, _H4]
+    for j in range(_N_REPORTED):  # friction, then hydraulics: one block in both arrays
+        buf[B_FRIC + j, i] = prm[i, _P_REPORTED + j]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -369,7 +369,10 @@ def _observe_rows(mask, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seed
             _observe_row(i, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seeds)
 
 
-refresh_cache((_step_rows, _step_one, _observe_rows), [_plant.__file__, _config.__file__])
+refresh_cache(
+    (_step_rows, _step_one, _observe_rows),
+    [f.__file__ for f in (_plant, _config, _layout, _params, _drift)],  # what their constants come from
+)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -661,26 +664,16 @@ class Batch:
         return [_info_dict(v) for v in cols]
 
 
+_layout_info_dict = KERNEL.info_dict
+
+
 def _info_dict(v: list[float]) -> dict[str, Any]:
-    """The info dict from one column of the info buffer (as a list)."""
-    info = {
-        "t": v[0],
-        "x": v[1],
-        "v": v[2],
-        "p": v[3],
-        "z": v[4],
-        "F_f": v[5],
-        "u": v[6],
-        "x_ref": v[7],
-        "v_ref": v[8],
-        "F_L": v[9],
-        "friction": {"Fc": v[10], "Fs": v[11], "vs": v[12], "sigma0": v[13], "sigma1": v[14], "sigma2": v[15]},
-        "hydraulics": {"beta": v[16], "kc": v[17], "ctp": v[18], "ps": v[19], "m": v[20]},
-    }
+    """The info dict from one column of the info buffer (as a list): the layout's, plus the termination reason."""
+    info = _layout_info_dict(v)
     if v[B_REASON]:
         info["termination_reason"] = TERMINATION_REASONS[int(v[B_REASON])]
     return info
 
 
-assert FRICTION_FIELDS == ("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")  # the literal dicts of _info_dict
-assert HYDRAULIC_FIELDS == ("beta", "kc", "ctp", "ps", "m")
+# the info rows of friction and hydraulics follow each other, as their columns in a packed row do
+assert B_HYD == B_FRIC + len(FRICTION_FIELDS) and _N_REPORTED == len(FRICTION_FIELDS) + len(HYDRAULIC_FIELDS)

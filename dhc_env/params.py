@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
 __all__ = [
     "CYLINDER_RANGES",
@@ -45,10 +46,57 @@ __all__ = [
     "Range",
     "SensingParams",
     "paper_preset",
+    "stribeck",
 ]
 
 #: Order of the friction parameters wherever they travel as an array (drift tables, kernel).
 FRICTION_FIELDS: tuple[str, ...] = ("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")
+
+
+@register_jitable(inline="always")
+def stribeck(v: float, fc: float, fs: float, vs: float) -> float:
+    """The static Stribeck curve ``sigma0 g(v) = Fc + (Fs - Fc) exp(-(v / vs)^2)`` [N] (paper eq. 2, corrected).
+
+    The one definition of the curve: numba compiles it into the kernel (:mod:`dhc_env.plant`, where
+    it is inlined), and Python calls it as a plain function (the controllers, :class:`LuGreParams`).
+    The independent check simulator :mod:`dhc_env.validation` keeps its own copy on purpose.
+
+    Parameters
+    ----------
+    v : float
+        Velocity [m/s].
+    fc : float
+        Coulomb friction force Fc [N].
+    fs : float
+        Static friction force Fs [N].
+    vs : float
+        Stribeck velocity vs [m/s], > 0.
+
+    Returns
+    -------
+    float
+        The friction force of steady sliding at speed ``|v|`` without the viscous part [N]; the
+        LuGre function ``g(v)`` [m] is this over ``sigma0``.
+
+    Notes
+    -----
+    LuGre model, paper eq. (2), with the exponent corrected to ``(v / vs)^2``
+    (``docs/corrections.md``)::
+
+        g(v) sigma0 = Fc + (Fs - Fc) exp(-(v / vs)^2)
+
+    It falls from ``Fs`` at rest to ``Fc`` in sliding, to ``Fc + (Fs - Fc)/e`` at ``|v| = vs``.
+    The expression is kept as written (``(v / vs) ** 2``, ``math.exp``): its floating-point
+    operations are those the kernel and the controllers always ran.
+
+    Examples
+    --------
+    >>> stribeck(0.0, 400.0, 800.0, 1e-3)
+    800.0
+    >>> round(stribeck(1e-3, 400.0, 800.0, 1e-3), 6)  # Fc + (Fs - Fc) / e
+    547.151776
+    """
+    return fc + (fs - fc) * math.exp(-((v / vs) ** 2))
 
 
 class Range(NamedTuple):
@@ -488,13 +536,13 @@ class LuGreParams:
         return cls(**{n: float(v) for n, v in zip(FRICTION_FIELDS, values, strict=True)})
 
     def g(self, v: float | np.ndarray) -> float | np.ndarray:
-        """Stribeck function ``g(v)`` [m] (paper eq. 2, corrected)."""
-        return (self.Fc + (self.Fs - self.Fc) * np.exp(-((np.asarray(v) / self.vs) ** 2))) / self.sigma0
+        """Stribeck function ``g(v)`` [m] (paper eq. 2, corrected) at velocity ``v`` [m/s]: stribeck / sigma0."""
+        return _stribeck_array(v, self) / self.sigma0
 
     def steady_state_force(self, v: float | np.ndarray) -> float | np.ndarray:
-        """Friction force [N] at constant velocity ``v`` [m/s]: the Stribeck curve."""
+        """Friction force [N] at constant velocity ``v`` [m/s]: the Stribeck curve, ``sign(v) stribeck + sigma2 v``."""
         v = np.asarray(v, dtype=float)
-        return np.sign(v) * (self.Fc + (self.Fs - self.Fc) * np.exp(-((v / self.vs) ** 2))) + self.sigma2 * v
+        return np.sign(v) * _stribeck_array(v, self) + self.sigma2 * v
 
     def replace(self, **changes: Any) -> LuGreParams:
         """Return a copy with ``changes`` applied (validated)."""
@@ -504,6 +552,11 @@ class LuGreParams:
     def to_dict(self) -> dict[str, float]:
         """Plain-dict form (JSON-serializable)."""
         return asdict(self)
+
+
+def _stribeck_array(v: float | np.ndarray, f: LuGreParams) -> np.ndarray:
+    """:func:`stribeck` of ``f`` at every element of ``v`` [m/s], as a float64 array of ``v``'s shape [N]."""
+    return np.vectorize(stribeck, otypes=[np.float64])(np.asarray(v, dtype=np.float64), f.Fc, f.Fs, f.vs)
 
 
 def _reject_unknown(obj: Any, changes: dict[str, Any]) -> None:

@@ -52,7 +52,12 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from .params import CylinderParams, LuGreParams, SensingParams
+from . import drift as _drift
+from . import layout as _layout
+from . import params as _params
+from .jit import refresh_cache
+from .layout import KERNEL, PLANT_CONSTANTS, SENSING_CONSTANTS, Layout
+from .params import FRICTION_FIELDS, CylinderParams, LuGreParams, SensingParams, stribeck
 
 __all__ = [
     "FRICTION_COLS",
@@ -60,6 +65,7 @@ __all__ = [
     "MAX_SPLIT",
     "METHODS",
     "NPARAM",
+    "PARAM",
     "PARAM_COLUMNS",
     "STATE_FIELDS",
     "friction_force",
@@ -77,62 +83,25 @@ STATE_FIELDS: tuple[str, ...] = ("x", "v", "p", "z")
 METHODS: dict[str, int] = {"rk4": 0, "rk4_expz": 1, "heun": 2, "euler": 3}
 
 
-# Column indices of a packed parameter row (module constants, so that numba sees them as literals).
-I_A = 0
-I_V0 = 1
-I_BETA = 2
-I_M = 3
-I_KQ = 4
-I_KCE = 5
-I_K1 = 6
-I_K2 = 7
-I_K4 = 8
-I_XVMAX = 9
-I_QTHETA = 10
-I_FC = 11
-I_FS = 12
-I_VS = 13
-I_S0 = 14
-I_S1 = 15
-I_S2 = 16
+#: The kernel's layouts (:mod:`dhc_env.layout`): columns of a packed parameter row.
+PARAM = KERNEL.param
+#: Columns in a packed row (:data:`PARAM`).
+NPARAM = PARAM.size
+# Column indices of a packed parameter row, taken from the generated layout (module constants, so
+# that numba sees them as literals).
+I_A, I_V0, I_BETA, I_M = PARAM.rows("A", "V0", "beta", "m")
+I_KQ, I_KCE, I_K1, I_K2, I_K4, I_XVMAX, I_QTHETA = PARAM.rows("kq", "Kce", "k1", "k2", "k4", "x_v_max", "q_theta")
+I_FC, I_FS, I_VS, I_S0, I_S1, I_S2 = PARAM.rows("Fc", "Fs", "vs", "sigma0", "sigma1", "sigma2")
 #: Columns of the friction parameters, in FRICTION_FIELDS order.
-FRICTION_COLS = slice(I_FC, I_S2 + 1)
+FRICTION_COLS = PARAM.span(FRICTION_FIELDS)
 # raw hydraulic fields (read only when they drift: kq and Kce are then recomputed from them)
-I_KC = 17
-I_CTP = 18
-I_PS = 19
-I_CDW = 20  # Cd w [m]
-I_RHO = 21
+I_KC, I_CTP, I_PS, I_CDW, I_RHO = PARAM.rows("kc", "ctp", "ps", "Cd_w", "rho")
 # sensing (dhc_env.params.SensingParams) and the velocity observer's gains
-I_XQ = 22
-I_XN = 23
-I_PQ = 24
-I_PN = 25
-I_FN = 26
-I_FO = 27
-I_OA = 28  # alpha = 2 w_o dt [-]
-I_OB = 29  # w_o^2 dt [1/s]
-
-NPARAM = 30
+I_XQ, I_XN, I_PQ, I_PN = PARAM.rows("x_resolution", "x_noise", "p_resolution", "p_noise")
+I_FN, I_FO, I_OA, I_OB = PARAM.rows("load_noise", "load_offset", "obs_alpha", "obs_beta")
 
 #: Packed column of every parameter a drift spec may name (:data:`dhc_env.drift.DRIFT_FIELDS`).
-PARAM_COLUMNS: dict[str, int] = {
-    "Fc": I_FC,
-    "Fs": I_FS,
-    "vs": I_VS,
-    "sigma0": I_S0,
-    "sigma1": I_S1,
-    "sigma2": I_S2,
-    "beta": I_BETA,
-    "kc": I_KC,
-    "ctp": I_CTP,
-    "ps": I_PS,
-    "m": I_M,
-    "x_noise": I_XN,
-    "p_noise": I_PN,
-    "load_noise": I_FN,
-    "load_offset": I_FO,
-}
+PARAM_COLUMNS: dict[str, int] = KERNEL.param_columns
 
 
 def pack_params(
@@ -149,8 +118,8 @@ def pack_params(
     cyl : CylinderParams
         Cylinder parameters.
     fric : LuGreParams or numpy.ndarray
-        Friction parameters, or an array of shape ``(6,)`` or ``(n, 6)`` in
-        :data:`~dhc_env.params.FRICTION_FIELDS` order.
+        Friction parameters, or an array of shape ``(F,)`` or ``(n, F)`` in
+        :data:`~dhc_env.params.FRICTION_FIELDS` order (``F`` fields).
     n : int
         Number of rows (cylinders).
     sensing : SensingParams, optional
@@ -161,23 +130,20 @@ def pack_params(
     Returns
     -------
     numpy.ndarray
-        The packed array, columns ``I_A`` ... (``NPARAM`` in all).
+        The packed array, columns :data:`PARAM` (``NPARAM`` in all).
     """
-    row = np.zeros(NPARAM, dtype=np.float64)
-    row[I_A], row[I_V0], row[I_BETA], row[I_M] = cyl.A, cyl.V0, cyl.beta, cyl.m
-    row[I_KQ], row[I_KCE], row[I_K1], row[I_K2], row[I_K4] = cyl.kq, cyl.Kce, cyl.k1, cyl.k2, cyl.k4
-    row[I_XVMAX] = cyl.x_v_max
-    row[I_QTHETA] = 0.0 if cyl.steps_per_rev is None else 2.0 * math.pi / cyl.steps_per_rev
-    row[I_KC], row[I_CTP], row[I_PS], row[I_CDW], row[I_RHO] = cyl.kc, cyl.ctp, cyl.ps, cyl.Cd * cyl.w, cyl.rho
+    derived = {  # the columns that are not an attribute of the same name
+        "q_theta": 0.0 if cyl.steps_per_rev is None else 2.0 * math.pi / cyl.steps_per_rev,
+        "Cd_w": cyl.Cd * cyl.w,
+    }
     if sensing is not None:
-        row[I_XQ], row[I_XN], row[I_PQ], row[I_PN] = (
-            sensing.x_resolution,
-            sensing.x_noise,
-            sensing.p_resolution,
-            sensing.p_noise,
-        )
-        row[I_FN], row[I_FO] = sensing.load_noise, sensing.load_offset
-        row[I_OA], row[I_OB] = sensing.observer_gains(dt)
+        derived["obs_alpha"], derived["obs_beta"] = sensing.observer_gains(dt)
+    row = np.zeros(NPARAM, dtype=np.float64)
+    for name in dict.fromkeys(KERNEL.hydraulic + PLANT_CONSTANTS):  # CylinderParams fields and properties
+        row[PARAM[name]] = derived[name] if name in derived else getattr(cyl, name)
+    if sensing is not None:  # else ideal: zeros
+        for name in dict.fromkeys(KERNEL.sensing + SENSING_CONSTANTS):
+            row[PARAM[name]] = derived[name] if name in derived else getattr(sensing, name)
     out = np.tile(row, (n, 1))
     f = fric.as_array() if isinstance(fric, LuGreParams) else np.asarray(fric, dtype=np.float64)
     out[:, FRICTION_COLS] = f
@@ -187,7 +153,7 @@ def pack_params(
 @nb.njit(cache=True, inline="always")
 def _bristle_rate(v: float, fc: float, fs: float, vs: float, s0: float) -> float:
     """``a(v) = |v| / g(v)`` [1/s]; 0 when friction is off (``Fs = 0``)."""
-    gnum = fc + (fs - fc) * math.exp(-((v / vs) ** 2))
+    gnum = stribeck(v, fc, fs, vs)
     if gnum <= 0.0:
         return 0.0
     return abs(v) * s0 / gnum
@@ -373,11 +339,21 @@ def _integrate_one(s, u, fl, prm, dt, nsub, method):
 #: Cylinders integrated side by side by the RK4 kernel (:func:`integrate_rows`).
 LANES = 8
 
-# Rows of the scratch array of integrate_rows, one column per lane: state, per-lane constants, stages.
-(_X, _V, _P, _Z, _TH, _FL, _K1, _K2, _XM, _FC, _DF, _VS, _S0, _S1, _S2, _A, _M, _BV, _KQ, _KCE) = range(20)
-(_RATE, _EXP, _XS, _VST, _PS, _ZS, _V2, _V3) = range(20, 28)  # bristle rate, exp term, stage state, v2, v3
-_D1, _D2, _D3, _D4 = 28, 31, 34, 37  # each: dv, dp, dz of a stage
-_NSCRATCH = 40
+#: Rows of the scratch array of integrate_rows, one column per lane: state, per-lane constants
+#: (``dF = Fs - Fc``, ``beta_V0 = beta / V0``), bristle rate and exp term, stage state, v2, v3, and
+#: the ``(dv, dp, dz)`` of each of the four stages.
+_LANE = Layout.of(
+    *("x", "v", "p", "z", "theta", "F_L", "k1", "k2", "x_v_max", "Fc", "dF", "vs", "sigma0", "sigma1", "sigma2"),
+    *("A", "m", "beta_V0", "kq", "Kce", "rate", "exp", "x_s", "v_s", "p_s", "z_s", "v2", "v3"),
+    *(("d1", 3), ("d2", 3), ("d3", 3), ("d4", 3)),
+)
+_X, _V, _P, _Z, _TH, _FL = _LANE.rows("x", "v", "p", "z", "theta", "F_L")
+_K1, _K2, _XM = _LANE.rows("k1", "k2", "x_v_max")
+_FC, _DF, _VS, _S0, _S1, _S2 = _LANE.rows("Fc", "dF", "vs", "sigma0", "sigma1", "sigma2")
+_A, _M, _BV, _KQ, _KCE = _LANE.rows("A", "m", "beta_V0", "kq", "Kce")
+_RATE, _EXP, _XS, _VST, _PS, _ZS, _V2, _V3 = _LANE.rows("rate", "exp", "x_s", "v_s", "p_s", "z_s", "v2", "v3")
+_D1, _D2, _D3, _D4 = _LANE.rows("d1", "d2", "d3", "d4")  # each: dv, dp, dz of a stage
+_NSCRATCH = _LANE.size
 
 
 @nb.njit(cache=True, inline="always")
@@ -642,3 +618,11 @@ def friction_force(state: np.ndarray, prm: np.ndarray) -> np.ndarray:
     out = np.empty(state.shape[0])
     _friction_rows(np.ascontiguousarray(state, dtype=np.float64), np.ascontiguousarray(prm, dtype=np.float64), out)
     return out
+
+
+# The kernels read the layout's columns as constants and inline stribeck(); numba's cache checks only
+# this file, so it is dropped when the files they come from change (one recompilation).
+refresh_cache(
+    (_integrate_one, integrate_rows, _step_serial, _friction_rows),
+    [m.__file__ for m in (_layout, _params, _drift)],
+)

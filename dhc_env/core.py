@@ -664,15 +664,9 @@ class Batch:
         return [_info_dict(v) for v in cols]
 
 
-_layout_info_dict = KERNEL.info_dict
-
-
-def _info_dict(v: list[float]) -> dict[str, Any]:
-    """The info dict from one column of the info buffer (as a list): the layout's, plus the termination reason."""
-    info = _layout_info_dict(v)
-    if v[B_REASON]:
-        info["termination_reason"] = TERMINATION_REASONS[int(v[B_REASON])]
-    return info
+#: The info dict from one column of the info buffer (as a list), ``termination_reason`` included when
+#: it terminated: generated from the layout (:meth:`dhc_env.layout.KernelLayout.info_function`).
+_info_dict = KERNEL.info_function(TERMINATION_REASONS)
 
 
 # the info rows of friction and hydraulics follow each other, as their columns in a packed row do

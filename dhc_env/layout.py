@@ -265,6 +265,12 @@ class KernelLayout:
         Columns of a packed parameter row (module docstring).
     info : Layout
         Rows of the info buffer (module docstring).
+
+    Attributes
+    ----------
+    info_dict : callable
+        ``info_dict(v)``: the info dict (scalars, ``friction``, ``hydraulics``) of one column ``v``
+        of the info buffer, a list of floats.
     """
 
     friction: tuple[str, ...]
@@ -275,7 +281,22 @@ class KernelLayout:
     info_dict: Callable[[Sequence[float]], dict[str, Any]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "info_dict", _compile_info_dict(self))
+        object.__setattr__(self, "info_dict", _compile_info_dict(self, ()))
+
+    def info_function(self, reasons: Sequence[str]) -> Callable[[Sequence[float]], dict[str, Any]]:
+        """:attr:`info_dict` that also names a termination: ``info["termination_reason"]``.
+
+        Parameters
+        ----------
+        reasons : sequence of str
+            The name of each termination code (code 0, the episode goes on, adds nothing).
+
+        Returns
+        -------
+        callable
+            ``f(v)``: the info dict of one column ``v`` of the info buffer (a list of floats).
+        """
+        return _compile_info_dict(self, tuple(reasons))
 
     @property
     def drift_fields(self) -> tuple[str, ...]:
@@ -356,22 +377,27 @@ def kernel_layout(
     return KernelLayout(friction, hydraulic, sensing, param, info)
 
 
-def _compile_info_dict(layout: KernelLayout) -> Callable[[Sequence[float]], dict[str, Any]]:
+def _compile_info_dict(layout: KernelLayout, reasons: tuple[str, ...]) -> Callable[[Sequence[float]], dict[str, Any]]:
     """The info dict of one column of the info buffer, as a function compiled from the layout.
 
     The function is generated as source (as :mod:`dataclasses` does for ``__init__``) so that it is
     one dict display with constant indices: as fast as the hand-written dict it replaces, on the
     path of every step of a single env. Keys are written with ``repr``, indices are integers.
+    With ``reasons``, a non-zero termination code adds ``termination_reason = reasons[code]``.
     """
     items = [f"{name!r}: v[{layout.info[name]}]" for name in INFO_SCALARS]
     for key, group in INFO_GROUPS:
         inner = ", ".join(f"{name!r}: v[{layout.info[name]}]" for name in layout.group(group))
         items.append(f"{key!r}: {{{inner}}}")
-    src = "def info_dict(v):\n    return {" + ", ".join(items) + "}\n"
-    namespace: dict[str, Any] = {}
-    exec(compile(src, "<dhc_env.layout info_dict>", "exec"), namespace)
+    lines = ["def info_dict(v):", "    info = {" + ", ".join(items) + "}"]
+    if reasons:
+        r = layout.info["reason"]
+        lines += [f"    if v[{r}]:", f"        info['termination_reason'] = reasons[int(v[{r}])]"]
+    lines.append("    return info")
+    namespace: dict[str, Any] = {"reasons": reasons}
+    exec(compile("\n".join(lines) + "\n", "<dhc_env.layout info_dict>", "exec"), namespace)
     fn = namespace["info_dict"]
-    fn.__doc__ = "The info dict (without ``termination_reason``) of one column ``v`` of the info buffer."
+    fn.__doc__ = "The info dict of one column ``v`` of the info buffer (a list of floats)."
     return fn
 
 

@@ -166,6 +166,12 @@ def test_info_dict_keys_and_values_come_from_the_layout() -> None:
     values = [float(j) for j in range(KERNEL.info.size)]
     assert KERNEL.info_dict(values) == _expected_info(KERNEL, values)
     assert list(KERNEL.info_dict(values)) == [*INFO_SCALARS, "friction", "hydraulics"]
+    named = KERNEL.info_function(("", "first", "second"))  # the termination code names its reason
+    values[KERNEL.info["reason"]] = 2.0
+    assert named(values) == {**_expected_info(KERNEL, values), "termination_reason": "second"}
+    values[KERNEL.info["reason"]] = 0.0
+    assert named(values) == _expected_info(KERNEL, values)
+    assert core._info_dict(values) == _expected_info(KERNEL, values)
     # the env's info after a drifted step: the drifted parameters of the packed row, by name
     env = gym.make("DHC-Step-v1", drift="randomized").unwrapped
     env.reset(seed=3)

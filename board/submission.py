@@ -39,6 +39,7 @@ __all__ = [
     "code_version",
     "compute_scores",
     "provenance",
+    "reference_cache_path",
     "reference_results",
     "score_results",
     "scored_cost",
@@ -193,10 +194,9 @@ def _score_results(results: Sequence[Mapping[str, Any]], base: Sequence[Mapping[
     scen = sorted({(r["task"], r["scenario"]) for r in results})
 
     def group(mask: list[bool], est: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        a = aggregate(sc[mask]).to_dict()
         if est is not None:  # the stratified bootstrap of the stats module, where it gives one
-            a.update(iqm=float(est["iqm"]), ci=[float(x) for x in est["ci"]])
-        return a
+            return {"iqm": float(est["iqm"]), "ci": [float(x) for x in est["ci"]], "n": int(np.sum(mask))}
+        return aggregate(sc[mask]).to_dict()
 
     overall = group([True] * len(per_row), {"iqm": agg["score"], "ci": agg["ci"]})
     return {
@@ -225,15 +225,29 @@ def _task_costs(task: str) -> set[str]:
 compute_scores = score_results
 
 
+#: Version of the reference-row cache's file format and key (bump to orphan every cached file).
+_CACHE_FORMAT = 2
+#: Packages whose numerics decide a reference row bit for bit (with the Python version).
+_NUMERIC_PACKAGES = ("numpy", "numba", "scipy", "gymnasium")
+
+
 def _source_fingerprint() -> str:
-    """SHA-256 (16 hex digits) of the sources that determine a reference result (plant, agents, eval)."""
+    """SHA-256 (16 hex digits) of what decides a reference row: sources, versions, cache format.
+
+    The sources are every ``*.py`` of the plant (``dhc_env``), the agents and the evaluation
+    (``eval``), with their relative paths; the versions those of dhc-bench (``dhc_env.__version__``),
+    Python and :data:`_NUMERIC_PACKAGES`.
+    """
     import dhc_env
 
-    h = hashlib.sha256()
+    h = hashlib.sha256(f"format {_CACHE_FORMAT}\n".encode())
+    h.update(f"dhc-bench {dhc_env.__version__}; python {platform.python_version()}\n".encode())
+    for p in _NUMERIC_PACKAGES:
+        h.update(f"{p} {_version(p)}\n".encode())
     pkg = Path(__file__).resolve().parent.parent
     for folder in (Path(dhc_env.__file__).resolve().parent, pkg / "agents", pkg / "eval"):
-        for f in sorted(folder.glob("*.py")):
-            h.update(f.name.encode())
+        for f in sorted(folder.rglob("*.py")):
+            h.update(f"{folder.name}/{f.relative_to(folder).as_posix()}\n".encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:16]
 
@@ -242,6 +256,7 @@ _MEMO: dict[str, dict[str, list]] = {}
 
 
 def _cache_dir() -> Path:
+    """The reference-row cache: ``$DHC_BENCH_CACHE``, else ``$XDG_CACHE_HOME/dhc-bench`` or ``~/.cache/dhc-bench``."""
     env = os.environ.get("DHC_BENCH_CACHE")
     if env:
         return Path(env)
@@ -249,11 +264,31 @@ def _cache_dir() -> Path:
     return Path(base) / "dhc-bench"
 
 
-def trusted_references(suite: str | Suite, workers: int | None = None) -> dict[str, list]:
-    """Reference rows (PID-B, adaptive) on ``suite``, run here, never taken from a submitted file.
+def reference_cache_path(suite: str | Suite) -> Path:
+    """The file that caches the reference rows of ``suite`` (it may not exist yet).
 
-    Cached in this process and on disk (``$DHC_BENCH_CACHE``, else ``~/.cache/dhc-bench``) under
-    the suite's hash and a fingerprint of the plant, agent and evaluation sources.
+    Parameters
+    ----------
+    suite : str or Suite
+        The suite.
+
+    Returns
+    -------
+    Path
+        ``<cache dir>/references-<suite>-<suite hash>-<code fingerprint>.json``: a changed suite
+        definition, source file of the plant, agents or evaluation, package version or Python
+        version gives another file (:func:`_source_fingerprint`).
+    """
+    s = get_suite(suite)
+    return _cache_dir() / f"references-{_slug(f'{s.name}-{s.hash}-{_source_fingerprint()}')}.json"
+
+
+def trusted_references(suite: str | Suite, workers: int | None = None, log: Any = None) -> dict[str, list]:
+    """Reference rows (the base, :data:`REFERENCE_SPECS`) on ``suite``, run here, never taken from a submitted file.
+
+    Cached in this process and on disk (:func:`reference_cache_path`: ``$DHC_BENCH_CACHE``, else
+    ``~/.cache/dhc-bench``) under the suite's name and hash and a fingerprint of the plant, agent
+    and evaluation sources and of the versions that decide the numbers; a cold cache runs them once.
 
     Parameters
     ----------
@@ -261,17 +296,19 @@ def trusted_references(suite: str | Suite, workers: int | None = None) -> dict[s
         The suite.
     workers : int, optional
         Worker processes for a run.
+    log : callable, optional
+        ``log(line)`` is told when the references are run (not when they are read from the cache).
 
     Returns
     -------
     dict of str to list
-        ``{"pid:B": rows, "adaptive": rows}``, result rows as in an entry (SI units).
+        ``{"pid+ff": rows}``, result rows as in an entry (SI units).
     """
     s = get_suite(suite)
-    key = f"{s.name}-{s.hash}-{_source_fingerprint()}"
+    cache = reference_cache_path(s)
+    key = cache.name
     if key in _MEMO:
         return _MEMO[key]
-    cache = _cache_dir() / f"references-{_slug(key)}.json"
     refs: dict[str, list] | None = None
     try:
         data = json.loads(cache.read_text())
@@ -280,9 +317,11 @@ def trusted_references(suite: str | Suite, workers: int | None = None) -> dict[s
     except (OSError, ValueError):
         refs = None
     if refs is None:
-        refs = {
-            spec: [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=False)] for spec in REFERENCE_SPECS
-        }
+        refs = {}
+        for spec in REFERENCE_SPECS:
+            if log is not None:
+                log(f"running the reference {spec} on suite {s.name}, {len(s.cells())} cells (cache: {cache.parent})")
+            refs[spec] = [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=log is not None)]
         try:
             cache.parent.mkdir(parents=True, exist_ok=True)
             tmp = cache.with_name(f".{cache.name}.{os.getpid()}.tmp")

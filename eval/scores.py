@@ -56,7 +56,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
+
+from dhc_bench.eval import stats as _stats
 
 __all__ = [
     "BASE_SPEC",
@@ -92,37 +93,9 @@ def normalized_score(j: float, j_pid: float, j_adaptive: float) -> float:
     return float(100.0 * (j_pid - j) / denom)
 
 
-def iqm(values: Sequence[float] | np.ndarray) -> float:
-    """Interquartile mean: the mean of the middle 50 % of ``values``."""
-    x = np.asarray(values, dtype=float)
-    if x.size == 0:
-        raise ValueError("iqm of no values")
-    return float(stats.trim_mean(x, 0.25))
-
-
-def bootstrap_ci(
-    values: Sequence[float] | np.ndarray, confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
-) -> tuple[float, float]:
-    """Percentile bootstrap interval of the IQM of ``values`` (deterministic for a given seed).
-
-    A single value, or values all equal, give the degenerate interval ``(x, x)``.
-    """
-    x = np.asarray(values, dtype=float)
-    if x.size == 0:
-        raise ValueError("bootstrap of no values")
-    if x.size == 1 or np.all(x == x[0]):
-        return float(x[0]), float(x[0])
-    res = stats.bootstrap(
-        (x,),
-        lambda s, axis=-1: stats.trim_mean(s, 0.25, axis=axis),
-        confidence_level=confidence,
-        n_resamples=n_resamples,
-        method="percentile",
-        rng=np.random.default_rng(seed),
-    )
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    point = iqm(x)
-    return min(lo, point), max(hi, point)
+#: The interquartile mean and the flat percentile bootstrap of scale v0: one owner, :mod:`dhc_bench.eval.stats`.
+iqm = _stats.iqm
+bootstrap_ci = _stats.bootstrap_ci
 
 
 @dataclass(frozen=True)
@@ -139,9 +112,21 @@ class Aggregate:
 
 
 def aggregate(values: Sequence[float] | np.ndarray, seed: int = 0) -> Aggregate:
-    """IQM and bootstrap interval of ``values``."""
+    """IQM and percentile bootstrap interval of ``values`` (both from :mod:`dhc_bench.eval.stats`).
+
+    Parameters
+    ----------
+    values : array_like
+        Scores [-].
+    seed : int
+        Bootstrap generator seed (deterministic).
+
+    Returns
+    -------
+    Aggregate
+    """
     x = np.asarray(values, dtype=float)
-    return Aggregate(iqm(x), bootstrap_ci(x, seed=seed), int(x.size))
+    return Aggregate(_stats.iqm(x), _stats.bootstrap_ci(x, seed=seed), int(x.size))
 
 
 # ==============================================================================================
@@ -394,11 +379,9 @@ def aggregate_entry(
         ({"index", "score"}), ``optimality_gap`` (to 100), ``prob_improvement`` (over the base),
         ``n_seeds``, ``provisional``, ``ranked``, ``rows`` (the cell scores, in order).
     """
-    from dhc_bench.eval import stats
-
     cell = score_cells(rows, base_rows)
-    table = stats.ScoreTable.from_rows(rows, cell)
-    summary = stats.summarize(table, n_resamples=n_resamples, seed=seed)
-    provisional = stats.is_provisional({"kind": kind, "n_seeds": table.n_runs})
+    table = _stats.ScoreTable.from_rows(rows, cell)
+    summary = _stats.summarize(table, n_resamples=n_resamples, seed=seed)
+    provisional = _stats.is_provisional({"kind": kind, "n_seeds": table.n_runs})
     ranked = is_ranked({"agents": list(agents)}) and not provisional
     return {"scale": SCALE_VERSION, **summary, "provisional": provisional, "ranked": ranked, "rows": cell}

@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats as _st
 
 from dhc_bench.agents.registry import BUILTIN_AGENTS, make_agent
 from dhc_bench.board.entries import LEARNED_KINDS, training_seed_count
@@ -156,44 +155,8 @@ def _profiles(scored: Sequence[ScoredEntry], suite: str, path: Path) -> dict[str
     return {"taus": taus, "profiles": {k: stats.performance_profile(t, taus) for k, t in tables.items()}}
 
 
-def prob_improvement_ci(
-    x: stats.ScoreTable, y: stats.ScoreTable, n_resamples: int = 2000, seed: int = 0, confidence: float = 0.95
-) -> tuple[float, tuple[float, float]]:
-    """``P(X > Y)`` (:func:`~dhc_bench.eval.stats.probability_of_improvement`) with a bootstrap interval.
-
-    Per column, the runs of X and of Y are resampled independently and the evaluation seeds once
-    for both (the entries ran the same cells), as in :func:`~dhc_bench.eval.stats.stratified_bootstrap_ci`.
-
-    Parameters
-    ----------
-    x, y : ScoreTable
-        The two entries' scores, on the same columns and evaluation seeds.
-    n_resamples, seed : int
-        Bootstrap resamples and generator seed (deterministic).
-    confidence : float
-        Coverage of the percentile interval.
-
-    Returns
-    -------
-    tuple
-        ``(p, (lo, hi))`` [-], the interval widened if needed to contain ``p``; ``ValueError`` when
-        the tables' columns or evaluation seed counts differ.
-    """
-    if x.columns != y.columns or any(x.cells[c].shape[1] != y.cells[c].shape[1] for c in x.columns):
-        raise ValueError("the two entries were not scored on the same cells")
-    point = stats.probability_of_improvement(x.matrix(), y.matrix())
-    rng = np.random.default_rng(seed)
-    per_col = []
-    for c in x.columns:
-        a, b = x.cells[c], y.cells[c]
-        sd = rng.integers(0, a.shape[1], (n_resamples, 1, a.shape[1]))
-        xa = a[rng.integers(0, a.shape[0], (n_resamples, a.shape[0], 1)), sd].mean(axis=2)
-        yb = b[rng.integers(0, b.shape[0], (n_resamples, b.shape[0], 1)), sd].mean(axis=2)
-        d = xa[:, :, None] - yb[:, None, :]
-        per_col.append(((d > 0) + 0.5 * (d == 0)).mean(axis=(1, 2)))
-    alpha = (1.0 - confidence) / 2.0
-    lo, hi = np.quantile(np.mean(per_col, axis=0), [alpha, 1.0 - alpha])
-    return point, (float(min(lo, point)), float(max(hi, point)))
+#: ``P(X > Y)`` of two entries with its bootstrap interval: :func:`dhc_bench.eval.stats.probability_of_improvement_ci`.
+prob_improvement_ci = stats.probability_of_improvement_ci
 
 
 def improvement_rows(scored: Sequence[ScoredEntry], suite: str, n_resamples: int = 2000, seed: int = 0) -> list[dict]:
@@ -313,11 +276,10 @@ def learning_curves(
         steps = np.array(sorted({t for _, vals in group for t in vals}))
         per_run = np.array([[vals.get(t, np.nan) for t in steps] for _, vals in group])
         present = [col[~np.isnan(col)] for col in per_run.T]
-        boots = [_st.trim_mean(v[rng.integers(0, v.size, (n_resamples, v.size))], 0.25, axis=1) for v in present]
         label = plot_label(f"{algo.upper()} " + ("plain" if base == "none" else f"residual on {base}"))
         out[(algo, base)] = {"label": label, "folders": [str(f) for f, _ in group], "steps": steps, "per_run": per_run,
                              "iqm": np.array([stats.iqm(v) for v in present]),
-                             "ci": np.array([np.quantile(b, [0.025, 0.975]) for b in boots]),
+                             "ci": np.array([stats.iqm_bootstrap_interval(v, rng, n_resamples) for v in present]),
                              "n_runs": np.array([v.size for v in present])}  # fmt: skip
     return out
 

@@ -88,7 +88,9 @@ class ScoredEntry:
 
 
 def score_entries(
-    entries: Iterable[LoadedEntry], references: Callable[[str], Mapping[str, Sequence[Mapping[str, Any]]]] | None = None
+    entries: Iterable[LoadedEntry],
+    references: Callable[[str], Mapping[str, Sequence[Mapping[str, Any]]]] | None = None,
+    progress: bool = True,
 ) -> tuple[list[ScoredEntry], list[EntryError]]:
     """Score every current entry from its per-cell metrics and rank them per suite.
 
@@ -98,7 +100,10 @@ def score_entries(
         Valid entries; stale ones are skipped (they cannot be scored on today's references).
     references : callable, optional
         ``references(suite_name) -> {BASE_SPEC: rows}`` (the base of scale v1); default
-        :func:`~dhc_bench.board.submission.trusted_references`.
+        :func:`~dhc_bench.board.submission.trusted_references` (which says when it runs them).
+    progress : bool
+        One line per entry on stderr, ``"leaderboard: scoring entry 3/25: <name> ..."`` (a bar on a
+        terminal; :func:`dhc_bench.eval.progress.steps`).
 
     Returns
     -------
@@ -107,14 +112,18 @@ def score_entries(
         reference rows by score; and the entries that could not be scored.
     """
     from dhc_bench.board.submission import score_results, trusted_references
+    from dhc_bench.eval.progress import note, steps
 
-    get_refs = references or trusted_references
+    get_refs = references or (lambda sname: trusted_references(sname, log=note))
     cache: dict[str, Any] = {}
     scored: list[ScoredEntry] = []
     errors: list[EntryError] = []
-    for le in entries:
-        if le.stale:
-            continue
+    current = [le for le in entries if not le.stale]
+
+    def label(le: LoadedEntry) -> str:
+        return f"{le.entry['name']} (suite {le.entry['suite']['name']}, {len(le.entry['results'])} cells)"
+
+    for le in steps(current, "leaderboard: scoring entry", label=label, show=progress):
         sname = le.entry["suite"]["name"]
         try:
             if sname not in cache:

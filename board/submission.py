@@ -19,6 +19,8 @@ import json
 import os
 import platform
 import subprocess
+import sys
+import time
 from collections.abc import Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
@@ -317,11 +319,17 @@ def trusted_references(suite: str | Suite, workers: int | None = None, log: Any 
     except (OSError, ValueError):
         refs = None
     if refs is None:
+        from dhc_bench.eval.progress import enabled
+
         refs = {}
+        bar = log is not None and enabled() and sys.stderr.isatty()  # else one line before and one after
         for spec in REFERENCE_SPECS:
+            t0 = time.perf_counter()
             if log is not None:
                 log(f"running the reference {spec} on suite {s.name}, {len(s.cells())} cells (cache: {cache.parent})")
-            refs[spec] = [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=log is not None)]
+            refs[spec] = [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=bar)]
+            if log is not None:
+                log(f"reference {spec} on suite {s.name}: {len(refs[spec])} cells in {time.perf_counter() - t0:.1f} s")
         try:
             cache.parent.mkdir(parents=True, exist_ok=True)
             tmp = cache.with_name(f".{cache.name}.{os.getpid()}.tmp")

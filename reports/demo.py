@@ -22,6 +22,7 @@ from dhc_bench.agents.pid import PIDController
 from dhc_bench.agents.registry import ZOO_DIR, make_agent
 from dhc_bench.board.entries import load_entries
 from dhc_bench.board.render import score_entries
+from dhc_bench.eval.progress import note
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
 from dhc_bench.reports.headline import write_headline
@@ -108,11 +109,19 @@ def run_demo(
         agent folders, ``agents/zoo/*/``, that hold one).
     """
     out = Path(out)
-    reproduce(out / "reproduce")
-    path = plot_tasks(out)
-    print(f"task overview written to {path}")
+    t_start = time.perf_counter()
     board = out / "leaderboard"
     copied = (Path(leaderboard) / "entries").is_dir()
+
+    def step(k: int, what: str) -> None:
+        note(f"demo step {k}/4: {what} ({time.perf_counter() - t_start:.0f} s so far)")
+
+    step(1, f"the paper's reproduction into {out / 'reproduce'}")
+    reproduce(out / "reproduce")
+    step(2, f"the task overview, {len(dhc_env.ENV_IDS)} registered IDs")
+    path = plot_tasks(out)
+    print(f"task overview written to {path}")
+    step(3, f"the leaderboard of {leaderboard}/entries" if copied else f"no leaderboard: no {leaderboard}/entries")
     if copied:
         shutil.rmtree(board / "entries", ignore_errors=True)
         shutil.copytree(Path(leaderboard) / "entries", board / "entries")
@@ -121,8 +130,9 @@ def run_demo(
             print(f"rejected leaderboard entry: {err}")
         print(readme.read_text())
         print(f"leaderboard rendered to {readme} and {board / 'index.html'}")
+    step(4, "the headline figures")
     t0 = time.perf_counter()
-    scored = score_entries(load_entries(board)[0])[0] if copied else []  # the render's scores, memoized
+    scored = score_entries(load_entries(board)[0], progress=False)[0] if copied else []  # the render's, memoized
     if curve_folders is None:
         curve_folders = sorted(p for p in ZOO_DIR.glob("*") if (p / "evaluations.csv").is_file())
         if not curve_folders:
@@ -131,3 +141,4 @@ def run_demo(
     for p in head["paths"]:
         print(f"headline figure written to {p}")
     print(f"headline figures took {time.perf_counter() - t0:.1f} s")
+    note(f"demo: done in {time.perf_counter() - t_start:.0f} s")

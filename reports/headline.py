@@ -24,6 +24,7 @@ from dhc_bench.board.entries import LEARNED_KINDS, training_seed_count
 from dhc_bench.board.render import ScoredEntry
 from dhc_bench.eval import stats
 from dhc_bench.eval.metrics import Trajectory, iae
+from dhc_bench.eval.progress import note
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.eval.scores import BASE_SPEC
 from dhc_bench.reports.figures import plot_performance_profiles, pyplot
@@ -345,7 +346,9 @@ def write_headline(
     out = Path(out)
     paths: list[Path] = []
     data: dict[str, Any] = {}
-    for suite in suites(scored):
+    all_suites = suites(scored)
+    for k, suite in enumerate(all_suites, 1):
+        note(f"headline: suite {suite} ({k}/{len(all_suites)}): IQM, profiles and improvement figures")
         slug, name = re.sub(r"[^A-Za-z0-9_-]+", "-", suite), plot_label(suite)
         iqm_r = iqm_rows(scored, suite)
         x = "score IQM [95 % interval] (scale v1: base pid+ff = 0, floor = 100)"
@@ -358,6 +361,7 @@ def write_headline(
         data[suite] = {"iqm": iqm_r, "profiles": prof, "improvement": imp}
     curves = None
     if curve_folders:
+        note(f"headline: learning curves of {len(curve_folders)} training folders (pid+ff runs once per cell)")
         curves = learning_curves(curve_folders, base_iae, n_resamples=n_resamples)
         paths.append(plot_learning_curves(curves, out / "learning_curves.png"))
     return {"paths": paths, "suites": data, "curves": curves}

@@ -10,6 +10,7 @@ from typing import Any
 from dhc_bench.agents.registry import make_agent
 from dhc_bench.board.entries import EntryError, load_entries
 from dhc_bench.board.render import ScoredEntry, one_line, render_html, render_markdown, score_entries
+from dhc_bench.eval.progress import note
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
 from dhc_env import ENV_IDS, PAPER_IDS
@@ -119,6 +120,8 @@ def render(
     errors = errors + more
     readme = root / "README.md"
     readme.write_text(render_markdown(entries, errors, scored))
+    if plots and scored:
+        note(f"leaderboard: plotting the first {min(len(scored), MAX_PLOTTED)} entries on {len(PAPER_IDS)} tasks")
     plot_paths = plot_tasks(scored, root / "plots") if plots and scored else []
     (root / "index.html").write_text(render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url))
     return readme, errors

@@ -6,8 +6,8 @@ report; :func:`run_benchmark` returns it as a dict. The report is a list of sect
 thing and returns a table (formatted rows for the report, raw numbers in ``data``). A later
 measurement is one more function appended to the list; sections may share expensive
 intermediate results through ``ctx.cache``. One module per section (:mod:`.env_step`,
-:mod:`.kernel`, :mod:`.integrators`, :mod:`.vector_env`, :mod:`.predict`, :mod:`.ppo`, :mod:`.train`); the
-shared types and helpers in :mod:`.context`, the report in :mod:`.report`, and the PID baselines
+:mod:`.kernel`, :mod:`.integrators`, :mod:`.vector_env`, :mod:`.predict`, :mod:`.ppo`, :mod:`.train`,
+:mod:`.board`); the shared types and helpers in :mod:`.context`, the report in :mod:`.report`, and the PID baselines
 as policies of the check simulator :mod:`dhc_env.validation` in :mod:`.policies`.
 
 Sections
@@ -31,11 +31,15 @@ Sections
 7. ``train``: ``dhc-bench train`` (PPO residual on PID-B, DHC-Tracking-v1) in agent steps per second
    over ``learn()``, for the v1.0 and the default recipe, each on the native vector env and on
    ``DummyVecEnv``, at the same sample budget; and the default recipe's full run, end to end.
+8. ``board``: a cold ``dhc-bench leaderboard`` of the shipped entries (new process, empty
+   reference-row cache), a warm one, the scoring alone, and one 10-seed entry's bootstrap against
+   the per-resample loop it replaced (:mod:`.board`).
 
 All times are wall-clock on this machine with one process; the Radau references of section 3 run
 in two worker processes before that section's timings start.
 """
 
+from dhc_bench.bench.board import bench_board
 from dhc_bench.bench.context import BenchContext, Section
 from dhc_bench.bench.env_step import bench_env_step
 from dhc_bench.bench.integrators import bench_integrators
@@ -50,6 +54,7 @@ __all__ = [
     "SECTIONS",
     "BenchContext",
     "Section",
+    "bench_board",
     "bench_env_step",
     "bench_integrators",
     "bench_kernel",

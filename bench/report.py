@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from typing import Any
 
+from dhc_bench.bench.board import bench_board
 from dhc_bench.bench.context import BenchContext, Section, platform_info
 from dhc_bench.bench.env_step import bench_env_step
 from dhc_bench.bench.integrators import bench_integrators
@@ -31,6 +32,7 @@ SECTIONS: list[Callable[[BenchContext], Section]] = [
     bench_predict,
     bench_ppo,
     bench_train,
+    bench_board,
 ]
 
 

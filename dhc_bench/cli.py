@@ -266,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--section",
         nargs="+",
         metavar="KEY",
-        help="run only these sections: env_step kernel integrators vector_env predict ppo train (default: all)",
+        help="run only these sections: env_step kernel integrators vector_env predict ppo train board (default: all)",
     )
     p.set_defaults(func=_cmd_bench)
 

@@ -13,7 +13,7 @@ def test_sections_are_named_by_their_keys_in_report_order():
     assert sections_named(None) == SECTIONS
     assert sections_named(["train", "ppo"]) == [fn for fn in SECTIONS if fn.__name__ in ("bench_ppo", "bench_train")]
     keys = [fn.__name__.removeprefix("bench_") for fn in SECTIONS]
-    assert keys == ["env_step", "kernel", "integrators", "vector_env", "predict", "ppo", "train"]
+    assert keys == ["env_step", "kernel", "integrators", "vector_env", "predict", "ppo", "train", "board"]
 
 
 def test_unknown_section_is_refused_naming_the_known_ones(capsys):

@@ -132,14 +132,14 @@ class ScoreTable:
         run_list = tuple(sorted(runs))
         cells = {}
         for c in sorted(by):
-            seeds = None
+            seeds: list[int] | None = None
             for run in run_list:
                 got = sorted(by[c].get(run, {}))
                 if seeds is None:
                     seeds = got
                 elif got != seeds:
                     raise ValueError(f"column {c}: run {run} has seeds {got}, run {run_list[0]} has {seeds}")
-            cells[c] = np.array([[by[c][run][sd] for sd in seeds] for run in run_list])
+            cells[c] = np.array([[by[c][run][sd] for sd in seeds or ()] for run in run_list])
         return cls(run_list, tuple(sorted(by)), cells)
 
     def matrix(self, columns: Sequence[tuple[str, str]] | None = None) -> np.ndarray:

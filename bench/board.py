@@ -6,8 +6,9 @@ Rows, each timed in wall-clock and CPU seconds (the CPU of worker processes incl
    empty reference-row cache (``DHC_BENCH_CACHE`` in a temporary folder), so the references run;
    the numba cache as this machine has it (the report says warm or cold);
 2. the same, **warm**: the reference rows now cached;
-3. with ``--cold-numba`` semantics in the full run only: row 1 again with an empty numba cache
-   (``NUMBA_CACHE_DIR`` in a temporary folder), so every kernel compiles;
+3. in the full run only: row 1 again with an empty numba cache (``NUMBA_CACHE_DIR`` in a
+   temporary folder), so every kernel compiles; and ``dhc-bench demo`` end to end (``make demo``),
+   its reference cache empty (goal: at most 5 CPU-minutes);
 4. the scoring alone, in this process: every shipped entry scored from its cells
    (:func:`dhc_bench.board.render.score_entries`, references cached, no memo);
 5. one 10-seed entry's :func:`dhc_bench.eval.stats.summarize` (its six bootstrap intervals) with
@@ -37,7 +38,7 @@ import numpy as np
 
 from dhc_bench.bench.context import BenchContext, Section, platform_info
 
-__all__ = ["SHIPPED", "bench_board", "loop_summarize", "time_render"]
+__all__ = ["SHIPPED", "bench_board", "loop_summarize", "time_cli", "time_render"]
 
 #: The shipped leaderboard (``leaderboard/`` of a checkout; ``dhc_bench/leaderboard/`` installed).
 SHIPPED = Path(__file__).resolve().parent.parent / "leaderboard"
@@ -122,32 +123,30 @@ def _cpu_self() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def time_render(root: Path, env: dict[str, str], args: Sequence[str] = ()) -> dict[str, Any]:
-    """Run ``dhc-bench leaderboard --root ROOT [args]`` in a new process; its wall and CPU time.
+def time_cli(args: Sequence[str], env: dict[str, str]) -> dict[str, Any]:
+    """Run ``dhc-bench ARGS`` in a new process (and process group); its wall and CPU time.
 
     Parameters
     ----------
-    root : Path
-        The leaderboard folder rendered.
+    args : sequence of str
+        The command's arguments, e.g. ``["leaderboard", "--root", "lb"]``.
     env : dict
         The process's environment (``DHC_BENCH_CACHE``, ``NUMBA_CACHE_DIR``...).
-    args : sequence of str
-        More arguments (``--no-plots``).
 
     Returns
     -------
     dict
-        ``wall`` [s], ``cpu`` [s] (user + system, workers included), ``stderr_lines`` (the
-        progress lines) and ``returncode``; ``RuntimeError`` if it failed or ran past
-        :data:`HANG_LIMIT`.
+        ``wall`` [s], ``cpu`` [s] (user + system, worker processes included), ``stderr_lines``
+        (the progress lines) and ``returncode``; ``RuntimeError`` if it failed or ran past
+        :data:`HANG_LIMIT` (its process group is then killed).
     """
-    cmd = [sys.executable, "-m", "dhc_bench", "leaderboard", "--root", str(root), *args]
+    cmd = [sys.executable, "-m", "dhc_bench", *args]
     c0, t0 = _cpu_children(), time.perf_counter()
     proc = subprocess.Popen(
         cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     try:
-        out, err = proc.communicate(timeout=HANG_LIMIT)
+        _, err = proc.communicate(timeout=HANG_LIMIT)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.communicate()
@@ -158,8 +157,27 @@ def time_render(root: Path, env: dict[str, str], args: Sequence[str] = ()) -> di
     wall, cpu = time.perf_counter() - t0, _cpu_children() - c0
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {err.strip()[-500:]}")
-    del out
     return {"wall": wall, "cpu": cpu, "returncode": proc.returncode, "stderr_lines": err.strip().splitlines()}
+
+
+def time_render(root: Path, env: dict[str, str], args: Sequence[str] = ()) -> dict[str, Any]:
+    """Time ``dhc-bench leaderboard --root ROOT [args]`` in a new process (:func:`time_cli`).
+
+    Parameters
+    ----------
+    root : Path
+        The leaderboard folder rendered.
+    env : dict
+        The process's environment.
+    args : sequence of str
+        More arguments (``--no-plots``).
+
+    Returns
+    -------
+    dict
+        As :func:`time_cli`.
+    """
+    return time_cli(["leaderboard", "--root", str(root), *args], env)
 
 
 def _numba_cache_state() -> str:
@@ -227,6 +245,13 @@ def bench_board(ctx: BenchContext) -> Section:
             r = time_render(board, run_env, plot_args)
             data[f"render_{key}"] = r
             rows.append([f"dhc-bench leaderboard ({key})", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", f"{what}; {cond}"])
+        if not ctx.quick:  # make demo, end to end, with an empty reference cache
+            ctx.log("board: dhc-bench demo")
+            demo_env = {**env, "DHC_BENCH_CACHE": str(tmp_path / "cache3")}
+            r = time_cli(["demo", "--out", str(tmp_path / "demo")], demo_env)
+            data["demo"] = r
+            cond = f"new process, empty reference cache; numba cache {numba_state.split()[0]}; goal <= 300 CPU-s"
+            rows.append(["dhc-bench demo", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", cond])
         # the scoring alone, in this process, references cached (no memo of earlier scores)
         os.environ["DHC_BENCH_CACHE"], saved = str(tmp_path / "cache"), os.environ.get("DHC_BENCH_CACHE")
         try:

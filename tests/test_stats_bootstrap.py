@@ -110,6 +110,15 @@ def test_vectorized_equals_the_loop_bit_for_bit(n_runs, seeds, ties):
     med = ST.stratified_bootstrap_ci(table, lambda x: float(np.median(x)), n_resamples=300)
     assert med == _old_ci(table, lambda x: float(np.median(x)), n_resamples=300)
     assert ST.summarize(table, n_resamples=300) == _old_summarize(table, n_resamples=300)
+    # P(X > Y) against another entry's runs, stacked, equals it called on each resample
+    y = np.random.default_rng(9).normal(-20.0, 35.0, (3, len(table.columns)))
+    y[0, 0] = table.matrix()[0, 0]  # a tie
+
+    def poi(x):
+        return ST.probability_of_improvement(x, y)
+
+    stacked = ST.stratified_bootstrap_ci(table, poi, n_resamples=300, stacked=lambda st: ST._improvement_stack(st, y))
+    assert stacked == _old_ci(table, poi, n_resamples=300)
 
 
 def test_resamples_equal_the_loop_and_chunks_do_not_change_them(monkeypatch):

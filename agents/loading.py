@@ -61,6 +61,7 @@ __all__ = [
     "agent_schema",
     "check_agent_json",
     "export_agent",
+    "write_agent_folder",
     "load_actor",
     "load_agent",
     "parameter_count",
@@ -120,9 +121,22 @@ class MLPActor:
         SB3's affine unscaling to [-1, 1]).
     weights : mapping of str to numpy.ndarray
         ``layers.{i}.weight`` (shape ``(out, in)``) and ``layers.{i}.bias`` for each linear layer i.
+    normalization : mapping, optional
+        ``{"mean", "var", "epsilon", "clip"}``: the observation statistics of the ``VecNormalize``
+        the model was trained behind (``agent.json``'s ``observation_normalization``), applied to
+        every observation before the first layer as SB3's ``VecNormalize.normalize_obs`` does,
+        ``clip((o - mean) / sqrt(var + epsilon), -clip, clip)`` in float64, then cast to float32.
+        None (the default): observations go in as they are.
     """
 
-    def __init__(self, layer_sizes: list[int], activation: str, output: str, weights: Mapping[str, np.ndarray]) -> None:
+    def __init__(
+        self,
+        layer_sizes: list[int],
+        activation: str,
+        output: str,
+        weights: Mapping[str, np.ndarray],
+        normalization: Mapping[str, Any] | None = None,
+    ) -> None:
         import torch
         import torch.nn.functional as F
 
@@ -162,6 +176,13 @@ class MLPActor:
         ]
         self._act = functional[activation]
         self._low = np.full(sizes[-1], -1.0, dtype=np.float32)  # the action bounds, [-1, 1] per entry
+        self._norm: tuple[np.ndarray, np.ndarray, float] | None = None
+        if normalization is not None:
+            mean = np.asarray(normalization["mean"], dtype=np.float64)
+            var = np.asarray(normalization["var"], dtype=np.float64)
+            if mean.shape != (sizes[0],) or var.shape != (sizes[0],):
+                raise ValueError(f"normalization mean and var must have {sizes[0]} entries, got {mean.shape}, {var.shape}")
+            self._norm = (mean, np.sqrt(var + float(normalization["epsilon"])), float(normalization["clip"]))
         self._high = np.full(sizes[-1], 1.0, dtype=np.float32)
 
     def raw(self, obs: np.ndarray) -> np.ndarray:
@@ -172,6 +193,9 @@ class MLPActor:
         x = np.asarray(obs, dtype=np.float32)
         if x.ndim != 2 or x.shape[1] != self.layer_sizes[0]:
             raise ValueError(f"obs must have shape (m, {self.layer_sizes[0]}), got {x.shape}")
+        if self._norm is not None:
+            mean, std, clip = self._norm
+            x = np.clip((x - mean) / std, -clip, clip).astype(np.float32)
         last = len(self._layers) - 1
         with torch.inference_mode():
             y = torch.from_numpy(np.ascontiguousarray(x))
@@ -315,9 +339,6 @@ def export_agent(
     Path
         The folder.
     """
-    import stable_baselines3
-    import torch
-
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
     if not isinstance(spec, ResidualSpec):
@@ -328,11 +349,71 @@ def export_agent(
     act_dim = int(np.prod(model.action_space.shape))
     if sizes[0] != obs_dim or sizes[-1] != act_dim:
         raise ValueError(f"actor layer sizes {sizes} do not match obs_dim {obs_dim} / action_dim {act_dim}")
+    return write_agent_folder(folder, _actor_tensors(linears), sizes, activation, output, spec, algo, training)
+
+
+def write_agent_folder(
+    folder: str | Path,
+    tensors: Mapping[str, np.ndarray],
+    layer_sizes: Sequence[int],
+    activation: str,
+    output: str,
+    spec: ResidualSpec,
+    algo: str,
+    training: Mapping[str, Any] | None = None,
+    observation_normalization: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write an actor's weights and description to an agent folder (``agent.json`` + weights).
+
+    :func:`export_agent` calls it with a live SB3 model's layers; ``dhc-bench export`` with the
+    layers read from a model's ``.zip`` as data (:func:`dhc_bench.agents.sb3_zip.read_sb3_zip`):
+    the same weights give the same bytes.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Output folder (created).
+    tensors : mapping of str to numpy.ndarray
+        ``layers.{i}.weight`` / ``layers.{i}.bias``, float32.
+    layer_sizes : sequence of int
+        ``[obs_dim, hidden..., action_dim]``.
+    activation, output : str
+        Hidden activation (:data:`ACTIVATIONS`) and output transform (:data:`OUTPUTS`).
+    spec : ResidualSpec
+        Base, scale, decision period and observation options of the residual task.
+    algo : {"ppo", "sac", "td3"}
+        The training algorithm.
+    training : mapping, optional
+        JSON-serializable provenance stored under ``training``; the installed SB3 and torch
+        versions are added.
+    observation_normalization : mapping, optional
+        ``{"mean", "var", "epsilon", "clip"}`` of a ``VecNormalize`` the model was trained behind
+        (:func:`dhc_bench.agents.sb3_zip.read_vecnormalize`), stored as ``agent.json``'s
+        ``observation_normalization`` block and applied by the loaded actor.
+
+    Returns
+    -------
+    Path
+        The folder.
+    """
+    import importlib.metadata
+
+    import torch
+
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
+    if not isinstance(spec, ResidualSpec):
+        raise ValueError(f"spec must be a ResidualSpec, got {type(spec).__name__}")
+    sizes = [int(n) for n in layer_sizes]
+    obs_dim, act_dim = sizes[0], sizes[-1]
     if obs_dim != spec.obs_dim:
         raise ValueError(f"the model observes {obs_dim} entries but the spec gives {spec.obs_dim}")
+    try:
+        sb3_version = importlib.metadata.version("stable_baselines3")
+    except importlib.metadata.PackageNotFoundError:  # reading a zip as data needs no SB3
+        sb3_version = str(dict(training or {}).get("stable_baselines3", "unknown"))
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    tensors = _actor_tensors(linears)
     wpath = out / WEIGHTS_FILE
     write_safetensors(wpath, tensors, {"format": AGENT_FORMAT[0]})
     meta = {
@@ -347,10 +428,12 @@ def export_agent(
         "weights": {"file": WEIGHTS_FILE, "sha256": _sha256(wpath)},
         "training": {
             **dict(training or {}),
-            "stable_baselines3": stable_baselines3.__version__,
+            "stable_baselines3": sb3_version,
             "torch": torch.__version__,
         },
     }
+    if observation_normalization is not None:
+        meta["observation_normalization"] = dict(observation_normalization)
     (out / AGENT_JSON).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
     return out
 
@@ -398,6 +481,15 @@ def agent_schema() -> schema.Field:
                 {"file": schema.string(check=_weights_file_rule), "sha256": schema.string(pattern=_SHA256)}
             ),
             "training": schema.mapping(extra=True, required=False, nullable=True),
+            "observation_normalization": schema.mapping(
+                {
+                    "mean": schema.array(schema.number(), min_items=1, max_items=MAX_LAYER_WIDTH),
+                    "var": schema.array(schema.number(0.0), min_items=1, max_items=MAX_LAYER_WIDTH),
+                    "epsilon": schema.number(0.0, exclusive_minimum=True),
+                    "clip": schema.number(0.0, exclusive_minimum=True),
+                },
+                required=False,
+            ),
             "deployment": schema.mapping(
                 {
                     "authority": schema.number(0.0, 1.0, exclusive_minimum=True),
@@ -539,6 +631,21 @@ def _probe_observations(obs_dim: int) -> np.ndarray:
     ).astype(np.float32)
 
 
+def _normalization(meta: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    """``agent.json``'s ``observation_normalization`` block, its lengths checked against ``obs_dim``."""
+    norm = meta.get("observation_normalization")
+    if norm is None:
+        return None
+    for key in ("mean", "var"):
+        if len(norm[key]) != meta["obs_dim"]:
+            raise schema.fail(
+                AGENT_JSON,
+                f"observation_normalization.{key}",
+                f"has {len(norm[key])} entries, but obs_dim is {meta['obs_dim']}",
+            )
+    return norm
+
+
 def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     """Rebuild the actor network of an agent folder (no unpickling).
 
@@ -593,7 +700,7 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     for name in expected:
         if not np.all(np.isfinite(tensors[name])):
             raise ValueError(f"{fname}: weights {name} hold non-finite values (NaN or infinity)")
-    actor = MLPActor(arch["layer_sizes"], arch["activation"], arch["output"], tensors)
+    actor = MLPActor(arch["layer_sizes"], arch["activation"], arch["output"], tensors, _normalization(meta))
     with np.errstate(all="ignore"):
         probe = actor.raw(_probe_observations(arch["layer_sizes"][0]))
     if not np.all(np.isfinite(probe)):

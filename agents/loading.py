@@ -61,13 +61,13 @@ __all__ = [
     "agent_schema",
     "check_agent_json",
     "export_agent",
-    "write_agent_folder",
     "load_actor",
     "load_agent",
     "parameter_count",
     "read_agent_json",
     "read_safetensors",
     "read_safetensors_header",
+    "write_agent_folder",
     "write_safetensors",
 ]
 
@@ -181,7 +181,9 @@ class MLPActor:
             mean = np.asarray(normalization["mean"], dtype=np.float64)
             var = np.asarray(normalization["var"], dtype=np.float64)
             if mean.shape != (sizes[0],) or var.shape != (sizes[0],):
-                raise ValueError(f"normalization mean and var must have {sizes[0]} entries, got {mean.shape}, {var.shape}")
+                raise ValueError(
+                    f"normalization mean and var must have {sizes[0]} entries, got {mean.shape}, {var.shape}"
+                )
             self._norm = (mean, np.sqrt(var + float(normalization["epsilon"])), float(normalization["clip"]))
         self._high = np.full(sizes[-1], 1.0, dtype=np.float32)
 

@@ -440,7 +440,7 @@ def _record(*args: Any, **kwargs: Any) -> _Record:
 
 
 def _reconstruct(cls: Any, shape: Any, dtype: Any) -> Any:
-    """numpy's ``_reconstruct`` for the empty array pickle starts from (refuses anything bigger)."""
+    """Numpy's ``_reconstruct`` for the empty array pickle starts from (refuses anything bigger)."""
     if cls is not np.ndarray or tuple(shape) != (0,):
         raise pickle.UnpicklingError("an array is not pickled as numpy pickles one")
     return np.ndarray.__new__(np.ndarray, (0,), dtype)

@@ -33,6 +33,10 @@ __all__ = [
     "MAX_DECISION_PERIOD",
     "MAX_ENVS",
     "MAX_SEED",
+    "MAX_TIMESTEPS",
+    "MAX_YAML_BYTES",
+    "MAX_YAML_DEPTH",
+    "MAX_YAML_NODES",
     "VEC_ENGINES",
     "build_config",
     "config_schema",
@@ -40,6 +44,7 @@ __all__ = [
     "env_kwargs_of",
     "is_finished",
     "load_hyperparams",
+    "load_yaml",
     "parse_overrides",
     "run_dir_for",
     "run_hash",
@@ -55,6 +60,14 @@ HYPERPARAMS_DIR: Path = Path(__file__).resolve().parent / "hyperparams"
 MAX_ENVS: int = 256
 MAX_DECISION_PERIOD: int = 1000
 MAX_SEED: int = 2**32 - 1
+#: Largest ``n_timesteps`` of a run (10^9 agent steps: days on one core; more is a typo).
+MAX_TIMESTEPS: int = 10**9
+#: Caps of a YAML file read by :func:`load_yaml` (hyperparameters, sweep files), checked before
+#: it is parsed: its size [bytes], its nesting depth, and its values counted with every alias
+#: expanded (so that a "billion laughs" file is refused, not hashed).
+MAX_YAML_BYTES: int = 256 * 1024
+MAX_YAML_DEPTH: int = 32
+MAX_YAML_NODES: int = 100_000
 #: Upper bound of ``residual.action_penalty`` [reward units per env step at a full residual].
 MAX_ACTION_PENALTY: float = 100.0
 #: How the training envs are stepped (``vec``): the native vector env, or SB3's DummyVecEnv.
@@ -83,6 +96,103 @@ def _deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, A
     return out
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":  # ``<<: *anchor``: its keys may be overridden
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                dup = key in seen
+            except TypeError:  # an unhashable key: SafeLoader refuses it below
+                break
+            if dup:
+                mark = key_node.start_mark
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {str(key)[:60]!r} is given twice (line {mark.line + 1})", mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_OPEN_TOKENS = (
+    yaml.BlockMappingStartToken,
+    yaml.BlockSequenceStartToken,
+    yaml.FlowMappingStartToken,
+    yaml.FlowSequenceStartToken,
+)
+_CLOSE_TOKENS = (yaml.BlockEndToken, yaml.FlowMappingEndToken, yaml.FlowSequenceEndToken)
+
+
+def _count_nodes(data: Any, where: str) -> None:
+    """Refuse more than :data:`MAX_YAML_NODES` values, counting each alias as the copy it stands for."""
+    n, stack = 0, [data]
+    while stack:
+        item = stack.pop()
+        n += 1
+        if n > MAX_YAML_NODES:
+            raise ValueError(f"{where}: more than {MAX_YAML_NODES} values (with its aliases expanded)")
+        if isinstance(item, dict):
+            stack.extend(item.keys())
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+
+
+def load_yaml(path: str | Path, what: str = "YAML file") -> Any:
+    """Parse a YAML file within caps: size and depth before parsing, duplicate keys and size after.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (a sweep or hyperparameter file).
+    what : str
+        What it is, for the error of a missing file (``"sweep file"``).
+
+    Returns
+    -------
+    Any
+        The parsed document (``yaml.safe_load``'s types).
+
+    Raises
+    ------
+    ValueError
+        One line naming the file: larger than :data:`MAX_YAML_BYTES`, nested deeper than
+        :data:`MAX_YAML_DEPTH`, more than :data:`MAX_YAML_NODES` values, a key given twice, or
+        not valid YAML (``FileNotFoundError`` for a missing one).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"no such {what}: {p}")
+    size = p.stat().st_size
+    if size > MAX_YAML_BYTES:
+        raise ValueError(f"{p}: file of {size} bytes is larger than the limit of {MAX_YAML_BYTES} bytes")
+    try:
+        with open(p, "rb") as f:
+            text = f.read(MAX_YAML_BYTES + 1).decode("utf-8")
+        if len(text.encode("utf-8")) > MAX_YAML_BYTES:
+            raise ValueError(f"{p}: larger than the limit of {MAX_YAML_BYTES} bytes")
+        depth = 0
+        for token in yaml.scan(text, Loader=yaml.SafeLoader):  # iterative: no recursion on deep input
+            if isinstance(token, _OPEN_TOKENS):
+                depth += 1
+                if depth > MAX_YAML_DEPTH:
+                    line = token.start_mark.line + 1
+                    raise ValueError(f"{p}: nested deeper than {MAX_YAML_DEPTH} levels (line {line})")
+            elif isinstance(token, _CLOSE_TOKENS):
+                depth -= 1
+        data = yaml.load(text, Loader=_StrictLoader)
+    except UnicodeDecodeError:
+        raise ValueError(f"{p}: not valid YAML (not UTF-8 text)") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{p}: not valid YAML ({' '.join(str(exc).split())[:300]})") from None
+    _count_nodes(data, str(p))
+    return data
+
+
 def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
     """The hyperparameters of ``algo`` for ``env_id``: the YAML's ``default`` block, then ``env_id``'s.
 
@@ -105,17 +215,27 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     p = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
     if not p.is_file():
         raise ValueError(f"no such hyperparameter file: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except (UnicodeDecodeError, yaml.YAMLError) as exc:
-        reason = " ".join(str(exc).split())
-        raise ValueError(f"{p}: not valid YAML ({reason})") from None
+    data = _load_cached(str(p))
     if not isinstance(data, dict) or not isinstance(data.get("default"), dict):
         raise ValueError(f"{p}: must be a mapping with a 'default' block")
     block = data.get(env_id) or {}
     if not isinstance(block, dict):
         raise ValueError(f"{p}: block {env_id!r} must be a mapping")
     return _deep_merge(data["default"], block)
+
+
+def _load_cached(path: str) -> Any:
+    """:func:`load_yaml` of a hyperparameter file, parsed once per (path, size, mtime): a sweep plans many runs."""
+    st = Path(path).stat()
+    key = (path, st.st_size, st.st_mtime_ns)
+    if key not in _YAML_CACHE:
+        if len(_YAML_CACHE) >= 16:
+            _YAML_CACHE.clear()
+        _YAML_CACHE[key] = load_yaml(path, "hyperparameter file")
+    return copy.deepcopy(_YAML_CACHE[key])
+
+
+_YAML_CACHE: dict[tuple[str, int, int], Any] = {}
 
 
 def _dotted_slot(out: dict[str, Any], key: Any, dotted: str, where: str, what: str) -> tuple[dict[str, Any], str]:
@@ -182,8 +302,100 @@ def _net_arch_rule(value: Any) -> str | None:
     )
 
 
-def config_schema() -> schema.Field:
+def _model_fields(algo: str | None) -> dict[str, schema.Field]:
+    """The SB3 keyword arguments ``model`` may set for ``algo``, each with its type and range.
+
+    The keys are those of the algorithm's constructor that a run may change (``seed``, ``env``,
+    ``policy``, ``tensorboard_log`` and ``device`` are set by the run); ``action_noise_std`` (SAC,
+    TD3) is the standard deviation of a Gaussian action noise built by the run [action units].
+    """
+    opt = {"required": False}
+    common = {
+        "learning_rate": schema.number(0.0, 1.0, exclusive_minimum=True, **opt),
+        "gamma": schema.number(0.0, 1.0, **opt),
+        "batch_size": schema.integer(1, 1_000_000, **opt),
+        "verbose": schema.integer(0, 2, **opt),
+        "stats_window_size": schema.integer(1, 1_000_000, **opt),
+    }
+    if algo == "ppo":
+        return {
+            **common,
+            "n_steps": schema.integer(1, 1_000_000, **opt),
+            "n_epochs": schema.integer(1, 1000, **opt),
+            "gae_lambda": schema.number(0.0, 1.0, **opt),
+            "clip_range": schema.number(0.0, 10.0, exclusive_minimum=True, **opt),
+            "clip_range_vf": schema.number(0.0, 10.0, exclusive_minimum=True, nullable=True, **opt),
+            "normalize_advantage": schema.boolean(**opt),
+            "ent_coef": schema.number(0.0, 10.0, **opt),
+            "vf_coef": schema.number(0.0, 10.0, **opt),
+            "max_grad_norm": schema.number(0.0, 1e6, exclusive_minimum=True, **opt),
+            "target_kl": schema.number(0.0, 10.0, exclusive_minimum=True, nullable=True, **opt),
+        }
+    off_policy = {
+        **common,
+        "buffer_size": schema.integer(1, 100_000_000, **opt),
+        "learning_starts": schema.integer(0, MAX_TIMESTEPS, **opt),
+        "tau": schema.number(0.0, 1.0, exclusive_minimum=True, **opt),
+        "train_freq": schema.integer(1, 1_000_000, **opt),
+        "gradient_steps": schema.anything(check=_gradient_steps_rule, **opt),
+        "optimize_memory_usage": schema.boolean(**opt),
+        "action_noise_std": schema.number(0.0, 10.0, **opt),
+    }
+    if algo == "sac":
+        return {
+            **off_policy,
+            "ent_coef": schema.anything(check=_ent_coef_rule, **opt),
+            "target_update_interval": schema.integer(1, 1_000_000, **opt),
+            "target_entropy": schema.anything(check=_target_entropy_rule, **opt),
+        }
+    if algo == "td3":
+        return {
+            **off_policy,
+            "policy_delay": schema.integer(1, 1000, **opt),
+            "target_policy_noise": schema.number(0.0, 10.0, **opt),
+            "target_noise_clip": schema.number(0.0, 10.0, **opt),
+        }
+    return {}
+
+
+def _is_number(value: Any) -> bool:
+    import math
+
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _gradient_steps_rule(value: Any) -> str | None:
+    ok = isinstance(value, int) and not isinstance(value, bool) and (value == -1 or 1 <= value <= 1_000_000)
+    return None if ok else f"must be -1 (as many as env steps) or an integer in [1, 1000000], got {value!r}"
+
+
+def _ent_coef_rule(value: Any) -> str | None:
+    if value == "auto" or (_is_number(value) and 0 <= value <= 10):
+        return None
+    if isinstance(value, str) and value.startswith("auto_"):
+        try:
+            init = float(value[5:])
+        except ValueError:
+            init = float("nan")
+        if _is_number(init) and 0 < init <= 10:
+            return None
+    return f"must be 'auto', 'auto_X' (X in (0, 10]) or a number in [0, 10], got {value!r}"
+
+
+def _target_entropy_rule(value: Any) -> str | None:
+    if value == "auto" or (_is_number(value) and -1000 <= value <= 1000):
+        return None
+    return f"must be 'auto' or a number in [-1000, 1000], got {value!r}"
+
+
+def config_schema(algo: str | None = None) -> schema.Field:
     """The schema of a run configuration (:mod:`dhc_bench.agents.schema`).
+
+    Parameters
+    ----------
+    algo : str, optional
+        The algorithm whose SB3 keyword arguments ``model`` may hold (:func:`_model_fields`: every
+        key typed and ranged, unknown keys refused); without it, ``model``'s keys are not checked.
 
     Returns
     -------
@@ -201,7 +413,7 @@ def config_schema() -> schema.Field:
             "base": schema.string(choices=BASES),
             "drift": schema.string(choices=scenarios),
             "seed": schema.integer(0, MAX_SEED),
-            "n_timesteps": schema.integer(1),
+            "n_timesteps": schema.integer(1, MAX_TIMESTEPS),
             "n_envs": schema.integer(1, MAX_ENVS),
             "policy": schema.string(),
             "normalize_reward": schema.boolean(),
@@ -234,20 +446,25 @@ def config_schema() -> schema.Field:
                         {
                             "activation_fn": schema.string(choices=_names.ACTIVATIONS, required=False),
                             "net_arch": schema.anything(check=_net_arch_rule, required=False),
+                            "log_std_init": schema.number(-20.0, 2.0, required=False),
+                            "ortho_init": schema.boolean(required=False),
+                            "n_critics": schema.integer(1, 10, required=False),
+                            "share_features_extractor": schema.boolean(required=False),
                         },
-                        extra=True,
+                        extra=algo not in ALGOS,
                         required=False,
                         nullable=True,
                     ),
+                    **_model_fields(algo),
                 },
-                extra=True,
+                extra=algo not in ALGOS,
             ),
         }
     )
 
 
 def _validate(cfg: Mapping[str, Any]) -> None:
-    schema.validate(cfg, config_schema(), "config")
+    schema.validate(cfg, config_schema(cfg.get("algo")), "config")
     try:
         _spec(cfg)
     except ValueError as exc:
@@ -257,10 +474,18 @@ def _validate(cfg: Mapping[str, Any]) -> None:
 
         import dhc_env  # noqa: F401  (registers the IDs)
 
-        try:
-            gymnasium.make(cfg["task"], drift=cfg["drift"], **env_kwargs_of(cfg)).close()
-        except (TypeError, ValueError) as exc:
-            raise schema.fail("config", "env_kwargs", f"is not valid: {' '.join(str(exc).split())}") from None
+        key = json.dumps([cfg["task"], cfg["drift"], cfg["env_kwargs"]], sort_keys=True, default=repr)
+        if key not in _ENV_CHECKED:  # a sweep plans many runs of the same env: build each env once
+            try:
+                gymnasium.make(cfg["task"], drift=cfg["drift"], **env_kwargs_of(cfg)).close()
+            except (TypeError, ValueError) as exc:
+                raise schema.fail("config", "env_kwargs", f"is not valid: {' '.join(str(exc).split())}") from None
+            if len(_ENV_CHECKED) > 256:
+                _ENV_CHECKED.clear()
+            _ENV_CHECKED.add(key)
+
+
+_ENV_CHECKED: set[str] = set()
 
 
 def env_kwargs_of(cfg: Mapping[str, Any]) -> dict[str, Any]:

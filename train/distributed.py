@@ -26,7 +26,7 @@ from typing import Any
 
 from dhc_bench.eval.suite import Cell, CellResult, Suite, get_suite, limit_threads, run_cell
 
-__all__ = ["NO_DASK", "dask_client", "run_cell_task", "run_suite_dask", "run_suites_dask"]
+__all__ = ["CONNECT_TIMEOUT", "NO_DASK", "connect", "dask_client", "run_cell_task", "run_suite_dask", "run_suites_dask"]
 
 
 def run_cell_task(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
@@ -37,6 +37,34 @@ def run_cell_task(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
 
 #: The one line said when Dask is asked for but not installed.
 NO_DASK: str = "Dask evaluation needs Dask distributed: pip install 'dhc-bench[dask]'"
+#: How long joining a running scheduler (``--address``) may take before it is an error [s].
+CONNECT_TIMEOUT: float = 10.0
+
+
+def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
+    """A Dask client of the scheduler at ``address``, or a one-line ``ValueError`` after ``timeout``.
+
+    Parameters
+    ----------
+    address : str
+        The scheduler's address, e.g. ``tcp://10.0.0.5:8786``.
+    timeout : float
+        Seconds to wait for the scheduler to answer [s].
+
+    Returns
+    -------
+    dask.distributed.Client
+        The connected client (the caller closes it).
+    """
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise ValueError(NO_DASK) from None
+    try:
+        return Client(address, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise ValueError(f"--address {address}: no Dask scheduler answered within {timeout:g} s ({reason})") from None
 
 
 @contextlib.contextmanager
@@ -62,7 +90,7 @@ def dask_client(workers: int | None = None, address: str | None = None) -> Itera
     except ImportError:
         raise ValueError(NO_DASK) from None
     if address:
-        client = Client(address)
+        client = connect(address)
         try:
             yield client
         finally:

@@ -27,6 +27,7 @@ from typing import Any
 
 from dhc_bench.train import config as _config
 from dhc_bench.train import run as _run
+from dhc_bench.train.distributed import connect
 from dhc_bench.train.sweep_plan import RunPlan
 
 __all__ = [
@@ -235,12 +236,53 @@ class SweepResult:
     errors: dict[str, str] = field(default_factory=dict)
 
 
+def repair_torn_line(path: Path) -> str | None:
+    """Make a JSON-lines log end with a newline before anything is appended to it.
+
+    A writer killed mid-line leaves a last line without its newline, onto which the next event
+    would be appended (both lines then unreadable). A last line that is whole JSON only lacks its
+    newline, which is added; one that is not (torn) is cut off, back to the previous newline.
+
+    Parameters
+    ----------
+    path : Path
+        The log (``sweep.jsonl``); nothing is done if it does not exist or ends with a newline.
+
+    Returns
+    -------
+    str or None
+        ``"newline added"``, ``"torn line removed"`` or None (nothing to repair).
+    """
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        return None
+    if size == 0:
+        return None
+    with open(path, "rb+") as fh:
+        fh.seek(max(0, size - (1 << 20)))
+        tail = fh.read()
+        if tail.endswith(b"\n"):
+            return None
+        cut = tail.rfind(b"\n") + 1  # 0 when the (last MiB of the) file is one line
+        last = tail[cut:]
+        try:
+            json.loads(last)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            fh.truncate(size - len(last))
+            return "torn line removed"
+        fh.seek(0, os.SEEK_END)
+        fh.write(b"\n")
+        return "newline added"
+
+
 class _Log:
     """The driver's ``sweep.jsonl`` (append only, one flushed line per event)."""
 
     def __init__(self, path: Path, sweep: str, engine: str) -> None:
         self.path, self.sweep, self.engine = path, sweep, engine
         path.parent.mkdir(parents=True, exist_ok=True)
+        repair_torn_line(path)
 
     def __call__(self, plan: RunPlan, state: str, **extra: Any) -> None:
         row = {
@@ -325,7 +367,7 @@ def _dask_client(workers: int, address: str | None, env: Mapping[str, str]) -> t
     except ImportError:
         raise ValueError(NO_DASK) from None
     if address:
-        return Client(address), None
+        return connect(address), None
     cluster = LocalCluster(
         n_workers=workers,
         threads_per_worker=1,

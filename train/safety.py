@@ -424,7 +424,9 @@ def add_safety_arguments(parser: Any) -> Any:
         help="choose the deployed authority on the validation suite, write the deployed agents to OUT/s<seed> "
         "and test them on heldout (OUT/safety.json)",
     )
-    parser.add_argument("--workers", type=int, default=None, help="worker processes per suite run (default: 2)")
+    parser.add_argument(
+        "--workers", type=_workers, default=None, help="worker processes per suite run, 1 to 64 (default: 2)"
+    )
     parser.set_defaults(func=_cmd_safety)
     return parser
 
@@ -433,6 +435,13 @@ def _training_seed(folder: str | Path, default: int) -> int:
     meta = json.loads((Path(folder) / "agent.json").read_text())
     seed = (meta.get("training") or {}).get("seed")
     return int(seed) if isinstance(seed, int) else default
+
+
+def _workers(text: str) -> int:
+    """``--workers``: an integer in [1, ``dhc_bench.cli.MAX_WORKERS``], checked as ``evaluate`` checks it."""
+    from dhc_bench.cli import MAX_WORKERS, _int_in
+
+    return _int_in(1, MAX_WORKERS)(text)
 
 
 def _cmd_safety(args: Any) -> int:

@@ -74,6 +74,7 @@ the engines (a worker's task, numba's cache, the local and Dask runners) are
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import time
 from collections.abc import Sequence
@@ -98,7 +99,8 @@ from dhc_bench.train.engines import (
 )
 from dhc_bench.train.sweep_plan import (
     GRID_KEYS,  # noqa: F401
-    MAX_RUNS,  # noqa: F401
+    MAX_RUNS,
+    MAX_RUNS_LIMIT,
     MAX_SEEDS,  # noqa: F401
     SPEC_KEYS,
     RunPlan,
@@ -113,17 +115,100 @@ __all__ = [
     "RunPlan",
     "SweepResult",
     "add_sweep_arguments",
+    "check_out_folder",
     "default_numba_cache",
     "load_sweep",
     "plan_runs",
     "run_sweep",
     "run_task",
+    "sweep_lock",
     "thread_env",
     "warm_numba_cache",
 ]
 
 #: Name of the driver's log in the output folder.
 LOG_NAME: str = "sweep.jsonl"
+#: The lock file a running sweep holds in its output folder (:func:`sweep_lock`).
+LOCK_NAME: str = ".sweep.lock"
+#: Folders no sweep writes under (kernel and device file systems).
+_SYSTEM_ROOTS: tuple[str, ...] = ("/proc", "/sys", "/dev")
+
+
+def check_out_folder(out: str | Path) -> Path:
+    """Check that ``out`` can be a sweep's output folder: a writable folder, or one that can be made.
+
+    Parameters
+    ----------
+    out : str or Path
+        The root of the run folders (``--out``).
+
+    Returns
+    -------
+    Path
+        ``out`` as given.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``--out``: under /proc, /sys or /dev; an existing file; a folder (or the
+        nearest existing parent of a new one) that is not writable.
+    """
+    p = Path(out)
+    resolved = p.resolve()
+    for root in _SYSTEM_ROOTS:
+        if resolved == Path(root) or Path(root) in resolved.parents:
+            raise ValueError(f"--out {p}: under {root}, not a folder runs can be written to")
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--out {p}: exists and is not a folder")
+    probe = resolved
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"--out {p}: {probe} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {p}: {probe} is not writable")
+    return p
+
+
+@contextlib.contextmanager
+def sweep_lock(out: str | Path) -> Any:
+    """Hold the lock of a sweep's output folder (``{out}/.sweep.lock``) for the ``with`` block.
+
+    One sweep at a time trains into a folder: a second one is refused at once (one line naming the
+    folder and the holder's process id) instead of training the same runs again. The lock is an
+    advisory ``flock`` on the file, released when the block ends or the process dies (a killed
+    sweep leaves no stale lock); on a network file system without ``flock`` it still serializes
+    sweeps started on one host.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder (created if needed).
+
+    Yields
+    ------
+    Path
+        The lock file.
+    """
+    import fcntl
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "?"
+            raise ValueError(
+                f"another sweep is running in {folder} (process {holder}); wait for it, or pass another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        os.close(fd)  # releases the flock
 
 
 # ----- the driver --------------------------------------------------------------------------------
@@ -144,6 +229,7 @@ def run_sweep(
     progress: bool = True,
     safety: bool = True,
     deploy: str | Path | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> SweepResult:
     """Run a sweep file (see the module docstring).
 
@@ -185,6 +271,8 @@ def run_sweep(
     deploy : str or Path, optional
         With ``submit``, where the submitted agents go, ``{deploy}/{spec}_s{seed}`` (default
         ``{out}/deployed``; ``agents/zoo`` ships them): the entries name these folders.
+    max_runs : int
+        The most runs the sweep may have (:func:`~dhc_bench.train.sweep_plan.plan_runs`).
 
     Returns
     -------
@@ -200,13 +288,42 @@ def run_sweep(
             raise ValueError(NO_DASK) from None
     t_start = time.perf_counter()
     sweep = load_sweep(path)
-    out_dir = str(out or sweep.get("out") or "runs")
-    plans = plan_runs(sweep, out_dir)
-    res = SweepResult(plans)
+    out_dir = str(check_out_folder(out or sweep.get("out") or "runs"))
+    plans = plan_runs(sweep, out_dir, max_runs)
     if submit and root is None:
         raise ValueError("--submit needs --root DIR, the leaderboard folder")
     if submit and not Path(root).is_dir():  # type: ignore[arg-type]
         raise ValueError(f"--root {root}: no such leaderboard folder")
+    with sweep_lock(out_dir):
+        return _run_locked(
+            path, sweep, plans, out_dir, engine, workers, address, resume, overwrite, retries, numba_cache,
+            submit, root, suite, client, progress, safety, deploy, t_start,
+        )  # fmt: skip
+
+
+def _run_locked(
+    path: str | Path,
+    sweep: dict[str, Any],
+    plans: list[RunPlan],
+    out_dir: str,
+    engine: str,
+    workers: int | None,
+    address: str | None,
+    resume: bool,
+    overwrite: bool,
+    retries: int,
+    numba_cache: str | Path | None,
+    submit: bool,
+    root: str | Path | None,
+    suite: str | Sequence[str],
+    client: Any,
+    progress: bool,
+    safety: bool,
+    deploy: str | Path | None,
+    t_start: float,
+) -> SweepResult:
+    """:func:`run_sweep` once its folder's lock is held: every run is decided and trained under it."""
+    res = SweepResult(plans)
     todo: list[RunPlan] = []
     log = _Log(Path(out_dir) / LOG_NAME, str(sweep.get("name") or Path(path).stem), engine)
     for p in plans:
@@ -225,16 +342,19 @@ def run_sweep(
     own_client = None
     cluster = None
     try:
+        t0 = time.perf_counter()
+        if engine == "dask" and (todo or submit) and client is None and address:
+            own_client, _ = _dask_client(n_workers, address, env)  # first: an unreachable address fails fast
+            client = own_client
         if todo or (submit and engine == "dask"):
             res.timings["warm"] = round(warm_numba_cache(todo or plans, cache), 3)
         if engine == "dask" and (todo or submit):
-            t0 = time.perf_counter()
             if client is None:
                 own_client, cluster = _dask_client(n_workers, address, env)
                 client = own_client
-                if address:
-                    _warm_remote(client, todo or plans)
-            res.timings["cluster"] = round(time.perf_counter() - t0, 3)
+            if address and own_client is not None:
+                _warm_remote(client, todo or plans)
+            res.timings["cluster"] = round(time.perf_counter() - t0 - res.timings.get("warm", 0.0), 3)
         t0 = time.perf_counter()
         if todo:
             if progress:
@@ -375,6 +495,13 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         metavar="DIR",
         help="where --submit puts the agents it submits, DIR/<spec>_s<seed> (default: OUT/deployed; agents/zoo ships)",
     )
+    parser.add_argument(
+        "--max-runs",
+        type=int,
+        default=MAX_RUNS,
+        help=f"refuse a sweep of more runs than this, counted before planning (default: {MAX_RUNS}, "
+        f"at most {MAX_RUNS_LIMIT})",
+    )
     parser.add_argument("--dry-run", action="store_true", help="list the runs and their folders, train nothing")
     parser.set_defaults(func=_cmd_sweep)
     return parser
@@ -389,8 +516,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise ValueError("--address joins a Dask scheduler: use it with --engine dask")
     if args.dry_run:
         sweep = load_sweep(args.sweep)
-        out = args.out or sweep.get("out") or "runs"
-        plans = plan_runs(sweep, out)
+        out = str(check_out_folder(args.out or sweep.get("out") or "runs"))
+        plans = plan_runs(sweep, out, args.max_runs)
         for p in plans:
             state = "finished" if _config.is_finished(p.cfg, out) else "todo"
             print(f"{p.spec:32s} seed {p.seed:<4d} {state:8s} {p.run_dir}")
@@ -411,6 +538,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         suite=args.suite,
         safety=not args.no_safety,
         deploy=args.deploy,
+        max_runs=args.max_runs,
     )
     t = res.timings
     print(

@@ -17,17 +17,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from dhc_bench.agents import schema
 from dhc_bench.train import config as _config
 
 __all__ = [
     "GRID_KEYS",
     "MAX_RUNS",
+    "MAX_RUNS_LIMIT",
     "MAX_SEEDS",
     "SPEC_KEYS",
     "RunPlan",
+    "count_runs",
     "load_sweep",
     "plan_runs",
     "sweep_schema",
@@ -37,9 +37,12 @@ __all__ = [
 SPEC_KEYS: tuple[str, ...] = ("name", "algo", "base", "task", "drift", "seeds", "timesteps", "hyperparams", "set")
 #: Keys a grid may sweep directly (plus any ``set.KEY``).
 GRID_KEYS: tuple[str, ...] = ("algo", "base", "task", "drift", "timesteps", "hyperparams")
-#: Largest number of seeds of one spec and of runs of one sweep.
+#: Largest number of seeds of one spec; runs of one sweep unless ``max_runs`` (``--max-runs``) says
+#: more, and the most ``max_runs`` may say. The count is taken from the file before any run is
+#: planned, so a sweep over the cap is refused at once.
 MAX_SEEDS: int = 1000
-MAX_RUNS: int = 10000
+MAX_RUNS: int = 1000
+MAX_RUNS_LIMIT: int = 100_000
 
 
 @dataclass(frozen=True)
@@ -74,7 +77,7 @@ def _grid_rule(value: Any) -> str | None:
     return None
 
 
-def _spec_schema(required: bool) -> schema.Field:
+def _spec_schema(required: bool, present: bool = True) -> schema.Field:
     return schema.mapping(
         {
             "name": schema.string(pattern=r"[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}", required=False),
@@ -83,11 +86,12 @@ def _spec_schema(required: bool) -> schema.Field:
             "task": schema.string(required=False),
             "drift": schema.string(required=False),
             "seeds": schema.anything(check=_seeds_rule, required=required, nullable=False),
-            "timesteps": schema.integer(1, required=False, nullable=True),
+            "timesteps": schema.integer(1, _config.MAX_TIMESTEPS, required=False, nullable=True),
             "hyperparams": schema.string(required=False, nullable=True),
             "set": schema.mapping(extra=True, required=False),
             "grid": schema.anything(check=_grid_rule, required=False, nullable=False),
-        }
+        },
+        required=present,
     )
 
 
@@ -97,7 +101,7 @@ def sweep_schema() -> schema.Field:
         {
             "name": schema.string(pattern=r"[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}", required=False),
             "out": schema.string(required=False),
-            "defaults": _spec_schema(required=False),
+            "defaults": _spec_schema(required=False, present=False),
             "specs": schema.array(schema.anything(nullable=False), min_items=1),
         }
     )
@@ -117,12 +121,7 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
         Its content (``defaults`` filled in as ``{}`` if absent).
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"no such sweep file: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except (UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ValueError(f"{p}: not valid YAML ({' '.join(str(exc).split())})") from None
+    data = _config.load_yaml(p, "sweep file")  # size, depth, duplicate keys and aliases checked
     where = p.name
     schema.validate(data, sweep_schema(), where)
     defaults = data.get("defaults") or {}
@@ -167,7 +166,35 @@ def _expand(spec: Mapping[str, Any], index: int) -> Iterator[tuple[str, dict[str
         yield (f"{base_name}[{label}]" if keys else base_name), point
 
 
-def plan_runs(sweep: Mapping[str, Any], out: str | Path) -> list[RunPlan]:
+def _n_seeds(seeds: Any) -> int:
+    return seeds if isinstance(seeds, int) else len(seeds)
+
+
+def count_runs(sweep: Mapping[str, Any]) -> int:
+    """The number of runs of a sweep (:func:`load_sweep`), from its grids and seeds, without expanding them.
+
+    Parameters
+    ----------
+    sweep : mapping
+        A validated sweep.
+
+    Returns
+    -------
+    int
+        The sum over specs of (grid points) x (seeds).
+    """
+    defaults = sweep.get("defaults") or {}
+    total = 0
+    for raw in sweep["specs"]:
+        merged = {**defaults, **raw}
+        points = 1
+        for values in (merged.get("grid") or {}).values():
+            points *= len(values)
+        total += points * _n_seeds(merged["seeds"])
+    return total
+
+
+def plan_runs(sweep: Mapping[str, Any], out: str | Path, max_runs: int = MAX_RUNS) -> list[RunPlan]:
     """Every run of a sweep, its configuration built and validated, in file order.
 
     Parameters
@@ -176,6 +203,9 @@ def plan_runs(sweep: Mapping[str, Any], out: str | Path) -> list[RunPlan]:
         A sweep (:func:`load_sweep`).
     out : str or Path
         Root of the run folders.
+    max_runs : int
+        The most runs planned (default :data:`MAX_RUNS`, at most :data:`MAX_RUNS_LIMIT`): a sweep
+        with more (:func:`count_runs`, before any expansion) is refused.
 
     Returns
     -------
@@ -183,6 +213,14 @@ def plan_runs(sweep: Mapping[str, Any], out: str | Path) -> list[RunPlan]:
         One per (spec, seed); raises ``ValueError`` naming the spec for a bad configuration, two
         specs of the same name, or two runs of the same configuration.
     """
+    if isinstance(max_runs, bool) or not isinstance(max_runs, int) or not 1 <= max_runs <= MAX_RUNS_LIMIT:
+        raise ValueError(f"--max-runs must be an integer in [1, {MAX_RUNS_LIMIT}], got {max_runs!r}")
+    n_runs = count_runs(sweep)
+    if n_runs > max_runs:
+        raise ValueError(
+            f"the sweep has {n_runs} runs (grid points x seeds), more than the cap of {max_runs}; "
+            f"pass --max-runs N (up to {MAX_RUNS_LIMIT}) to plan it"
+        )
     defaults = sweep.get("defaults") or {}
     plans: list[RunPlan] = []
     names: set[str] = set()
@@ -214,6 +252,4 @@ def plan_runs(sweep: Mapping[str, Any], out: str | Path) -> list[RunPlan]:
                     raise ValueError(f"spec {name!r} seed {seed} is the same run as one of spec {hashes[h]!r}")
                 hashes[h] = name
                 plans.append(RunPlan(name, seed, cfg, h, _config.run_dir_for(cfg, out)))
-    if len(plans) > MAX_RUNS:
-        raise ValueError(f"the sweep has {len(plans)} runs, more than {MAX_RUNS}")
     return plans

@@ -128,7 +128,11 @@ CASES: list[SweepCase] = [
     SweepCase(
         "1,000 seeds x 11 specs",
         lambda t: dump(
-            tiny(lambda d: d.__setitem__("specs", [{"name": f"s{i}", "algo": "ppo", "seeds": 1000} for i in range(11)]))
+            tiny(
+                lambda d: d.__setitem__(
+                    "specs", [{"name": f"s{i}", "algo": "ppo", "seeds": 1000, "timesteps": 128 + i} for i in range(11)]
+                )
+            )
         ),
         r"11000 runs .* --max-runs",
     ),

@@ -223,10 +223,20 @@ def test_export_of_an_outside_plain_model_has_full_authority(tmp_path, one_torch
     model = PPO("MlpPolicy", gym.make("DHC-Step-v0"), n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(64)
     model.save(tmp_path / "mine.zip")
-    assert main(["export", str(tmp_path / "mine.zip"), "--algo", "ppo", "--env", "DHC-Step-v0", "--out", str(tmp_path / "agent")]) == 0
+    export = [
+        "export",
+        str(tmp_path / "mine.zip"),
+        "--algo",
+        "ppo",
+        "--env",
+        "DHC-Step-v0",
+        "--out",
+        str(tmp_path / "agent"),
+    ]
+    assert main(export) == 0
     agent = load_agent(tmp_path / "agent")
     assert agent.spec.base == "none" and agent.spec.scale == 1.0
     obs = np.random.default_rng(0).normal(0, 1, size=(50, 8)).astype(np.float32)
     expected, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(agent.predict(obs)[0], np.clip(expected, -1, 1), rtol=0, atol=1e-6)
-    assert main(["export", str(tmp_path / "mine.zip"), "--algo", "ppo", "--env", "DHC-Step-v0", "--out", str(tmp_path / "agent")]) == 2
+    assert main(export) == 2

@@ -316,7 +316,7 @@ def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path):
     out = tmp_path / "runs"
     with sweep_lock(out), pytest.raises(ValueError, match=r"another sweep is running in .* \(process \d+\)"):
         run_sweep(tmp_path / "s.yml", out=out, progress=False)
-    assert not any((out / "ppo").glob("*")) if (out / "ppo").exists() else True
+    assert not (out / "ppo").exists() and not (out / "sweep.jsonl").exists()  # refused before anything ran
     with sweep_lock(out):  # released by the refused sweep and by the block above
         pass
 

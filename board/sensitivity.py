@@ -89,7 +89,7 @@ def sensitivity_markdown(report: dict[str, dict[str, Any]]) -> str:
                 f"{t['scores'][h]['iqm']:.1f} [{t['scores'][h]['ci'][0]:.1f}, {t['scores'][h]['ci'][1]:.1f}]"
                 for h in heads
             ]
-            label = md_escape(n) + ("" if t["ranked"] else " (not ranked)")
+            label = md_escape(n) + ("" if t["ranked"] or "not ranked" in n else " (not ranked)")
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
         lines.append("")
         if rep["flips"]:

@@ -58,7 +58,6 @@ from typing import Any
 import numpy as np
 
 from dhc_bench.eval import stats as _stats
-
 from dhc_env.tasks import ENCODER_HALF_COUNT, Cost, TaskView
 
 __all__ = [

@@ -30,6 +30,8 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import os
+import stat
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -49,15 +51,19 @@ __all__ = [
     "AGENT_JSON",
     "ALGOS",
     "MAX_AGENT_JSON_BYTES",
+    "MAX_AGENT_JSON_DEPTH",
     "MAX_LAYER_WIDTH",
     "MAX_LINEAR_LAYERS",
+    "MAX_OPTIONAL_FILE_BYTES",
     "MAX_PARAMETERS",
+    "OPTIONAL_FILES",
     "OUTPUTS",
     "WEIGHTS_FILE",
     "MLPActor",
     "activation_class",
     "actor_layers",
     "actor_of",
+    "agent_files",
     "agent_schema",
     "check_agent_json",
     "export_agent",
@@ -81,6 +87,12 @@ MAX_LAYER_WIDTH: int = 1024
 MAX_LINEAR_LAYERS: int = 8
 MAX_PARAMETERS: int = 1_000_000
 MAX_AGENT_JSON_BYTES: int = 1024 * 1024
+#: Deepest nesting of arrays and objects in ``agent.json`` (the schema needs 4), checked before parsing.
+MAX_AGENT_JSON_DEPTH: int = 16
+#: Files an agent folder may hold besides ``agent.json`` and its weights (hashed with them when present).
+OPTIONAL_FILES: tuple[str, ...] = ("evaluations.csv",)
+#: Size cap of each of :data:`OPTIONAL_FILES` [bytes].
+MAX_OPTIONAL_FILE_BYTES: int = 16 * 1024 * 1024
 _MAX_AGENT_HEADER = 64 * 1024  # bytes, the safetensors header of an agent's weights (8 layers need ~1 kB)
 
 
@@ -397,18 +409,57 @@ def agent_schema() -> schema.Field:
             "weights": schema.mapping(
                 {"file": schema.string(check=_weights_file_rule), "sha256": schema.string(pattern=_SHA256)}
             ),
-            "training": schema.mapping(extra=True, required=False, nullable=True),
+            "training": _training_schema(),
             "deployment": schema.mapping(
                 {
                     "authority": schema.number(0.0, 1.0, exclusive_minimum=True),
                     "trained_scale": schema.number(0.0, 1.0, exclusive_minimum=True),
-                    "selected_on": schema.mapping(extra=True, required=False),
+                    "selected_on": schema.mapping(
+                        {"suite": schema.string(check=_short_text), "hash": schema.string(check=_short_text)},
+                        required=False,
+                    ),
                 },
                 required=False,
-                extra=True,
             ),
         },
-        extra=True,
+    )
+
+
+def _short_text(value: str) -> str | None:
+    if len(value) > 200 or not value.isprintable():
+        return f"must be printable text of at most 200 characters, got {value[:40]!r}"
+    return None
+
+
+def _plain_values(value: Any) -> str | None:
+    """Keyword arguments of the training env: numbers, strings, booleans or flat lists of them."""
+    for k, v in value.items():
+        items = v if isinstance(v, list) else [v]
+        if len(items) > 64 or not all(isinstance(x, (bool, int, float, str)) or x is None for x in items):
+            return f"must map names to numbers, strings, booleans or short lists of them; {k!r} is not"
+    return None
+
+
+def _training_schema() -> schema.Field:
+    """Provenance of the training (informational): the keys that :mod:`dhc_bench.train` and export write."""
+    text = schema.string(check=_short_text, required=False, nullable=True)
+    return schema.mapping(
+        {
+            "env_id": text,
+            "drift": text,
+            "seed": schema.integer(0, 2**63 - 1, required=False, nullable=True),
+            "timesteps": schema.integer(0, 2**63 - 1, required=False, nullable=True),
+            "config_sha256": text,
+            "run_hash": text,
+            "env_kwargs": schema.mapping(extra=True, required=False, check=_plain_values),
+            "source": text,
+            "model_file": text,
+            "model_sha256": text,
+            "stable_baselines3": text,
+            "torch": text,
+        },
+        required=False,
+        nullable=True,
     )
 
 
@@ -417,7 +468,7 @@ def parameter_count(layer_sizes: Sequence[int]) -> int:
     return sum((a + 1) * b for a, b in itertools.pairwise(layer_sizes))
 
 
-def check_agent_json(meta: Any) -> dict[str, Any]:
+def check_agent_json(meta: Any, where: str = AGENT_JSON) -> dict[str, Any]:
     """Validate a parsed ``agent.json``; return it with its :class:`ResidualSpec` under ``"spec"``.
 
     Checks the schema (:func:`agent_schema`), the size caps (:data:`MAX_LAYER_WIDTH`,
@@ -428,6 +479,8 @@ def check_agent_json(meta: Any) -> dict[str, Any]:
     ----------
     meta : Any
         The parsed JSON.
+    where : str
+        The prefix of error messages: the file, e.g. ``"agents/zoo/ppo_pid_s0/agent.json"``.
 
     Returns
     -------
@@ -437,9 +490,9 @@ def check_agent_json(meta: Any) -> dict[str, Any]:
     Raises
     ------
     SchemaError
-        (a ``ValueError``) naming the field, e.g. ``agent.json: field 'architecture.activation' must be one of [...]``.
+        (a ``ValueError``) naming the field, e.g. ``agent.json: field 'architecture.activation' must be one of [...]``;
+        a key the schema does not name (``class``, ``module``, ...) is refused.
     """
-    where = AGENT_JSON
     schema.validate(meta, agent_schema(), where)
     meta = dict(meta)
     sizes = meta["architecture"]["layer_sizes"]
@@ -508,18 +561,78 @@ def read_agent_json(path: str | Path) -> dict[str, Any]:
         one (naming the field).
     """
     folder, jpath = _agent_folder(path)
+    where = str(folder / AGENT_JSON)
     if not jpath.is_file():
         raise ValueError(f"no {AGENT_JSON} in {folder} (an agent folder holds {AGENT_JSON} and its weights)")
-    size = jpath.stat().st_size
-    if size > MAX_AGENT_JSON_BYTES:
-        raise ValueError(f"{AGENT_JSON}: file of {size} bytes is larger than the limit of {MAX_AGENT_JSON_BYTES} bytes")
-    try:
-        meta = json.loads(jpath.read_bytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{AGENT_JSON}: not valid JSON ({exc})") from None
-    meta = check_agent_json(meta)
+    raw = _read_capped(jpath, MAX_AGENT_JSON_BYTES, where)
+    meta = schema.loads_capped(raw, where, max_bytes=MAX_AGENT_JSON_BYTES, max_depth=MAX_AGENT_JSON_DEPTH)
+    meta = check_agent_json(meta, where)
     meta["_folder"] = str(folder)
     return meta
+
+
+def _read_capped(path: Path, max_bytes: int, where: str) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes``, read once (a FIFO or device is refused, never read)."""
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise ValueError(f"{where}: file of {size} bytes is larger than the limit of {max_bytes} bytes")
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+            raise ValueError(f"{where}: not a regular file")
+        raw = fh.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise ValueError(f"{where}: file is larger than the limit of {max_bytes} bytes")
+    return raw
+
+
+def agent_files(path: str | Path) -> list[Path]:
+    """The files of an agent folder that belong to the agent, in name order; every other file is ignored unread.
+
+    They are ``agent.json``, the weights file it names and, if present, :data:`OPTIONAL_FILES`
+    (the training curve). Each is checked to be a regular file within its size cap (``agent.json``:
+    :data:`MAX_AGENT_JSON_BYTES`; the weights: what the architecture allows; others:
+    :data:`MAX_OPTIONAL_FILE_BYTES`) without being read; anything else in the folder (a stray file,
+    a 20 GB sparse file, a FIFO, a subfolder) is never listed, opened or hashed.
+
+    Parameters
+    ----------
+    path : str or Path
+        The agent folder (validated: :func:`read_agent_json`).
+
+    Returns
+    -------
+    list of Path
+        The files, sorted by name.
+
+    Raises
+    ------
+    ValueError
+        For a file over its cap or one that is not a regular file, naming the folder and the file.
+    """
+    meta = read_agent_json(path)
+    folder = Path(meta["_folder"])
+    arch = meta["architecture"]
+    caps = {
+        AGENT_JSON: MAX_AGENT_JSON_BYTES,
+        meta["weights"]["file"]: 8 + _MAX_AGENT_HEADER + 4 * parameter_count(arch["layer_sizes"]),
+    }
+    files = []
+    for name in sorted({*caps, *OPTIONAL_FILES}):
+        p = folder / name
+        if name in OPTIONAL_FILES and not os.path.lexists(p):
+            continue
+        try:
+            st = os.stat(p)
+        except OSError as exc:
+            raise ValueError(f"{folder}: file {name} cannot be read ({exc.strerror})") from None
+        if not stat.S_ISREG(st.st_mode):
+            raise ValueError(f"{folder}: file {name} is not a regular file")
+        cap = caps.get(name, MAX_OPTIONAL_FILE_BYTES)
+        if st.st_size > cap:
+            raise ValueError(f"{folder}: file {name} has {st.st_size} bytes, more than the limit of {cap}")
+        files.append(p)
+    return files
 
 
 def _expected_tensors(layer_sizes: Sequence[int]) -> dict[str, tuple[int, ...]]:
@@ -562,15 +675,16 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     folder = Path(meta["_folder"])
     fname = meta["weights"]["file"]
     wpath = folder / fname
+    where = str(folder / AGENT_JSON)
     if not wpath.is_file():
-        raise ValueError(f"agent.json: field 'weights.file' names {fname!r}, which is not in {folder}")
+        raise ValueError(f"{where}: field 'weights.file' names {fname!r}, which is not in {folder}")
     arch = meta["architecture"]
     expected = _expected_tensors(arch["layer_sizes"])
     n_data = 4 * parameter_count(arch["layer_sizes"])
     size = wpath.stat().st_size
     if size > 8 + _MAX_AGENT_HEADER + n_data:
         raise ValueError(
-            f"{fname}: file of {size} bytes is larger than architecture.layer_sizes {arch['layer_sizes']} allows "
+            f"{wpath}: file of {size} bytes is larger than architecture.layer_sizes {arch['layer_sizes']} allows "
             f"({n_data} data bytes + a header of <= {_MAX_AGENT_HEADER} bytes)"
         )
     header, n, _ = read_safetensors_header(wpath, max_header=_MAX_AGENT_HEADER)
@@ -578,26 +692,26 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     if set(shapes) != set(expected):
         missing, extra = sorted(set(expected) - set(shapes)), sorted(set(shapes) - set(expected))
         raise ValueError(
-            f"agent.json: field 'architecture' does not match {fname}: the weights do not match "
+            f"{where}: field 'architecture' does not match {fname}: the weights do not match "
             f"architecture.layer_sizes: missing {missing}, unexpected {extra}"
         )
     for name, shape in expected.items():
         if shapes[name] != shape:
             raise ValueError(
-                f"agent.json: field 'architecture' does not match {fname}: weights {name} has shape "
+                f"{where}: field 'architecture' does not match {fname}: weights {name} has shape "
                 f"{shapes[name]}, architecture.layer_sizes needs {shape}"
             )
     tensors, digest = read_safetensors_data(wpath, header, n)
     if digest != meta["weights"]["sha256"]:
-        raise ValueError(f"agent.json: field 'weights.sha256' does not match the contents of {fname}")
+        raise ValueError(f"{where}: field 'weights.sha256' does not match the contents of {fname}")
     for name in expected:
         if not np.all(np.isfinite(tensors[name])):
-            raise ValueError(f"{fname}: weights {name} hold non-finite values (NaN or infinity)")
+            raise ValueError(f"{wpath}: weights {name} hold non-finite values (NaN or infinity)")
     actor = MLPActor(arch["layer_sizes"], arch["activation"], arch["output"], tensors)
     with np.errstate(all="ignore"):
         probe = actor.raw(_probe_observations(arch["layer_sizes"][0]))
     if not np.all(np.isfinite(probe)):
-        raise ValueError(f"{fname}: the actor gives NaN actions on probe observations: its weights overflow")
+        raise ValueError(f"{wpath}: the actor gives NaN actions on probe observations: its weights overflow")
     return actor, meta
 
 
@@ -634,7 +748,7 @@ def load_agent(path: str | Path, env: gym.Env | PlantModel | None = None) -> Res
         base = make_base(spec.base, source, **spec.base_kwargs)
     except (TypeError, ValueError) as exc:
         raise ValueError(
-            f"agent.json: field 'residual.base_kwargs' is not valid for base {spec.base!r}: {exc}"
+            f"{meta['_folder']}/{AGENT_JSON}: field 'residual.base_kwargs' is not valid for base {spec.base!r}: {exc}"
         ) from None
     agent = ResidualAgent(base, actor, spec)
     agent.metadata = {k: v for k, v in meta.items() if not k.startswith("_") and k != "spec"}

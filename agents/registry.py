@@ -141,11 +141,18 @@ def make_agent(spec: str, env: gym.Env) -> Agent:
 
 
 def files_hash(path: str | Path) -> str:
-    """SHA-256 over the files of a saved agent's folder (names and contents, sorted, read in chunks)."""
+    """SHA-256 over the files of a saved agent (names and contents, sorted, read in chunks).
+
+    The files are those of :func:`~dhc_bench.agents.loading.agent_files` (``agent.json``, its
+    weights, the training curve), each checked against its size cap first; anything else in the
+    folder is never read.
+    """
+    from .loading import agent_files
+
     h = hashlib.sha256()
     root = Path(path)
-    for f in sorted(p for p in root.rglob("*") if p.is_file()):
-        h.update(str(f.relative_to(root)).encode())
+    for f in agent_files(root):
+        h.update(f.name.encode())
         with open(f, "rb") as fh:
             for chunk in iter(lambda fh=fh: fh.read(1 << 20), b""):
                 h.update(chunk)

@@ -18,6 +18,7 @@ same form ``WHERE: field 'DOTTED.NAME' REASON``.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
@@ -33,6 +34,8 @@ __all__ = [
     "fail",
     "forbidden",
     "integer",
+    "json_depth",
+    "loads_capped",
     "mapping",
     "number",
     "string",
@@ -57,8 +60,15 @@ class SchemaError(ValueError):
         self.where = where
         self.field = field
         self.reason = reason
-        name = f"field '{field}'" if field else "the document"
-        super().__init__(f"{where}: {name} {reason}")
+        name = f"field '{_printable(field)}'" if field else "the document"
+        super().__init__(f"{_printable(where)}: {name} {_printable(reason, 400)}")
+
+
+def _printable(text: str, limit: int = 200) -> str:
+    """``text`` on one line: control characters escaped, cut to ``limit`` characters."""
+    if not text.isprintable():
+        text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def fail(where: str, field: str, reason: str) -> SchemaError:
@@ -224,10 +234,17 @@ def mapping(
     values: Field | None = None,
     required: bool = True,
     nullable: bool = False,
+    check: Callable[[Any], str | None] | None = None,
 ) -> Field:
     """An object with the keys ``fields``; others are refused unless ``extra`` or ``values`` (their schema)."""
     return Field(
-        "mapping", required, nullable, fields=dict(fields or {}), extra=extra or values is not None, values=values
+        "mapping",
+        required,
+        nullable,
+        fields=dict(fields or {}),
+        extra=extra or values is not None,
+        values=values,
+        check=check,
     )
 
 
@@ -249,7 +266,7 @@ def _join(prefix: str, key: str) -> str:
 
 def _check(value: Any, spec: Field, where: str, name: str) -> None:
     def bad(reason: str | None = None) -> SchemaError:
-        return SchemaError(where, name, reason or f"must be {spec.describe()}, got {value!r}")
+        return SchemaError(where, name, reason or f"must be {spec.describe()}, got {_printable(repr(value), 80)}")
 
     if value is None:
         if spec.nullable:
@@ -338,3 +355,97 @@ def validate(data: Any, schema: Field, where: str) -> None:
         A ``ValueError`` with ``.field`` (dotted name, ``""`` for the whole document) and ``.reason``.
     """
     _check(data, schema, where, "")
+
+
+_JSON_TOKENS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
+
+
+def json_depth(text: str, stop: int) -> int:
+    """Deepest nesting of ``[`` and ``{`` in JSON text (strings skipped), scanned once, up to ``stop + 1``.
+
+    Parameters
+    ----------
+    text : str
+        The JSON text (not parsed: the scan runs before the parser, and never recurses).
+    stop : int
+        Stop scanning once the nesting exceeds this depth.
+
+    Returns
+    -------
+    int
+        The deepest nesting found (``stop + 1`` at most).
+    """
+    depth = deepest = 0
+    for m in _JSON_TOKENS.finditer(text):
+        c = m.group()
+        if c in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+                if deepest > stop:
+                    return deepest
+        elif c in "]}":
+            depth -= 1
+    return deepest
+
+
+def loads_capped(raw: bytes, where: str, *, max_bytes: int, max_depth: int) -> Any:
+    """Parse JSON bytes after checking their size and nesting, refusing NaN and infinities.
+
+    The size and the nesting are checked on the raw text before ``json.loads`` runs, so a huge or
+    deeply nested document is one :class:`SchemaError` and never a ``MemoryError`` or a
+    ``RecursionError``; a NaN or infinite number anywhere is refused naming its field.
+
+    Parameters
+    ----------
+    raw : bytes
+        The file's content.
+    where : str
+        The prefix of error messages (a file name).
+    max_bytes : int
+        Largest document [bytes].
+    max_depth : int
+        Deepest nesting of arrays and objects.
+
+    Returns
+    -------
+    Any
+        The parsed document.
+
+    Raises
+    ------
+    SchemaError
+        ``WHERE: the document ...`` for a document over the caps, ``WHERE: field ...``
+        for a NaN or infinite number.
+    ValueError
+        ``WHERE: not valid JSON (...)``, also for text that is not UTF-8.
+    """
+    if len(raw) > max_bytes:
+        raise SchemaError(where, "", f"has {len(raw)} bytes, more than the limit of {max_bytes}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        reason = f"not UTF-8 text: {exc.reason} at byte {exc.start}"
+        raise ValueError(f"{_printable(where)}: not valid JSON ({reason})") from None
+    if json_depth(text, max_depth) > max_depth:
+        raise SchemaError(where, "", f"is nested more than the limit of {max_depth} levels")
+    try:
+        data = json.loads(text)
+    except RecursionError:  # pragma: no cover - the scan above bounds the nesting
+        raise SchemaError(where, "", f"is nested more than the limit of {max_depth} levels") from None
+    except ValueError as exc:  # JSONDecodeError, integers too long to convert
+        raise ValueError(f"{_printable(where)}: not valid JSON ({_one_line(exc)})") from None
+    stack: list[tuple[Any, str]] = [(data, "")]
+    while stack:  # NaN and infinities anywhere, named by their field (no recursion)
+        value, name = stack.pop()
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SchemaError(where, name, f"must be a finite number, got {value!r}")
+        if isinstance(value, dict):
+            stack += [(v, _join(name, str(k))) for k, v in value.items()]
+        elif isinstance(value, list):
+            stack += [(v, f"{name}[{i}]") for i, v in enumerate(value)]
+    return data
+
+
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())

@@ -32,7 +32,7 @@ import stat
 import tempfile
 import uuid
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,19 +49,25 @@ __all__ = [
     "SCHEMA_VERSION",
     "SCORED_METRICS",
     "SCORE_METRIC",
+    "TEMP_MAX_AGE",
     "TEMP_PREFIX",
     "EntryError",
     "LoadedEntry",
+    "card_reference",
     "coverage_problems",
     "entry_schema",
     "is_ranked",
     "load_entries",
+    "name_collision",
     "parse_entry_text",
     "read_entry_file",
     "submit",
+    "sweep_temp_files",
     "training_seed_count",
     "validate_entry",
+    "write_bytes_atomic",
     "write_json_atomic",
+    "write_text_atomic",
 ]
 
 #: Version of the entry schema; bumped whenever it changes.
@@ -122,7 +128,19 @@ def _max_len(n: int) -> Any:
 
 
 def _name_rule(value: str) -> str | None:
+    if not value.isprintable():
+        return f"must be printable text (no control characters or line breaks), got {value[:40]!r}"
     return _nonblank(value) or _max_len(_MAX_NAME)(value)
+
+
+def _agent_rule(value: str) -> str | None:
+    """An agent spec: a built-in name or a folder relative to the board, never an absolute local path."""
+    problem = _name_rule(value)
+    if problem:
+        return problem
+    if os.path.isabs(value) or re.match(r"^[A-Za-z]:[\\/]", value) or value.startswith(("~", "\\")):
+        return f"must be a built-in name or a folder relative to the board, not an absolute local path, got {value!r}"
+    return None
 
 
 def _iso_date(value: str) -> str | None:
@@ -154,7 +172,7 @@ def entry_schema() -> sc.Field:
             "name": sc.string(check=_name_rule),
             "kind": sc.string(choices=KINDS),
             "base": sc.string(check=_name_rule, nullable=True),
-            "agents": sc.array(sc.string(check=_name_rule), min_items=1, max_items=_MAX_AGENTS),
+            "agents": sc.array(sc.string(check=_agent_rule), min_items=1, max_items=_MAX_AGENTS),
             "observes": sc.array(sc.string(check=_max_len(_MAX_NAME)), max_items=64),
             "knows": text,
             "training": sc.mapping(
@@ -178,6 +196,8 @@ def entry_schema() -> sc.Field:
                     "python": sc.string(check=_max_len(_MAX_NAME), required=False),
                     "date": sc.string(check=_iso_date),
                     "model_hashes": sc.array(sc.string(pattern=r"[0-9a-f]{64}", nullable=True), required=False),
+                    # SHA-256 of each agent's weights file: training seeds are counted by distinct weights
+                    "weight_hashes": sc.array(sc.string(pattern=r"[0-9a-f]{64}", nullable=True), required=False),
                 }
             ),
         }
@@ -369,9 +389,10 @@ def validate_entry(entry: Any, file: str | Path | None = None) -> None:
     prov = entry["provenance"]
     if prov["suite_hash"] != entry["suite"]["hash"]:
         raise EntryError("provenance.suite_hash", "differs from suite.hash", file)
-    hashes = prov.get("model_hashes")
-    if hashes is not None and len(hashes) != n_agents:
-        raise EntryError("provenance.model_hashes", f"must give one hash per agent ({n_agents})", file)
+    for key in ("model_hashes", "weight_hashes"):
+        hashes = prov.get(key)
+        if hashes is not None and len(hashes) != n_agents:
+            raise EntryError(f"provenance.{key}", f"must give one hash per agent ({n_agents})", file)
 
 
 def coverage_problems(entry: Mapping[str, Any], suite: Suite) -> list[str]:
@@ -404,26 +425,74 @@ def coverage_problems(entry: Mapping[str, Any], suite: Suite) -> list[str]:
 
 
 def training_seed_count(entry: Mapping[str, Any]) -> int:
-    """Independent training seeds behind an entry: distinct agents (specs and model hashes), and seeds if listed."""
+    """Independent training seeds behind an entry: distinct weights, distinct agents, and seeds if listed.
+
+    Seeds are what their weights are: agents whose weights files hash alike
+    (``provenance.weight_hashes``) count once, whatever their ``agent.json`` says (a copied folder
+    with another ``training.seed`` is the same seed). An entry without weight hashes is counted by
+    distinct agent specs and model hashes; ``dhc-bench leaderboard verify`` recomputes both.
+    """
     agents = entry["agents"]
-    hashes = (entry.get("provenance") or {}).get("model_hashes") or [None] * len(agents)
+    prov = entry.get("provenance") or {}
+    hashes = prov.get("model_hashes") or [None] * len(agents)
     n = len({(a, h) for a, h in zip(agents, hashes, strict=False)})
-    if any(h is not None for h in hashes):
-        n = min(n, len({h for h in hashes if h is not None}))
+    for key in ("model_hashes", "weight_hashes"):
+        hs = prov.get(key) or []
+        if any(h is not None for h in hs):
+            n = min(n, len({h for h in hs if h is not None}))
     seeds = (entry.get("training") or {}).get("seeds")
     if seeds is not None:
         n = min(n, len({s for s in seeds if s is not None}))
     return n
 
 
+def _builtin_card(spec: str) -> Mapping[str, Any] | None:
+    """The registered card of a built-in agent spec, or ``None`` for a saved agent's folder (or an unknown name)."""
+    from dhc_bench.agents.registry import agent_card
+
+    if "/" in spec or "\\" in spec or spec.startswith("."):
+        return None  # a saved agent's folder: its card comes from its agent.json, which never makes it a reference
+    try:
+        return agent_card(spec)
+    except ValueError:
+        return None
+
+
+def card_reference(agents: Sequence[str]) -> str | None:
+    """Why agents are a reference row (never ranked), from their registered cards, or ``None``.
+
+    Parameters
+    ----------
+    agents : sequence of str
+        An entry's agent specs.
+
+    Returns
+    -------
+    str or None
+        ``"privileged"`` (the card says the agent reads what a controller cannot measure, e.g. the
+        oracle), ``"reference"`` (the card marks it a reference) or ``None`` (rankable).
+    """
+    for spec in agents:
+        card = _builtin_card(spec)
+        if card is None:
+            continue
+        if card.get("privileged"):
+            return "privileged"
+        if card.get("reference"):
+            return "reference"
+    return None
+
+
 def is_ranked(entry: Mapping[str, Any]) -> tuple[bool, str]:
     """Whether an entry may be ranked, and else why (``"reference"`` or ``"provisional"``).
 
-    An entry with ``"ranked": false`` is a reference row (shown apart, never ranked); a learned
-    entry (:data:`LEARNED_KINDS`) from fewer than :data:`MIN_TRAINING_SEEDS` training seeds is
-    provisional.
+    A reference row (shown apart, never ranked) is one whose agent's registered card is privileged
+    or a reference (:func:`card_reference`); the entry file's own ``ranked`` flag decides nothing
+    (``dhc-bench leaderboard verify`` reports it when it disagrees). A learned entry
+    (:data:`LEARNED_KINDS`) from fewer than :data:`MIN_TRAINING_SEEDS` training seeds
+    (:func:`training_seed_count`) is provisional.
     """
-    if entry.get("ranked") is False:
+    if card_reference(entry["agents"]) is not None:
         return False, "reference"
     if entry["kind"] in LEARNED_KINDS and training_seed_count(entry) < MIN_TRAINING_SEEDS:
         return False, "provisional"
@@ -435,11 +504,129 @@ def _slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-").lower()[:60] or "entry"
 
 
+def _name_key(name: str) -> str:
+    return " ".join(name.split()).casefold()
+
+
+def name_collision(
+    entry: Mapping[str, Any], root: str | Path = "leaderboard", *, ignore: str | Path | None = None
+) -> str | None:
+    """Why an entry's name collides with another entry of the board, or ``None``.
+
+    Two entries collide when their names are equal (case and spacing aside) and they are on the
+    same suite, or they hold different agents (specs or model hashes): a name stands for one agent,
+    shown once per suite. The same agent under its name on several suites is not a collision.
+
+    Parameters
+    ----------
+    entry : mapping
+        The entry (``name``, ``agents``, ``suite.name``; ``provenance.model_hashes`` if known).
+    root : str or Path
+        The leaderboard folder.
+    ignore : str or Path, optional
+        A file of the board not to compare with (the entry's own).
+
+    Returns
+    -------
+    str or None
+        One line naming the other entry's file, or ``None``.
+    """
+    key = _name_key(str(entry["name"]))
+    agents = list(entry["agents"])
+    hashes = list((entry.get("provenance") or {}).get("model_hashes") or [])
+    suite = (entry.get("suite") or {}).get("name")
+    good, _ = load_entries(root)
+    for le in good:
+        if ignore is not None and Path(le.path).resolve() == Path(ignore).resolve():
+            continue
+        other = le.entry
+        if _name_key(other["name"]) != key:
+            continue
+        o_hashes = list(other["provenance"].get("model_hashes") or [])
+        same_agents = other["agents"] == agents and (not hashes or not o_hashes or o_hashes == hashes)
+        if other["suite"]["name"] == suite:
+            return f"name {entry['name']!r} is taken on suite {suite!r} by {le.path.name}: give another --name"
+        if not same_agents:
+            return (
+                f"name {entry['name']!r} is taken by {le.path.name}, an entry of other agents "
+                f"({', '.join(other['agents'][:2])}{' ...' if len(other['agents']) > 2 else ''}): give another --name"
+            )
+    return None
+
+
+#: Age after which a leftover temporary file of a killed write is removed [s].
+TEMP_MAX_AGE: float = 600.0
+
+
+def sweep_temp_files(folder: str | Path, prefix: str = TEMP_PREFIX, max_age: float = TEMP_MAX_AGE) -> list[Path]:
+    """Remove leftover temporary files of killed writes (``prefix*``) from ``folder``.
+
+    A file is removed only if it is older than ``max_age`` and no live writer holds its lock (a
+    writer locks its temporary file while it writes, :func:`write_bytes_atomic`), so an in-flight
+    write is never touched.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder (``entries/``).
+    prefix : str
+        Name prefix of the temporary files.
+    max_age : float
+        Minimum age of a removed file [s].
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    import time
+
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    now = time.time()
+    for name in names:
+        if not name.startswith(prefix):
+            continue
+        p = Path(folder) / name
+        try:
+            st = os.lstat(p)
+            if not stat.S_ISREG(st.st_mode) or now - st.st_mtime < max_age:
+                continue
+            if not _unlocked(p):
+                continue
+            p.unlink()
+            removed.append(p)
+        except OSError:
+            continue
+    return removed
+
+
+def _unlocked(path: Path) -> bool:
+    """Whether no process holds the write lock of a temporary file (always true without ``fcntl``)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: the age alone decides
+        return True
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+    return True
+
+
 def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
     """Validate and write an entry under ``root/entries/`` atomically, under a unique name.
 
     The content goes first to a hidden temporary file (:data:`TEMP_PREFIX`), which
-    :func:`load_entries` never lists, then is renamed.
+    :func:`load_entries` never lists, then is renamed; a failed write removes it, and the
+    temporary files that killed submits left behind are swept up first (:func:`sweep_temp_files`).
+    An entry whose name collides with another entry's is refused (:func:`name_collision`).
 
     Parameters
     ----------
@@ -456,9 +643,80 @@ def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
     validate_entry(entry)
     folder = Path(root) / "entries"
     folder.mkdir(parents=True, exist_ok=True)
+    sweep_temp_files(folder)
+    clash = name_collision(entry, root)
+    if clash:
+        raise EntryError("name", clash)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
     final = folder / f"{_slug(entry['name'])}-{stamp}-{uuid.uuid4().hex[:8]}.json"
     return write_json_atomic(final, entry, temp_prefix=TEMP_PREFIX, temp_suffix=".json", allow_nan=False)
+
+
+def write_bytes_atomic(
+    path: str | Path, data: bytes, *, temp_prefix: str | None = None, temp_suffix: str = ".tmp"
+) -> Path:
+    """Write ``data`` to ``path`` through a locked temporary file in the same folder and a rename.
+
+    The bytes are flushed to disk before the rename, so ``path`` holds either its old content or
+    the new one, whole, even if the process is killed; on any error (or an interruption) the
+    temporary file is removed. While it is written, the temporary file holds an exclusive
+    ``flock`` (POSIX), which tells :func:`sweep_temp_files` that its writer is alive.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; an existing one is replaced only once the new content is complete.
+    data : bytes
+        The content.
+    temp_prefix : str, optional
+        Name prefix of the temporary file; default ``".<name>."``.
+    temp_suffix : str
+        Name suffix of the temporary file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    p = Path(path)
+    prefix = f".{p.name}." if temp_prefix is None else temp_prefix
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=prefix, suffix=temp_suffix)
+    try:
+        try:
+            import fcntl
+
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except ImportError:  # pragma: no cover - not POSIX
+            pass
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+            os.replace(tmp, p)  # under the lock: a sweeper never sees an unlocked, unfinished file
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p
+
+
+def write_text_atomic(path: str | Path, text: str, *, temp_prefix: str | None = None) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`write_bytes_atomic`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    text : str
+        The content.
+    temp_prefix : str, optional
+        Name prefix of the temporary file; default ``".<name>."``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    return write_bytes_atomic(path, text.encode("utf-8"), temp_prefix=temp_prefix)
 
 
 def write_json_atomic(
@@ -469,10 +727,10 @@ def write_json_atomic(
     temp_suffix: str = ".tmp",
     allow_nan: bool = True,
 ) -> Path:
-    """Write ``data`` as JSON to ``path`` through a temporary file in the same folder and a rename.
+    """Write ``data`` as JSON to ``path`` atomically (:func:`write_bytes_atomic`).
 
-    The text is ``json.dump(data, indent=1)`` and a newline, flushed to disk before the rename; on
-    any error (or an interruption) the temporary file is removed and ``path`` is left as it was.
+    The text is ``json.dump(data, indent=1)`` and a newline; on any error (a value that does not
+    serialize, an interruption) ``path`` is left as it was and no temporary file remains.
 
     Parameters
     ----------
@@ -492,20 +750,8 @@ def write_json_atomic(
     Path
         ``path``.
     """
-    p = Path(path)
-    prefix = f".{p.name}." if temp_prefix is None else temp_prefix
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=prefix, suffix=temp_suffix)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1, allow_nan=allow_nan)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
+    text = json.dumps(data, indent=1, allow_nan=allow_nan) + "\n"
+    return write_bytes_atomic(path, text.encode("utf-8"), temp_prefix=temp_prefix, temp_suffix=temp_suffix)
 
 
 @dataclass

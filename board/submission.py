@@ -26,23 +26,26 @@ from typing import Any
 
 import numpy as np
 
-from dhc_bench.board.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, validate_entry
-from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry, is_ranked
+from dhc_bench.board.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, card_reference, validate_entry
+from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 
 __all__ = [
     "EPISODE_TIME",
     "REFERENCE_SPECS",
     "SCORE_DESCRIPTION",
+    "board_spec",
     "build_entry",
     "check_one_spec",
     "code_version",
     "compute_scores",
     "provenance",
     "reference_results",
+    "resolve_spec",
     "score_results",
     "scored_cost",
     "trusted_references",
+    "weights_hash",
 ]
 
 #: The reference agents of the normalized score: 0 and 100.
@@ -329,7 +332,7 @@ def check_one_spec(folders: Sequence[str | Path]) -> list[int | None]:
         For a built-in agent, fewer than two folders, a folder repeated, agents of different specs
         (algorithm, base, scale, architecture, observations) or repeated seeds, naming the difference.
     """
-    from dhc_bench.agents.loading import read_agent_json
+    from dhc_bench.agents.loading import load_actor
     from dhc_bench.agents.registry import BUILTIN_AGENTS, agent_folder
 
     if len(folders) < 2:
@@ -341,7 +344,7 @@ def check_one_spec(folders: Sequence[str | Path]) -> list[int | None]:
         paths.append(agent_folder(f).resolve())
     if len(set(paths)) != len(paths):
         raise ValueError("--seeds-of names the same folder twice")
-    metas = [read_agent_json(p) for p in paths]
+    metas = [load_actor(p)[1] for p in paths]  # weights checked against their sha256
     first = metas[0]
     for p, m in zip(paths[1:], metas[1:], strict=True):
         for k in _SPEC_KEYS:
@@ -350,11 +353,105 @@ def check_one_spec(folders: Sequence[str | Path]) -> list[int | None]:
                 raise ValueError(
                     f"--seeds-of: {p} is not a seed of the same spec as {paths[0]}: {k} differs ({b!r} != {a!r})"
                 )
+    seen: dict[str, Path] = {}
+    for p, m in zip(paths, metas, strict=True):
+        digest = m["weights"]["sha256"]
+        if digest in seen:
+            raise ValueError(
+                f"--seeds-of: {p} has the same weights as {seen[digest]} ({m['weights']['file']} sha256 "
+                f"{digest[:16]}...): identical weights are one training seed, whatever agent.json says"
+            )
+        seen[digest] = p
     seeds = [(m.get("training") or {}).get("seed") for m in metas]
     known = [s for s in seeds if s is not None]
     if len(set(known)) != len(known):
         raise ValueError(f"--seeds-of: the agents repeat a training seed ({seeds})")
     return seeds
+
+
+def _is_folder_spec(spec: str) -> bool:
+    return "/" in spec or "\\" in spec or spec.startswith(".") or Path(spec).is_dir()
+
+
+def weights_hash(spec: str) -> str | None:
+    """SHA-256 of a saved agent's weights file (as its ``agent.json`` records it), ``None`` for a built-in agent.
+
+    Parameters
+    ----------
+    spec : str
+        A built-in name or a saved agent's folder (validated by
+        :func:`~dhc_bench.agents.registry.agent_card`, which checks the hash against the file).
+
+    Returns
+    -------
+    str or None
+        64 hexadecimal digits.
+    """
+    from dhc_bench.agents.loading import read_agent_json
+    from dhc_bench.agents.registry import BUILTIN_AGENTS
+
+    if spec in BUILTIN_AGENTS or not _is_folder_spec(spec):
+        return None
+    return str(read_agent_json(spec)["weights"]["sha256"])
+
+
+def board_spec(spec: str, root: str | Path | None = None) -> str:
+    """An agent spec as an entry stores it: a built-in name, or the folder relative to the board.
+
+    Parameters
+    ----------
+    spec : str
+        A built-in name or a saved agent's folder (absolute or relative to the working folder).
+    root : str or Path, optional
+        The leaderboard folder; without one, the folder is stored relative to the working folder.
+
+    Returns
+    -------
+    str
+        The spec, with ``/`` separators; never an absolute path.
+
+    Raises
+    ------
+    ValueError
+        For a folder that has no relative path from the board (another drive).
+    """
+    if not _is_folder_spec(spec):
+        return spec
+    base = Path(root) if root is not None else Path.cwd()
+    try:
+        rel = os.path.relpath(Path(spec).resolve(), base.resolve())
+    except ValueError:
+        raise ValueError(f"agent folder {spec} has no path relative to the board {base}") from None
+    return Path(rel).as_posix()
+
+
+def resolve_spec(spec: str, board: str | Path | None = None) -> str:
+    """The folder an entry's agent spec names on this machine (a built-in name is returned as it is).
+
+    A relative folder is looked up relative to the board, then to the board's parent (entries
+    written before specs were stored relative to the board name folders relative to the
+    repository, e.g. ``agents/zoo/ppo_pid_s0``), then to the working folder.
+
+    Parameters
+    ----------
+    spec : str
+        The stored spec.
+    board : str or Path, optional
+        The leaderboard folder of the entry.
+
+    Returns
+    -------
+    str
+        The first candidate folder that exists, else ``spec``.
+    """
+    if not _is_folder_spec(spec) or os.path.isabs(spec):
+        return spec
+    bases = [Path(board), Path(board).parent] if board is not None else []
+    for base in [*bases, Path.cwd()]:
+        cand = base / spec
+        if cand.is_dir():
+            return str(cand)
+    return spec
 
 
 def build_entry(
@@ -390,7 +487,9 @@ def build_entry(
     progress : bool
         Progress bars.
     root : str or Path, optional
-        Unused (reference rows are never taken from entries); kept for callers.
+        The leaderboard folder the entry is for: saved-agent folders are stored relative to it
+        (:func:`board_spec`; default relative to the working folder), never as absolute paths.
+        Reference rows are never taken from entries.
 
     Returns
     -------
@@ -406,13 +505,13 @@ def build_entry(
     if len(specs) > 1:
         check_one_spec(specs)
     cards = [agent_card(sp) for sp in specs]
+    stored = [board_spec(sp, root) for sp in specs]
     if results is None:
         results = [run_suite(sp, s, workers=workers, progress=progress) for sp in specs]
     rows = []
     for i, res in enumerate(results):
         for r in res:
             rows.append({**r.to_dict(), "agent_index": i})
-    del root
     refs = references if references is not None else trusted_references(s, workers=workers)
     card = cards[0]
     train = dict(training) if training is not None else card.get("training")
@@ -424,16 +523,19 @@ def build_entry(
         "name": name or card["name"],
         "kind": card["kind"],
         "base": card["base"],
-        "agents": specs,
+        "agents": stored,
         "observes": card["observes"],
         "knows": card["knows"],
         "training": train,
         "suite": {"name": s.name, "version": s.version, "hash": s.hash},
         "results": rows,
         "scores": score_results(rows, refs),
-        "provenance": provenance([c["model_hash"] for c in cards], s),
+        "provenance": {
+            **provenance([c["model_hash"] for c in cards], s),
+            "weight_hashes": [weights_hash(sp) for sp in specs],
+        },
     }
-    if not is_ranked({"agents": specs}):  # a privileged reference (the oracle): shown, never ranked
+    if card_reference(specs) is not None:  # a privileged or reference card (the oracle): shown, never ranked
         entry["ranked"] = False
     validate_entry(entry)
     return entry

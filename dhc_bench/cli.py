@@ -74,6 +74,17 @@ def _int_in(lo: int, hi: int) -> Callable[[str], int]:
     return parse
 
 
+def _entry_name(text: str) -> str:
+    """An argparse ``type``: an entry name, non-empty printable text of at most 120 characters."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty")
+    if not text.isprintable():
+        raise argparse.ArgumentTypeError(f"must be printable text (no control characters or line breaks), got {text!r}")
+    if len(text) > 120:
+        raise argparse.ArgumentTypeError(f"must be at most 120 characters, got {len(text)}")
+    return text
+
+
 # ----- output files ------------------------------------------------------------------------------
 def _check_output_file(path: str, flag: str) -> Path:
     """``path`` can be written: not a folder, its folder exists and is writable (checked before any work)."""
@@ -134,12 +145,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _expand_seeds_of(patterns: Sequence[str]) -> list[str]:
-    """The folders of ``--seeds-of``: each argument a folder or a glob pattern, sorted, without repeats."""
+    """The folders of ``--seeds-of``: each argument an existing folder (taken literally) or a glob, without repeats."""
     import glob
 
     out: list[str] = []
     for pat in patterns:
-        hits = sorted(glob.glob(pat)) if glob.has_magic(pat) else [pat]
+        # a folder that exists is taken literally (its name may hold brackets or stars); else a glob
+        hits = [pat] if os.path.exists(pat) or not glob.has_magic(pat) else sorted(glob.glob(pat))
         if not hits:
             raise UserError(f"--seeds-of {pat}: matches no folder")
         out += [h for h in hits if h not in out]
@@ -179,9 +191,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         groups.append(seeds)
     if len(groups) > 1 and (args.name or args.json):
         raise UserError("--name and --json take one entry: give one agent (or one --seeds-of group)")
-    for g in groups:
-        for spec in g:
-            agent_card(spec)
+    cards = {spec: agent_card(spec) for g in groups for spec in g}
+    if args.submit and root is not None:  # a name taken by another entry is refused before the run
+        from dhc_bench.board.entries import EntryError, name_collision
+        from dhc_bench.board.submission import board_spec
+
+        suite_name = get_suite(args.suite).name
+        for g in groups:
+            probe = {
+                "name": args.name or cards[g[0]]["name"],
+                "agents": [board_spec(sp, root) for sp in g],
+                "suite": {"name": suite_name},
+                "provenance": {"model_hashes": [cards[sp]["model_hash"] for sp in g]},
+            }
+            clash = name_collision(probe, root)
+            if clash:
+                raise EntryError("name", clash)
     for g in groups:
         results = None
         if args.engine == "dask":
@@ -194,7 +219,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             with dask_client(args.workers, args.address) as client:
                 results = run_suites_dask(g, args.suite, client)
         entry = build_entry(
-            g, suite=args.suite, results=results, name=args.name, workers=args.workers, progress=not args.quiet
+            g,
+            suite=args.suite,
+            results=results,
+            name=args.name,
+            workers=args.workers,
+            progress=not args.quiet,
+            root=root if args.submit else None,
         )
         _print_entry(entry)
         if json_path is not None:
@@ -215,7 +246,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
             raise UserError("verify: give the ENTRY file to verify")
         if not Path(args.entry).is_file():
             raise UserError(f"verify: no such entry file: {args.entry}")
-        rep = verify_entry(args.entry, workers=args.workers)
+        rep = verify_entry(args.entry, workers=args.workers, rerun=not args.no_rerun)
         for p in rep.problems:
             print(f"  PROBLEM {p}")
         print(f"{'reproduced' if rep.ok else 'NOT reproduced'}: {args.entry} ({rep.checked} values checked)")
@@ -312,7 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="standard",
         help="suite: standard (v1), heldout (v1 mismatch), paper (v0), quick (default: standard)",
     )
-    p.add_argument("--name", default=None, help="entry name (default: the agent's)")
+    p.add_argument(
+        "--name", type=_entry_name, default=None, help="entry name, printable and not taken (default: the agent's)"
+    )
     p.add_argument("--submit", action="store_true", help="write the entry to the leaderboard (--root)")
     p.add_argument(
         "--root",
@@ -341,6 +374,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repo-url", default=None, help="web address of the repository, to link commits and agent files")
     p.add_argument(
         "--workers", type=_int_in(1, MAX_WORKERS), default=None, help=f"worker processes for verify, 1 to {MAX_WORKERS}"
+    )
+    p.add_argument(
+        "--no-rerun",
+        action="store_true",
+        help="verify: only the checks that need no episode (fields, hashes, seeds, stored scores), not the re-run",
     )
     p.set_defaults(func=_cmd_leaderboard)
     return parser

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import io
 import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from dhc_bench.agents.registry import make_agent
-from dhc_bench.board.entries import EntryError, load_entries
+from dhc_bench.board.entries import EntryError, load_entries, write_bytes_atomic, write_text_atomic
 from dhc_bench.board.render import ScoredEntry, one_line, render_html, render_markdown, score_entries
+from dhc_bench.board.submission import resolve_spec
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
 from dhc_env import ENV_IDS, PAPER_IDS
@@ -63,7 +65,7 @@ def plot_tasks(entries: Sequence[ScoredEntry], out: Path) -> list[Path]:
         for env_id in PAPER_IDS:
             fig, ax = plt.subplots(figsize=(8, 3.2))
             for i, s in enumerate(entries[:MAX_PLOTTED]):
-                spec = s.entry["agents"][0]
+                spec = resolve_spec(s.entry["agents"][0], s.path.parent.parent)
                 name = plot_label(s.entry["name"])
                 try:
                     ep = rollout(lambda env, sp=spec: make_agent(sp, env), env_id, seed=0)
@@ -79,7 +81,9 @@ def plot_tasks(entries: Sequence[ScoredEntry], out: Path) -> list[Path]:
             ax.legend(fontsize=7, loc="upper right")
             fig.tight_layout()
             p = out / f"{ENV_IDS[env_id]}.png"
-            fig.savefig(p, dpi=110)
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=110)
+            write_bytes_atomic(p, buf.getvalue())  # a killed render never leaves a torn plot
             plt.close(fig)
             paths.append(p)
     return paths
@@ -118,7 +122,8 @@ def render(
     scored, more = score_entries(entries, references)
     errors = errors + more
     readme = root / "README.md"
-    readme.write_text(render_markdown(entries, errors, scored))
+    write_text_atomic(readme, render_markdown(entries, errors, scored))  # every page whole, even if killed
     plot_paths = plot_tasks(scored, root / "plots") if plots and scored else []
-    (root / "index.html").write_text(render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url))
+    html = render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url)
+    write_text_atomic(root / "index.html", html)
     return readme, errors

@@ -237,7 +237,7 @@ def test_temporary_files_of_a_submit_are_never_entries(board):
 
 def test_reference_rows_and_provisional_entries_are_not_ranked(board):
     e = shipped("PID-A")
-    e["ranked"] = False
+    e["agents"] = ["oracle"]  # a reference row: the oracle's card is privileged (the file's flags decide nothing)
     e["name"] = "oracle"
     put(board, "oracle.json", e)
     ppo = shipped("PPO residual on PID-B")

@@ -51,7 +51,7 @@ def page(tmp_path_factory: pytest.TempPathFactory) -> Path:
         data = json.loads(p.read_text())
         if data["suite"]["name"] == "standard" and data.get("ranked", True):
             shutil.copy(p, root / "entries" / p.name)
-    oracle = {**_shipped("adaptive LuGre"), "name": "oracle <b>row</b>", "ranked": False}
+    oracle = {**_shipped("adaptive LuGre"), "name": "oracle <b>row</b>", "agents": ["oracle"], "ranked": False}
     (root / "entries" / "oracle.json").write_text(json.dumps(oracle))
     render(root, plots=False, references=references)
     return root / "index.html"

@@ -259,7 +259,8 @@ def test_submit_ships_only_specs_that_pass_the_safety_rule(local_out, sweep_file
     assert res.rejected == {} and len(res.entries) == 1
     entry = json.loads(res.entries[0].read_text())
     assert len(entry["agents"]) == 2
-    assert entry["agents"] == [str(local_out / "deployed" / f"tiny-ppo_s{i}") for i in range(2)]
-    assert all(
-        json.loads((Path(s) / "agent.json").read_text())["deployment"]["authority"] == 0.5 for s in entry["agents"]
-    )
+    # stored relative to the board, never as absolute local paths
+    assert not any(Path(s).is_absolute() for s in entry["agents"])
+    folders = [(root / s).resolve() for s in entry["agents"]]
+    assert folders == [(local_out / "deployed" / f"tiny-ppo_s{i}").resolve() for i in range(2)]
+    assert all(json.loads((f / "agent.json").read_text())["deployment"]["authority"] == 0.5 for f in folders)

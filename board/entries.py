@@ -59,6 +59,7 @@ __all__ = [
     "is_ranked",
     "load_entries",
     "name_collision",
+    "new_name_problem",
     "parse_entry_text",
     "read_entry_file",
     "submit",
@@ -128,9 +129,30 @@ def _max_len(n: int) -> Any:
 
 
 def _name_rule(value: str) -> str | None:
+    return _nonblank(value) or _max_len(_MAX_NAME)(value)
+
+
+def new_name_problem(value: Any) -> str | None:
+    """What is wrong with the name of a new entry (non-empty printable text, at most 120 characters), or ``None``.
+
+    Entries on the board are read more leniently (any non-blank text, escaped on the pages); a new
+    submission's name must be printable.
+
+    Parameters
+    ----------
+    value : Any
+        The name.
+
+    Returns
+    -------
+    str or None
+        The reason, e.g. ``"must not be empty"``.
+    """
+    if not isinstance(value, str):
+        return f"must be a string, got {type(value).__name__}"
     if not value.isprintable():
         return f"must be printable text (no control characters or line breaks), got {value[:40]!r}"
-    return _nonblank(value) or _max_len(_MAX_NAME)(value)
+    return _name_rule(value)
 
 
 def _agent_rule(value: str) -> str | None:
@@ -513,14 +535,14 @@ def name_collision(
 ) -> str | None:
     """Why an entry's name collides with another entry of the board, or ``None``.
 
-    Two entries collide when their names are equal (case and spacing aside) and they are on the
-    same suite, or they hold different agents (specs or model hashes): a name stands for one agent,
-    shown once per suite. The same agent under its name on several suites is not a collision.
+    Two entries collide when their names are equal (case and spacing aside) and they hold
+    different agents (model hashes for saved agents, specs for built-in ones): a name stands for one
+    agent. The same agent under its name again (on another suite, or re-evaluated) is no collision.
 
     Parameters
     ----------
     entry : mapping
-        The entry (``name``, ``agents``, ``suite.name``; ``provenance.model_hashes`` if known).
+        The entry (``name``, ``agents``; ``provenance.model_hashes`` if known).
     root : str or Path
         The leaderboard folder.
     ignore : str or Path, optional
@@ -534,7 +556,6 @@ def name_collision(
     key = _name_key(str(entry["name"]))
     agents = list(entry["agents"])
     hashes = list((entry.get("provenance") or {}).get("model_hashes") or [])
-    suite = (entry.get("suite") or {}).get("name")
     good, _ = load_entries(root)
     for le in good:
         if ignore is not None and Path(le.path).resolve() == Path(ignore).resolve():
@@ -543,9 +564,10 @@ def name_collision(
         if _name_key(other["name"]) != key:
             continue
         o_hashes = list(other["provenance"].get("model_hashes") or [])
-        same_agents = other["agents"] == agents and (not hashes or not o_hashes or o_hashes == hashes)
-        if other["suite"]["name"] == suite:
-            return f"name {entry['name']!r} is taken on suite {suite!r} by {le.path.name}: give another --name"
+        if any(h is not None for h in hashes) and any(h is not None for h in o_hashes):
+            same_agents = o_hashes == hashes  # saved agents: the same files
+        else:
+            same_agents = other["agents"] == agents  # built-in agents: the same specs
         if not same_agents:
             return (
                 f"name {entry['name']!r} is taken by {le.path.name}, an entry of other agents "
@@ -626,7 +648,8 @@ def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
     The content goes first to a hidden temporary file (:data:`TEMP_PREFIX`), which
     :func:`load_entries` never lists, then is renamed; a failed write removes it, and the
     temporary files that killed submits left behind are swept up first (:func:`sweep_temp_files`).
-    An entry whose name collides with another entry's is refused (:func:`name_collision`).
+    An entry whose name is not printable (:func:`new_name_problem`) or collides with another
+    entry's (:func:`name_collision`) is refused.
 
     Parameters
     ----------
@@ -641,6 +664,9 @@ def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
         The path of the new file.
     """
     validate_entry(entry)
+    problem = new_name_problem(entry["name"])
+    if problem:
+        raise EntryError("name", problem)
     folder = Path(root) / "entries"
     folder.mkdir(parents=True, exist_ok=True)
     sweep_temp_files(folder)

@@ -26,7 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from dhc_bench.board.entries import SCHEMA_VERSION, SCORE_METRIC, EntryError, card_reference, validate_entry
+from dhc_bench.board.entries import (
+    SCHEMA_VERSION,
+    SCORE_METRIC,
+    EntryError,
+    card_reference,
+    new_name_problem,
+    validate_entry,
+)
 from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 
@@ -353,6 +360,10 @@ def check_one_spec(folders: Sequence[str | Path]) -> list[int | None]:
                 raise ValueError(
                     f"--seeds-of: {p} is not a seed of the same spec as {paths[0]}: {k} differs ({b!r} != {a!r})"
                 )
+    seeds = [(m.get("training") or {}).get("seed") for m in metas]
+    known = [s for s in seeds if s is not None]
+    if len(set(known)) != len(known):
+        raise ValueError(f"--seeds-of: the agents repeat a training seed ({seeds})")
     seen: dict[str, Path] = {}
     for p, m in zip(paths, metas, strict=True):
         digest = m["weights"]["sha256"]
@@ -362,10 +373,6 @@ def check_one_spec(folders: Sequence[str | Path]) -> list[int | None]:
                 f"{digest[:16]}...): identical weights are one training seed, whatever agent.json says"
             )
         seen[digest] = p
-    seeds = [(m.get("training") or {}).get("seed") for m in metas]
-    known = [s for s in seeds if s is not None]
-    if len(set(known)) != len(known):
-        raise ValueError(f"--seeds-of: the agents repeat a training seed ({seeds})")
     return seeds
 
 
@@ -500,6 +507,8 @@ def build_entry(
 
     s = get_suite(suite)
     specs = list(agent_specs)
+    if name is not None and new_name_problem(name):
+        raise EntryError("name", f"{new_name_problem(name)}")
     if not specs:
         raise ValueError("agent_specs must name at least one agent")
     if len(specs) > 1:

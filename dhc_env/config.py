@@ -8,6 +8,7 @@ told instead of the plant's actual parameters.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -90,7 +91,14 @@ def _coerce(kind: type, value: Any, name: str, base: Any = None) -> Any:
         bad = [k for k in value if not isinstance(k, str)]
         if bad:
             raise ValueError(f"{name}: field names must be strings, got {bad[0]!r}")
-        return (kind() if base is None else base).replace(**dict(value))
+        try:
+            return (kind() if base is None else base).replace(**dict(value))
+        except ValueError as exc:  # a cross-field refusal (stability) names derived fields: say what was given
+            msg = str(exc)
+            if any(re.search(rf"\b{re.escape(k)}\b", msg) for k in value):
+                raise
+            given = ", ".join(f"{k}={v!r}" for k, v in value.items())
+            raise ValueError(f"{name}: the given {given} is refused: {msg}") from None
     raise ValueError(f"{name} must be a {kind.__name__}, a dict of its fields or None, got {type(value).__name__}")
 
 

@@ -23,7 +23,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 ZOO = sorted(p.name for p in (REPO / "agents" / "zoo").iterdir() if (p / "agent.json").is_file())
-ENTRIES = sorted(p.name for p in (REPO / "leaderboard" / "entries").glob("*.json"))
+SHIPPED_LIST = REPO / "leaderboard" / "shipped.txt"
+ENTRIES = sorted(n.strip() for n in SHIPPED_LIST.read_text().splitlines() if n.strip() and not n.startswith("#"))
+CODE_PACKAGES = ("dhc_env", "dhc_bench", "agents", "eval", "bench", "reports", "board", "train")
 HYPERPARAMS = sorted(p.name for p in (REPO / "train" / "hyperparams").glob("*.yml"))
 _IGNORE = shutil.ignore_patterns(
     ".git", ".venv", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", ".ruff_cache", "results", "runs"
@@ -46,6 +48,8 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("wheel")
     src = root / "src"
     shutil.copytree(REPO, src, ignore=_IGNORE)
+    # a builder's own, untracked entry: never shipped
+    (src / "leaderboard" / "entries" / "zz-local-untracked.json").write_text("{}\n")
     res = _run(
         [
             sys.executable,
@@ -125,6 +129,28 @@ def test_wheel_ships_zoo_weights_hyperparameters_and_entries(wheel: Path) -> Non
         for e in ENTRIES:
             assert f"dhc_bench/leaderboard/entries/{e}" in names
         assert not [n for n in names if n.startswith("dhc_bench/leaderboard/") and not n.endswith(".json")]
+        shipped = sorted(n.split("/")[-1] for n in names if n.startswith("dhc_bench/leaderboard/entries/"))
+        assert shipped == ENTRIES  # the listed ones only: the untracked local entry stays out
+
+
+def test_the_list_of_shipped_entries_is_the_tracked_entries() -> None:
+    if not (REPO / ".git").exists():
+        pytest.skip("not a git checkout")
+    res = _run(["git", "ls-files", "leaderboard/entries"], cwd=REPO)
+    assert res.returncode == 0, res.stderr
+    tracked = sorted(Path(line).name for line in res.stdout.split() if line.endswith(".json"))
+    assert tracked == ENTRIES, "leaderboard/shipped.txt must list exactly the tracked entry files"
+    on_disk = {p.name for p in (REPO / "leaderboard" / "entries").glob("*.json")}
+    assert set(ENTRIES) <= on_disk
+
+
+def test_every_code_package_ships_py_typed(wheel: Path) -> None:
+    with zipfile.ZipFile(wheel) as z:
+        names = set(z.namelist())
+    for folder in CODE_PACKAGES:
+        assert (REPO / folder / "py.typed").is_file(), folder
+    installed = ["dhc_env", "dhc_bench", *(f"dhc_bench/{p}" for p in CODE_PACKAGES[2:])]
+    assert [p for p in installed if f"{p}/py.typed" not in names] == []
 
 
 def test_installed_cli_runs_the_demo_with_the_shipped_agents(venv: Path, workdir: Path) -> None:

@@ -321,3 +321,53 @@ def test_evaluate_gives_one_entry_per_agent(tmp_path):
         timeout=120,
     )
     assert bad.returncode == 2 and "not a seed of the same spec" in bad.stderr
+
+
+def test_a_killed_submits_temporary_file_is_swept_up_by_the_next_write(board):
+    import time
+
+    from dhc_bench.board.entries import TEMP_MAX_AGE, sweep_temp_files
+
+    old = put(board, ".tmp-killed.json", '{"schema_version": 1, "na')
+    fresh = put(board, ".tmp-inflight.json", "{")
+    past = time.time() - TEMP_MAX_AGE - 60
+    os.utime(old, (past, past))
+    submit(shipped("PID-B"), board)
+    assert not old.exists() and fresh.exists()  # a young one may be a write in flight
+    # a writer that holds the lock is never swept, however old its file
+    import fcntl
+
+    held = put(board, ".tmp-held.json", "{")
+    os.utime(held, (past, past))
+    with open(held, "rb") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        assert sweep_temp_files(board / "entries") == []
+    assert [p.name for p in sweep_temp_files(board / "entries")] == [".tmp-held.json"]
+
+
+def test_a_failed_submit_leaves_no_temporary_file(board, monkeypatch):
+    def boom(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError, match="disk full"):
+        submit(shipped("PID-B"), board)
+    assert not [p for p in (board / "entries").iterdir() if p.name.startswith(".")]
+
+
+def test_every_page_and_plot_is_written_atomically(board, monkeypatch):
+    readme, _ = render(board, plots=False, references=references)
+    before = readme.read_bytes()
+    real = os.replace
+
+    def die_on_readme(src, dst):  # the process dies between writing README.md's bytes and the rename
+        if str(dst).endswith("README.md"):
+            raise KeyboardInterrupt
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", die_on_readme)
+    monkeypatch.setattr(Path, "write_text", lambda *a, **k: pytest.fail("a page written in place"))
+    with pytest.raises(KeyboardInterrupt):
+        render(board, plots=False, references=references)
+    assert readme.read_bytes() == before  # whole: the old page, not a torn new one
+    assert not [p for p in board.iterdir() if p.name.startswith(".")]

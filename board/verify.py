@@ -10,7 +10,8 @@
    base, observations and knowledge; ``ranked`` (false exactly for a privileged or reference card,
    so that dropping the flag from the oracle's entry is caught); the model and weight hashes; the
    training seeds, counted by distinct weights (a copied folder is one seed, whatever its
-   ``agent.json`` says); and the stored ``scores``, against those recomputed from the results;
+   ``agent.json`` says); and the stored ``scores``, against those the board computes from the
+   re-run's results (from the stored results with ``rerun=False``);
 5. a re-run of every cell of the suite for every agent reproduces every stored metric, the
    termination flag and the total reward.
 """
@@ -219,11 +220,13 @@ def verify_entry(
     problems += _card_problems(entry, specs)
     if any(p.startswith("agent spec cannot be built") for p in problems):
         return VerifyReport(False, 0, problems)
-    if not coverage_problems(entry, suite):
-        problems += _score_problems(entry, trusted_references(suite, workers=workers))
+    complete = not coverage_problems(entry, suite)
     checked = 0
     if not rerun:
+        if complete:  # the scores the board computes from the stored results
+            problems += _score_problems(entry, trusted_references(suite, workers=workers))
         return VerifyReport(not problems, checked, problems)
+    rerun_rows: dict[tuple[int, str, str, int], dict[str, Any]] = {}
     for i, spec in enumerate(specs):
         stored = {(r["env_id"], r["scenario"], r["seed"]): r for r in entry["results"] if r.get("agent_index", 0) == i}
         for f in run_suite(spec, suite, workers=workers, progress=progress):
@@ -232,6 +235,7 @@ def verify_entry(
             old = stored.get(key)
             if old is None:
                 continue  # reported as a missing cell
+            rerun_rows[(i, *key)] = {**new, "agent_index": i}
             where = f"{spec} {key[0]} {key[1]} seed {key[2]}"
             checked += 1
             if old["terminated"] != new["terminated"]:
@@ -249,4 +253,10 @@ def verify_entry(
                 ov, nv = old["metrics"][k], new["metrics"].get(k)
                 if not _close(ov, nv, rtol, atol):
                     problems.append(f"{where}: {k} {ov!r} -> {nv!r}")
+    if complete:  # the stored scores against those of the re-run (a forged metric is reported once, above)
+        rows = [
+            rerun_rows.get((r.get("agent_index", 0), r["env_id"], r["scenario"], r["seed"]), r)
+            for r in entry["results"]
+        ]
+        problems += _score_problems({**entry, "results": rows}, trusted_references(suite, workers=workers))
     return VerifyReport(not problems, checked, problems)

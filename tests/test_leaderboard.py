@@ -28,6 +28,10 @@ def shipped_references(suite_name: str) -> dict:
     return {"pid+ff": json.loads(shipped("PID-B + static feed-forward", suite_name).read_text())["results"]}
 
 
+#: The two best ranked entries on ``standard``, whose intervals overlap (README "The leaderboard today").
+TOP_PAIR = {"adaptive LuGre servo (v1 sensors)", "LQG (delay-aware Kalman filter + LQR)"}
+
+
 def shipped(name: str, suite: str = "paper") -> Path:
     for p in sorted((ROOT / "entries").glob("*.json")):
         data = json.loads(p.read_text())
@@ -56,11 +60,16 @@ def test_shipped_base_scores_0_and_the_references_rank(suite):
     # the oracle is shown, never ranked
     oracle = by_name["oracle (privileged, not ranked)"]
     assert oracle.rank is None
-    if suite == "standard":  # the headline separates every ranked entry from every other
+    if suite == "standard":  # the headline separates every ranked neighbour but the two top contenders
         cis = sorted((s.scores["overall"]["ci"], s.entry["name"]) for s in scored if s.status == "ranked")
-        assert len(cis) >= 7
+        assert len(cis) >= 10
         for (lo_ci, lo_name), (hi_ci, hi_name) in itertools.pairwise(cis):
+            if {lo_name, hi_name} == TOP_PAIR:  # the README states that their intervals overlap
+                assert lo_ci[1] >= hi_ci[0]
+                continue
             assert lo_ci[1] < hi_ci[0], f"{lo_name} {lo_ci} overlaps {hi_name} {hi_ci}"
+        top = [n for _, n in cis[-2:]]
+        assert set(top) == TOP_PAIR  # and both are above every other ranked entry
     # on the paper's ideal plant the adaptive law's cost is far below the PID's on every cell
     pid_e, ada_e = by_name["PID-B"].entry, by_name["adaptive LuGre"].entry
     j_pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in pid_e["results"]}

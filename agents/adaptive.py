@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.vector import VectorEnv
 
 from .base import Controller, PlantModel, Signals
 
@@ -183,8 +184,8 @@ class AdaptiveController(Controller):
 
     Parameters
     ----------
-    env : gymnasium.Env or PlantModel
-        The environment (through any wrappers) or its nominal model.
+    env : gymnasium.Env, gymnasium.vector.VectorEnv or PlantModel
+        The environment (through any wrappers), a vector environment, or its nominal model.
     gains : AdaptiveGains, optional
         Gains; default :func:`default_gains` of the nominal model (the paper's design on the v0
         catalogue, :data:`V1_GAINS` on the v1 catalogue). Keyword overrides below take precedence.
@@ -206,7 +207,7 @@ class AdaptiveController(Controller):
 
     def __init__(
         self,
-        env: gym.Env | PlantModel,
+        env: gym.Env | VectorEnv | PlantModel,
         gains: AdaptiveGains | None = None,
         adapt: bool = True,
         init_scale: float = 0.5,

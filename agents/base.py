@@ -230,8 +230,8 @@ class Controller:
         if len(self._states) != n:
             self._states = [self._new_state() for _ in range(n)]
         if episode_start is not None:
-            for i in np.flatnonzero(episode_starts(episode_start, n)):
-                self._states[i] = self._new_state()
+            for j in np.flatnonzero(episode_starts(episode_start, n)):
+                self._states[j] = self._new_state()
         out = np.empty((n, 1), dtype=np.float32)
         scale = self.model.action_scale
         for i in range(n):

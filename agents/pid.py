@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.vector import VectorEnv
 
 from .base import Controller, PlantModel, Signals
 
@@ -101,8 +102,8 @@ class PIDController(Controller):
 
     Parameters
     ----------
-    env : gymnasium.Env or PlantModel
-        The environment (through any wrappers) or its nominal model.
+    env : gymnasium.Env, gymnasium.vector.VectorEnv or PlantModel
+        The environment (through any wrappers), a vector environment, or its nominal model.
     tuning : {"B", "A"}
         Named gains: PID-B (default, Ms <= 1.4) or PID-A (Ms <= 1.2).
     Kp, Ki, Kd : float, optional
@@ -114,7 +115,7 @@ class PIDController(Controller):
 
     def __init__(
         self,
-        env: gym.Env | PlantModel,
+        env: gym.Env | VectorEnv | PlantModel,
         tuning: str = "B",
         Kp: float | None = None,
         Ki: float | None = None,

@@ -177,9 +177,7 @@ class ResidualWrapper(gym.Wrapper):
         self.base_kwargs = dict(base_kwargs or {})
         if self.base_kwargs and not isinstance(base, str):
             raise ValueError("base_kwargs are for a named base; pass a factory that builds the configured base instead")
-        self.base: Agent | None = (
-            make_base(base, env, **self.base_kwargs) if isinstance(base, str) else base(env)  # type: ignore[operator]
-        )
+        self.base: Agent | None = make_base(base, env, **self.base_kwargs) if isinstance(base, str) else base(env)
         if self.base is not None and not hasattr(self.base, "predict"):
             raise ValueError(f"the base factory must return an object with SB3's predict, got {self.base!r}")
         n_obs = ENV_OBS_DIM + int(self.include_base_action)
@@ -228,10 +226,8 @@ class ResidualWrapper(gym.Wrapper):
             raise ValueError(f"action must be finite, got {a[0]!r} (allowed range [-1, 1], clipped)")
         a_res = min(1.0, max(-1.0, float(a[0])))
         total = 0.0
-        terminated = truncated = False
-        info: dict[str, Any] = {}
         n = 0
-        for _ in range(self.decision_period):
+        while True:  # decision_period >= 1 env steps (check_period)
             a_base = float(self._a_base[0])
             applied = residual_action([a_base], self.scale, a_res)
             obs, reward, terminated, truncated, info = self.env.step(applied)
@@ -239,7 +235,7 @@ class ResidualWrapper(gym.Wrapper):
             total += float(reward)
             self._obs = np.asarray(obs, dtype=np.float32)
             self._a_base = self._base_action(self._obs)
-            if terminated or truncated:
+            if terminated or truncated or n >= self.decision_period:
                 break
         info = dict(info)
         info.update(a_base=a_base, a_res=a_res, a_applied=float(applied[0]), env_steps=n)

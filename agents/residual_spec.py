@@ -20,6 +20,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import VectorEnv
 
 from dhc_env import OBS_NAMES
 
@@ -75,7 +76,7 @@ ENV_OBS_DIM: int = len(OBS_NAMES)
 BaseFactory = Callable[[Any], Agent]
 
 
-def make_base(base: str, env: gym.Env | PlantModel, **kwargs: Any) -> Agent | None:
+def make_base(base: str, env: gym.Env | VectorEnv | PlantModel, **kwargs: Any) -> Agent | None:
     """Build a named base controller for ``env``.
 
     Parameters
@@ -83,7 +84,7 @@ def make_base(base: str, env: gym.Env | PlantModel, **kwargs: Any) -> Agent | No
     base : {"pid", "adaptive", "none"}
         ``"pid"``: :class:`~dhc_bench.agents.pid.PIDController` (PID-B unless ``tuning="A"``);
         ``"adaptive"``: :class:`~dhc_bench.agents.adaptive.AdaptiveController`; ``"none"``: no base.
-    env : gymnasium.Env or PlantModel
+    env : gymnasium.Env, gymnasium.vector.VectorEnv or PlantModel
         The environment the base controls (its nominal model is used) or that model.
     **kwargs
         Keyword arguments of the controller's constructor (e.g. ``tuning="A"``).

@@ -9,13 +9,14 @@ module imports Stable-Baselines3 (its ``VecEnv``); :mod:`dhc_bench.agents.residu
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
+from dhc_env import OBS_NAMES
 from dhc_env.vector import DHCVectorEnv, reset_sub_envs
 
 from .base import Agent, Controller
@@ -163,7 +164,7 @@ class ResidualVecEnv(VecEnv):
         a_base_used = self._a_base.copy()
         applied = np.zeros((n, 1), dtype=np.float32)
         infos: list[dict[str, Any]] = [{} for _ in range(n)]
-        obs = np.zeros((n, venv.single_observation_space.shape[0]), dtype=np.float32)
+        obs = np.zeros((n, len(OBS_NAMES)), dtype=np.float32)
         for _ in range(self.decision_period):
             rows = self._all_rows if active.all() else np.flatnonzero(active)
             a_base_used[rows] = self._a_base[rows]
@@ -191,12 +192,12 @@ class ResidualVecEnv(VecEnv):
             for i, info in zip(live, venv.infos_list(live), strict=True):
                 info["TimeLimit.truncated"] = False
                 infos[i] = info
-        for i in range(n):
-            infos[i].update(
-                a_base=float(a_base_used[i, 0]),
-                a_res=float(a_res[i, 0]),
-                a_applied=float(applied[i, 0]),
-                env_steps=int(steps[i]),
+        for k in range(n):
+            infos[k].update(
+                a_base=float(a_base_used[k, 0]),
+                a_res=float(a_res[k, 0]),
+                a_applied=float(applied[k, 0]),
+                env_steps=int(steps[k]),
             )
         if done.any():
             rows = np.flatnonzero(done)
@@ -281,7 +282,8 @@ def make_residual_vec_env(
         autoreset_mode=AutoresetMode.DISABLED,
         **dict(env_kwargs or {}),
     )
-    env = ResidualVecEnv(venv.unwrapped, base, scale, decision_period, include_base_action, base_kwargs)
+    native = cast(DHCVectorEnv, venv.unwrapped)  # ResidualVecEnv checks it
+    env = ResidualVecEnv(native, base, scale, decision_period, include_base_action, base_kwargs)
     if seed is not None:
         env.seed(seed)
     return VecMonitor(env) if monitor else env

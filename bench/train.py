@@ -22,7 +22,7 @@ RECIPES: tuple[tuple[str, dict[str, Any]], ...] = (
 TRAIN_BUDGET: int = 16 * 4096
 
 #: The training task of the shipped residual agents (train/sweeps/agents_v1.yml).
-_TASK = {"algo": "ppo", "task": "DHC-Tracking-v1", "base": "pid", "drift": "randomized", "seed": 0}
+_TASK: dict[str, Any] = {"algo": "ppo", "task": "DHC-Tracking-v1", "base": "pid", "drift": "randomized", "seed": 0}
 _COMMON = {"env_kwargs": {"delay": [1, 2]}, "progress_bar": False, "checkpoint_freq": 0}
 
 

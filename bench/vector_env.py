@@ -80,7 +80,7 @@ def bench_vector_env(ctx: BenchContext) -> Section:
     for mode, n, nthreads, steps, env_id in cases:
         label = f"{mode} N={n}" + ("" if nthreads is None else f" threads={nthreads}")
         label += "" if env_id == "DHC-Step-v0" else f" {env_id}"
-        kwargs = {} if nthreads is None else {"num_threads": nthreads}
+        kwargs: dict[str, Any] = {} if nthreads is None else {"num_threads": nthreads}
         env = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
         envs.append(env)
         timers[label] = vector_timer(env, max(20, int(steps * scale)))
@@ -140,16 +140,16 @@ def bench_vector_env(ctx: BenchContext) -> Section:
         ]
     )
     # one whole 2000-step episode of 1024 sub-envs, with the next-step autoreset of all of them
-    n_ep = 1024
+    n_ep, limit = 1024, 200 if ctx.quick else 2000
     env = gym.make_vec(
         "DHC-Step-v0",
         num_envs=n_ep,
         vectorization_mode="vector_entry_point",
-        max_episode_steps=200 if ctx.quick else 2000,
+        max_episode_steps=limit,
     )
     action = np.full((n_ep, 1), 0.01, dtype=np.float32)
     env.reset(seed=0)
-    steps = env.unwrapped.max_episode_steps + 1
+    steps = limit + 1
     t0 = time.perf_counter()
     for _ in range(steps):
         env.step(action)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,7 @@ __all__ = ["render_history"]
 WINDOW = 1000
 
 
-def _pyplot():
+def _pyplot() -> Any:
     try:
         import matplotlib
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from gymnasium import spaces
@@ -193,8 +193,10 @@ class DHCVectorEnv(VectorEnv):
         self._never_reset: np.ndarray | None = np.ones(n, dtype=np.bool_)
 
     # ----- seeding ------------------------------------------------------------------------------
-    @property
-    def np_random(self) -> tuple[np.random.Generator, ...]:
+    # One generator and seed per sub-env, as SyncVectorEnv reports them: a tuple where VectorEnv
+    # declares one Generator (and a setter), hence the two ignores.
+    @property  # type: ignore[misc]
+    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
         """The sub-envs' generators (drawn from fresh entropy where not seeded yet)."""
         for i, rng in enumerate(self._rngs):
             if rng is None:
@@ -202,7 +204,7 @@ class DHCVectorEnv(VectorEnv):
         return tuple(self._rngs)  # type: ignore[arg-type]
 
     @property
-    def np_random_seed(self) -> tuple[int | None, ...]:
+    def np_random_seed(self) -> tuple[int | None, ...]:  # type: ignore[override]
         """The sub-envs' seeds (``-1`` where unknown), as ``SyncVectorEnv`` reports them."""
         self.np_random  # noqa: B018  (draws the missing generators)
         return tuple(self._seeds)
@@ -276,12 +278,17 @@ class DHCVectorEnv(VectorEnv):
 
     def _reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None], options: Mapping[str, Any] | None) -> None:
         """Reset ``rows`` (``seeds[j]`` for ``rows[j]``), as ``DHCEnv.reset`` would each."""
+        rngs = []
         for i, s in zip(rows, seeds, strict=True):
+            rng = self._rngs[i]
             if s is not None:
-                self._rngs[i], self._seeds[i] = seeding.np_random(int(s))
-            elif self._rngs[i] is None:
-                self._rngs[i], self._seeds[i] = seeding.np_random()
-        self._batch.reset_rows(rows, [self._rngs[i] for i in rows], options)  # type: ignore[misc]
+                rng, self._seeds[i] = seeding.np_random(int(s))
+            elif rng is None:
+                rng, self._seeds[i] = seeding.np_random()
+            self._rngs[i] = rng
+            rngs.append(rng)
+        # an int array indexes as the sequence of ints Batch.reset_rows takes
+        self._batch.reset_rows(cast("Sequence[int]", rows), rngs, options)
         self._autoreset[rows] = False
         if self._never_reset is not None:
             self._never_reset[rows] = False
@@ -507,5 +514,6 @@ def reset_sub_envs(
         for i in range(venv.num_envs):
             mask = np.zeros(venv.num_envs, dtype=np.bool_)
             mask[i] = True
-            obs, _ = venv.reset(seed=seeds, options={**options[i], "reset_mask": mask})
+            venv.reset(seed=seeds, options={**options[i], "reset_mask": mask})
+        obs = venv._batch.obs.copy()  # what the last of those calls returned
     return obs, venv.infos_list()

@@ -158,7 +158,7 @@ def _make_callbacks(cfg: Mapping[str, Any], spec: Any, run: Path) -> tuple[list[
         def __init__(self) -> None:
             super().__init__()
             self.freq = cfg["eval"]["freq"]
-            self.next_eval = 0
+            self.next_eval: float = 0  # math.inf when evaluation is off
             self.eval_time = 0.0
             self.collect_time = 0.0  # rollout phases of learn(), without the evaluations inside them
             self._rollout_t0 = self._rollout_eval0 = 0.0

@@ -43,11 +43,13 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 # mypy reads the packages under the names they are imported by (.ci/package_tree.py links the
-# folders as the wheel installs them); the baseline is pyproject.toml's [tool.mypy] section.
+# folders as the wheel installs them); its settings and baseline are pyproject.toml's [tool.mypy]
+# sections, its cache .mypy_cache/ (reruns check only what changed).
 typecheck: $(STAMP)
 	rm -rf build/typecheck
 	$(BIN)/python .ci/package_tree.py build/typecheck
-	cd build/typecheck && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml dhc_env dhc_bench
+	cd build/typecheck && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml \
+		--cache-dir $(CURDIR)/.mypy_cache dhc_env dhc_bench
 
 # what CI runs: the code checks, then the tests
 check: lint typecheck test

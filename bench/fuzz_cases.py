@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -299,6 +299,103 @@ def _actions(r: random.Random, n: int, p_bad: float) -> list[Any]:
     return out
 
 
+def _pick(r: random.Random, p_bad: float, good: Callable[[], Any], bad: Sequence[Any]) -> Any:
+    """One of ``bad`` with probability ``p_bad``, else ``good()``."""
+    return r.choice(bad) if r.random() < p_bad else good()
+
+
+def _model_kwargs(r: random.Random, p_bad: float) -> dict[str, Any]:
+    """The plant keywords of a case: friction, cylinder, sensing, drift and delay (each drawn or not)."""
+    from dhc_env.params import (
+        CYLINDER_RANGES,
+        FRICTION_RANGES,
+        SENSING_RANGES,
+        CylinderParams,
+        LuGreParams,
+        SensingParams,
+    )
+
+    kw: dict[str, Any] = {}
+    if r.random() < 0.5:
+        kw["friction"] = _pick(r, p_bad, lambda: _fields(r, FRICTION_RANGES, LuGreParams(), 3, p_bad), [[1], "x", 3])
+    if r.random() < 0.4:
+        kw["cylinder"] = _pick(r, p_bad, lambda: _fields(r, CYLINDER_RANGES, CylinderParams(), 3, p_bad), [[1], "x", 3])
+        if isinstance(kw["cylinder"], dict) and r.random() < 0.1:
+            spr = _pick(r, p_bad, lambda: r.choice([1, 200, 51200, 10**7, None]), [0, 1.5, _HUGE, True])
+            kw["cylinder"]["steps_per_rev"] = spr
+    if r.random() < 0.3:
+        u = r.random()
+        if u < 0.4:
+            kw["sensing"] = _pick(r, p_bad, lambda: r.choice(["ideal", "realistic"]), ["perfect", 3, [], None])
+        else:
+            kw["sensing"] = _fields(r, SENSING_RANGES, SensingParams(), 3, p_bad)
+    if r.random() < 0.5:
+        kw["drift"] = _drift(r, p_bad)
+    if r.random() < 0.25:
+
+        def delay() -> Any:
+            lo = r.randint(0, 50)
+            return lo if r.random() < 0.5 else (lo, r.randint(lo, 50)) if r.random() < 0.7 else [lo, r.randint(lo, 50)]
+
+        kw["delay"] = _pick(r, p_bad, delay, [-1, 51, 1.5, (2, 1), (0, 1, 2), "1", _HUGE, None, True])
+    return kw
+
+
+def _timing_kwargs(r: random.Random, p_bad: float) -> dict[str, Any]:
+    """The time-grid keywords of a case: dt, duration, substeps and integrator (each drawn or not)."""
+    from dhc_env.plant import METHODS
+
+    kw: dict[str, Any] = {}
+    if r.random() < 0.3:
+        kw["dt"] = _pick(
+            r,
+            p_bad,
+            lambda: 10 ** r.uniform(-5, -1) if r.random() < 0.5 else r.choice([1e-3, 5e-4, 2e-3]),
+            [0.0, -1e-3, 1.0, 1e-9, math.nan, math.inf, _HUGE, "1e-3", None, [1e-3]],
+        )
+    if r.random() < 0.3:
+        dt = kw.get("dt", 1e-3)
+        dt = dt if isinstance(dt, float) and 1e-5 <= dt <= 0.1 else 1e-3
+        kw["duration"] = _pick(
+            r,
+            p_bad,
+            lambda: dt * r.randint(1, 5000) if r.random() < 0.8 else r.choice([dt, 200_000 * dt, 200.0]),
+            [math.inf, math.nan, 1e7, _HUGE, 0.0, -1.0, "2", None, 200_001 * dt],
+        )
+    if r.random() < 0.3:
+        kw["substeps"] = _pick(r, p_bad, lambda: round(10 ** r.uniform(0, 3)), [0, 1001, 2.5, True, _HUGE, "20", None])
+    if r.random() < 0.3:
+        kw["integrator"] = _pick(r, p_bad, lambda: r.choice(sorted(METHODS)), ["rk45", ["rk4"], None, 3])
+    return kw
+
+
+def _other_kwargs(r: random.Random, p_bad: float) -> dict[str, Any]:
+    """The other keywords of a case: sensor noise, steps per rev, random init, preset, task, version, render mode."""
+    kw: dict[str, Any] = {}
+    if r.random() < 0.1:
+        limits = {"x": 1e-3, "v": 1.0, "p": 1e7}
+        kw["sensor_noise"] = _pick(
+            r,
+            p_bad,
+            lambda: {k: b * 10 ** r.uniform(-4, 0) for k, b in limits.items() if r.random() < 0.6},
+            ["x", {"q": 1e-6}, {1: 2}, {"x": math.nan}, {"x": _HUGE}, {"x": 1.1e-3}, [1]],
+        )
+    # (key, probability of drawing it, a valid value, invalid values), drawn in this order
+    simple: list[tuple[str, float, Callable[[], Any], list[Any]]] = [
+        ("steps_per_rev", 0.05, lambda: r.choice([1, 200, 51200, 10**7]), [0, 10**7 + 1, 1.5, _HUGE, True]),
+        ("random_init", 0.05, lambda: r.choice([True, False]), [1, "yes", None]),
+        ("preset", 0.05, lambda: r.choice(["default", "paper"]), ["bogus", 1]),
+        ("task", 0.05, lambda: r.choice(["step", "ramp", "triangle", "tracking"]), ["bogus", 3]),
+        ("version", 0.02, lambda: r.choice([0, 1]), [2, "1"]),
+        # Gymnasium's make handles "human" (pygame) and non-string modes before the environment
+        ("render_mode", 0.02, lambda: "rgb_array", ["ansi"]),
+    ]
+    for key, prob, good, bad in simple:
+        if r.random() < prob:
+            kw[key] = _pick(r, p_bad, good, bad)
+    return kw
+
+
 def make_case(seed: int, index: int, steps: int = DEFAULT_STEPS) -> Case:
     """The fuzz case ``index`` of the run seeded ``seed`` (deterministic).
 
@@ -316,82 +413,14 @@ def make_case(seed: int, index: int, steps: int = DEFAULT_STEPS) -> Case:
     Case
         The case.
     """
-    from dhc_env.params import (
-        CYLINDER_RANGES,
-        FRICTION_RANGES,
-        SENSING_RANGES,
-        CylinderParams,
-        LuGreParams,
-        SensingParams,
-    )
-    from dhc_env.plant import METHODS
-
     r = random.Random(seed * 1_000_003 + index)
     env_id = r.choice(ENV_IDS)
     # half the cases are clean (every value valid on its own, so that most run an episode); in the
     # others a quarter of the values are at or beyond a range end, or malformed
     p_bad = 0.0 if r.random() < 0.5 else 0.25
-
-    def pick(good: Any, bad: Sequence[Any]) -> Any:
-        return r.choice(bad) if r.random() < p_bad else good()
-
-    kw: dict[str, Any] = {}
-    if r.random() < 0.5:
-        kw["friction"] = pick(lambda: _fields(r, FRICTION_RANGES, LuGreParams(), 3, p_bad), [[1], "x", 3])
-    if r.random() < 0.4:
-        kw["cylinder"] = pick(lambda: _fields(r, CYLINDER_RANGES, CylinderParams(), 3, p_bad), [[1], "x", 3])
-        if isinstance(kw["cylinder"], dict) and r.random() < 0.1:
-            spr = pick(lambda: r.choice([1, 200, 51200, 10**7, None]), [0, 1.5, _HUGE, True])
-            kw["cylinder"]["steps_per_rev"] = spr
-    if r.random() < 0.3:
-        u = r.random()
-        if u < 0.4:
-            kw["sensing"] = pick(lambda: r.choice(["ideal", "realistic"]), ["perfect", 3, [], None])
-        else:
-            kw["sensing"] = _fields(r, SENSING_RANGES, SensingParams(), 3, p_bad)
-    if r.random() < 0.5:
-        kw["drift"] = _drift(r, p_bad)
-    if r.random() < 0.25:
-
-        def delay() -> Any:
-            lo = r.randint(0, 50)
-            return lo if r.random() < 0.5 else (lo, r.randint(lo, 50)) if r.random() < 0.7 else [lo, r.randint(lo, 50)]
-
-        kw["delay"] = pick(delay, [-1, 51, 1.5, (2, 1), (0, 1, 2), "1", _HUGE, None, True])
-    if r.random() < 0.3:
-        kw["dt"] = pick(
-            lambda: 10 ** r.uniform(-5, -1) if r.random() < 0.5 else r.choice([1e-3, 5e-4, 2e-3]),
-            [0.0, -1e-3, 1.0, 1e-9, math.nan, math.inf, _HUGE, "1e-3", None, [1e-3]],
-        )
-    if r.random() < 0.3:
-        dt = kw.get("dt", 1e-3)
-        dt = dt if isinstance(dt, float) and 1e-5 <= dt <= 0.1 else 1e-3
-        kw["duration"] = pick(
-            lambda: dt * r.randint(1, 5000) if r.random() < 0.8 else r.choice([dt, 200_000 * dt, 200.0]),
-            [math.inf, math.nan, 1e7, _HUGE, 0.0, -1.0, "2", None, 200_001 * dt],
-        )
-    if r.random() < 0.3:
-        kw["substeps"] = pick(lambda: round(10 ** r.uniform(0, 3)), [0, 1001, 2.5, True, _HUGE, "20", None])
-    if r.random() < 0.3:
-        kw["integrator"] = pick(lambda: r.choice(sorted(METHODS)), ["rk45", ["rk4"], None, 3])
-    if r.random() < 0.1:
-        limits = {"x": 1e-3, "v": 1.0, "p": 1e7}
-        kw["sensor_noise"] = pick(
-            lambda: {k: b * 10 ** r.uniform(-4, 0) for k, b in limits.items() if r.random() < 0.6},
-            ["x", {"q": 1e-6}, {1: 2}, {"x": math.nan}, {"x": _HUGE}, {"x": 1.1e-3}, [1]],
-        )
-    if r.random() < 0.05:
-        kw["steps_per_rev"] = pick(lambda: r.choice([1, 200, 51200, 10**7]), [0, 10**7 + 1, 1.5, _HUGE, True])
-    if r.random() < 0.05:
-        kw["random_init"] = pick(lambda: r.choice([True, False]), [1, "yes", None])
-    if r.random() < 0.05:
-        kw["preset"] = pick(lambda: r.choice(["default", "paper"]), ["bogus", 1])
-    if r.random() < 0.05:
-        kw["task"] = pick(lambda: r.choice(["step", "ramp", "triangle", "tracking"]), ["bogus", 3])
-    if r.random() < 0.02:
-        kw["version"] = pick(lambda: r.choice([0, 1]), [2, "1"])
-    if r.random() < 0.02:  # Gymnasium's make handles "human" (pygame) and non-string modes before the environment
-        kw["render_mode"] = pick(lambda: "rgb_array", ["ansi"])
+    kw = _model_kwargs(r, p_bad)
+    kw.update(_timing_kwargs(r, p_bad))
+    kw.update(_other_kwargs(r, p_bad))
     return Case(
         index=index,
         seed=seed,

@@ -123,6 +123,53 @@ def _delay_range(delay: Any) -> tuple[int, int]:
     return lo, hi
 
 
+def _task(task: Any) -> tuple[str, Reference]:
+    """``task=`` as ``(task_name, reference)``: a registered task name or a :class:`Reference`."""
+    if isinstance(task, str):
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
+        return task, TASKS[task].reference
+    if isinstance(task, Reference):
+        return type(task).__name__, task
+    raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {_short(task)}")
+
+
+def _sensor_noise(sensor_noise: Any) -> dict[str, Any]:
+    """``sensor_noise=`` checked: a dict of standard deviations per channel ``x`` [m], ``v`` [m/s], ``p`` [Pa]."""
+    if sensor_noise is not None and not isinstance(sensor_noise, Mapping):
+        raise ValueError(
+            f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {_short(sensor_noise)}"
+        )
+    noise = dict(sensor_noise or {})
+    limits = {"x": (1e-3, "m"), "v": (1.0, "m/s"), "p": (1e7, "Pa")}
+    for k, std in noise.items():
+        if not isinstance(k, str) or k not in limits:
+            raise ValueError(f"unknown sensor_noise channel {_short(k)}; allowed: ['p', 'v', 'x']")
+        if not _in_range(std, 0.0, limits[k][0]):
+            raise ValueError(
+                f"sensor_noise[{k!r}] must be a finite standard deviation in [0, {limits[k][0]:g}] {limits[k][1]}, "
+                f"got {_short(std)}"
+            )
+    return noise
+
+
+def _sensing(sensing: Any, default: str, dt: float, noise: Mapping[str, Any]) -> SensingParams:
+    """``sensing=`` as :class:`SensingParams` (``default``: the version's profile), its observer stable at ``dt``."""
+    if isinstance(sensing, str):
+        if sensing not in SENSING_PROFILES:
+            raise ValueError(f"unknown sensing profile {_short(sensing)}; allowed: {sorted(SENSING_PROFILES)}")
+        sens = SENSING_PROFILES[sensing]
+    else:
+        sens = _coerce(SensingParams, sensing, "sensing", SENSING_PROFILES[default])
+    sens.observer_gains(float(dt))  # refuses an unstable observer
+    if noise and not sens.is_ideal:
+        raise ValueError(
+            "sensor_noise is the v0 option for ideal sensing; with sensing models set their noise fields instead, "
+            "e.g. sensing={'x_noise': 5e-8, 'p_noise': 1e4}"
+        )
+    return sens
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """The resolved, validated configuration of an environment (every sub-env of a vector env shares it).
@@ -206,14 +253,7 @@ class EnvConfig:
         ValueError
             Naming the offending argument and its allowed range.
         """
-        if isinstance(task, str):
-            if task not in TASKS:
-                raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
-            task_name, reference = task, TASKS[task].reference
-        elif isinstance(task, Reference):
-            task_name, reference = type(task).__name__, task
-        else:
-            raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {_short(task)}")
+        task_name, reference = _task(task)
         if not (_is_int(version) and int(version) in VERSIONS):
             raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {_short(version)}")
         version = int(version)
@@ -238,33 +278,9 @@ class EnvConfig:
             )
         if not isinstance(random_init, (bool, np.bool_)):
             raise ValueError(f"random_init must be True or False, got {_short(random_init)}")
-        if sensor_noise is not None and not isinstance(sensor_noise, Mapping):
-            raise ValueError(
-                f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {_short(sensor_noise)}"
-            )
-        noise = dict(sensor_noise or {})
-        limits = {"x": (1e-3, "m"), "v": (1.0, "m/s"), "p": (1e7, "Pa")}
-        for k, std in noise.items():
-            if not isinstance(k, str) or k not in limits:
-                raise ValueError(f"unknown sensor_noise channel {_short(k)}; allowed: ['p', 'v', 'x']")
-            if not _in_range(std, 0.0, limits[k][0]):
-                raise ValueError(
-                    f"sensor_noise[{k!r}] must be a finite standard deviation in [0, {limits[k][0]:g}] {limits[k][1]}, "
-                    f"got {_short(std)}"
-                )
+        noise = _sensor_noise(sensor_noise)
         default_sensing, default_delay = VERSIONS[version]
-        if isinstance(sensing, str):
-            if sensing not in SENSING_PROFILES:
-                raise ValueError(f"unknown sensing profile {_short(sensing)}; allowed: {sorted(SENSING_PROFILES)}")
-            sens = SENSING_PROFILES[sensing]
-        else:
-            sens = _coerce(SensingParams, sensing, "sensing", SENSING_PROFILES[default_sensing])
-        sens.observer_gains(float(dt))  # refuses an unstable observer
-        if noise and not sens.is_ideal:
-            raise ValueError(
-                "sensor_noise is the v0 option for ideal sensing; with sensing models set their noise fields instead, "
-                "e.g. sensing={'x_noise': 5e-8, 'p_noise': 1e4}"
-            )
+        sens = _sensing(sensing, default_sensing, dt, noise)
         delays = _delay_range(default_delay if delay is None else delay)
         nominal = PlantModel(
             base_cyl, base_fric, float(dt), ACTION_SCALE, SENSING_PROFILES[default_sensing], default_delay

@@ -298,7 +298,7 @@ class ResidualAgent:
     --------
     >>> import numpy as np, dhc_env
     >>> from dhc_bench.agents.pid import PIDController
-    >>> from dhc_env import CylinderParams, LuGreParams
+    >>> from dhc_env import CylinderParams, LuGreParams, PlantModel
     >>> model = PlantModel(CylinderParams(), LuGreParams(), 1e-3)
     >>> agent = ResidualAgent(PIDController(model), lambda o, d: np.zeros((len(o), 1)), ResidualSpec("pid"))
     >>> obs = np.zeros(8, dtype=np.float32); obs[0] = 1.0

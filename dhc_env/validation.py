@@ -46,9 +46,9 @@ Examples
 >>> from dhc_env.validation import simulate_kernel, simulate_reference
 >>> def hold(meas, ref):  # any callable (meas, ref) -> u; here a proportional law [u]
 ...     return 0.01 * (ref[0] - meas[0])
->>> ref = simulate_reference({"task": "step"}, hold, 300)      # doctest: +SKIP
->>> fix = simulate_kernel({"task": "step"}, hold, 300)         # doctest: +SKIP
->>> abs(ref["x"] - fix["x"]).max() < 1e-8                       # doctest: +SKIP
+>>> ref = simulate_reference({"task": "step"}, hold, 300)
+>>> fix = simulate_kernel({"task": "step"}, hold, 300)
+>>> bool(abs(ref["x"] - fix["x"]).max() < 1e-8)
 True
 """
 

@@ -1,5 +1,5 @@
 """Documentation checks: every parameter documented with its unit, every public function and method
-with a docstring, and the docstring examples run."""
+with a docstring (the docstring examples run in test_doctests.py)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,6 @@ import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveGains
 from dhc_env.drift import Profile
 from dhc_env.params import CylinderParams, LuGreParams
-
-DOCTEST_MODULES = ["dhc_env.params", "dhc_env.env", "dhc_env.vector", "dhc_env.drift", "dhc_env.references"]
 
 
 @pytest.mark.parametrize("cls", [CylinderParams, LuGreParams])
@@ -35,13 +33,6 @@ def test_every_option_is_documented(cls):
     doc = inspect.getdoc(cls)
     for f in dataclasses.fields(cls):
         assert re.search(rf"(:param {f.name}:|^{f.name} :)", doc, flags=re.M), f"{cls.__name__}.{f.name} undocumented"
-
-
-@pytest.mark.parametrize("name", DOCTEST_MODULES)
-def test_docstring_examples_run(name):
-    mod = importlib.import_module(name)
-    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0
 
 
 def test_env_docstring_is_its_spec():

@@ -1,23 +1,25 @@
 """The docstring examples run: every module of the installed packages with a ``>>>`` example.
 
-The modules are found by walking ``dhc_env`` and ``dhc_bench`` under their installed names (the
-``[tool.setuptools.package-dir]`` mapping applied by the install), and reading each one's source for
-an example line, so that a module gains its doctest run by gaining an example.
+The modules are the files of each package of pyproject.toml under its installed name (the
+``[tool.setuptools.package-dir]`` mapping applied, as ``.ci/package_tree.py`` does: ``agents/pid.py``
+is ``dhc_bench.agents.pid``; walking ``dhc_bench.__path__`` would miss the mapped folders of an
+editable install). A module whose source has an example line gets its doctests run, so a module gains
+its run by gaining an example.
 """
 
 from __future__ import annotations
 
 import doctest
 import importlib
-import importlib.util
-import pkgutil
 import re
+import sys
 from pathlib import Path
 
 import pytest
 
-import dhc_bench
-import dhc_env
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / ".ci"))
+from package_tree import package_dirs  # noqa: E402
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
@@ -33,26 +35,17 @@ ONLY_SKIPPED = {
 _EXAMPLE = re.compile(r"^\s*>>> ", flags=re.M)
 
 
-def _modules() -> list[str]:
-    """Every module of the two packages (the shipped zoo and ``__main__`` aside)."""
+def _with_examples() -> list[str]:
+    """The installed names of the modules whose source has a ``>>>`` line."""
     names = []
-    for pkg in (dhc_env, dhc_bench):
-        names.append(pkg.__name__)
-        names += [
-            m.name
-            for m in pkgutil.walk_packages(pkg.__path__, f"{pkg.__name__}.")
-            if ".zoo" not in m.name and not m.name.endswith("__main__")
-        ]
+    for pkg, folder in package_dirs().items():
+        for f in sorted(folder.glob("*.py")):
+            if f.stem != "__main__" and _EXAMPLE.search(f.read_text(encoding="utf-8")):
+                names.append(pkg if f.stem == "__init__" else f"{pkg}.{f.stem}")
     return sorted(names)
 
 
-def _has_examples(name: str) -> bool:
-    spec = importlib.util.find_spec(name)
-    assert spec is not None and spec.origin is not None, name
-    return bool(_EXAMPLE.search(Path(spec.origin).read_text(encoding="utf-8")))
-
-
-WITH_EXAMPLES = [name for name in _modules() if _has_examples(name)]
+WITH_EXAMPLES = _with_examples()
 
 
 def test_the_walk_finds_the_examples():

@@ -8,6 +8,8 @@ import doctest
 import importlib
 import inspect
 import re
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -54,20 +56,25 @@ def test_env_docstring_is_its_spec():
 
 
 def _all_modules() -> list[str]:
-    """Every module of the two packages (the console script's too), found by walking them."""
-    import pkgutil
+    """Every module of the two packages (the console script's too), by its installed name.
 
-    import dhc_bench
+    Read from pyproject.toml's package mapping (``.ci/package_tree.py``): walking
+    ``dhc_bench.__path__`` sees only ``dhc_bench/`` in an editable install, not the mapped folders.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / ".ci"))
+    from package_tree import package_dirs
 
-    names = []
-    for pkg in (dhc_env, dhc_bench):
-        names.append(pkg.__name__)
-        names += [
-            m.name
-            for m in pkgutil.walk_packages(pkg.__path__, f"{pkg.__name__}.")
-            if ".zoo" not in m.name and not m.name.endswith("__main__")
-        ]
-    return sorted(names)
+    return sorted(
+        pkg if f.stem == "__init__" else f"{pkg}.{f.stem}"
+        for pkg, folder in package_dirs().items()
+        for f in folder.glob("*.py")
+        if f.stem != "__main__"
+    )
+
+
+def test_the_module_walk_sees_the_mapped_folders():
+    mods = _all_modules()
+    assert {"dhc_bench.cli", "dhc_bench.agents.pid", "dhc_bench.eval.metrics", "dhc_env.env"} <= set(mods)
 
 
 def test_public_functions_have_docstrings():

@@ -14,7 +14,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import tomllib
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10: the dev extra installs tomli, the same parser
+    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 

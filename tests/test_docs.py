@@ -1,5 +1,5 @@
 """Documentation checks: every parameter documented with its unit, every public function and method
-with a docstring, and the docstring examples run."""
+with a docstring (the docstring examples run in test_doctests.py)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ import doctest
 import importlib
 import inspect
 import re
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -15,8 +17,6 @@ import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveGains
 from dhc_env.drift import Profile
 from dhc_env.params import CylinderParams, LuGreParams
-
-DOCTEST_MODULES = ["dhc_env.params", "dhc_env.env", "dhc_env.vector", "dhc_env.drift", "dhc_env.references"]
 
 
 @pytest.mark.parametrize("cls", [CylinderParams, LuGreParams])
@@ -35,13 +35,6 @@ def test_every_option_is_documented(cls):
     doc = inspect.getdoc(cls)
     for f in dataclasses.fields(cls):
         assert re.search(rf"(:param {f.name}:|^{f.name} :)", doc, flags=re.M), f"{cls.__name__}.{f.name} undocumented"
-
-
-@pytest.mark.parametrize("name", DOCTEST_MODULES)
-def test_docstring_examples_run(name):
-    mod = importlib.import_module(name)
-    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0
 
 
 def test_env_docstring_is_its_spec():
@@ -63,20 +56,25 @@ def test_env_docstring_is_its_spec():
 
 
 def _all_modules() -> list[str]:
-    """Every module of the two packages (the console script's too), found by walking them."""
-    import pkgutil
+    """Every module of the two packages (the console script's too), by its installed name.
 
-    import dhc_bench
+    Read from pyproject.toml's package mapping (``.ci/package_tree.py``): walking
+    ``dhc_bench.__path__`` sees only ``dhc_bench/`` in an editable install, not the mapped folders.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / ".ci"))
+    from package_tree import package_dirs
 
-    names = []
-    for pkg in (dhc_env, dhc_bench):
-        names.append(pkg.__name__)
-        names += [
-            m.name
-            for m in pkgutil.walk_packages(pkg.__path__, f"{pkg.__name__}.")
-            if ".zoo" not in m.name and not m.name.endswith("__main__")
-        ]
-    return sorted(names)
+    return sorted(
+        pkg if f.stem == "__init__" else f"{pkg}.{f.stem}"
+        for pkg, folder in package_dirs().items()
+        for f in folder.glob("*.py")
+        if f.stem != "__main__"
+    )
+
+
+def test_the_module_walk_sees_the_mapped_folders():
+    mods = _all_modules()
+    assert {"dhc_bench.cli", "dhc_bench.agents.pid", "dhc_bench.eval.metrics", "dhc_env.env"} <= set(mods)
 
 
 def test_public_functions_have_docstrings():

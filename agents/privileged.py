@@ -144,7 +144,9 @@ class FrictionPrivilegedController(FeedforwardController):
             s = replace(s, F_L=float(self._now["F_L"]))
         return super()._control(state, s)
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):  # noqa: D102
+    def predict(  # noqa: D102
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[Any, Any]:
         rows = getattr(observation, "ndim", 1)
         if rows == 2 and observation.shape[0] != 1:
             raise ValueError("the friction-privileged reference controls one environment (its truth is one DHCEnv's)")
@@ -201,7 +203,8 @@ class FullInformationController(OracleController):
 
     def __init__(self, env: gym.Env, gains: AdaptiveGains | None = None, tuned: bool = True) -> None:
         if gains is None:
-            gains = AdaptiveGains(**FULL_INFORMATION_TUNED) if tuned else AdaptiveGains()
+            tuned_gains: dict[str, Any] = dict(FULL_INFORMATION_TUNED)
+            gains = AdaptiveGains(**tuned_gains) if tuned else AdaptiveGains()
         super().__init__(env, gains=gains, mode="force")
         base = self.truth._env
         if not (base.sensing.is_ideal and tuple(base.delay) == (0, 0)):

@@ -43,7 +43,7 @@ import numpy as np
 try:  # numpy >= 2 keeps its scalar constructor in numpy._core (numpy.core is a deprecated alias)
     from numpy._core.multiarray import scalar as _np_scalar
 except ImportError:  # pragma: no cover - numpy 1.x
-    from numpy.core.multiarray import scalar as _np_scalar
+    from numpy.core.multiarray import scalar as _np_scalar  # type: ignore[no-redef]
 
 __all__ = [
     "MAX_COMPRESSION_RATIO",
@@ -544,6 +544,6 @@ def read_vecnormalize(path: str | Path, obs_dim: int) -> dict[str, Any] | None:
     return {
         "mean": [float(x) for x in mean],
         "var": [float(x) for x in var],
-        "epsilon": float(eps),
-        "clip": float(clip),
+        "epsilon": float(eps),  # type: ignore[arg-type]  # checked to be a finite number just above
+        "clip": float(clip),  # type: ignore[arg-type]
     }

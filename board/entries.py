@@ -605,7 +605,7 @@ def sweep_temp_files(folder: str | Path, prefix: str = TEMP_PREFIX, max_age: flo
     """
     import time
 
-    removed = []
+    removed: list[Path] = []
     try:
         names = os.listdir(folder)
     except OSError:

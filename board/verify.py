@@ -235,7 +235,8 @@ def verify_entry(
             old = stored.get(key)
             if old is None:
                 continue  # reported as a missing cell
-            rerun_rows[(i, *key)] = {**new, "agent_index": i}
+            row_key = (i, *key)
+            rerun_rows[row_key] = {**new, "agent_index": i}
             where = f"{spec} {key[0]} {key[1]} seed {key[2]}"
             checked += 1
             if old["terminated"] != new["terminated"]:

@@ -371,7 +371,7 @@ def _observe_rows(mask, state, prm, ref, kk, buf, obs, last_obs, cfg, sens, seed
 
 refresh_cache(
     (_step_rows, _step_one, _observe_rows),
-    [f.__file__ for f in (_plant, _config, _layout, _params, _drift)],  # what their constants come from
+    [str(f.__file__) for f in (_plant, _config, _layout, _params, _drift)],  # what their constants come from
 )
 
 

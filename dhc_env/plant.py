@@ -630,5 +630,5 @@ def friction_force(state: np.ndarray, prm: np.ndarray) -> np.ndarray:
 # this file, so it is dropped when the files they come from change (one recompilation).
 refresh_cache(
     (_integrate_one, integrate_rows, _step_serial, _friction_rows),
-    [m.__file__ for m in (_layout, _params, _drift)],
+    [str(m.__file__) for m in (_layout, _params, _drift)],
 )

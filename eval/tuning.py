@@ -582,7 +582,7 @@ def tune(
         head += f" x {len(cells)} cells"
         print(f"{head}, zero {BASE_SPEC!r} ({base_cpu:.1f} CPU-s)", file=sys.stderr, flush=True)
     record = TuningRecord(
-        controller=label,
+        controller=str(label),
         cells=[[c.env_id, c.scenario, c.seed] for c in cells],
         suite_hash=TUNING_SUITE.hash,
         base=BASE_SPEC,
@@ -693,7 +693,7 @@ def _oracle_v0(env: Any) -> Any:
     return OracleController(env, gains=AdaptiveGains())
 
 
-def _full_information(env: Any, **gains: float) -> Any:
+def _full_information(env: Any, **gains: Any) -> Any:
     from dhc_bench.agents.adaptive import AdaptiveGains
     from dhc_bench.agents.privileged import FullInformationController
 

@@ -309,7 +309,7 @@ def _model_fields(algo: str | None) -> dict[str, schema.Field]:
     ``policy``, ``tensorboard_log`` and ``device`` are set by the run); ``action_noise_std`` (SAC,
     TD3) is the standard deviation of a Gaussian action noise built by the run [action units].
     """
-    opt = {"required": False}
+    opt: dict[str, Any] = {"required": False}
     common = {
         "learning_rate": schema.number(0.0, 1.0, exclusive_minimum=True, **opt),
         "gamma": schema.number(0.0, 1.0, **opt),

@@ -80,7 +80,7 @@ class FrictionTruth:
             current, drifted ``Fc, Fs, vs, sigma0, sigma1, sigma2`` [SI]) and ``F_L`` (the true
             load force [N], without the load cell's noise and offset).
         """
-        info = self._env._batch.info(0)  # the simulator's SI truth (what the env puts in info)
+        info = self._env.truth()  # the simulator's SI truth (what the env puts in info)
         return {"z": info["z"], "F_f": info["F_f"], "friction": info["friction"], "F_L": info["F_L"]}
 
 

@@ -257,6 +257,19 @@ class DHCEnv(gym.Env):
         """Copy of the true state ``(x, v, p, z)`` [m, m/s, Pa, m]."""
         return self._batch.state[0].copy()
 
+    def truth(self) -> dict[str, Any]:
+        """The SI truth at the current observation: the ``info`` dict the last ``reset``/``step`` returned.
+
+        For privileged references and diagnostics (a controller that reads it is marked so on the
+        leaderboard); agents see only the observation.
+
+        Returns
+        -------
+        dict
+            A new dict: ``x, v, p, z, F_f, F_L``, the drifted ``friction`` and ``hydraulics``, ...
+        """
+        return self._batch.info(0)
+
     # ----- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode at rest (or at ``options["state"]``); draw references and drift."""

@@ -414,7 +414,7 @@ def base_spec(residual: Mapping[str, Any]) -> str:
     if base == "adaptive" and not kwargs:
         return "adaptive"
     raise ValueError(
-        f"no registered spec for base {base!r} with base_kwargs {kwargs!r}; allowed: pid (tuning A or B), adaptive"
+        f"no built-in spec for base {base!r} with base_kwargs {kwargs!r}; allowed: pid (tuning A or B), adaptive"
     )
 
 

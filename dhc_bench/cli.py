@@ -322,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "safety", parents=[common], help="check residual agents seed by seed against their base (held-out suite)"
     )
-    add_safety_arguments(p)
+    add_safety_arguments(p, workers=_int_in(1, MAX_WORKERS))
 
     from dhc_bench.train.export import add_export_arguments
 

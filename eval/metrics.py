@@ -36,15 +36,17 @@ with complete episodes (a shorter episode has a smaller IAE): rank by ``terminat
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import numpy as np
 
 from dhc_bench.eval.effort import control_total_variation, stepper_pulses
 from dhc_bench.eval.trajectory import ARRAY_FIELDS, TIME_TOL, Trajectory
-from dhc_env.tasks import Task, TaskView
+
+if TYPE_CHECKING:
+    from dhc_env.tasks import Task
 
 __all__ = [
     "ARRAY_FIELDS",
@@ -441,8 +443,37 @@ def reversal_rms_error(traj: Trajectory, reversal_times: Any | None = None, wind
 
 
 # ----- the registry ----------------------------------------------------------------------------
+_T = TypeVar("_T")
+
+
+class _TaskView(Mapping[str, _T], Generic[_T]):
+    """``task name -> f(task)`` over :data:`dhc_env.tasks.TASKS`, read on access.
+
+    The registry is imported at the first look, not with this module, so that computing metrics
+    needs neither the environment package nor Gymnasium.
+    """
+
+    def __init__(self, f: Callable[[Task], _T]) -> None:
+        self._f = f
+
+    @staticmethod
+    def _tasks() -> Mapping[str, Task]:
+        from dhc_env.tasks import TASKS
+
+        return TASKS
+
+    def __getitem__(self, name: str) -> _T:
+        return self._f(self._tasks()[name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._tasks())
+
+    def __len__(self) -> int:
+        return len(self._tasks())
+
+
 #: The tasks :func:`task_metrics` knows (the env's task names; a view of :data:`dhc_env.tasks.TASKS`).
-TASKS: Mapping[str, Task] = TaskView(lambda t: t)
+TASKS: Mapping[str, Task] = _TaskView(lambda t: t)
 
 
 @dataclass(frozen=True)
@@ -623,11 +654,11 @@ METRIC_UNITS: dict[str, str] = {k: m.unit for k, m in METRICS.items()}
 #: One-line definition of every key (a view of :data:`METRICS`).
 METRIC_DESCRIPTIONS: dict[str, str] = {k: m.description for k, m in METRICS.items()}
 #: The keys :func:`task_metrics` returns for each task, in order (a view of :data:`METRICS` and the tasks).
-TASK_METRIC_KEYS: Mapping[str, tuple[str, ...]] = TaskView(
+TASK_METRIC_KEYS: Mapping[str, tuple[str, ...]] = _TaskView(
     lambda t: tuple(k for k, m in METRICS.items() if m.reported_by(t.name))
 )
 #: The metric a task is ranked by, lower is better (a view of :data:`dhc_env.tasks.TASKS`).
-PRIMARY_METRICS: Mapping[str, str] = TaskView(lambda t: t.primary_metric)
+PRIMARY_METRICS: Mapping[str, str] = _TaskView(lambda t: t.primary_metric)
 
 
 def primary_metric(task: str) -> str:

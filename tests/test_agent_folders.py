@@ -300,7 +300,7 @@ def test_missing_folder_says_no_such_folder(tmp_path: Path) -> None:
 
 
 def test_unknown_bare_name_says_unknown_agent() -> None:
-    with pytest.raises(ValueError, match=r"unknown agent 'pidd': not one of \[.*'pid:B'\], and no such folder"):
+    with pytest.raises(ValueError, match=r"unknown agent 'pidd': not one of \[.*'pid:B'.*\], not a saved agent's"):
         agent_card("pidd")
 
 

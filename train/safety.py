@@ -402,13 +402,16 @@ def format_report(report: SafetyReport, title: str) -> str:
     return "\n".join(lines)
 
 
-def add_safety_arguments(parser: Any) -> Any:
+def add_safety_arguments(parser: Any, workers: Any = int) -> Any:
     """Add the arguments of ``dhc-bench safety`` to ``parser`` (and set ``func``).
 
     Parameters
     ----------
     parser : argparse.ArgumentParser
         E.g. ``sub.add_parser("safety")``.
+    workers : callable
+        The argparse ``type`` of ``--workers``: the command line passes its range check, the one
+        every ``--workers`` of ``dhc-bench`` uses.
 
     Returns
     -------
@@ -425,7 +428,7 @@ def add_safety_arguments(parser: Any) -> Any:
         "and test them on heldout (OUT/safety.json)",
     )
     parser.add_argument(
-        "--workers", type=_workers, default=None, help="worker processes per suite run, 1 to 64 (default: 2)"
+        "--workers", type=workers, default=None, help="worker processes per suite run, 1 to 64 (default: 2)"
     )
     parser.set_defaults(func=_cmd_safety)
     return parser
@@ -435,13 +438,6 @@ def _training_seed(folder: str | Path, default: int) -> int:
     meta = json.loads((Path(folder) / "agent.json").read_text())
     seed = (meta.get("training") or {}).get("seed")
     return int(seed) if isinstance(seed, int) else default
-
-
-def _workers(text: str) -> int:
-    """``--workers``: an integer in [1, ``dhc_bench.cli.MAX_WORKERS``], checked as ``evaluate`` checks it."""
-    from dhc_bench.cli import MAX_WORKERS, _int_in
-
-    return _int_in(1, MAX_WORKERS)(text)
 
 
 def _cmd_safety(args: Any) -> int:

@@ -24,11 +24,13 @@ __all__ = [
     "ACTION_SCALE",
     "MAX_DELAY",
     "MAX_TABLE_ROWS",
+    "PRESETS",
     "STATE_LIMITS",
     "VERSIONS",
     "EnvConfig",
     "PlantModel",
     "initial_state",
+    "preset_params",
 ]
 
 #: Controller output u at action +1 [u]. One action unit is a mechanical command of
@@ -76,6 +78,41 @@ class PlantModel:
     action_scale: float = ACTION_SCALE
     sensing: SensingParams = SENSING_PROFILES["ideal"]
     delay: int = 0
+
+
+#: The presets of ``preset=``: the catalogue each gives the plant and the nominal model (:func:`preset_params`).
+PRESETS: tuple[str, ...] = ("default", "paper", "frictionless")
+
+
+def preset_params(preset: str) -> tuple[CylinderParams, LuGreParams]:
+    """The catalogue (cylinder, friction) of a preset: the plant's parameters and what controllers are told.
+
+    Parameters
+    ----------
+    preset : str
+        ``"default"`` (the corrected parameters), ``"paper"`` (``vs = 0.1`` m/s as printed,
+        :func:`~dhc_env.params.paper_preset`) or ``"frictionless"`` (the default cylinder; LuGre
+        with ``Fc = Fs = sigma0 = sigma1 = 0`` and the default viscous ``sigma2`` = 2000 N s/m,
+        :meth:`~dhc_env.params.LuGreParams.frictionless`: a diagnostic plant whose catalogue is
+        frictionless too, so that controllers are told the friction it has).
+
+    Returns
+    -------
+    tuple of CylinderParams and LuGreParams
+        The preset's parameters.
+
+    Raises
+    ------
+    ValueError
+        For another name.
+    """
+    if preset == "default":
+        return CylinderParams(), LuGreParams()
+    if preset == "paper":
+        return paper_preset()
+    if preset == "frictionless":
+        return CylinderParams(), LuGreParams.frictionless(sigma2=LuGreParams().sigma2)
+    raise ValueError(f"preset must be one of {list(PRESETS)}, got {_short(preset)}")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -217,9 +254,9 @@ class EnvConfig:
         if not (_is_int(version) and int(version) in VERSIONS):
             raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {_short(version)}")
         version = int(version)
-        if not isinstance(preset, str) or preset not in ("default", "paper"):
-            raise ValueError(f"preset must be 'default' or 'paper', got {_short(preset)}")
-        base_cyl, base_fric = paper_preset() if preset == "paper" else (CylinderParams(), LuGreParams())
+        if not isinstance(preset, str) or preset not in PRESETS:
+            raise ValueError(f"preset must be 'default', 'paper' or 'frictionless', got {_short(preset)}")
+        base_cyl, base_fric = preset_params(preset)
         cyl = _coerce(CylinderParams, cylinder, "cylinder", base_cyl)
         if steps_per_rev is not None:
             cyl = cyl.replace(steps_per_rev=steps_per_rev)

@@ -153,7 +153,9 @@ class DHCEnv(gym.Env):
       :class:`~dhc_env.references.Reference`.
     * ``cylinder``: :class:`~dhc_env.params.CylinderParams` or a dict of fields to change.
     * ``friction``: :class:`~dhc_env.params.LuGreParams` or a dict of fields to change.
-    * ``preset``: ``"default"`` (corrected) or ``"paper"`` (vs = 0.1 m/s as printed).
+    * ``preset``: ``"default"`` (corrected), ``"paper"`` (vs = 0.1 m/s as printed) or
+      ``"frictionless"`` (Fc = Fs = sigma0 = sigma1 = 0, sigma2 kept; a diagnostic plant whose
+      catalogue, and so the nominal model, is frictionless too).
     * ``drift``: a scenario name (``"none"``, ``"warmup"``, ``"wear"``, ``"random"``,
       ``"oil_warmup"``, ``"payload"``, ``"supply_sag"``, ``"randomized"``), a
       :class:`~dhc_env.drift.DriftSpec` or its dict form, e.g.

@@ -26,6 +26,11 @@ The suites (:data:`SUITES`):
   recipe's choices (e.g. its deployed authority, :func:`dhc_bench.train.safety.select_authority`)
   are made, so that ``heldout`` stays a test the recipe never looked at.
 * ``quick`` - smoke tests (v0).
+* ``standard-frictionless`` and ``standard-exact`` - the diagnostic variants of ``standard``
+  (:func:`diagnostic_suite`, :data:`DIAGNOSTICS`): the same cells on the frictionless plant (its
+  catalogue frictionless too), and with exact signals and no delay (the catalogue saying so).
+  Never ranked (:attr:`Suite.ranked`); their rows are rescored against the base's rows on
+  ``standard`` to attribute an entry's gap (:mod:`dhc_bench.board.attribution`).
 
 A *condition* (:attr:`Suite.conditions`) names a plant mismatch: env kwargs (``cylinder=``,
 ``delay=``, ``drift=``) given to the cells whose scenario is its name.
@@ -33,6 +38,7 @@ A *condition* (:attr:`Suite.conditions`) names a plant mismatch: env kwargs (``c
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -49,12 +55,14 @@ import dhc_env
 from dhc_env.drift import HYDRAULIC_FIELDS, box_corner, box_face, make_drift
 
 __all__ = [
+    "DIAGNOSTICS",
     "HELDOUT_CONDITIONS",
     "SUITES",
     "VALIDATION_CONDITIONS",
     "Cell",
     "CellResult",
     "Suite",
+    "diagnostic_suite",
     "get_suite",
     "limit_threads",
     "run_cell",
@@ -101,6 +109,9 @@ class Suite:
     hash_name : str or None
         The name under which the suite is hashed (default its name): lets a renamed suite keep its
         hash, and the entries scored on it their meaning.
+    diagnostic_of : str or None
+        For a diagnostic suite (:func:`diagnostic_suite`): the suite whose cells it repeats on a
+        changed plant. A diagnostic suite is never ranked (:attr:`ranked`); ``None`` otherwise.
     """
 
     name: str
@@ -111,6 +122,12 @@ class Suite:
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     conditions: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     hash_name: str | None = None
+    diagnostic_of: str | None = None
+
+    @property
+    def ranked(self) -> bool:
+        """Whether entries on this suite may be ranked: every suite but a diagnostic one."""
+        return self.diagnostic_of is None
 
     def drift_of(self, scenario: str) -> Any:
         """The drift of a scenario: its condition's ``drift`` (default ``"none"``), or the scenario name."""
@@ -152,6 +169,8 @@ class Suite:
         }
         if self.conditions:  # only when set, so that the suites without conditions keep their hashes
             out["conditions"] = {k: dict(v) for k, v in self.conditions.items()}
+        if self.diagnostic_of is not None:  # likewise: only the diagnostic suites hash it
+            out["diagnostic_of"] = self.diagnostic_of
         return out
 
     @property
@@ -220,6 +239,65 @@ def get_suite(name: str | Suite) -> Suite:
     if name not in SUITES:
         raise ValueError(f"unknown suite {name!r}; allowed: {sorted(SUITES)}")
     return SUITES[name]
+
+
+#: The diagnostic variants of a suite: the env kwargs each adds to every cell.
+#:
+#: * ``frictionless``: ``preset="frictionless"``: Fc = Fs = sigma0 = sigma1 = 0 on the plant *and*
+#:   in its catalogue, so every controller is told the friction it meets (the nominal model follows
+#:   the preset, :func:`dhc_env.config.preset_params`). The viscous sigma2 (2000 N s/m) is kept: it
+#:   is linear damping of the axis, not the nonlinear friction the benchmark compensates, and
+#:   removing it would change the loop's damping as well. The drift scenarios scale the zeroed fields
+#:   to zero and still drift sigma2 (``wear`` x1.5, ``random`` x[0.7, 1.4]), drawn from the same seeds.
+#: * ``exact``: exact signals (``sensing="ideal"``) and no actuation delay (``delay=0``), with
+#:   ``version=0`` so that the catalogue controllers are told has the same exact sensors and no delay
+#:   (a delay-aware controller is not told a delay that is not there); friction as on the suite.
+DIAGNOSTICS: dict[str, dict[str, Any]] = {
+    "frictionless": {"preset": "frictionless"},
+    "exact": {"sensing": "ideal", "delay": 0, "version": 0},
+}
+
+
+def diagnostic_suite(base: str | Suite, kind: str) -> Suite:
+    """The diagnostic variant ``kind`` of a suite: its cells, with the env kwargs of :data:`DIAGNOSTICS`.
+
+    Parameters
+    ----------
+    base : str or Suite
+        The suite (or its name) whose cells are repeated; not itself a diagnostic suite.
+    kind : str
+        A key of :data:`DIAGNOSTICS` (``"frictionless"``, ``"exact"``).
+
+    Returns
+    -------
+    Suite
+        ``"<base>-<kind>"``, version 1: the same env IDs, scenarios, seeds and conditions, every
+        cell's env kwargs extended by ``DIAGNOSTICS[kind]``; :attr:`Suite.diagnostic_of` names the
+        base (so it is never ranked, and hashes apart from it). A condition's own kwargs still win
+        over the diagnostic's (none of ``standard``'s cells has one).
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind or a base that is itself diagnostic.
+    """
+    b = get_suite(base)
+    if kind not in DIAGNOSTICS:
+        raise ValueError(f"unknown diagnostic kind {kind!r}; allowed: {sorted(DIAGNOSTICS)}")
+    if b.diagnostic_of is not None:
+        raise ValueError(f"suite {b.name!r} is already a diagnostic of {b.diagnostic_of!r}")
+    return dataclasses.replace(
+        b,
+        name=f"{b.name}-{kind}",
+        version=1,
+        env_kwargs={**dict(b.env_kwargs), **DIAGNOSTICS[kind]},
+        hash_name=None,
+        diagnostic_of=b.name,
+    )
+
+
+for _kind in DIAGNOSTICS:
+    SUITES[f"standard-{_kind}"] = diagnostic_suite("standard", _kind)
 
 
 @dataclass

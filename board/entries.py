@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from dhc_bench.agents import schema as sc
-from dhc_bench.eval.suite import Suite, get_suite
+from dhc_bench.eval.suite import SUITES, Suite, get_suite
 
 __all__ = [
     "KINDS",
@@ -419,11 +419,14 @@ def training_seed_count(entry: Mapping[str, Any]) -> int:
 def is_ranked(entry: Mapping[str, Any]) -> tuple[bool, str]:
     """Whether an entry may be ranked, and else why (``"reference"`` or ``"provisional"``).
 
-    An entry with ``"ranked": false`` is a reference row (shown apart, never ranked); a learned
-    entry (:data:`LEARNED_KINDS`) from fewer than :data:`MIN_TRAINING_SEEDS` training seeds is
-    provisional.
+    An entry with ``"ranked": false``, or on a diagnostic suite (:attr:`Suite.ranked` false), is a
+    reference row (shown apart, never ranked); a learned entry (:data:`LEARNED_KINDS`) from fewer
+    than :data:`MIN_TRAINING_SEEDS` training seeds is provisional.
     """
     if entry.get("ranked") is False:
+        return False, "reference"
+    suite = SUITES.get(str((entry.get("suite") or {}).get("name")))
+    if suite is not None and not suite.ranked:
         return False, "reference"
     if entry["kind"] in LEARNED_KINDS and training_seed_count(entry) < MIN_TRAINING_SEEDS:
         return False, "provisional"

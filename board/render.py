@@ -25,13 +25,17 @@ import urllib.parse
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dhc_bench.board.entries import EntryError, LoadedEntry, is_ranked, training_seed_count
 from dhc_env.tasks import board_tasks
 
+if TYPE_CHECKING:
+    from dhc_bench.board.attribution import Attribution
+
 __all__ = [
     "ScoredEntry",
+    "attribution_rows",
     "columns",
     "md_escape",
     "ranked",
@@ -245,6 +249,127 @@ def columns() -> list[tuple[str, str]]:
     ]
 
 
+# ----- friction and sensing attribution ------------------------------------------------------------
+#: The attribution table's columns, ``(key of attribution_rows, header)``.
+ATTRIBUTION_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("rank", "#"),
+    ("name", "agent"),
+    ("score", "score IQM [95% CI]"),
+    ("frictionless", "frictionless"),
+    ("exact", "exact sensing"),
+    ("friction_share", "friction share"),
+    ("sensing_share", "sensing share"),
+    ("terminated", "terminated (frictionless / exact)"),
+)
+
+
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100.0 * x:.0f} %"
+
+
+def attribution_rows(entries: Iterable[ScoredEntry], attributions: Mapping[Path, Attribution]) -> list[dict[str, str]]:
+    """One row of formatted cells per entry that has an attribution, keyed as :data:`ATTRIBUTION_COLUMNS`.
+
+    Parameters
+    ----------
+    entries : iterable of ScoredEntry
+        The entries of one suite, in board order.
+    attributions : mapping
+        :func:`~dhc_bench.board.attribution.board_attributions`: ``{entry file: Attribution}``.
+
+    Returns
+    -------
+    list of dict of str to str
+        Score IQM [95 % CI] on the suite, on each diagnostic suite (against the base's rows on the
+        suite; ``not measured`` where its rows are not available), the friction and sensing shares
+        of the gap to the perfect tracker (percent), and the diagnostic episodes that terminated.
+    """
+    rows = []
+    for s in entries:
+        a = attributions.get(s.path)
+        if a is None:
+            continue
+        d = a.diagnostics
+        rows.append(
+            {
+                "rank": str(s.rank) if s.rank is not None else s.status,
+                "name": s.entry["name"],
+                "score": _fmt_agg(a.score),
+                "frictionless": "not measured" if d.get("frictionless") is None else _fmt_agg(d["frictionless"]),
+                "exact": "not measured" if d.get("exact") is None else _fmt_agg(d["exact"]),
+                "friction_share": _pct(a.friction_share),
+                "sensing_share": _pct(a.sensing_share),
+                "terminated": " / ".join(
+                    "–" if d.get(k) is None else f"{d[k]['terminated']}/{d[k]['episodes']}"  # type: ignore[index]
+                    for k in ("frictionless", "exact")
+                ),
+            }
+        )
+    return rows
+
+
+def _attribution_text(suite: str, perfect: float) -> str:
+    return (
+        f"What friction and sensing cost each entry: its rows on {suite}-frictionless (Fc = Fs = sigma0 = "
+        f"sigma1 = 0, every controller told that catalogue) and on {suite}-exact (exact signals, no delay, "
+        f"the catalogue saying so), scored against the base's rows on {suite} (the same cells, pid+ff on the "
+        f"real plant). Share = (diagnostic score - score) / (perfect - score), the perfect tracker scoring "
+        f"{perfect:.1f} here (docs/scoring.md). Diagnostic suites are never ranked; a saved agent's are "
+        "'not measured' unless the board's cache holds them (python -m dhc_bench.board.attribution FOLDER)."
+    )
+
+
+def _md_attribution(group: Sequence[ScoredEntry], attributions: Mapping[Path, Attribution] | None) -> list[str]:
+    if not attributions:
+        return []
+    rows = attribution_rows(group, attributions)
+    if not rows:
+        return []
+    first = attributions[next(s.path for s in group if s.path in attributions)]
+    cols = ATTRIBUTION_COLUMNS
+    lines = [
+        "### friction and sensing attribution (diagnostic suites, not ranked)",
+        "",
+        md_escape(_attribution_text(first.suite, first.perfect), 2000),
+        "",
+        "| " + " | ".join(md_escape(h) for _, h in cols) + " |",
+        "|" + "---|" * len(cols),
+    ]
+    lines += ["| " + " | ".join(md_escape(r[k]) for k, _ in cols) + " |" for r in rows]
+    return [*lines, ""]
+
+
+def _html_attribution(group: Sequence[ScoredEntry], attributions: Mapping[Path, Attribution] | None) -> str:
+    if not attributions:
+        return ""
+    have = [s for s in group if s.path in attributions]
+    if not have:
+        return ""
+    first = attributions[have[0].path]
+    head = "".join(f'<th data-col="attr-{k}">{_h(h)}</th>' for k, h in ATTRIBUTION_COLUMNS)
+    body = []
+    for s, row in zip(have, attribution_rows(have, attributions), strict=True):
+        a = attributions[s.path]
+        d = a.diagnostics
+        sort = {
+            "rank": s.rank if s.rank is not None else 1e9,
+            "score": a.score["iqm"],
+            "frictionless": None if d.get("frictionless") is None else d["frictionless"]["iqm"],  # type: ignore[index]
+            "exact": None if d.get("exact") is None else d["exact"]["iqm"],  # type: ignore[index]
+            "friction_share": a.friction_share,
+            "sensing_share": a.sensing_share,
+        }
+        cells = [
+            _num_td(row[k], sort[k]) if k in sort else f"<td>{_h(row[k], 120)}</td>" for k, _ in ATTRIBUTION_COLUMNS
+        ]
+        body.append(f'<tr class="{s.status}" data-name="{_h(s.entry["name"])}">' + "".join(cells) + "</tr>")
+    return (
+        "<h3>Friction and sensing attribution (diagnostic suites, not ranked)</h3>"
+        f"<p>{_h(_attribution_text(first.suite, first.perfect), 2000)}</p>"
+        f'<table class="sortable attribution"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+    )
+
+
 # ----- Markdown -----------------------------------------------------------------------------------
 def _md_table(group: Sequence[ScoredEntry]) -> list[str]:
     cols = columns()
@@ -258,6 +383,7 @@ def render_markdown(
     entries: Sequence[LoadedEntry],
     errors: Sequence[EntryError],
     scored: Sequence[ScoredEntry] | None = None,
+    attributions: Mapping[Path, Attribution] | None = None,
 ) -> str:
     """The leaderboard as Markdown: ranked, provisional and reference tables per suite; stale and rejected apart.
 
@@ -269,6 +395,9 @@ def render_markdown(
         The rejected entries, listed under the tables.
     scored : sequence of ScoredEntry, optional
         :func:`score_entries` of ``entries`` (default: computed, running the references if needed).
+    attributions : mapping, optional
+        :func:`~dhc_bench.board.attribution.board_attributions` (``{entry file: Attribution}``): with
+        it, each suite with diagnostic suites gets its friction and sensing attribution table.
 
     Returns
     -------
@@ -304,6 +433,7 @@ def render_markdown(
             ]
         if parts["reference"]:
             lines += ["### reference rows (not ranked)", "", *_md_table(parts["reference"])]
+        lines += _md_attribution(group, attributions)
     if stale:
         lines += ["## stale entries (their suite's definition has changed; not ranked)", ""]
         for e in stale:
@@ -542,6 +672,7 @@ def render_html(
     root: Path,
     scored: Sequence[ScoredEntry] | None = None,
     repo_url: str | None = None,
+    attributions: Mapping[Path, Attribution] | None = None,
 ) -> str:
     """The leaderboard as one self-contained HTML page (no network: inline CSS, JS, SVG and PNG).
 
@@ -559,6 +690,9 @@ def render_html(
         :func:`score_entries` of ``entries`` (default: computed).
     repo_url : str, optional
         Web address of the repository; with it, commits and agent files link to it.
+    attributions : mapping, optional
+        :func:`~dhc_bench.board.attribution.board_attributions`: with it, each suite with diagnostic
+        suites gets its friction and sensing attribution table.
 
     Returns
     -------
@@ -593,6 +727,7 @@ def render_html(
             )
             + "<h3>Overall score (IQM, 95% bootstrap interval)</h3>"
             + score_chart_svg(group)
+            + _html_attribution(group, attributions)
             + "<h3>Breakdowns</h3>"
             + _html_breakdown(group, "per_task", "per task")
             + _html_breakdown(group, "per_scenario", "per task and drift scenario")

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from dhc_bench.agents.registry import make_agent
+from dhc_bench.board.attribution import board_attributions
 from dhc_bench.board.entries import EntryError, load_entries
 from dhc_bench.board.render import ScoredEntry, one_line, render_html, render_markdown, score_entries
 from dhc_bench.eval.rollout import rollout
@@ -96,6 +97,7 @@ def render(
     plots: bool = True,
     references: Callable[[str], Mapping[str, Sequence[Mapping[str, Any]]]] | None = None,
     repo_url: str | None = None,
+    attribution: str = "registered",
 ) -> tuple[Path, list[EntryError]]:
     """Render ``README.md`` and ``index.html`` (with plots unless ``plots`` is false) of a leaderboard folder.
 
@@ -113,6 +115,11 @@ def render(
         :func:`~dhc_bench.board.submission.trusted_references`).
     repo_url : str, optional
         Web address of the repository, for links to commits and agent files.
+    attribution : str
+        The friction and sensing attribution section
+        (:func:`~dhc_bench.board.attribution.board_attributions`): ``"registered"`` (default) runs the
+        diagnostic suites of registered specs (cached) and reads saved agents' from the cache;
+        ``"all"`` runs every entry's; ``"none"`` reads the cache only; ``"off"`` leaves the section out.
 
     Returns
     -------
@@ -123,8 +130,11 @@ def render(
     entries, errors = load_entries(root)
     scored, more = score_entries(entries, references)
     errors = errors + more
+    attr = None if attribution == "off" else board_attributions(scored, references, run=attribution)
     readme = root / "README.md"
-    readme.write_text(render_markdown(entries, errors, scored))
+    readme.write_text(render_markdown(entries, errors, scored, attributions=attr))
     plot_paths = plot_tasks(scored, root / "plots") if plots and scored else []
-    (root / "index.html").write_text(render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url))
+    (root / "index.html").write_text(
+        render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url, attributions=attr)
+    )
     return readme, errors

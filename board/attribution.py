@@ -18,6 +18,7 @@ the cache only, where :func:`attribution` (or ``python -m dhc_bench.board.attrib
 has put them; otherwise they are shown as not measured.
 
     python -m dhc_bench.board.attribution pid:B pid+ff adaptive:v1 lqg   # the table, on standard
+    python -m dhc_bench.board.attribution --entry leaderboard/entries/FILE.json   # a learned entry
 """
 
 from __future__ import annotations
@@ -553,8 +554,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     Parameters
     ----------
     argv : sequence of str, optional
-        Registered names or saved-agent folders (default every registered spec), ``--suite``,
-        ``--workers``, ``--json``.
+        Registered names or saved-agent folders (default every registered spec, unless ``--entry``
+        is given), ``--suite``, ``--workers``, ``--json``, ``--entry FILE`` (an entry's agents with
+        its stored rows; their diagnostic rows are cached for the board).
 
     Returns
     -------
@@ -568,9 +570,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--suite", default="standard", help="suite attributed (default: standard)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument(
+        "--entry",
+        action="append",
+        default=[],
+        help="an entry file: its agents (e.g. every training seed) on its suite, with its stored rows (repeatable)",
+    )
     a = p.parse_args(argv)
-    specs = a.agents or registered()
     out = []
+    for path in a.entry:
+        e = json.loads(Path(path).read_text())
+        print(f"attribution: entry {e['name']} ({len(e['agents'])} agents)", file=sys.stderr, flush=True)
+        out.append(
+            attribution(
+                e["agents"], e["suite"]["name"], rows=e["results"], name=e["name"], workers=a.workers, progress=True
+            )
+        )
+    specs = a.agents or ([] if a.entry else registered())
     for i, spec in enumerate(specs, 1):
         print(f"attribution: {spec} ({i}/{len(specs)})", file=sys.stderr, flush=True)
         out.append(attribution(spec, a.suite, workers=a.workers, progress=True))

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from dhc_bench.agents import schema as sc
-from dhc_bench.eval.suite import Suite, get_suite
+from dhc_bench.eval.suite import SUITES, Suite, get_suite
 
 __all__ = [
     "KINDS",
@@ -511,12 +511,15 @@ def is_ranked(entry: Mapping[str, Any]) -> tuple[bool, str]:
     """Whether an entry may be ranked, and else why (``"reference"`` or ``"provisional"``).
 
     A reference row (shown apart, never ranked) is one whose agent's registered card is privileged
-    or a reference (:func:`card_reference`); the entry file's own ``ranked`` flag decides nothing
-    (``dhc-bench leaderboard verify`` reports it when it disagrees). A learned entry
-    (:data:`LEARNED_KINDS`) from fewer than :data:`MIN_TRAINING_SEEDS` training seeds
-    (:func:`training_seed_count`) is provisional.
+    or a reference (:func:`card_reference`), or one on a diagnostic suite (:attr:`Suite.ranked`
+    false); the entry file's own ``ranked`` flag decides nothing (``dhc-bench leaderboard verify``
+    reports it when it disagrees). A learned entry (:data:`LEARNED_KINDS`) from fewer than
+    :data:`MIN_TRAINING_SEEDS` training seeds (:func:`training_seed_count`) is provisional.
     """
     if card_reference(entry["agents"]) is not None:
+        return False, "reference"
+    suite = SUITES.get(str((entry.get("suite") or {}).get("name")))
+    if suite is not None and not suite.ranked:
         return False, "reference"
     if entry["kind"] in LEARNED_KINDS and training_seed_count(entry) < MIN_TRAINING_SEEDS:
         return False, "provisional"

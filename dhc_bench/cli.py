@@ -258,7 +258,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
         print(f"{'reproduced' if rep.ok else 'NOT reproduced'}: {args.entry} ({rep.checked} values checked)")
         return 0 if rep.ok else 1
     root = _check_root(args.root or DEFAULT_ROOT, write=True)
-    readme, errors = render(root, plots=not args.no_plots, repo_url=args.repo_url)
+    readme, errors = render(root, plots=not args.no_plots, repo_url=args.repo_url, attribution=args.attribution)
     for err in errors:
         print(f"rejected: {_one_line(err)}")
     print(f"rendered {readme} and {readme.parent / 'index.html'}")
@@ -381,6 +381,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="no trajectory plots (tables and score chart only)")
     p.add_argument("--repo-url", default=None, help="web address of the repository, to link commits and agent files")
     p.add_argument("--suite", nargs="+", default=None, help="suites of sensitivity (default: every current one)")
+    p.add_argument(
+        "--attribution",
+        choices=["none", "registered", "all", "off"],
+        default="none",
+        help="friction and sensing attribution: cached rows only (none, default), run the registered agents' "
+        "diagnostic suites (registered) or every entry's (all), or no section (off)",
+    )
     p.add_argument(
         "--workers", type=_int_in(1, MAX_WORKERS), default=None, help=f"worker processes for verify, 1 to {MAX_WORKERS}"
     )

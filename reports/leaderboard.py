@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from dhc_bench.agents.registry import make_agent
+from dhc_bench.board.attribution import board_attributions
 from dhc_bench.board.entries import EntryError, load_entries, write_bytes_atomic, write_text_atomic
 from dhc_bench.board.render import ScoredEntry, one_line, render_html, render_markdown, score_entries
 from dhc_bench.board.submission import resolve_spec
@@ -101,6 +102,7 @@ def render(
     plots: bool = True,
     references: Callable[[str], Mapping[str, Sequence[Mapping[str, Any]]]] | None = None,
     repo_url: str | None = None,
+    attribution: str = "none",
 ) -> tuple[Path, list[EntryError]]:
     """Render ``README.md`` and ``index.html`` (with plots unless ``plots`` is false) of a leaderboard folder.
 
@@ -118,6 +120,12 @@ def render(
         :func:`~dhc_bench.board.submission.trusted_references`).
     repo_url : str, optional
         Web address of the repository, for links to commits and agent files.
+    attribution : str
+        The friction and sensing attribution section
+        (:func:`~dhc_bench.board.attribution.board_attributions`): ``"none"`` (default, so that a
+        render costs no episodes) reads the cached diagnostic rows only; ``"registered"`` runs the
+        diagnostic suites of registered specs (cached) and reads saved agents' from the cache;
+        ``"all"`` runs every entry's; ``"off"`` leaves the section out.
 
     Returns
     -------
@@ -128,11 +136,12 @@ def render(
     entries, errors = load_entries(root)
     scored, more = score_entries(entries, references)
     errors = errors + more
+    attr = None if attribution == "off" else board_attributions(scored, references, run=attribution)
     readme = root / "README.md"
-    write_text_atomic(readme, render_markdown(entries, errors, scored))  # every page whole, even if killed
+    write_text_atomic(readme, render_markdown(entries, errors, scored, attributions=attr))  # every page whole
     if plots and scored:
         note(f"leaderboard: plotting the first {min(len(scored), MAX_PLOTTED)} entries on {len(PAPER_IDS)} tasks")
     plot_paths = plot_tasks(scored, root / "plots") if plots and scored else []
-    html = render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url)
+    html = render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url, attributions=attr)
     write_text_atomic(root / "index.html", html)
     return readme, errors

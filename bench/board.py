@@ -240,14 +240,14 @@ def bench_board(ctx: BenchContext) -> Section:
         if not ctx.quick:
             cold_numba = {**env, "DHC_BENCH_CACHE": str(tmp_path / "cache2"), "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
             runs.append(("cold_numba", cold_numba, "new process, empty reference and numba caches"))
-        key_before = submission._source_fingerprint()
+        key_before = submission.source_fingerprint()
         for key, run_env, cond in runs:
             ctx.log(f"board: {key} render of {what}")
             r = time_render(board, run_env, plot_args)
             data[f"render_{key}"] = r
             rows.append([f"dhc-bench leaderboard ({key})", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", f"{what}; {cond}"])
         # an edit of the plant, agent or evaluation sources between the renders re-runs the references
-        data["sources_changed"] = submission._source_fingerprint() != key_before
+        data["sources_changed"] = submission.source_fingerprint() != key_before
         if not ctx.quick:  # make demo, end to end, with an empty reference cache
             ctx.log("board: dhc-bench demo")
             demo_env = {**env, "DHC_BENCH_CACHE": str(tmp_path / "cache3")}

@@ -290,33 +290,14 @@ def agent_key(spec: str) -> str | None:
     return None
 
 
-def _fingerprint() -> str:
-    """SHA-256 (16 hex digits) of the sources a diagnostic row depends on (plant, agents, evaluation)."""
-    import dhc_env
-
-    h = hashlib.sha256()
-    pkg = Path(__file__).resolve().parent.parent
-    for folder in (Path(dhc_env.__file__).resolve().parent, pkg / "agents", pkg / "eval"):
-        for f in sorted(folder.glob("*.py")):
-            h.update(f.name.encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def _cache_dir() -> Path:
-    env = os.environ.get("DHC_BENCH_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "dhc-bench"
-
-
 _MEMO: dict[str, list[dict[str, Any]]] = {}
 
 
 def _cache_file(suite: Suite, key: str) -> Path:
-    digest = hashlib.sha256(f"{suite.name}|{suite.hash}|{_fingerprint()}|{key}".encode()).hexdigest()[:24]
-    return _cache_dir() / f"diagnostic-{suite.name}-{digest}.json"
+    from dhc_bench.board.submission import cache_dir, source_fingerprint
+
+    digest = hashlib.sha256(f"{suite.name}|{suite.hash}|{source_fingerprint()}|{key}".encode()).hexdigest()[:24]
+    return cache_dir() / f"diagnostic-{suite.name}-{digest}.json"
 
 
 def diagnostic_rows(

@@ -247,25 +247,6 @@ def _walk_problem(data: Any, max_depth: int) -> tuple[str, str] | None:
     return None
 
 
-_BRACKETS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
-
-
-def _max_nesting(text: str, stop: int = MAX_DEPTH) -> int:
-    """Deepest nesting of ``[`` and ``{`` in JSON text (strings skipped), in one linear scan up to ``stop + 1``."""
-    depth = deepest = 0
-    for m in _BRACKETS.finditer(text):
-        c = m.group()
-        if c in "[{":
-            depth += 1
-            if depth > deepest:
-                deepest = depth
-                if deepest > stop:
-                    return deepest
-        elif c in "]}":
-            depth -= 1
-    return deepest
-
-
 def parse_entry_text(text: str, file: str | Path | None = None) -> Any:
     """Parse JSON text with a nesting cap and no non-finite numbers.
 
@@ -287,7 +268,7 @@ def parse_entry_text(text: str, file: str | Path | None = None) -> Any:
         ``<file>`` for text nested deeper than :data:`MAX_DEPTH` or not JSON; the dotted field of a
         NaN or infinite number.
     """
-    deepest = _max_nesting(text)
+    deepest = sc.json_depth(text, MAX_DEPTH)
     if deepest > MAX_DEPTH:
         raise EntryError("<file>", f"JSON nested more than the limit of {MAX_DEPTH} levels", file)
     try:

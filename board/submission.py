@@ -243,7 +243,7 @@ _CACHE_FORMAT = 2
 _NUMERIC_PACKAGES = ("numpy", "numba", "scipy", "gymnasium")
 
 
-def _source_fingerprint() -> str:
+def source_fingerprint() -> str:
     """SHA-256 (16 hex digits) of what decides a reference row: sources, versions, cache format.
 
     The sources are every ``*.py`` of the plant (``dhc_env``), the agents and the evaluation
@@ -267,7 +267,7 @@ def _source_fingerprint() -> str:
 _MEMO: dict[str, dict[str, list]] = {}
 
 
-def _cache_dir() -> Path:
+def cache_dir() -> Path:
     """The reference-row cache: ``$DHC_BENCH_CACHE``, else ``$XDG_CACHE_HOME/dhc-bench`` or ``~/.cache/dhc-bench``."""
     env = os.environ.get("DHC_BENCH_CACHE")
     if env:
@@ -289,10 +289,10 @@ def reference_cache_path(suite: str | Suite) -> Path:
     Path
         ``<cache dir>/references-<suite>-<suite hash>-<code fingerprint>.json``: a changed suite
         definition, source file of the plant, agents or evaluation, package version or Python
-        version gives another file (:func:`_source_fingerprint`).
+        version gives another file (:func:`source_fingerprint`).
     """
     s = get_suite(suite)
-    return _cache_dir() / f"references-{_slug(f'{s.name}-{s.hash}-{_source_fingerprint()}')}.json"
+    return cache_dir() / f"references-{_slug(f'{s.name}-{s.hash}-{source_fingerprint()}')}.json"
 
 
 def trusted_references(suite: str | Suite, workers: int | None = None, log: Any = None) -> dict[str, list]:

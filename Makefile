@@ -20,7 +20,7 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,dask,stats,control]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,dask,stats,control,tune,contrib]'
 	touch $(STAMP)
 
 demo: $(STAMP)

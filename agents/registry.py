@@ -395,13 +395,14 @@ def base_spec(residual: Mapping[str, Any]) -> str:
     Parameters
     ----------
     residual : mapping
-        ``base`` (``"pid"`` or ``"adaptive"``) and ``base_kwargs`` (``{}``, or ``{"tuning": "A"}``
+        ``base`` (``"pid"``, ``"adaptive"``, ``"pid+ff:tuned"`` or ``"adaptive:v1"``) and
+        ``base_kwargs`` (``{}``, or ``{"tuning": "A"}``
         or ``{"tuning": "B"}`` for ``pid``).
 
     Returns
     -------
     str
-        ``"pid:B"``, ``"pid:A"`` or ``"adaptive"``.
+        ``"pid:B"``, ``"pid:A"``, ``"adaptive"``, ``"pid+ff:tuned"`` or ``"adaptive:v1"``.
 
     Raises
     ------
@@ -411,10 +412,11 @@ def base_spec(residual: Mapping[str, Any]) -> str:
     base, kwargs = residual.get("base"), dict(residual.get("base_kwargs") or {})
     if base == "pid" and set(kwargs) <= {"tuning"} and kwargs.get("tuning", "B") in ("A", "B"):
         return f"pid:{kwargs.get('tuning', 'B')}"
-    if base == "adaptive" and not kwargs:
-        return "adaptive"
+    if base in ("adaptive", "pid+ff:tuned", "adaptive:v1") and not kwargs:
+        return str(base)
     raise ValueError(
-        f"no built-in spec for base {base!r} with base_kwargs {kwargs!r}; allowed: pid (tuning A or B), adaptive"
+        f"no built-in spec for base {base!r} with base_kwargs {kwargs!r}; "
+        "allowed: pid (tuning A or B), adaptive, pid+ff:tuned, adaptive:v1 (no base_kwargs)"
     )
 
 

@@ -44,7 +44,13 @@ __all__ = [
 
 
 #: Default ``scale`` per base [env action units per residual unit] of a training run; see the module docstring.
-DEFAULT_SCALES: dict[str, float] = {"pid": 0.05, "adaptive": 0.005, "none": 0.2}
+DEFAULT_SCALES: dict[str, float] = {
+    "pid": 0.05,
+    "adaptive": 0.005,
+    "pid+ff:tuned": 0.02,
+    "adaptive:v1": 0.02,
+    "none": 0.2,
+}
 #: Scale of a plain agent (base ``"none"``) whose spec gives none: its action is the env's action.
 FULL_AUTHORITY: float = 1.0
 
@@ -58,7 +64,7 @@ def spec_default_scale(base: str) -> float:
 
     Parameters
     ----------
-    base : {"pid", "adaptive", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
         The base's name.
 
     Returns
@@ -81,9 +87,13 @@ def make_base(base: str, env: gym.Env | VectorEnv | PlantModel, **kwargs: Any) -
 
     Parameters
     ----------
-    base : {"pid", "adaptive", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
         ``"pid"``: :class:`~dhc_bench.agents.pid.PIDController` (PID-B unless ``tuning="A"``);
-        ``"adaptive"``: :class:`~dhc_bench.agents.adaptive.AdaptiveController`; ``"none"``: no base.
+        ``"adaptive"``: :class:`~dhc_bench.agents.adaptive.AdaptiveController`;
+        ``"pid+ff:tuned"``: :class:`~dhc_bench.agents.feedforward.FeedforwardController` with the
+        tuned record (``tuned=True``, the registered ``pid+ff:tuned``);
+        ``"adaptive:v1"``: :class:`~dhc_bench.agents.adaptive_servo.AdaptiveServoController`;
+        ``"none"``: no base.
     env : gymnasium.Env, gymnasium.vector.VectorEnv or PlantModel
         The environment the base controls (its nominal model is used) or that model.
     **kwargs
@@ -102,6 +112,14 @@ def make_base(base: str, env: gym.Env | VectorEnv | PlantModel, **kwargs: Any) -
         from .adaptive import AdaptiveController
 
         return AdaptiveController(env, **kwargs)
+    if base == "pid+ff:tuned":
+        from .feedforward import FeedforwardController
+
+        return FeedforwardController(env, **{"tuned": True, **kwargs})
+    if base == "adaptive:v1":
+        from .adaptive_servo import AdaptiveServoController
+
+        return AdaptiveServoController(env, **kwargs)
     if base == "none":
         if kwargs:
             raise ValueError(f"base_kwargs must be empty for base 'none', got {kwargs!r}")
@@ -156,7 +174,7 @@ class ResidualSpec:
 
     Parameters
     ----------
-    base : {"pid", "adaptive", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
         The base controller's name.
     scale : float
         Residual scale ``s`` in ``clip(a_base + s a_res, -1, 1)`` [env action units], in (0, 1];

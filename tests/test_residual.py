@@ -13,7 +13,9 @@ import pytest
 
 import dhc_env
 from dhc_bench.agents.adaptive import AdaptiveController
+from dhc_bench.agents.adaptive_servo import AdaptiveServoController
 from dhc_bench.agents.base import PlantModel
+from dhc_bench.agents.feedforward import FeedforwardController
 from dhc_bench.agents.loading import MLPActor, actor_of, export_agent, load_actor, load_agent, read_agent_json
 from dhc_bench.agents.pid import PIDController
 from dhc_bench.agents.residual import (
@@ -28,7 +30,12 @@ from dhc_bench.agents.residual import (
 from dhc_bench.agents.safetensors import read_safetensors, write_safetensors
 from dhc_bench.eval.rollout import rollout
 
-BASE_CLASSES = {"pid": PIDController, "adaptive": AdaptiveController}
+BASE_CLASSES = {
+    "pid": PIDController,
+    "adaptive": AdaptiveController,
+    "pid+ff:tuned": lambda env: FeedforwardController(env, tuned=True),
+    "adaptive:v1": AdaptiveServoController,
+}
 NOMINAL = PlantModel(dhc_env.CylinderParams(), dhc_env.LuGreParams(), 1e-3)
 
 
@@ -74,7 +81,7 @@ class ConstantBase:
 
 
 # ----- zero initialization: the untrained agent is its base ------------------------------------
-@pytest.mark.parametrize("base", ["pid", "adaptive"])
+@pytest.mark.parametrize("base", ["pid", "adaptive", "pid+ff:tuned", "adaptive:v1"])
 def test_untrained_residual_agent_equals_base_exactly(one_torch_thread, env_id, base):
     model = _model("ppo", make_residual_env("DHC-Tracking-v0", base, {"drift": "random"}))
     zero_init_residual(model)

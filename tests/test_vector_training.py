@@ -27,6 +27,9 @@ def _pair(env_id, base, d, iba, n, scale=None, kw=None, seed=3):
         ("DHC-Tracking-v1", "pid", 1, False, 2, 2050, None, {"drift": "randomized", "delay": (1, 2)}),
         # decision period 3 (2000 is not a multiple: the time limit falls inside a period), base action observed
         ("DHC-Tracking-v0", "adaptive", 3, True, 3, 700, None, {"drift": "random"}),
+        # the strong bases (per-row controller states through predict_rows), v1 plant and delay range
+        ("DHC-Tracking-v1", "pid+ff:tuned", 1, False, 3, 2050, None, {"drift": "randomized", "delay": (1, 2)}),
+        ("DHC-Tracking-v1", "adaptive:v1", 2, True, 2, 1030, None, {"drift": "randomized", "delay": (1, 2)}),
         # plain RL at full authority: terminations inside decision periods, sub-envs ending at different steps
         ("DHC-Step-v0", "none", 3, False, 2, 400, 1.0, {}),
     ],

@@ -522,7 +522,7 @@ def build_config(
         The algorithm.
     task : str
         Training env ID, e.g. ``"DHC-Tracking-v0"``.
-    base : {"pid", "adaptive", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
         The base controller.
     drift : str
         Drift scenario of the training env (``dhc_env.SCENARIOS``), e.g. ``"random"``.
@@ -574,8 +574,23 @@ def run_hash(cfg: Mapping[str, Any]) -> str:
 
 
 def run_dir_for(cfg: Mapping[str, Any], out: str | Path) -> Path:
-    """``{out}/{algo}/{task}_{base}_{seed}_{hash8}``, ``hash8`` the first 8 hex digits of :func:`run_hash`."""
-    return Path(out) / cfg["algo"] / f"{cfg['task']}_{cfg['base']}_{cfg['seed']}_{run_hash(cfg)[:8]}"
+    """``{out}/{algo}/{task}_{base}_{seed}_{hash8}``, ``hash8`` the first 8 hex digits of :func:`run_hash`.
+
+    Parameters
+    ----------
+    cfg : mapping
+        A configuration (:func:`build_config`).
+    out : str or pathlib.Path
+        The root of the run folders.
+
+    Returns
+    -------
+    pathlib.Path
+        The run's folder. The base is written as a path-safe name: ``+`` dropped and ``:`` as ``-``
+        (``pid+ff:tuned`` -> ``pidff-tuned``), since ``:`` marks an outside ``module:Class`` spec.
+    """
+    base = str(cfg["base"]).replace("+", "").replace(":", "-")
+    return Path(out) / cfg["algo"] / f"{cfg['task']}_{base}_{cfg['seed']}_{run_hash(cfg)[:8]}"
 
 
 def is_finished(cfg: Mapping[str, Any], out: str | Path) -> bool:

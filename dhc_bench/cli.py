@@ -247,6 +247,12 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
         root = _check_root(args.root or DEFAULT_ROOT, write=False)
         print(sensitivity_markdown(sensitivity_report(root, args.suite)))
         return 0
+    if args.action == "comparison":
+        from dhc_bench.board.comparison import comparison_markdown, comparison_report
+
+        root = _check_root(args.root or DEFAULT_ROOT, write=False)
+        print(comparison_markdown(comparison_report(root, args.suite)))
+        return 0
     if args.action == "verify":
         if not args.entry:
             raise UserError("verify: give the ENTRY file to verify")
@@ -373,14 +379,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser(
-        "leaderboard", parents=[common], help="render the leaderboard, verify an entry, or rank it under scale variants"
+        "leaderboard",
+        parents=[common],
+        help="render the leaderboard, verify an entry, rank it under scale variants, "
+        "or compare learned and model-based entries",
     )
-    p.add_argument("action", nargs="?", choices=["render", "verify", "sensitivity"], default="render")
+    p.add_argument("action", nargs="?", choices=["render", "verify", "sensitivity", "comparison"], default="render")
     p.add_argument("entry", nargs="?", help="entry file (for verify)")
     p.add_argument("--root", default=None, help=f"leaderboard folder, must exist (default: {DEFAULT_ROOT})")
     p.add_argument("--no-plots", action="store_true", help="no trajectory plots (tables and score chart only)")
     p.add_argument("--repo-url", default=None, help="web address of the repository, to link commits and agent files")
-    p.add_argument("--suite", nargs="+", default=None, help="suites of sensitivity (default: every current one)")
+    p.add_argument(
+        "--suite", nargs="+", default=None, help="suites of sensitivity or comparison (default: every current one)"
+    )
     p.add_argument(
         "--attribution",
         choices=["none", "registered", "all", "off"],

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.vector import VectorEnv
 
 from .base import Controller, PlantModel, Signals
 
@@ -362,7 +363,7 @@ class AdaptiveServoController(Controller):
 
     def __init__(
         self,
-        env: gym.Env | PlantModel,
+        env: gym.Env | VectorEnv | PlantModel,
         gains: AdaptiveServoGains | None = None,
         adapt: bool = True,
         friction: bool = True,

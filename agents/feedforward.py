@@ -34,6 +34,7 @@ import math
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.vector import VectorEnv
 
 from dhc_env.params import stribeck
 
@@ -88,7 +89,7 @@ class FeedforwardController(PIDController):
 
     def __init__(
         self,
-        env: gym.Env | PlantModel,
+        env: gym.Env | VectorEnv | PlantModel,
         lam: float | None = None,
         v_band: float | None = None,
         friction: bool = True,

@@ -293,6 +293,51 @@ class EnvConfig:
     ) -> EnvConfig:
         """Resolve and validate the environment's keyword arguments (see :class:`~dhc_env.env.DHCEnv`).
 
+        Parameters
+        ----------
+        task : str or Reference
+            ``"step"``, ``"ramp"``, ``"triangle"``, ``"tracking"`` or a
+            :class:`~dhc_env.references.Reference`. Default ``"step"``.
+        cylinder : CylinderParams or mapping, optional
+            The cylinder, or a dict of fields to change in the preset's. Default the preset's.
+        friction : LuGreParams or mapping, optional
+            The LuGre friction, or a dict of fields to change in the preset's. Default the preset's.
+        preset : str
+            ``"default"`` (corrected), ``"paper"`` (vs = 0.1 m/s as printed) or ``"frictionless"``:
+            the base parameters and the catalogue of the nominal model. Default ``"default"``.
+        drift : str, DriftSpec or mapping, optional
+            A drift scenario name, a :class:`~dhc_env.drift.DriftSpec` or its dict form. Default
+            ``"none"``.
+        sensor_noise : mapping, optional
+            v0 noise standard deviations ``{"x": m, "v": m/s, "p": Pa}`` added to exact signals
+            (ideal sensing only). Default none.
+        steps_per_rev : int, optional
+            Stepper quantization [steps/rev]; overrides ``cylinder.steps_per_rev``.
+        integrator : str
+            ``"rk4"``, ``"rk4_expz"``, ``"heun"`` or ``"euler"``. Default ``"rk4"``.
+        substeps : int
+            Integration steps per control period, in [1, 1000]. Default 20.
+        dt : float
+            Control period [s], in [1e-5, 0.1]. Default 1e-3.
+        duration : float
+            Episode length for which references and drift are tabulated [s], in ``[dt, 200000 dt]``.
+            Default 2.
+        random_init : bool
+            Randomize the initial position at each reset. Default False.
+        sensing : str, SensingParams or mapping, optional
+            ``"ideal"``, ``"realistic"``, a :class:`~dhc_env.params.SensingParams` or a dict of fields to
+            change. Default the version's (v0 ideal, v1 realistic).
+        delay : int or tuple of int, optional
+            Actuation delay [control periods], an integer in [0, 50] or a ``(low, high)`` pair drawn
+            at each reset. Default the version's (v0 0, v1 1).
+        version : int
+            Plant version, 0 or 1, whose catalogue is the nominal model. Default 0.
+
+        Returns
+        -------
+        EnvConfig
+            The validated, frozen configuration.
+
         Raises
         ------
         ValueError

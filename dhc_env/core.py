@@ -655,11 +655,33 @@ class Batch:
 
     # ----- results ------------------------------------------------------------------------------
     def info(self, i: int = 0) -> dict[str, Any]:
-        """The info dict of row ``i`` (SI truth; ``termination_reason`` when it terminated)."""
+        """The info dict of row ``i`` (SI truth; ``termination_reason`` when it terminated).
+
+        Parameters
+        ----------
+        i : int
+            Row index, in ``[0, n)``. Default 0 (the single-env row).
+
+        Returns
+        -------
+        dict
+            The keys of ``DHCEnv.step``'s info (module docstring), as Python floats [SI].
+        """
         return _info_dict(self.buf[:, i].tolist())
 
     def infos(self, rows: Sequence[int] | np.ndarray | slice) -> list[dict[str, Any]]:
-        """The info dicts of ``rows``."""
+        """The info dicts of ``rows``.
+
+        Parameters
+        ----------
+        rows : sequence of int, numpy.ndarray or slice
+            The rows, each in ``[0, n)`` (any index of the batch's second buffer axis).
+
+        Returns
+        -------
+        list of dict
+            One info dict per row, in the order of ``rows``, as :meth:`info` builds them.
+        """
         cols = self.buf[:, rows].T.tolist()
         return [_info_dict(v) for v in cols]
 

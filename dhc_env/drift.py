@@ -184,7 +184,27 @@ class Profile:
         )
 
     def factors(self, t: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
-        """Factor at times ``t`` [s] (increasing, evenly spaced), drawing random fields from ``rng``."""
+        """Factor at times ``t`` [s] (increasing, evenly spaced), drawing random fields from ``rng``.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times since the reset [s], increasing and evenly spaced, shape ``(T,)``.
+        rng : numpy.random.Generator or None
+            Draws each ``(low, high)`` field (uniform) and the random walk's increments. With None,
+            a ``(low, high)`` field takes its midpoint; a ``random_walk`` profile then raises.
+
+        Returns
+        -------
+        numpy.ndarray
+            The multiplicative factor ``scale (1 + amplitude shape(t - start))`` [-] at each time,
+            shape ``(T,)``.
+
+        Raises
+        ------
+        ValueError
+            For a ``random_walk`` profile without ``rng``.
+        """
         scale = _draw(self.scale, rng)
         amp = _draw(self.amplitude, rng)
         T = _draw(self.duration, rng)

@@ -274,14 +274,20 @@ class DHCEnv(gym.Env):
 
     # ----- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Start an episode at rest (or at ``options["state"]``); draw references and drift."""
+        """Start an episode at rest (or at ``options["state"]``); draw references and drift.
+
+        Implements ``gymnasium.Env.reset``; the options are listed in the class docstring.
+        """
         super().reset(seed=seed)
         self._batch.reset_rows([0], [self.np_random], options)
         self._history.clear()
         return self._batch.obs[0].copy(), self._batch.info(0)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """Apply ``u = ACTION_SCALE * clip(action)`` for one period ``dt``; see the class docstring."""
+        """Apply ``u = ACTION_SCALE * clip(action)`` for one period ``dt``; see the class docstring.
+
+        Implements ``gymnasium.Env.step``.
+        """
         if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
             a0 = float(action[0])  # fast path: what np.asarray(action, dtype=np.float64) gives
         else:

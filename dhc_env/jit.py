@@ -19,6 +19,13 @@ def refresh_cache(dispatchers: Sequence[Any], dependencies: Sequence[str]) -> No
     integrator (:mod:`dhc_env.plant`) into themselves, so an edit of ``plant.py`` alone would
     otherwise leave them running the old integrator. A digest of ``dependencies`` is kept next to
     each cache index; on a mismatch the index is flushed and the kernel recompiles once.
+
+    Parameters
+    ----------
+    dispatchers : sequence
+        The ``numba.njit(cache=True)`` dispatchers to check; one without an on-disk cache is skipped.
+    dependencies : sequence of str
+        Paths of the source files the kernels compile in. If one cannot be read, nothing is done.
     """
     try:
         digest = hashlib.sha1(b"".join(Path(f).read_bytes() for f in dependencies)).hexdigest()
@@ -48,6 +55,19 @@ def entry_point(dispatcher: Any, args: tuple) -> Any:
     Numba's dispatcher resolves the argument types at every call (~0.3 us for the batch of one's
     eleven arguments, a tenth of a single-env step). A batch keeps its arrays' types for life, so
     it resolves them once here; if anything about that fails, the dispatcher itself is returned.
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        The ``numba.njit`` function.
+    args : tuple
+        Example arguments of the calls to come; only their numba types are used (the function is
+        compiled for them if it was not).
+
+    Returns
+    -------
+    callable
+        The compiled entry point for those types, or ``dispatcher`` itself.
     """
     try:
         sig = tuple(nb.typeof(a) for a in args)

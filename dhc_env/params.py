@@ -133,6 +133,17 @@ class Range(NamedTuple):
 
         Integers are compared exactly, so that one too large for a float (``10**400``) is simply
         out of range; NaN and infinities are outside every range.
+
+        Parameters
+        ----------
+        value : Any
+            The value to test, in the field's unit; any type (a non-number is simply outside).
+
+        Returns
+        -------
+        bool
+            True when ``value`` is a finite real number within ``[low, high]`` (``(low, high]`` when
+            ``low_open``).
         """
         if not _is_real(value):
             return False
@@ -416,7 +427,21 @@ class CylinderParams:
         return a2 * a1 / self.omega_h**2
 
     def is_stable(self, sigma2: float = 0.0) -> bool:
-        """Whether the linearized mechanical loop (viscous friction ``sigma2`` [N s/m]) is stable."""
+        """Whether the linearized mechanical loop (viscous friction ``sigma2`` [N s/m]) is stable.
+
+        Routh-Hurwitz on the characteristic polynomial ``s^3 + a2 s^2 + a1 s + a0`` of
+        :meth:`linear_matrix`: all coefficients positive and ``a2 a1 > a0``.
+
+        Parameters
+        ----------
+        sigma2 : float
+            Viscous friction coefficient [N s/m], >= 0. Default 0 (frictionless).
+
+        Returns
+        -------
+        bool
+            True when every eigenvalue of the linear loop has a negative real part.
+        """
         a2, a1, a0 = self._char_poly(sigma2)
         return a2 > 0 and a1 > 0 and a0 > 0 and a2 * a1 > a0
 
@@ -443,20 +468,72 @@ class CylinderParams:
         )
 
     def linear_eigenvalues(self, sigma2: float = 0.0) -> np.ndarray:
-        """Eigenvalues [1/s] of :meth:`linear_matrix`, sorted by imaginary part."""
+        """Eigenvalues [1/s] of :meth:`linear_matrix`, sorted by imaginary part.
+
+        Parameters
+        ----------
+        sigma2 : float
+            Viscous friction coefficient [N s/m], >= 0. Default 0 (frictionless).
+
+        Returns
+        -------
+        numpy.ndarray
+            The three complex eigenvalues [1/s], shape ``(3,)``.
+        """
         ev = np.linalg.eigvals(self.linear_matrix(sigma2))
         return ev[np.argsort(ev.imag)]
 
     def u_for_position(self, x: float) -> float:
-        """Controller output u that makes the mechanical servo rest at piston position ``x`` [m]."""
+        """Controller output u that makes the mechanical servo rest at piston position ``x`` [m].
+
+        Parameters
+        ----------
+        x : float
+            Piston position [m].
+
+        Returns
+        -------
+        float
+            The output ``u = x k2 / k4`` [units of u] whose motor angle ``theta_v = k4 u`` puts the
+            feedback nut's rest point at ``x``.
+        """
         return x * self.k2 / self.k4
 
     def friction_deadband(self, Fs: float) -> float:
-        """Position deadband [m] of the mechanical loop alone against stiction ``Fs`` [N]: ``Fs Kce/(A^2 Kv)``."""
+        """Position deadband [m] of the mechanical loop alone against stiction ``Fs`` [N]: ``Fs Kce/(A^2 Kv)``.
+
+        Parameters
+        ----------
+        Fs : float
+            Static (breakaway) friction force [N], >= 0.
+
+        Returns
+        -------
+        float
+            The largest position error [m] at which the loop's pressure cannot yet break the piston
+            free.
+        """
         return Fs * self.Kce / (self.A**2 * self.Kv)
 
     def replace(self, **changes: Any) -> CylinderParams:
-        """Return a copy with ``changes`` applied (validated)."""
+        """Return a copy with ``changes`` applied (validated).
+
+        Parameters
+        ----------
+        **changes : Any
+            New values by field name (``A=0.004``), in the fields' SI units and within
+            :data:`CYLINDER_RANGES`.
+
+        Returns
+        -------
+        CylinderParams
+            The new parameter set; ``self`` is unchanged.
+
+        Raises
+        ------
+        ValueError
+            For an unknown field name, or a value outside its allowed range.
+        """
         _reject_unknown(self, changes)
         return replace(self, **changes)
 
@@ -523,7 +600,19 @@ class LuGreParams:
 
     @classmethod
     def frictionless(cls, sigma2: float = 0.0) -> LuGreParams:
-        """No Coulomb or Stribeck friction; only the viscous part ``sigma2 v`` [N s/m] if given."""
+        """No Coulomb or Stribeck friction; only the viscous part ``sigma2 v`` [N s/m] if given.
+
+        Parameters
+        ----------
+        sigma2 : float
+            Viscous friction coefficient [N s/m], in [0, 1e9]. Default 0 (no friction at all).
+
+        Returns
+        -------
+        LuGreParams
+            ``Fc = Fs = sigma0 = sigma1 = 0`` and the given ``sigma2`` (``vs`` is a placeholder,
+            1e-3 m/s, inert without Fs).
+        """
         return cls(Fc=0.0, Fs=0.0, vs=1e-3, sigma0=0.0, sigma1=0.0, sigma2=sigma2)
 
     def as_array(self) -> np.ndarray:
@@ -532,20 +621,78 @@ class LuGreParams:
 
     @classmethod
     def from_array(cls, values: np.ndarray) -> LuGreParams:
-        """Build from an array in :data:`FRICTION_FIELDS` order."""
+        """Build from an array in :data:`FRICTION_FIELDS` order.
+
+        Parameters
+        ----------
+        values : numpy.ndarray
+            Six numbers ``(Fc [N], Fs [N], vs [m/s], sigma0 [N/m], sigma1 [N s/m], sigma2 [N s/m])``, as
+            :meth:`as_array` gives them.
+
+        Returns
+        -------
+        LuGreParams
+            The parameter set, validated.
+
+        Raises
+        ------
+        ValueError
+            If ``values`` has not six entries, or an entry is outside its range of :data:`FRICTION_RANGES`.
+        """
         return cls(**{n: float(v) for n, v in zip(FRICTION_FIELDS, values, strict=True)})
 
     def g(self, v: float | np.ndarray) -> float | np.ndarray:
-        """Stribeck function ``g(v)`` [m] (paper eq. 2, corrected) at velocity ``v`` [m/s]: stribeck / sigma0."""
+        """Stribeck function ``g(v)`` [m] (paper eq. 2, corrected) at velocity ``v`` [m/s]: stribeck / sigma0.
+
+        Parameters
+        ----------
+        v : float or numpy.ndarray
+            Velocity [m/s] (any shape).
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``g(v) = (Fc + (Fs - Fc) exp(-(v/vs)^2)) / sigma0`` [m], the bristle deflection of steady
+            sliding, of ``v``'s shape. Undefined (division by zero) when ``sigma0 = 0``.
+        """
         return _stribeck_array(v, self) / self.sigma0
 
     def steady_state_force(self, v: float | np.ndarray) -> float | np.ndarray:
-        """Friction force [N] at constant velocity ``v`` [m/s]: the Stribeck curve, ``sign(v) stribeck + sigma2 v``."""
+        """Friction force [N] at constant velocity ``v`` [m/s]: the Stribeck curve, ``sign(v) stribeck + sigma2 v``.
+
+        Parameters
+        ----------
+        v : float or numpy.ndarray
+            Constant sliding velocity [m/s] (any shape).
+
+        Returns
+        -------
+        float or numpy.ndarray
+            The steady-state LuGre friction force [N] (``sigma0 z + sigma1 dz/dt + sigma2 v`` with
+            ``dz/dt = 0``), of ``v``'s shape; 0 at ``v = 0``.
+        """
         v = np.asarray(v, dtype=float)
         return np.sign(v) * _stribeck_array(v, self) + self.sigma2 * v
 
     def replace(self, **changes: Any) -> LuGreParams:
-        """Return a copy with ``changes`` applied (validated)."""
+        """Return a copy with ``changes`` applied (validated).
+
+        Parameters
+        ----------
+        **changes : Any
+            New values by field name (``Fs=250.0``), in the fields' SI units and within
+            :data:`FRICTION_RANGES`.
+
+        Returns
+        -------
+        LuGreParams
+            The new parameter set; ``self`` is unchanged.
+
+        Raises
+        ------
+        ValueError
+            For an unknown field name, a value outside its allowed range, or ``Fs < Fc``.
+        """
         _reject_unknown(self, changes)
         return replace(self, **changes)
 
@@ -702,7 +849,24 @@ class SensingParams:
         return 2.0 * w * dt, w * w * dt
 
     def replace(self, **changes: Any) -> SensingParams:
-        """Return a copy with ``changes`` applied (validated)."""
+        """Return a copy with ``changes`` applied (validated).
+
+        Parameters
+        ----------
+        **changes : Any
+            New values by field name (``x_noise=2e-7``), in the fields' SI units and within
+            :data:`SENSING_RANGES`.
+
+        Returns
+        -------
+        SensingParams
+            The new parameter set; ``self`` is unchanged.
+
+        Raises
+        ------
+        ValueError
+            For an unknown field name, or a value outside its allowed range.
+        """
         _reject_unknown(self, changes)
         return replace(self, **changes)
 

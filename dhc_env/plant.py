@@ -197,7 +197,23 @@ def _pressure_rate(xv, p, v, bv, kq, kce, area):
 
 @nb.njit(cache=True, inline="always")
 def friction_at(v, z, prm):
-    """LuGre friction force F_f [N] at velocity ``v`` [m/s] and bristle state ``z`` [m] (paper eq. 2)."""
+    """LuGre friction force F_f [N] at velocity ``v`` [m/s] and bristle state ``z`` [m] (paper eq. 2).
+
+    Parameters
+    ----------
+    v : float
+        Piston velocity [m/s].
+    z : float
+        LuGre bristle deflection [m].
+    prm : numpy.ndarray
+        One packed parameter row, shape ``(NPARAM,)`` (:func:`pack_params`); the friction columns
+        are read.
+
+    Returns
+    -------
+    float
+        ``F_f = sigma0 z + sigma1 dz/dt + sigma2 v`` [N].
+    """
     a = _bristle_rate(v, prm[I_FC], prm[I_FS], prm[I_VS], prm[I_S0])
     return _lugre(v, z, a, prm[I_S0], prm[I_S1], prm[I_S2])[0]
 
@@ -620,7 +636,20 @@ def _friction_rows(state, prm, out):
 
 
 def friction_force(state: np.ndarray, prm: np.ndarray) -> np.ndarray:
-    """LuGre friction force F_f [N] at states ``(N, 4)`` with packed parameters ``(N, NPARAM)`` (paper eq. 2)."""
+    """LuGre friction force F_f [N] at states ``(N, 4)`` with packed parameters ``(N, NPARAM)`` (paper eq. 2).
+
+    Parameters
+    ----------
+    state : numpy.ndarray
+        States ``(x [m], v [m/s], p [Pa], z [m])``, shape ``(N, 4)``.
+    prm : numpy.ndarray
+        Packed parameter rows (:func:`pack_params`), shape ``(N, NPARAM)``, row ``i`` for state ``i``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The friction force of each state [N], shape ``(N,)``.
+    """
     out = np.empty(state.shape[0])
     _friction_rows(np.ascontiguousarray(state, dtype=np.float64), np.ascontiguousarray(prm, dtype=np.float64), out)
     return out

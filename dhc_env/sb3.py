@@ -77,7 +77,7 @@ class SB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Store the actions, shape ``(num_envs, 1)``, for :meth:`step_wait`."""
+        """Store the actions, shape ``(num_envs, 1)``, for :meth:`step_wait` (implements ``VecEnv.step_async``)."""
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -103,23 +103,23 @@ class SB3VecEnv(VecEnv):
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        """The vector env's attribute (shared by every sub-env), once per index."""
+        """The vector env's attribute (shared by every sub-env), once per index (implements ``VecEnv.get_attr``)."""
         value = getattr(self.venv, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        """Sub-envs share their attributes: setting one is not supported."""
+        """Sub-envs share their attributes: setting one is not supported (implements ``VecEnv.set_attr``)."""
         raise NotImplementedError(f"SB3VecEnv cannot set {attr_name!r}: the sub-envs share one configuration")
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
-        """Call a method of the vector env once (the sub-envs have no methods of their own)."""
+        """Call a method of the vector env once (implements ``VecEnv.env_method``)."""
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        """Sub-envs are never wrapped."""
+        """Sub-envs are never wrapped (implements ``VecEnv.env_is_wrapped``)."""
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:

@@ -263,7 +263,19 @@ class PlantConstants:
 
     @classmethod
     def of(cls, cyl: CylinderParams) -> PlantConstants:
-        """Constants of the cylinder ``cyl``."""
+        """Constants of the cylinder ``cyl``.
+
+        Parameters
+        ----------
+        cyl : CylinderParams
+            The cylinder (its values before any drift) [SI].
+
+        Returns
+        -------
+        PlantConstants
+            The constants the check simulator reads, with ``b = beta / V0`` [Pa/m^3] and the stepper
+            quantum ``q_theta = 2 pi / steps_per_rev`` [rad] (0 without quantization).
+        """
         return cls(
             A=cyl.A,
             m=cyl.m,
@@ -278,7 +290,18 @@ class PlantConstants:
         )
 
     def theta(self, u: float) -> float:
-        """Stepper angle [rad] for controller output ``u`` (quantized if set)."""
+        """Stepper angle [rad] for controller output ``u`` (quantized if set).
+
+        Parameters
+        ----------
+        u : float
+            Controller output [units of u] (the env's ``ACTION_SCALE`` times the clipped action).
+
+        Returns
+        -------
+        float
+            ``theta_v = k4 u`` [rad], rounded to the nearest multiple of ``q_theta`` when it is > 0.
+        """
         th = self.k4 * u
         if self.q_theta > 0.0:
             th = self.q_theta * math.floor(th / self.q_theta + 0.5)

@@ -213,7 +213,10 @@ class DHCVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset all sub-envs (or those of ``options["reset_mask"]``); see the class docstring."""
+        """Reset all sub-envs (or those of ``options["reset_mask"]``); see the class docstring.
+
+        Implements ``gymnasium.vector.VectorEnv.reset``.
+        """
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
@@ -348,7 +351,10 @@ class DHCVectorEnv(VectorEnv):
         return b.buf[B_REWARD], terminated, truncated
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Step every sub-env with its action (autoresetting as ``autoreset_mode`` says)."""
+        """Step every sub-env with its action (autoresetting as ``autoreset_mode`` says).
+
+        Implements ``gymnasium.vector.VectorEnv.step``.
+        """
         mode = self.autoreset_mode
         ended = self._autoreset
         if mode is AutoresetMode.DISABLED and ended.any():
@@ -481,7 +487,7 @@ class DHCVectorEnv(VectorEnv):
         return info
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Nothing to release."""
+        """Nothing to release (implements ``gymnasium.vector.VectorEnv.close_extras``)."""
 
 
 def reset_sub_envs(

@@ -49,7 +49,7 @@ class ResidualPenalty(VecEnvWrapper):
         self._cost = np.zeros(self.num_envs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Remember the residuals' cost, then pass the actions on."""
+        """Remember the residuals' cost, then pass the actions on (implements ``VecEnv.step_async``)."""
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1), -1.0, 1.0)
         self._cost = self.penalty * np.sum(a * a, axis=1)
         self.venv.step_async(actions)

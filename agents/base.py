@@ -44,7 +44,27 @@ class Agent(Protocol):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        """Return the action for ``observation`` and the (recurrent) state."""
+        """Return the action for ``observation`` and the (recurrent) state.
+
+        Parameters
+        ----------
+        observation : numpy.ndarray
+            One observation of a DHC env, shape ``(8,)``, or a batch ``(n, 8)`` (scaled as
+            :data:`dhc_env.OBS_SCALES` says).
+        state : Any
+            The recurrent state returned by the previous call (None for a stateless policy, or at
+            the first call).
+        episode_start : numpy.ndarray, optional
+            Per-row flags, shape ``(n,)``: true where an episode starts at this observation.
+        deterministic : bool
+            Whether to return the deterministic action (a stochastic policy's mode). Default True.
+
+        Returns
+        -------
+        tuple
+            ``(action, state)``: the action in [-1, 1], shape ``(1,)`` or ``(n, 1)``, and the next
+            recurrent state.
+        """
         ...
 
 
@@ -133,7 +153,18 @@ class Signals:
 
     @classmethod
     def from_obs(cls, row: np.ndarray) -> Signals:
-        """Unscale one observation row."""
+        """Unscale one observation row.
+
+        Parameters
+        ----------
+        row : numpy.ndarray
+            One observation of a DHC env, shape ``(8,)``, as the env scales it.
+
+        Returns
+        -------
+        Signals
+            The eight signals in SI units [m, m/s, m/s^2, Pa, N].
+        """
         vals = (np.asarray(row, dtype=np.float64) * OBS_SCALES).tolist()
         return cls(*vals)
 
@@ -144,7 +175,23 @@ assert tuple(Signals.__dataclass_fields__) == OBS_NAMES
 def as_obs_batch(observation: np.ndarray, dim: int = len(OBS_NAMES)) -> tuple[np.ndarray, bool]:
     """View one observation ``(dim,)`` or a batch ``(n, dim)`` as rows; also say whether it was single.
 
-    :raises ValueError: for any other shape.
+    Parameters
+    ----------
+    observation : numpy.ndarray
+        One observation, shape ``(dim,)``, or a batch, shape ``(n, dim)``.
+    dim : int
+        Length of an observation. Default 8 (:data:`dhc_env.OBS_NAMES`).
+
+    Returns
+    -------
+    tuple
+        ``(rows, single)``: the observation(s) as a 2-D array ``(n, dim)`` (a view, ``n = 1`` for a
+        single one) and whether ``observation`` was a single one.
+
+    Raises
+    ------
+    ValueError
+        For any other shape.
     """
     obs = np.asarray(observation)
     single = obs.ndim == 1
@@ -155,7 +202,25 @@ def as_obs_batch(observation: np.ndarray, dim: int = len(OBS_NAMES)) -> tuple[np
 
 
 def episode_starts(episode_start: np.ndarray | bool | None, n: int) -> np.ndarray:
-    """SB3's ``episode_start`` (None, a flag or per-row flags) as ``n`` booleans."""
+    """SB3's ``episode_start`` (None, a flag or per-row flags) as ``n`` booleans.
+
+    Parameters
+    ----------
+    episode_start : numpy.ndarray, bool or None
+        None (no episode starts), one flag for every row, or one flag per row (``n`` of them).
+    n : int
+        Number of rows, >= 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``n`` booleans (a new array), all false for None.
+
+    Raises
+    ------
+    ValueError
+        When per-row flags are not ``n`` (nor one).
+    """
     if episode_start is None:
         return np.zeros(n, dtype=bool)
     return np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,)).copy()

@@ -126,7 +126,21 @@ class FeedforwardController(PIDController):
         self.name = "PID-B+FF (tuned)" if tuned else "PID-B+FF"
 
     def static_friction(self, v_d: float, v_ref: float) -> float:
-        """Nominal static friction force [N] at the desired velocity ``v_d`` (viscous part on ``v_ref``)."""
+        """Nominal static friction force [N] at the desired velocity ``v_d`` (viscous part on ``v_ref``).
+
+        Parameters
+        ----------
+        v_d : float
+            Desired velocity [m/s], whose sign (smoothed over ``v_band``) sets the Stribeck term's.
+        v_ref : float
+            Reference velocity [m/s], on which the viscous part ``sigma2 v_ref`` acts.
+
+        Returns
+        -------
+        float
+            ``stribeck(v_d) tanh(v_d / v_band) + sigma2 v_ref`` [N] with the nominal (catalogue)
+            friction parameters.
+        """
         f = self.model.friction
         return stribeck(v_d, f.Fc, f.Fs, f.vs) * math.tanh(v_d / self.v_band) + f.sigma2 * v_ref
 

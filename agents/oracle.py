@@ -129,7 +129,20 @@ class OracleController(Controller):
         return OracleState()
 
     def friction_force(self, v: float) -> float:
-        """The true friction force [N] at the measured velocity ``v`` [m/s] (or the simulator's, ``mode="force"``)."""
+        """The true friction force [N] at the measured velocity ``v`` [m/s] (or the simulator's, ``mode="force"``).
+
+        Parameters
+        ----------
+        v : float
+            Measured piston velocity [m/s] (unused with ``mode="force"``).
+
+        Returns
+        -------
+        float
+            ``mode="model"``: the LuGre force ``sigma0 z + sigma1 dz/dt + sigma2 v`` [N] of the true
+            (drifted) parameters and bristle state at ``v``; ``mode="force"``: the simulator's
+            friction force at the observation [N].
+        """
         tr = self.truth.read()
         if self.mode == "force":
             return float(tr["F_f"])
@@ -148,7 +161,30 @@ class OracleController(Controller):
         st.p_d_prev = p_d
         return (self._cv * (dp_d - g.lambda_p * (s.p - p_d)) + c.Kce * s.p + c.A * v + self._kx * s.x) / self._den
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):  # noqa: D102
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        """Action for one observation ``(8,)`` (or a batch of one); the controllers' ``predict``.
+
+        Parameters
+        ----------
+        observation : numpy.ndarray
+            One observation of the single DHC env whose truth it reads, shape ``(8,)`` or ``(1, 8)``.
+        state : Any
+            Unused (the internal state lives in the controller); returned as ``None``.
+        episode_start : numpy.ndarray or bool, optional
+            A true flag resets the internal state.
+        deterministic : bool
+            Unused (the controller is deterministic).
+
+        Returns
+        -------
+        tuple
+            ``(action, None)``, action of shape ``(1,)`` or ``(1, 1)``, float32, in [-1, 1].
+
+        Raises
+        ------
+        ValueError
+            For a batch of more than one observation.
+        """
         rows = getattr(observation, "ndim", 1)
         if rows == 2 and observation.shape[0] != 1:
             raise ValueError("the oracle controls one environment (its truth channel reads a single DHCEnv)")

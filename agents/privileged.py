@@ -133,7 +133,21 @@ class FrictionPrivilegedController(FeedforwardController):
         self._now: dict[str, Any] = {}
 
     def static_friction(self, v_d: float, v_ref: float) -> float:
-        """The true static friction force [N] at the desired velocity ``v_d`` [m/s] (viscous part on ``v_ref``)."""
+        """The true static friction force [N] at the desired velocity ``v_d`` [m/s] (viscous part on ``v_ref``).
+
+        Parameters
+        ----------
+        v_d : float
+            Desired velocity [m/s], whose sign (smoothed over ``v_band``) sets the Stribeck term's.
+        v_ref : float
+            Reference velocity [m/s], on which the viscous part ``sigma2 v_ref`` acts.
+
+        Returns
+        -------
+        float
+            ``stribeck(v_d) tanh(v_d / v_band) + sigma2 v_ref`` [N] with the plant's current (drifted)
+            friction parameters, as read at this step.
+        """
         f = self._now["friction"]
         stribeck = f["Fc"] + (f["Fs"] - f["Fc"]) * math.exp(-((v_d / f["vs"]) ** 2))
         return stribeck * math.tanh(v_d / self.v_band) + f["sigma2"] * v_ref
@@ -144,9 +158,32 @@ class FrictionPrivilegedController(FeedforwardController):
             s = replace(s, F_L=float(self._now["F_L"]))
         return super()._control(state, s)
 
-    def predict(  # noqa: D102
+    def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[Any, Any]:
+        """Action for one observation ``(8,)`` (or a batch of one); the controllers' ``predict``.
+
+        Parameters
+        ----------
+        observation : numpy.ndarray
+            One observation of the single DHC env whose truth it reads, shape ``(8,)`` or ``(1, 8)``.
+        state : Any
+            Unused (the internal state lives in the controller); returned as ``None``.
+        episode_start : numpy.ndarray or bool, optional
+            A true flag resets the internal state.
+        deterministic : bool
+            Unused (the controller is deterministic).
+
+        Returns
+        -------
+        tuple
+            ``(action, None)``, action of shape ``(1,)`` or ``(1, 1)``, float32, in [-1, 1].
+
+        Raises
+        ------
+        ValueError
+            For a batch of more than one observation.
+        """
         rows = getattr(observation, "ndim", 1)
         if rows == 2 and observation.shape[0] != 1:
             raise ValueError("the friction-privileged reference controls one environment (its truth is one DHCEnv's)")

@@ -220,17 +220,51 @@ def card_env(spec: str) -> gym.Env:
 
 
 def canonical(spec: str) -> str:
-    """The registered name ``spec`` stands for (an alias resolved), or ``spec`` itself."""
+    """The registered name ``spec`` stands for (an alias resolved), or ``spec`` itself.
+
+    Parameters
+    ----------
+    spec : str
+        An agent name or alias (``"pid"``, ``"pid+ff:tuned"``), or anything else.
+
+    Returns
+    -------
+    str
+        The registered name of an alias; any other ``spec`` unchanged (registered or not).
+    """
     return _ALIASES.get(spec, spec)
 
 
 def is_registered(spec: str) -> bool:
-    """Whether ``spec`` is a registered name or alias."""
+    """Whether ``spec`` is a registered name or alias.
+
+    Parameters
+    ----------
+    spec : str
+        The agent spec to look up (converted with ``str``).
+
+    Returns
+    -------
+    bool
+        True when ``spec``, or the name its alias stands for, is in the registry.
+    """
     return canonical(str(spec)) in _REGISTRY
 
 
 def is_reference(spec: str) -> bool:
-    """Whether ``spec`` is a registered reference row (shown on every suite, never ranked)."""
+    """Whether ``spec`` is a registered reference row (shown on every suite, never ranked).
+
+    Parameters
+    ----------
+    spec : str
+        The agent spec to look up (converted with ``str``; an alias is resolved).
+
+    Returns
+    -------
+    bool
+        True when it is registered and its card has ``reference: true``; False for an unregistered
+        spec.
+    """
     reg = _REGISTRY.get(canonical(str(spec)))
     return bool(reg is not None and reg.card.get("reference", False))
 
@@ -376,6 +410,21 @@ def files_hash(path: str | Path) -> str:
     The files are those of :func:`~dhc_bench.agents.loading.agent_files` (``agent.json``, its
     weights, the training curve), each checked against its size cap first; anything else in the
     folder is never read.
+
+    Parameters
+    ----------
+    path : str or Path
+        The agent folder (validated as :func:`~dhc_bench.agents.loading.agent_files` does).
+
+    Returns
+    -------
+    str
+        The hex SHA-256 digest (64 characters).
+
+    Raises
+    ------
+    ValueError
+        For an invalid agent folder, or a file over its size cap.
     """
     from .loading import agent_files
 

@@ -62,12 +62,34 @@ class Section:
 
 
 def fmt_us(seconds: float) -> str:
-    """A time [s] formatted in microseconds [us], two decimals."""
+    """A time [s] formatted in microseconds [us], two decimals.
+
+    Parameters
+    ----------
+    seconds : float
+        A duration [s].
+
+    Returns
+    -------
+    str
+        The duration in microseconds, e.g. ``"3.42"`` for 3.42e-6 s.
+    """
     return f"{seconds * 1e6:.2f}"
 
 
 def summary(values: Sequence[float]) -> dict[str, float]:
-    """Median, min, max, mean of ``values`` [their unit]."""
+    """Median, min, max, mean of ``values`` [their unit].
+
+    Parameters
+    ----------
+    values : sequence of float
+        The measurements (at least one), e.g. the times of the repeats [s].
+
+    Returns
+    -------
+    dict
+        ``median``, ``min``, ``max`` and ``mean``, in the unit of ``values``.
+    """
     v = list(values)
     return {"median": statistics.median(v), "min": min(v), "max": max(v), "mean": statistics.fmean(v)}
 

@@ -17,6 +17,23 @@ def time_env(env: Any, action: np.ndarray, n_steps: int, repeats: int) -> list[f
 
     Each call is timed alone; resets (at the start of a repeat and after an episode end) are not
     timed. A warm-up of 200 steps precedes the repeats.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        The environment to time (any Gymnasium env; reset with ``seed=0`` for the warm-up and
+        ``seed=r`` for repeat ``r``).
+    action : numpy.ndarray
+        The constant action of every step, in the env's action space.
+    n_steps : int
+        Timed steps per repeat, >= 1.
+    repeats : int
+        Number of repeats, >= 1.
+
+    Returns
+    -------
+    list of float
+        The median time of one ``step`` call [s], one per repeat.
     """
     clock = time.perf_counter
     env.reset(seed=0)

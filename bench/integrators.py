@@ -42,7 +42,21 @@ ACCURACY_BOUND: float = 1e-8
 
 
 def reference_worker(args: tuple[str, str, int]) -> tuple[str, str, dict[str, Any]]:
-    """Radau reference of one (task, controller) closed loop (runs in a worker process)."""
+    """Radau reference of one (task, controller) closed loop (runs in a worker process).
+
+    Parameters
+    ----------
+    args : tuple
+        ``(task, controller, n_steps)``: a task name (``"step"``, ``"ramp"``, ...), a key of
+        :data:`~dhc_bench.bench.policies.CONTROLLERS` (``"PID-B"``) and the number of control steps.
+
+    Returns
+    -------
+    tuple
+        ``(task, controller, result)``, ``result`` holding the closed loop's ``x`` [m], ``v`` [m/s]
+        and ``u`` at the control instants, the solver's ``wall_time`` [s], ``nsteps`` and ``nfev``
+        (:func:`dhc_env.validation.simulate_reference`).
+    """
     from dhc_env.validation import simulate_reference
 
     task, ctrl, n_steps = args
@@ -51,7 +65,23 @@ def reference_worker(args: tuple[str, str, int]) -> tuple[str, str, dict[str, An
 
 
 def radau_references(ctx: BenchContext, cases: list[tuple[str, str]], n_steps: int) -> dict[tuple[str, str], dict]:
-    """Radau references of ``cases`` (cached in ``ctx.cache["radau"]``), two worker processes."""
+    """Radau references of ``cases`` (cached in ``ctx.cache["radau"]``), two worker processes.
+
+    Parameters
+    ----------
+    ctx : BenchContext
+        The run's context: its cache keeps the references for the other sections, its log reports
+        the closed loops still to compute.
+    cases : list of tuple
+        ``(task, controller)`` pairs, as :func:`reference_worker` takes them.
+    n_steps : int
+        Control steps of each closed loop.
+
+    Returns
+    -------
+    dict
+        The result of :func:`reference_worker` of each case, keyed by ``(task, controller)``.
+    """
     cache = ctx.cache.setdefault("radau", {})
     todo = [(t, c, n_steps) for t, c in cases if (t, c, n_steps) not in cache]
     if todo:

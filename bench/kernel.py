@@ -13,7 +13,23 @@ __all__ = ["bench_kernel", "kernel_setup", "time_kernel"]
 
 
 def kernel_setup(batch: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """States, outputs, loads, packed parameters and friction buffer of ``batch`` sliding cylinders."""
+    """States, outputs, loads, packed parameters and friction buffer of ``batch`` sliding cylinders.
+
+    Parameters
+    ----------
+    batch : int
+        Number of cylinders, >= 1.
+    seed : int
+        Seed of the draws. Default 0.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(state, u, load, prm, ff)``: states ``(batch, 4)`` at rest with positions in +-10 um,
+        controller outputs ``(batch,)`` (mechanical commands of up to +-0.1 mm), loads ``(batch,)``
+        in +-100 N, the default parameters packed ``(batch, NPARAM)`` and a zero friction buffer
+        ``(batch,)`` [N], as :func:`dhc_env.plant.step_batch` takes them.
+    """
     from dhc_env.params import CylinderParams, LuGreParams
     from dhc_env.plant import pack_params
 
@@ -27,7 +43,31 @@ def kernel_setup(batch: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def time_kernel(batch: int, method: int, substeps: int, calls: int, repeats: int) -> list[float]:
-    """Time per ``step_batch`` call [s] of each repeat of ``calls`` calls (after a warm-up)."""
+    """Time per ``step_batch`` call [s] of each repeat of ``calls`` calls (after a warm-up).
+
+    Parameters
+    ----------
+    batch : int
+        Number of cylinders stepped by each call (:func:`kernel_setup`), >= 1.
+    method : int
+        Integrator code, a value of :data:`dhc_env.plant.METHODS`.
+    substeps : int
+        Integration substeps per 1 ms control period, >= 1.
+    calls : int
+        Timed calls per repeat, >= 1 (a tenth of them, at least 3, warm up first).
+    repeats : int
+        Number of repeats, >= 1.
+
+    Returns
+    -------
+    list of float
+        The mean time of one call [s], one per repeat.
+
+    Raises
+    ------
+    RuntimeError
+        If the states became non-finite (the timing would be of a broken integration).
+    """
     from dhc_env.plant import step_batch
 
     state, u, load, prm, ff = kernel_setup(batch)

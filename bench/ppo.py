@@ -25,6 +25,22 @@ def time_ppo(make_venv: Callable[[], Any], config: dict[str, Any], total: int) -
     """Wall time of ``learn(total)`` and of its rollout phases, after one warm-up rollout and update.
 
     The model is built, and learns one rollout (torch's and the env's first calls), outside the timing.
+
+    Parameters
+    ----------
+    make_venv : callable
+        Builds the SB3 vector env to train on (closed after the run).
+    config : dict
+        Keyword arguments of ``stable_baselines3.PPO`` (``n_steps`` required: the warm-up learns
+        ``n_steps * num_envs`` steps).
+    total : int
+        Timesteps of the timed ``learn`` call, >= 1.
+
+    Returns
+    -------
+    dict
+        ``steps`` (timesteps learned), ``wall`` [s], ``collect`` (the rollout phases' time) [s],
+        ``steps_per_s`` and ``collect_steps_per_s`` [1/s].
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback

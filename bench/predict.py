@@ -19,7 +19,18 @@ ENV_ID: str = "DHC-Step-v1"
 
 
 def recorded_observations(n: int) -> np.ndarray:
-    """``n`` observations of :data:`ENV_ID` under PID-B (realistic inputs for the controllers)."""
+    """``n`` observations of :data:`ENV_ID` under PID-B (realistic inputs for the controllers).
+
+    Parameters
+    ----------
+    n : int
+        Number of observations (control steps), >= 0; episodes restart as they end.
+
+    Returns
+    -------
+    numpy.ndarray
+        The observations, shape ``(n, 8)``, float32, in the order they were seen (from seed 0).
+    """
     import gymnasium as gym
 
     from dhc_bench.agents.pid import PIDController

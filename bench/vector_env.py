@@ -22,6 +22,18 @@ def vector_timer(env: Any, steps: int) -> Callable[[int], float]:
     """A function ``repeat -> time per env.step [s]`` over ``steps`` steps (constant action 0.01).
 
     Each repeat starts from ``reset(seed=repeat)``; a warm-up (and compilation) runs first.
+
+    Parameters
+    ----------
+    env : gymnasium.vector.VectorEnv
+        The vector env to time (native or ``SyncVectorEnv``); the warm-up steps it at once.
+    steps : int
+        Vector steps of each timed repeat, >= 1.
+
+    Returns
+    -------
+    callable
+        ``run(repeat) -> float``: the mean time of one vector ``step`` [s] over ``steps`` steps.
     """
     action = np.full(env.action_space.shape, 0.01, dtype=np.float32)
     env.reset(seed=0)

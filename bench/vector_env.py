@@ -26,7 +26,7 @@ def vector_timer(env: Any, steps: int) -> Callable[[int], float]:
     Parameters
     ----------
     env : gymnasium.vector.VectorEnv
-        The vector env to time (native or ``SyncVectorEnv``); the warm-up steps it at once.
+        The vector env to time (native or ``SyncVectorEnv``); warmed up here, before the timer is returned.
     steps : int
         Vector steps of each timed repeat, >= 1.
 

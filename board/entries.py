@@ -434,6 +434,18 @@ def training_seed_count(entry: Mapping[str, Any]) -> int:
     (``provenance.weight_hashes``) count once, whatever their ``agent.json`` says (a copied folder
     with another ``training.seed`` is the same seed). An entry without weight hashes is counted by
     distinct agent specs and model hashes; ``dhc-bench leaderboard verify`` recomputes both.
+
+    Parameters
+    ----------
+    entry : mapping
+        A validated entry: ``agents`` and, if present, ``provenance.model_hashes``,
+        ``provenance.weight_hashes`` and ``training.seeds``.
+
+    Returns
+    -------
+    int
+        The smallest of the counts of distinct (agent, model hash) pairs, distinct hashes and
+        distinct listed seeds, >= 0.
     """
     agents = entry["agents"]
     prov = entry.get("provenance") or {}
@@ -496,6 +508,17 @@ def is_ranked(entry: Mapping[str, Any]) -> tuple[bool, str]:
     false); the entry file's own ``ranked`` flag decides nothing (``dhc-bench leaderboard verify``
     reports it when it disagrees). A learned entry (:data:`LEARNED_KINDS`) from fewer than
     :data:`MIN_TRAINING_SEEDS` training seeds (:func:`training_seed_count`) is provisional.
+
+    Parameters
+    ----------
+    entry : mapping
+        A validated entry (``agents``, ``kind``, ``suite`` and its provenance).
+
+    Returns
+    -------
+    tuple
+        ``(True, "")`` for a ranked entry, else ``(False, "reference")`` or
+        ``(False, "provisional")``.
     """
     if card_reference(entry["agents"]) is not None:
         return False, "reference"

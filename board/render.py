@@ -150,7 +150,18 @@ def score_entries(
 
 
 def ranked(entries: Iterable[ScoredEntry]) -> list[ScoredEntry]:
-    """The ranked entries among ``entries``, best overall score IQM [-] first."""
+    """The ranked entries among ``entries``, best overall score IQM [-] first.
+
+    Parameters
+    ----------
+    entries : iterable of ScoredEntry
+        Scored entries of one suite, of any status.
+
+    Returns
+    -------
+    list of ScoredEntry
+        Those of status ``"ranked"``, by rank, then by overall score IQM [-], higher first.
+    """
     return sorted((s for s in entries if s.status == "ranked"), key=lambda s: (s.rank or 0, -s.iqm))
 
 
@@ -160,7 +171,21 @@ _CONTROL = re.compile(r"[\x00-\x1f\x7f\u2028\u2029]+")
 
 
 def one_line(text: Any, limit: int = 300) -> str:
-    """``text`` as one line: control characters and line breaks become spaces, cut at ``limit``."""
+    """``text`` as one line: control characters and line breaks become spaces, cut at ``limit``.
+
+    Parameters
+    ----------
+    text : Any
+        The text (converted with ``str``).
+    limit : int
+        Longest result [characters], >= 1. Default 300.
+
+    Returns
+    -------
+    str
+        The text with every run of whitespace and control characters made one space, stripped,
+        and cut to ``limit`` characters with a trailing ``…`` when longer.
+    """
     s = " ".join(_CONTROL.sub(" ", str(text)).split())
     return s if len(s) <= limit else s[: limit - 1] + "…"
 

@@ -129,6 +129,22 @@ def scored_cost(row: Mapping[str, Any]) -> float:
     A terminated episode's IAE covers only the time it lasted, which would reward leaving the safe
     range early; it is scored as if the piston stayed where it left, ``J = IAE + |e_end| (T - t_end)``
     with ``T`` = :data:`EPISODE_TIME`.
+
+    Parameters
+    ----------
+    row : mapping
+        A result row: ``metrics`` (``iae`` [m s], ``final_abs_error`` [m], ``t_end`` [s]) and
+        ``terminated``.
+
+    Returns
+    -------
+    float
+        The cost J [m s], >= 0.
+
+    Raises
+    ------
+    EntryError
+        When the row's ``metrics.iae`` is null.
     """
     m = row["metrics"]
     j = m[SCORE_METRIC]
@@ -359,6 +375,20 @@ def reference_results(suite: Suite, root: str | Path | None = None, workers: int
     """Reference rows (PID-B, adaptive) on ``suite``: :func:`trusted_references` (``root`` is ignored).
 
     Reference rows are never taken from entries: a submitted file could carry forged ones.
+
+    Parameters
+    ----------
+    suite : Suite
+        The suite.
+    root : str or Path, optional
+        Ignored (a leaderboard folder: the references are run, never read from entries).
+    workers : int, optional
+        Worker processes for a run of the references (a cold cache).
+
+    Returns
+    -------
+    dict of str to list
+        ``{spec: rows}``, the reference result rows as in an entry (SI units).
     """
     del root
     return trusted_references(suite, workers=workers)

@@ -116,7 +116,20 @@ def _check_root(root: str, flag: str = "--root", write: bool = False) -> Path:
 
 
 def write_json_atomic(path: str | Path, data: Any) -> Path:
-    """Write ``data`` as JSON to ``path`` atomically; :func:`dhc_bench.board.entries.write_json_atomic`."""
+    """Write ``data`` as JSON to ``path`` atomically; :func:`dhc_bench.board.entries.write_json_atomic`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; an existing one is replaced only once the new content is complete.
+    data : Any
+        JSON-serializable data (NaN and infinities allowed).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     from dhc_bench.board.entries import write_json_atomic as write
 
     return write(path, data)

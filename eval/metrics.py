@@ -503,7 +503,18 @@ class Metric:
     tasks: tuple[str, ...] | None = None
 
     def reported_by(self, task: str) -> bool:
-        """Whether ``task`` reports this metric."""
+        """Whether ``task`` reports this metric.
+
+        Parameters
+        ----------
+        task : str
+            A task name (``"step"``, ``"ramp"``, ``"triangle"``, ``"tracking"``).
+
+        Returns
+        -------
+        bool
+            True when the metric is reported by every task (``tasks`` None) or ``task`` is listed.
+        """
         return self.tasks is None or task in self.tasks
 
 

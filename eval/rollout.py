@@ -50,7 +50,23 @@ class Episode:
     extras: dict[str, np.ndarray] = field(default_factory=dict)
 
     def column(self, key: str) -> np.ndarray:
-        """One ``info`` entry over the episode, as a float array."""
+        """One ``info`` entry over the episode, as a float array.
+
+        Parameters
+        ----------
+        key : str
+            A key of the env's info dict (``"x"``, ``"F_f"``, ...; SI units).
+
+        Returns
+        -------
+        numpy.ndarray
+            Its value at every step, shape ``(steps,)``, float64.
+
+        Raises
+        ------
+        KeyError
+            When a step's info has no ``key``.
+        """
         return np.array([i[key] for i in self.infos], dtype=float)
 
 

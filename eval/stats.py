@@ -143,18 +143,63 @@ class ScoreTable:
         return cls(run_list, tuple(sorted(by)), cells)
 
     def matrix(self, columns: Sequence[tuple[str, str]] | None = None) -> np.ndarray:
-        """The ``(runs, columns)`` matrix of run scores (mean over evaluation seeds) [-]."""
+        """The ``(runs, columns)`` matrix of run scores (mean over evaluation seeds) [-].
+
+        Parameters
+        ----------
+        columns : sequence of tuple, optional
+            ``(task, scenario)`` columns to include, in this order; default every column
+            (:attr:`columns`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(len(runs), len(columns))``: entry ``[i, j]`` is run ``i``'s score in column ``j``,
+            averaged over its evaluation seeds [-].
+
+        Raises
+        ------
+        KeyError
+            For a column that is not in the table.
+        """
         cols = self.columns if columns is None else tuple(columns)
         return np.stack([self.cells[c].mean(axis=1) for c in cols], axis=1)
 
     def task_columns(self, task: str) -> tuple[tuple[str, str], ...]:
-        """The columns of one task."""
+        """The columns of one task.
+
+        Parameters
+        ----------
+        task : str
+            A task name (``"step"``, ``"ramp"``, ...).
+
+        Returns
+        -------
+        tuple of tuple
+            The ``(task, scenario)`` columns of ``task``, in the table's order (empty if it has none).
+        """
         return tuple(c for c in self.columns if c[0] == task)
 
 
 # ----- point statistics ------------------------------------------------------------------------
 def iqm(scores: np.ndarray | Sequence[float]) -> float:
-    """Interquartile mean of all entries: the mean of the middle 50 % (``trim_mean(x, 0.25)``)."""
+    """Interquartile mean of all entries: the mean of the middle 50 % (``trim_mean(x, 0.25)``).
+
+    Parameters
+    ----------
+    scores : array_like
+        The values [-] (any shape, flattened; at least one).
+
+    Returns
+    -------
+    float
+        The mean of the values left after a quarter is cut from each end [-].
+
+    Raises
+    ------
+    ValueError
+        For no values.
+    """
     x = np.asarray(scores, dtype=float).ravel()
     if x.size == 0:
         raise ValueError("iqm of no values")
@@ -162,7 +207,25 @@ def iqm(scores: np.ndarray | Sequence[float]) -> float:
 
 
 def optimality_gap(scores: np.ndarray | Sequence[float], gamma: float = 100.0) -> float:
-    """The optimality gap (rliable's) ``gamma - mean(min(x, gamma))``: the shortfall from ``gamma`` [-]."""
+    """The optimality gap (rliable's) ``gamma - mean(min(x, gamma))``: the shortfall from ``gamma`` [-].
+
+    Parameters
+    ----------
+    scores : array_like
+        The scores [-] (any shape, flattened; at least one).
+    gamma : float
+        The target score [-]: scores above it count as ``gamma``. Default 100.
+
+    Returns
+    -------
+    float
+        The gap [-], in ``[0, gamma - min(scores)]``; 0 when every score reaches ``gamma``.
+
+    Raises
+    ------
+    ValueError
+        For no values.
+    """
     x = np.asarray(scores, dtype=float).ravel()
     if x.size == 0:
         raise ValueError("optimality gap of no values")
@@ -470,7 +533,21 @@ def probability_of_improvement_ci(
 
 # ----- performance profiles --------------------------------------------------------------------
 def performance_profile(table: ScoreTable, taus: np.ndarray | Sequence[float]) -> np.ndarray:
-    """Fraction of run-column scores strictly above each threshold ``tau`` (rliable's score distribution)."""
+    """Fraction of run-column scores strictly above each threshold ``tau`` (rliable's score distribution).
+
+    Parameters
+    ----------
+    table : ScoreTable
+        The run scores; each (run, column) score is the mean over its evaluation seeds
+        (:meth:`ScoreTable.matrix`).
+    taus : array_like
+        The thresholds [-], shape ``(k,)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The fraction in [0, 1] of run-column scores above each threshold, shape ``(k,)``.
+    """
     m = table.matrix().ravel()
     t = np.asarray(taus, dtype=float)
     return np.array([float(np.mean(m > tau)) for tau in t])

@@ -214,11 +214,44 @@ class Trajectory:
         return self.x_ref - self.x
 
     def mask(self, t_from: float = -math.inf, t_to: float = math.inf) -> np.ndarray:
-        """Boolean mask of the samples with ``t_from <= t <= t_to`` (within :data:`TIME_TOL`) [-]."""
+        """Boolean mask of the samples with ``t_from <= t <= t_to`` (within :data:`TIME_TOL`) [-].
+
+        Parameters
+        ----------
+        t_from : float
+            Start of the window [s]. Default ``-inf`` (from the first sample).
+        t_to : float
+            End of the window [s], included. Default ``inf`` (to the last sample).
+
+        Returns
+        -------
+        numpy.ndarray
+            One boolean per sample of :attr:`t`.
+        """
         return (self.t >= t_from - TIME_TOL) & (self.t <= t_to + TIME_TOL)
 
     def window(self, t_from: float, t_to: float = math.inf, what: str = "metric") -> np.ndarray:
-        """:meth:`mask` of ``[t_from, t_to]`` [s]; ``ValueError`` naming ``what`` if it holds no sample."""
+        """:meth:`mask` of ``[t_from, t_to]`` [s]; ``ValueError`` naming ``what`` if it holds no sample.
+
+        Parameters
+        ----------
+        t_from : float
+            Start of the window [s].
+        t_to : float
+            End of the window [s], included. Default ``inf`` (to the last sample).
+        what : str
+            What the window is for (a metric's name), for the error message. Default ``"metric"``.
+
+        Returns
+        -------
+        numpy.ndarray
+            One boolean per sample of :attr:`t`, at least one of them true.
+
+        Raises
+        ------
+        ValueError
+            When no sample lies in the window, naming ``what`` and the trajectory's time span.
+        """
         m = self.mask(t_from, t_to)
         if not m.any():
             span = f"[{self.t[0]}, {self.t[-1]}]"

@@ -219,7 +219,7 @@ def optimality_gap(scores: np.ndarray | Sequence[float], gamma: float = 100.0) -
     Returns
     -------
     float
-        The gap [-], in ``[0, gamma - min(scores)]``; 0 when every score reaches ``gamma``.
+        The gap [-], >= 0 (at most ``gamma - min(scores)``); 0 when every score reaches ``gamma``.
 
     Raises
     ------

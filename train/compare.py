@@ -108,7 +108,19 @@ def compare(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dhc_bench.train.compare FOLDER``: print the comparison and write ``compare.json``."""
+    """``python -m dhc_bench.train.compare FOLDER``: print the comparison and write ``compare.json``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The command line after the program name: ``FOLDER`` (a run or agent folder) and the
+        options ``--drifts``, ``--seeds``, ``--tasks`` of :func:`compare`; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status, 0 (``compare.json`` is written next to the agent folder).
+    """
     ap = argparse.ArgumentParser(prog="python -m dhc_bench.train.compare", description=__doc__.splitlines()[0])
     ap.add_argument("folder", help="run folder or agent folder")
     ap.add_argument("--drifts", nargs="+", default=["warmup", "wear"])

@@ -30,7 +30,22 @@ __all__ = ["CONNECT_TIMEOUT", "NO_DASK", "connect", "dask_client", "run_cell_tas
 
 
 def run_cell_task(agent_spec: str, suite: Suite, cell: Cell) -> CellResult:
-    """:func:`~dhc_bench.eval.suite.run_cell` in a worker capped at one thread (:func:`.limit_threads`)."""
+    """:func:`~dhc_bench.eval.suite.run_cell` in a worker capped at one thread (:func:`.limit_threads`).
+
+    Parameters
+    ----------
+    agent_spec : str
+        Agent name or saved-agent folder, built afresh in the worker.
+    suite : Suite
+        The suite (its env kwargs).
+    cell : Cell
+        The cell to run.
+
+    Returns
+    -------
+    CellResult
+        The cell's metrics [SI], total reward and termination flag.
+    """
     limit_threads()
     return run_cell(agent_spec, suite, cell)
 

@@ -51,7 +51,19 @@ NO_DASK: str = "--engine dask needs Dask distributed: pip install 'dhc-bench[das
 
 # ----- what every worker does --------------------------------------------------------------------
 def thread_env(numba_cache: str | Path | None) -> dict[str, str]:
-    """Environment variables of a worker: one thread for OMP, MKL and numba; the pinned numba cache."""
+    """Environment variables of a worker: one thread for OMP, MKL and numba; the pinned numba cache.
+
+    Parameters
+    ----------
+    numba_cache : str or Path, optional
+        The numba cache folder the workers share (``NUMBA_CACHE_DIR``); None leaves numba's own.
+
+    Returns
+    -------
+    dict of str to str
+        ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` and ``NUMBA_NUM_THREADS`` set to ``"1"``, and
+        ``NUMBA_CACHE_DIR`` when ``numba_cache`` is given.
+    """
     env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
     if numba_cache is not None:
         env["NUMBA_CACHE_DIR"] = str(numba_cache)

@@ -186,14 +186,20 @@ def test_the_walk_covers_every_package():
         if any(folder.glob("*.py")):
             assert any(folder == w or w in folder.parents for w in walked), f"{pkg} ({folder}) is not walked"
     # and the walk finds what it should: a documented function, an interface method, a private one
-    names = {f"{p.relative_to(ROOT).as_posix()}:{q}" for p in _files() for q, _ in _public_functions(ast.parse(p.read_bytes()).body)}
+    names = {
+        f"{p.relative_to(ROOT).as_posix()}:{q}"
+        for p in _files()
+        for q, _ in _public_functions(ast.parse(p.read_bytes()).body)
+    }
     assert "dhc_env/vector.py:DHCVectorEnv.reset_rows" in names
     assert "dhc_env/sb3.py:SB3VecEnv.step_async" in names
     assert not any(":_" in n or "._" in n for n in names)
 
 
 def test_section_detection():
-    doc = ast.get_docstring(ast.parse('def f(x):\n    """Do.\n\n    Parameters\n    ----------\n    x : int\n    """').body[0])
+    doc = ast.get_docstring(
+        ast.parse('def f(x):\n    """Do.\n\n    Parameters\n    ----------\n    x : int\n    """').body[0]
+    )
     assert _SECTION.search(doc or "")
     assert not _SECTION.search("Do.\n\nReturns\n-------\nint\n    The parameters.")
     fn = ast.parse("class A:\n    @staticmethod\n    def f(self, /, a, *b, c, **d): ...").body[0].body[0]
@@ -210,11 +216,12 @@ def test_every_public_function_with_arguments_has_a_parameters_section():
 
 
 def test_interface_methods_name_their_interface():
-    # every entry of the allow-list is in use, and only by methods of the names it lists
+    # each entry names interface methods of its own name (``reset`` cannot be excused by ``Env.step``)
+    for name, refs in INTERFACE_METHODS.items():
+        assert refs and all(ref.endswith("." + name) for ref in refs), name
+    # and the allow-list stays as small as its use: an entry no method needs must go
     used = {key.rsplit(".", 1)[1] for key in EXCUSED}
     assert set(INTERFACE_METHODS) == used, f"unused INTERFACE_METHODS entries: {set(INTERFACE_METHODS) - used}"
-    for key, interface in EXCUSED.items():
-        assert interface.endswith("." + key.rsplit(".", 1)[1]), key
 
 
 def test_pending_only_shrinks():

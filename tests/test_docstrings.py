@@ -105,6 +105,9 @@ PENDING: frozenset[str] = frozenset({
 })  # fmt: skip
 
 _SECTION = re.compile(r"^Parameters\n-{3,}$", flags=re.M)
+_NEXT_SECTION = re.compile(r"^\S.*\n-{3,}$", flags=re.M)
+#: A parameter's line in the section: ``name : type``, ``x, y : type``, ``**changes : Any`` or a bare name.
+_PARAM_LINE = re.compile(r"^(\*{0,2}[A-Za-z_][\w, *]*?)\s*(?::|$)")
 _EXEMPT_DECORATORS = {"property", "setter", "getter", "deleter", "overload", "cached_property"}
 
 _Func = ast.FunctionDef | ast.AsyncFunctionDef
@@ -147,6 +150,20 @@ def _public_functions(body: list[ast.stmt], prefix: str = "", in_class: bool = F
 
 def _files() -> list[Path]:
     return sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py"))
+
+
+def _documented_names(doc: str) -> set[str] | None:
+    """The names the ``Parameters`` section of ``doc`` describes (stars dropped), or None without one."""
+    m = _SECTION.search(doc)
+    if m is None:
+        return None
+    body = doc[m.end() :]
+    end = _NEXT_SECTION.search(body)
+    names = set()
+    for line in (body[: end.start()] if end else body).splitlines():
+        if line[:1].strip() and (p := _PARAM_LINE.match(line)):
+            names.update(n.strip().lstrip("*") for n in p.group(1).split(","))
+    return names
 
 
 def _interface_of(name: str, doc: str) -> str | None:
@@ -202,6 +219,9 @@ def test_section_detection():
     )
     assert _SECTION.search(doc or "")
     assert not _SECTION.search("Do.\n\nReturns\n-------\nint\n    The parameters.")
+    section = "Do.\n\nParameters\n----------\nx, y : float\n    Two.\n**kw : Any\n    More: see\nz\n"
+    section += "\nReturns\n-------\nw : int\n"
+    assert _documented_names(section) == {"x", "y", "kw", "z"}
     fn = ast.parse("class A:\n    @staticmethod\n    def f(self, /, a, *b, c, **d): ...").body[0].body[0]
     assert _arguments(fn, in_class=True) == ["self", "a", "c", "b", "d"]
 
@@ -213,6 +233,22 @@ def test_every_public_function_with_arguments_has_a_parameters_section():
         "(or, for an inherited interface method, a docstring naming the interface it implements):\n  "
         + "\n  ".join(undocumented)
     )
+
+
+def test_parameters_sections_name_exactly_the_arguments():
+    # a section that skips an argument, or describes one the function no longer has, is wrong too
+    wrong = []
+    for path in _files():
+        rel = path.relative_to(ROOT).as_posix()
+        for qualname, fn in _public_functions(ast.parse(path.read_text(encoding="utf-8")).body):
+            names = _documented_names(ast.get_docstring(fn) or "")
+            if names is None:
+                continue
+            args = set(_arguments(fn, "." in qualname))
+            if names != args:
+                missing, extra = sorted(args - names), sorted(names - args)
+                wrong.append(f"{rel}:{qualname}: undocumented {missing}, not arguments {extra}")
+    assert not wrong, "Parameters sections that do not match the signature:\n  " + "\n  ".join(wrong)
 
 
 def test_interface_methods_name_their_interface():

@@ -13,7 +13,8 @@ Not checked, as numpydoc has it:
 - methods that only implement an inherited interface documented on the parent
   (:data:`INTERFACE_METHODS`), and only when their docstring names that interface.
 
-:data:`PENDING` lists the functions of modules being rewritten; it must only shrink.
+A ``Parameters`` section must name exactly the function's arguments (each described, none that
+is gone). :data:`PENDING` lists the functions of modules being rewritten; it must only shrink.
 """
 
 from __future__ import annotations

@@ -114,7 +114,10 @@ class SB3VecEnv(VecEnv):
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
-        """Call a method of the vector env once (implements ``VecEnv.env_method``)."""
+        """Call a method of the vector env once (the sub-envs have no methods of their own).
+
+        Implements ``VecEnv.env_method``.
+        """
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result for _ in self._get_indices(indices)]
 

@@ -665,7 +665,8 @@ class Batch:
         Returns
         -------
         dict
-            The keys of ``DHCEnv.step``'s info (module docstring), as Python floats [SI].
+            ``DHCEnv.step``'s info (module docstring): the scalars and the friction and hydraulic
+            groups as Python floats [SI], and ``termination_reason`` (a string) when it terminated.
         """
         return _info_dict(self.buf[:, i].tolist())
 

@@ -461,14 +461,24 @@ class AdaptiveServoController(Controller):
                     min(hi[2], max(lo[2], th1 - g.gamma1 * phi1 * e2 * dt)),
                 )
         u += self._G * force
-        if g.k_pf > 0.0:
-            u_applied = st.u_past[0] if self._delay > 0 else u
-            xv = c.k1 * (c.k4 * u_applied - c.k2 * s.x)
+        if g.k_pf > 0.0 and self._delay > 0:
+            xv = c.k1 * (c.k4 * st.u_past[0] - c.k2 * s.x)
             dp = (c.beta / c.V0) * (c.kq * xv - c.Kce * st.p_hat - c.A * s.v) + g.L_p * (s.p - st.p_hat)
             st.p_hat += dt * dp  # the pressure one period ahead, under the output in flight
             dev = st.p_hat - force / c.A
             st.p_dc += dt * g.w_pf * (dev - st.p_dc)  # the slow part of the deviation (high-pass corner w_pf)
             u -= g.k_pf * (dev - st.p_dc) / self._kqk
+        elif g.k_pf > 0.0:
+            # no delay: this output acts during this period, at the pressure p_hat observed for now
+            # (propagated last period); the observer then advances under the whole output, damping term
+            # included (under the output without it, the observer would integrate the damping's own
+            # flow, k_pf dev, into p_hat: a positive feedback that drifted it by millimetres)
+            dev = st.p_hat - force / c.A
+            st.p_dc += dt * g.w_pf * (dev - st.p_dc)
+            u -= g.k_pf * (dev - st.p_dc) / self._kqk
+            xv = c.k1 * (c.k4 * u - c.k2 * s.x)
+            dp = (c.beta / c.V0) * (c.kq * xv - c.Kce * st.p_hat - c.A * s.v) + g.L_p * (s.p - st.p_hat)
+            st.p_hat += dt * dp  # the pressure at the next period, under this output
         if self._delay > 0:
             st.u_past.pop(0)
             st.u_past.append(u)

@@ -64,13 +64,24 @@ from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 import dhc_env
 from dhc_bench.eval.suite import Cell, Suite, get_suite, run_suite
+from dhc_bench.eval.tuning_spaces import (
+    EXACT_SENSING,
+    FACTORIES,
+    LOCAL_WIDTH,
+    REFERENCES,
+    SPACES,
+    Param,
+    check_budget,
+    configurations,
+    local_configurations,
+    parse_space,
+)
 
 __all__ = [
     "DEFAULT_BUDGET",
+    "EXACT_SENSING",
     "FACTORIES",
     "LOCAL_WIDTH",
     "REFERENCES",
@@ -113,8 +124,6 @@ TUNING_CELLS: tuple[Cell, ...] = tuple(
 )
 #: The budget of every controller: configurations evaluated on all the tuning cells (the default first).
 DEFAULT_BUDGET: int = 32
-#: Width of the local stage's box, per parameter, as a fraction of its (log) range [-].
-LOCAL_WIDTH: float = 0.5
 
 
 def _episode_key(suite: Suite, cell: Cell) -> tuple[str, str, int]:
@@ -139,196 +148,6 @@ def shared_cells(cells: Sequence[Cell], suites: Iterable[Suite]) -> list[Cell]:
     """
     used = {_episode_key(s, c) for s in suites for c in s.cells()}
     return [c for c in cells if _episode_key(TUNING_SUITE, c) in used]
-
-
-@dataclass(frozen=True)
-class Param:
-    """One searched parameter.
-
-    Attributes
-    ----------
-    low, high : float
-        Range searched, ``low < high`` (both > 0 on a log scale) [the parameter's unit].
-    default : float
-        The controller's own default (evaluated first) [the parameter's unit].
-    log : bool
-        Search on a log scale.
-    unit : str
-        Unit, for the record.
-    """
-
-    low: float
-    high: float
-    default: float
-    log: bool = True
-    unit: str = ""
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
-            raise ValueError(f"a parameter range needs finite low < high, got [{self.low!r}, {self.high!r}]")
-        if self.log and self.low <= 0:
-            raise ValueError(f"a log-scale range needs low > 0, got {self.low!r}")
-        if not (self.low <= self.default <= self.high):
-            raise ValueError(f"default {self.default!r} lies outside [{self.low!r}, {self.high!r}]")
-
-    def to_unit(self, value: float) -> float:
-        """The unit coordinate in [0, 1] of ``value`` (the inverse of :meth:`at`)."""
-        if self.log:
-            return float(math.log(value / self.low) / math.log(self.high / self.low))
-        return float((value - self.low) / (self.high - self.low))
-
-    def at(self, h: float) -> float:
-        """The value at the unit coordinate ``h`` in [0, 1)."""
-        if self.log:
-            return float(self.low * (self.high / self.low) ** h)
-        return float(self.low + h * (self.high - self.low))
-
-
-#: The search spaces, by controller name: ``{param: {"low", "high", "default", "log", "unit"}}``.
-#: ``pid+ff``: :class:`~dhc_bench.agents.feedforward.FeedforwardController` (v_band and lam of the
-#: friction feed-forward over wide ranges; the PID gains within x/÷ 2 of PID-B's for Kp and Kd and
-#: x/÷ 3 for Ki: PID-B was designed for a sensitivity peak Ms <= 1.4, and gains far from it
-#: destabilize the loop, which a 32-point search would spend its budget on); ``privileged``: the same structure reading
-#: the true friction (:class:`~dhc_bench.agents.privileged.FrictionPrivilegedController`).
-SPACES: dict[str, dict[str, dict[str, Any]]] = {
-    "pid+ff": {
-        "v_band": {"low": 1e-6, "high": 5e-5, "default": 2e-5, "log": True, "unit": "m/s"},
-        "lam": {"low": 5.0, "high": 300.0, "default": 30.0, "log": True, "unit": "1/s"},
-        "Kp": {"low": 4.5e-3, "high": 1.8e-2, "default": 0.009, "log": True, "unit": "u/m"},
-        "Ki": {"low": 1.25, "high": 11.25, "default": 3.75, "log": True, "unit": "u/(m s)"},
-        "Kd": {"low": 5e-5, "high": 2e-4, "default": 1e-4, "log": True, "unit": "u s/m"},
-    },
-}
-#: The privileged reference searches the same ranges from the best configuration known before tuning
-#: (the zero's, with v_band = 5 um/s: +13.1 on ``standard`` measured in issue 18).
-SPACES["privileged"] = {k: dict(v) for k, v in SPACES["pid+ff"].items()}
-SPACES["privileged"]["v_band"]["default"] = 5e-6
-#: The full-information reference (:class:`~dhc_bench.agents.privileged.FullInformationController`):
-#: the gains of the oracle's force-then-pressure law, from the paper's design for exact signals.
-SPACES["full-information"] = {
-    "k": {"low": 50.0, "high": 1000.0, "default": 200.0, "log": True, "unit": "1/s"},
-    "ks": {"low": 3e4, "high": 1e6, "default": 1e5, "log": True, "unit": "N s/m"},
-    "lambda_p": {"low": 100.0, "high": 2000.0, "default": 300.0, "log": True, "unit": "1/s"},
-}
-
-
-def parse_space(space: Mapping[str, Any] | str) -> dict[str, Param]:
-    """A search space from its data form (or the name of one in :data:`SPACES`).
-
-    Parameters
-    ----------
-    space : mapping or str
-        ``{param: {"low", "high", "default", "log" (default True), "unit"}}`` or a :class:`Param`
-        per name, or a key of :data:`SPACES`.
-
-    Returns
-    -------
-    dict of str to Param
-        The parameters, in the order given.
-
-    Raises
-    ------
-    ValueError
-        For an unknown space name, an empty space or a malformed parameter (naming it).
-    """
-    if isinstance(space, str):
-        if space not in SPACES:
-            raise ValueError(f"unknown search space {space!r}; allowed: {sorted(SPACES)}")
-        space = SPACES[space]
-    if not space:
-        raise ValueError("a search space needs at least one parameter")
-    out: dict[str, Param] = {}
-    for name, p in space.items():
-        if isinstance(p, Param):
-            out[name] = p
-            continue
-        try:
-            out[name] = Param(
-                float(p["low"]), float(p["high"]), float(p["default"]), bool(p.get("log", True)), str(p.get("unit", ""))
-            )
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"space parameter {name!r} needs low, high and default: {exc}") from None
-        except ValueError as exc:
-            raise ValueError(f"space parameter {name!r}: {exc}") from None
-    return out
-
-
-def _halton(d: int, n: int, seed: int) -> np.ndarray:
-    from scipy.stats import qmc
-
-    return qmc.Halton(d=d, scramble=True, seed=np.random.default_rng(seed)).random(n)
-
-
-def _check_budget(budget: Any) -> int:
-    if not (isinstance(budget, (int, np.integer)) and not isinstance(budget, bool) and budget >= 1):
-        raise ValueError(f"budget must be an integer >= 1 (configurations), got {budget!r}")
-    return int(budget)
-
-
-def configurations(space: Mapping[str, Any] | str, budget: int, seed: int = 0) -> list[dict[str, float]]:
-    """The global stage of a tuning run: the default, then scrambled Halton points over the whole box.
-
-    Parameters
-    ----------
-    space : mapping or str
-        The search space (:func:`parse_space`).
-    budget : int
-        Number of configurations, >= 1 (the default counts as one).
-    seed : int
-        Seed of the Halton scrambling.
-
-    Returns
-    -------
-    list of dict
-        ``budget`` configurations ``{param: value}``.
-    """
-    params = parse_space(space)
-    n = _check_budget(budget)
-    out = [{k: p.default for k, p in params.items()}]
-    if n > 1:
-        for row in _halton(len(params), n - 1, seed):
-            out.append({k: p.at(float(h)) for (k, p), h in zip(params.items(), row, strict=True)})
-    return out
-
-
-def local_configurations(
-    space: Mapping[str, Any] | str, centre: Mapping[str, float], budget: int, seed: int = 0, width: float = LOCAL_WIDTH
-) -> list[dict[str, float]]:
-    """The local stage of a tuning run: scrambled Halton points in a box around ``centre``.
-
-    Parameters
-    ----------
-    space : mapping or str
-        The search space (:func:`parse_space`).
-    centre : mapping
-        The configuration the box is centred on (the best of the global stage).
-    budget : int
-        Number of configurations, >= 1.
-    seed : int
-        Seed of the Halton scrambling (the stream after the global stage's: ``seed + 1``).
-    width : float
-        Width of the box per parameter, as a fraction of its (log) range, in (0, 1].
-
-    Returns
-    -------
-    list of dict
-        ``budget`` configurations, each parameter within ``width / 2`` of the centre's unit
-        coordinate, clipped to the range.
-    """
-    params = parse_space(space)
-    n = _check_budget(budget)
-    if not 0 < width <= 1:
-        raise ValueError(f"width must be in (0, 1] (a fraction of each range), got {width!r}")
-    u0 = {k: p.to_unit(float(centre[k])) for k, p in params.items()}
-    out = []
-    for row in _halton(len(params), n, seed + 1):
-        out.append(
-            {
-                k: p.at(min(1.0, max(0.0, u0[k] + (float(h) - 0.5) * width)))
-                for (k, p), h in zip(params.items(), row, strict=True)
-            }
-        )
-    return out
 
 
 def score_rows(rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -570,7 +389,7 @@ def tune(
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     params = parse_space(space)
-    n_total = _check_budget(budget)
+    n_total = check_budget(budget)
     n_global = (n_total + 1) // 2
     cells = list(cells)
     label = name or getattr(factory, "__name__", type(factory).__name__)
@@ -666,56 +485,6 @@ def evaluate_on_suite(
         "terminated": sum(bool(r["terminated"]) for r in rows),
         "rows": rows,
     }
-
-
-def _pid_ff(env: Any, **params: Any) -> Any:
-    from dhc_bench.agents.feedforward import FeedforwardController
-
-    return FeedforwardController(env, **params)
-
-
-def _privileged(env: Any, **params: Any) -> Any:
-    from dhc_bench.agents.privileged import FrictionPrivilegedController
-
-    return FrictionPrivilegedController(env, **params)
-
-
-def _oracle(env: Any, **params: Any) -> Any:
-    from dhc_bench.agents.oracle import OracleController
-
-    return OracleController(env, **params)
-
-
-def _oracle_v0(env: Any) -> Any:
-    from dhc_bench.agents.adaptive import AdaptiveGains
-    from dhc_bench.agents.oracle import OracleController
-
-    return OracleController(env, gains=AdaptiveGains())
-
-
-def _full_information(env: Any, **gains: Any) -> Any:
-    from dhc_bench.agents.adaptive import AdaptiveGains
-    from dhc_bench.agents.privileged import FullInformationController
-
-    return FullInformationController(env, gains=AdaptiveGains(**gains) if gains else None)
-
-
-#: The controllers ``python -m dhc_bench.eval.tuning tune`` tunes, by the name of their space.
-FACTORIES: dict[str, Callable[..., Any]] = {
-    "pid+ff": _pid_ff,
-    "privileged": _privileged,
-    "full-information": _full_information,
-}
-#: The controllers tuned on the exact-sensing variants of the tuning cells.
-EXACT_SENSING: frozenset[str] = frozenset({"full-information"})
-#: What ``python -m dhc_bench.eval.tuning score`` scores: name -> (factory(env), exact sensing).
-REFERENCES: dict[str, tuple[Callable[..., Any], bool]] = {
-    "pid+ff:tuned": (partial(_pid_ff, tuned=True), False),
-    "oracle": (_oracle, False),
-    "oracle:v0-gains": (_oracle_v0, False),
-    "privileged": (_privileged, False),
-    "full-information": (_full_information, True),
-}
 
 
 def _print_rebased(suite: str) -> None:

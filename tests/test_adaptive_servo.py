@@ -54,9 +54,13 @@ def hand_steps(model: PlantModel, g: AdaptiveServoGains, rows: list[Signals], fi
         f_ff = f_hat + s.F_L + c.m * s.a_ref
         u = g.Kp * c.k3 * e + g.Ki * integ + g.Kd * c.k3 * (s.v_ref - s.v)
         u += (c.k2 / c.k4) * x_r + c.A * v_r / kqk + G * f_ff + g.lead * Gd * th[1] * dz0
-        p_hat += dt * (c.beta / c.V0) * (c.kq * c.k1 * (c.k4 * past[0] - c.k2 * s.x) - c.Kce * p_hat - c.A * s.v)
-        u -= g.k_pf * (p_hat - f_ff / c.A) / kqk
-        past = [*past[1:], u]
+        if d > 0:  # p_hat one period ahead under the output in flight, then the damping
+            p_hat += dt * (c.beta / c.V0) * (c.kq * c.k1 * (c.k4 * past[0] - c.k2 * s.x) - c.Kce * p_hat - c.A * s.v)
+            u -= g.k_pf * (p_hat - f_ff / c.A) / kqk
+            past = [*past[1:], u]
+        else:  # no delay: the damping at p_hat of now, then p_hat advances under this whole output
+            u -= g.k_pf * (p_hat - f_ff / c.A) / kqk
+            p_hat += dt * (c.beta / c.V0) * (c.kq * c.k1 * (c.k4 * u - c.k2 * s.x) - c.Kce * p_hat - c.A * s.v)
         # observers (exact for v_d, e2 held) and adaptation (projected Euler)
         b0, b1 = vd - g.k0 * e2, vd + g.k1 * a * e2
         ea = math.exp(-a * dt)
@@ -212,3 +216,65 @@ def test_every_gain_documented_with_unit_and_default() -> None:
         m = re.search(rf"^{f.name} : .*?\n((?:    .*\n?)+)", doc, flags=re.M)
         assert m, f"AdaptiveServoGains.{f.name} is not documented"
         assert "[" in m.group(1) and "Default" in m.group(1), f"AdaptiveServoGains.{f.name}: no unit or default"
+
+
+# ----- the delay-0 path (exact suite) ------------------------------------------------------------
+_ENTRIES = {
+    "standard": "leaderboard/entries/adaptive-lugre-servo-v1-sensors-20261217T212628-d0a147c5.json",
+    "heldout": "leaderboard/entries/adaptive-lugre-servo-v1-sensors-20261217T213013-152a86a3.json",
+}
+
+
+@pytest.mark.parametrize(
+    ("suite", "cell"),
+    [
+        ("standard", ("DHC-Step-v1", "none", 0)),
+        ("standard", ("DHC-Ramp-v1", "random", 3)),
+        ("standard", ("DHC-Triangle-v1", "wear", 0)),
+        ("heldout", ("DHC-Step-v1", "delay_2", 0)),
+        ("heldout", ("DHC-Triangle-v1", "delay_2", 0)),
+    ],
+)
+def test_delay_one_and_two_reproduce_the_stored_entries_exactly(suite: str, cell: tuple) -> None:
+    """The delay-0 fix leaves delay >= 1 bit for bit: the stored rows (made before it) are re-run exactly."""
+    import json
+    from pathlib import Path
+
+    from dhc_bench.eval.suite import SUITES, Cell, run_cell
+
+    root = Path(__file__).resolve().parent.parent
+    rows = {
+        (r["env_id"], r["scenario"], r["seed"]): r for r in json.loads((root / _ENTRIES[suite]).read_text())["results"]
+    }
+    c = Cell(*cell)
+    assert SUITES[suite].env_kwargs_for(c).get("delay", 1) >= 1
+    got = run_cell(AdaptiveServoController, SUITES[suite], c).to_dict()
+    assert got["metrics"] == rows[cell]["metrics"]
+    assert got["total_reward"] == rows[cell]["total_reward"]
+
+
+def test_delay_zero_equals_documented_equations_on_hand_steps() -> None:
+    """With no delay the damping uses p_hat of now, and p_hat then advances under the whole output."""
+    model = plant_model(gym.make("DHC-Step-v1", sensing="ideal", delay=0, version=0))
+    assert model.delay == 0
+    ctrl = AdaptiveServoController(model)
+    obs = [
+        obs_of(error=2e-7, x_ref=1.0e-5, v_ref=5e-5, a_ref=0.0, x=0.98e-5, v=4.0e-5, p=1e5, F_L=3.0),
+        obs_of(error=-1e-7, x_ref=1.005e-5, v_ref=5e-5, a_ref=0.0, x=1.015e-5, v=6.0e-5, p=2e5, F_L=2.0),
+        obs_of(error=3e-7, x_ref=1.01e-5, v_ref=-5e-5, a_ref=0.0, x=0.98e-5, v=1.0e-5, p=1.5e5, F_L=1.0),
+        obs_of(error=4e-6, x_ref=1.0e-4, v_ref=0.0, a_ref=0.0, x=0.96e-4, v=-2.0e-5, p=0.0, F_L=102.0),
+    ]
+    final: dict = {}
+    expected = hand_steps(model, SERVO_GAINS, [Signals.from_obs(o) for o in obs], final)
+    got = [ctrl.predict(o, episode_start=(k == 0))[0][0] for k, o in enumerate(obs)]
+    np.testing.assert_allclose(got, np.float32(np.array(expected) / model.action_scale), rtol=1e-6, atol=0)
+    assert ctrl.estimates["p_hat"] == pytest.approx(final["p_hat"], rel=1e-12) and final["p_hat"] != 0.0
+
+
+def test_delay_zero_ramp_tracks_within_a_micrometre() -> None:
+    """On the exact suite's ramp (exact signals, no delay) the servo tracks within 1 um (was 2.9 mm before the fix)."""
+    from dhc_bench.eval.suite import SUITES, Cell, run_cell
+
+    got = run_cell(AdaptiveServoController, SUITES["standard-exact"], Cell("DHC-Ramp-v1", "none", 0))
+    assert not got.terminated
+    assert got.metrics["max_error"] < 1e-6

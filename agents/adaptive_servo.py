@@ -13,6 +13,7 @@ through a pressure *observer* on the nominal continuity equation, not the transd
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,6 +25,8 @@ from .base import Controller, PlantModel, Signals
 __all__ = [
     "SERVO_DELAY_MARGIN",
     "SERVO_GAINS",
+    "SERVO_TUNED",
+    "SERVO_TUNED_RECORD",
     "SERVO_TUNING",
     "AdaptiveServoController",
     "AdaptiveServoGains",
@@ -156,6 +159,24 @@ SERVO_TUNING: dict[str, Any] = {
     ),
     "chosen": {"lam": 60.0, "v_e": 1e-4, "k_pf": 2e-10, "tuning_iqm": 19.8},
 }
+
+#: The tuned preset (``AdaptiveServoController(env, tuned=True)``, registered as ``adaptive:v1:tuned``):
+#: the configuration chosen by the benchmark's one tuning procedure (:func:`dhc_bench.eval.tuning.tune`,
+#: space ``adaptive:v1`` of :data:`dhc_bench.eval.tuning.SPACES`, budget 32, seed 0, on the 27 tuning
+#: cells no suite uses), over :data:`SERVO_GAINS`; its record, with every configuration tried, is
+#: :data:`SERVO_TUNED_RECORD`. The procedure chose the adaptation gate ``e_gate`` too (9.4 um; the
+#: hand tuning's 5 um held the step loosely, see the class Notes).
+SERVO_TUNED: dict[str, float] = {
+    "lam": 51.45681338078434,
+    "v_e": 0.0001424284102270721,
+    "e_gate": 9.362458210612068e-06,
+    "k_pf": 1.4445902604029624e-10,
+    "gamma0": 1.382290842120988e19,
+    "Kp": 0.007828679391266717,
+    "Ki": 2.7652894872967915,
+}
+#: The tuning record of :data:`SERVO_TUNED` (repository path, from the repository root).
+SERVO_TUNED_RECORD: str = "agents/tuned/adaptive_servo.json"
 
 #: The measured delay margin of :data:`SERVO_GAINS` (``docs/studies/adaptive_servo.py delay``): the
 #: largest total actuation delay [control periods] (the catalogue's is 1) at which none of the 21
@@ -339,7 +360,17 @@ class AdaptiveServoController(Controller):
     ``|e| > e_gate`` the adaptation that would raise ``s0h`` is off (the load step at 0.5 s
     shakes it loose in some cells). A wider gate (``e_gate`` 2e-5 m) scored +21.5 on the tuning
     cells (step +23.4 against +3.5), measured after the tuning budget was spent and not adopted
-    (:data:`SERVO_TUNING`).
+    (:data:`SERVO_TUNING`). The benchmark's one tuning procedure, with ``e_gate`` in its space,
+    chose 9.4 um together with the other gains (:data:`SERVO_TUNED`, ``tuned=True``, registered
+    as ``adaptive:v1:tuned``): +35.3 [+33.9, +37.1] on ``standard`` (step +30.0, ramp +38.6,
+    triangle +37.3) and +37.7 [+35.6, +40.6] on ``heldout``; the defaults stay as they are.
+
+    **No delay** (``delay=0``, e.g. the exact-sensing diagnostic ``standard-exact``): the output
+    acts during the period it is computed in, so the damping uses the observed pressure of now
+    and the observer then advances under that whole output. (Advancing it under the output
+    without the damping term, as before, fed the damping's own flow back into ``p_hat``: a drift
+    of millimetres, -91.5 on ``standard-exact``; now +57.3 [+53.3, +61.1].) With a delay the law
+    is unchanged.
 
     Parameters
     ----------
@@ -356,6 +387,9 @@ class AdaptiveServoController(Controller):
         Load-cell feed-forward. Default True.
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one (recorded in the card).
+    tuned : bool
+        Start from the tuned preset :data:`SERVO_TUNED` over :data:`SERVO_GAINS` instead of
+        :data:`SERVO_GAINS` (``gains`` and keyword overrides still win). Default False.
     **overrides
         Any field of :class:`AdaptiveServoGains`.
     """
@@ -368,9 +402,13 @@ class AdaptiveServoController(Controller):
         friction: bool = True,
         load: bool = True,
         model: PlantModel | None = None,
+        tuned: bool = False,
         **overrides: Any,
     ) -> None:
         super().__init__(env, model)
+        self.tuned = bool(tuned)
+        if gains is None and self.tuned:
+            gains = dataclasses.replace(SERVO_GAINS, **SERVO_TUNED)
         if gains is not None and not isinstance(gains, AdaptiveServoGains):
             raise TypeError(f"gains must be an AdaptiveServoGains or None, got {type(gains).__name__}")
         unknown = sorted(set(overrides) - set(AdaptiveServoGains.__dataclass_fields__))
@@ -395,14 +433,12 @@ class AdaptiveServoController(Controller):
         self._kv = c.A / self._kqk
         self._tp = self.gains.preview * self.model.dt
         self._delay = int(self.model.delay)
-        default = (
-            vars(self.gains) == vars(SERVO_GAINS)
-            and self.adapt
-            and self.use_friction
-            and self.use_load
-            and model is None
-        )
-        self.name = "adaptive-servo" if default else "adaptive-servo(custom)"
+        preset = vars(dataclasses.replace(SERVO_GAINS, **SERVO_TUNED)) if self.tuned else vars(SERVO_GAINS)
+        default = vars(self.gains) == preset and self.adapt and self.use_friction and self.use_load and model is None
+        if default:
+            self.name = "adaptive-servo(tuned)" if self.tuned else "adaptive-servo"
+        else:
+            self.name = "adaptive-servo(custom)"
 
     def _new_state(self) -> AdaptiveServoState:
         s = self.gains.init_scale
@@ -491,12 +527,18 @@ class AdaptiveServoController(Controller):
         scale = f"{self.gains.init_scale:g}x"
         estimates = f"sigma0..2 start at {scale} and adapt" if self.adapt else f"sigma0..2 fixed at {scale}"
         margin = SERVO_DELAY_MARGIN
-        knows = (
-            f"{told} hydraulic and LuGre parameters ({estimates}); delay margin "
-            f"{margin['nominal']['extra_periods']} extra periods, "
-            f"{margin['frictionless']['extra_periods']} on the frictionless plant"
-        )
-        return {
+        if self.tuned:
+            knows = (
+                f"{told} hydraulic and LuGre parameters ({estimates}); gains from the benchmark's tuning "
+                "procedure (dhc_bench.eval.tuning.tune, budget 32); delay margin measured for the untuned gains only"
+            )
+        else:
+            knows = (
+                f"{told} hydraulic and LuGre parameters ({estimates}); delay margin "
+                f"{margin['nominal']['extra_periods']} extra periods, "
+                f"{margin['frictionless']['extra_periods']} on the frictionless plant"
+            )
+        card = {
             "name": self.name,
             "observes": observes,
             "knows": knows,
@@ -509,3 +551,14 @@ class AdaptiveServoController(Controller):
             "delay_margin": SERVO_DELAY_MARGIN,
             "step_time": "110 us median per predict call on one core (docs/studies/adaptive_servo.py timing)",
         }
+        if self.tuned:
+            card["tuning"] = {
+                "record": SERVO_TUNED_RECORD,
+                "procedure": "dhc_bench.eval.tuning.tune",
+                "space": "adaptive:v1",
+                "budget": 32,
+                "seed": 0,
+                "chosen": dict(SERVO_TUNED),
+                "hand_tuning_of_the_defaults": SERVO_TUNING,
+            }
+        return card

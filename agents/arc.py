@@ -20,7 +20,16 @@ import gymnasium as gym
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["ARC_GAINS", "ARCController", "ARCGains", "ARCState", "project"]
+__all__ = [
+    "ARC_GAINS",
+    "ARC_TUNED",
+    "ARC_TUNED_RECORD",
+    "ARCController",
+    "ARCGains",
+    "ARCState",
+    "project",
+    "tuned_gains",
+]
 
 
 @dataclass(frozen=True)
@@ -137,6 +146,38 @@ class ARCGains:
 #:   50 um/s the viscous force is 0.1 N, so sigma2 is neither identifiable nor worth adapting;
 #:   it stays at its nominal value inside its bounds.
 ARC_GAINS = ARCGains()
+
+
+#: The tuned preset (``ARCController(env, tuned=True)``, registered as ``arc:tuned``): the configuration
+#: chosen by the benchmark's one tuning procedure (:func:`dhc_bench.eval.tuning.tune`, space ``arc`` of
+#: :data:`dhc_bench.eval.tuning.SPACES`, budget 32, seed 0, on the 27 tuning cells no suite uses), in
+#: the space's terms: ``gamma_c`` and ``gamma_d`` are the first and last rates of ``gamma`` (the
+#: viscous rate stays :data:`ARC_GAINS`'s 0). Its record is :data:`ARC_TUNED_RECORD`.
+ARC_TUNED: dict[str, float] = {}
+#: The tuning record of :data:`ARC_TUNED` (repository path, from the repository root).
+ARC_TUNED_RECORD: str = "agents/tuned/arc.json"
+
+
+def tuned_gains(params: dict[str, float] | None = None, base: ARCGains | None = None) -> ARCGains:
+    """Gains from a configuration of the tuning space ``arc`` (``gamma_c``, ``gamma_d`` put into ``gamma``).
+
+    Parameters
+    ----------
+    params : dict, optional
+        A configuration: fields of :class:`ARCGains` and optionally ``gamma_c`` [1/(N m/s s)] and
+        ``gamma_d`` [N per (N m/s) s]; default :data:`ARC_TUNED`.
+    base : ARCGains, optional
+        The gains the configuration changes; default :data:`ARC_GAINS`.
+
+    Returns
+    -------
+    ARCGains
+        ``base`` with the configuration's fields, its viscous rate kept.
+    """
+    p = dict(ARC_TUNED if params is None else params)
+    b = base or ARC_GAINS
+    gc, gd = p.pop("gamma_c", b.gamma[0]), p.pop("gamma_d", b.gamma[2])
+    return ARCGains(**{**vars(b), **p, "gamma": (float(gc), b.gamma[1], float(gd))})
 
 
 def project(theta: float, step: float, low: float, high: float) -> float:
@@ -323,6 +364,9 @@ class ARCController(Controller):
         Use the measured load F_L in the model compensation. Default True.
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one (recorded in the card).
+    tuned : bool
+        Start from the tuned preset :data:`ARC_TUNED` (:func:`tuned_gains`) instead of
+        :data:`ARC_GAINS` (``gains`` and keyword overrides still win). Default False.
     **overrides
         Any field of :class:`ARCGains`.
     """
@@ -335,9 +379,13 @@ class ARCController(Controller):
         pressure_step: bool = False,
         load_feedforward: bool = True,
         model: PlantModel | None = None,
+        tuned: bool = False,
         **overrides: Any,
     ) -> None:
         super().__init__(env, model)
+        self.tuned = bool(tuned)
+        if gains is None and self.tuned:
+            gains = tuned_gains()
         unknown = sorted(set(overrides) - set(ARCGains.__dataclass_fields__))
         if unknown:
             raise ValueError(
@@ -358,7 +406,7 @@ class ARCController(Controller):
         self._qu = c.kq * c.k1 * c.k4  # flow per unit of u [m^3/s]
         self._qx = c.kq * c.k1 * c.k2  # flow per metre of piston through the screw feedback [m^2/s]
         self._cv = c.V0 / c.beta  # [m^3/Pa]
-        self.name = "arc" if not pressure_step else "arc(pressure step)"
+        self.name = ("arc" if not pressure_step else "arc(pressure step)") + ("(tuned)" if self.tuned else "")
 
     def _new_state(self) -> ARCState:
         return ARCState(theta=list(self.theta_init))
@@ -435,6 +483,7 @@ class ARCController(Controller):
                 f"{'nominal' if self.knowledge.startswith('nominal') else 'designer-supplied'} hydraulic model and "
                 "static friction (Stribeck); friction level, viscous coefficient and a force offset estimated online "
                 "within stated bounds"
+                + ("; gains from the benchmark's tuning procedure (budget 32)" if self.tuned else "")
             ),
             "told": self.knowledge,
             "gains": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.gains).items()},
@@ -447,4 +496,18 @@ class ARCController(Controller):
             "adapt": self.adapt,
             "pressure_step": self.pressure_step,
             "load_feedforward": self.load_feedforward,
+            **(
+                {
+                    "tuning": {
+                        "record": ARC_TUNED_RECORD,
+                        "procedure": "dhc_bench.eval.tuning.tune",
+                        "space": "arc",
+                        "budget": 32,
+                        "seed": 0,
+                        "chosen": dict(ARC_TUNED),
+                    }
+                }
+                if self.tuned
+                else {}
+            ),
         }

@@ -24,7 +24,16 @@ import numpy as np
 
 from .base import Controller, PlantModel, Signals
 
-__all__ = ["TUNING", "LQGController", "LQGDesign", "LQGState", "import_control", "linear_model"]
+__all__ = [
+    "LQG_TUNED",
+    "LQG_TUNED_RECORD",
+    "TUNING",
+    "LQGController",
+    "LQGDesign",
+    "LQGState",
+    "import_control",
+    "linear_model",
+]
 
 #: Design units of the scaled model: position [m], velocity [m/s], pressure [Pa] per unit.
 X_UNIT, V_UNIT, P_UNIT = 1e-6, 1e-3, 1e5
@@ -89,6 +98,25 @@ TUNING: dict[str, Any] = {
         "pid+ff, seed 200": [1.374, 0.202, 0.397],
     },
 }
+
+
+#: The tuned preset (``LQGController(env, tuned=True)``, registered as ``lqg:tuned``): the configuration
+#: chosen by the benchmark's one tuning procedure (:func:`dhc_bench.eval.tuning.tune`, space ``lqg``
+#: of :data:`dhc_bench.eval.tuning.SPACES`, budget 32, seed 0, on the 27 tuning cells no suite uses);
+#: ``u_tol``, ``force_noise`` and ``disturbance_rate`` are :class:`LQGDesign` fields, ``lam``,
+#: ``v_band`` and ``reversal_hold`` the controller's. Its record is :data:`LQG_TUNED_RECORD`.
+LQG_TUNED: dict[str, float] = {
+    "u_tol": 2.184654882665762e-08,
+    "force_noise": 44.20428879630305,
+    "disturbance_rate": 1557.4707096099721,
+    "lam": 8.34758778236386,
+    "v_band": 1.353838295762147e-05,
+    "reversal_hold": 0.05023874081957116,
+}
+#: The tuning record of :data:`LQG_TUNED` (repository path, from the repository root).
+LQG_TUNED_RECORD: str = "agents/tuned/lqg.json"
+#: The fields of :data:`LQG_TUNED` that are the controller's own arguments (the rest are the design's).
+_OWN_ARGS: tuple[str, ...] = ("lam", "v_band", "reversal_hold")
 
 
 def import_control() -> Any:
@@ -354,6 +382,10 @@ class LQGController(Controller):
         :data:`TUNING`).
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one (recorded in the card).
+    tuned : bool
+        Take the defaults of ``lam``, ``v_band``, ``reversal_hold`` and of the design's ``u_tol``,
+        ``force_noise``, ``disturbance_rate`` from the tuned preset :data:`LQG_TUNED` (arguments,
+        ``design`` and overrides given explicitly still win). Default False.
     **overrides
         Any field of :class:`LQGDesign`.
 
@@ -375,15 +407,23 @@ class LQGController(Controller):
         load: bool = True,
         disturbance: bool = True,
         use_pressure: bool = True,
-        lam: float = 10.0,
-        v_band: float = 2e-5,
+        lam: float | None = None,
+        v_band: float | None = None,
         delay: int | None = None,
-        reversal_hold: float = 0.06,
+        reversal_hold: float | None = None,
         model: PlantModel | None = None,
+        tuned: bool = False,
         **overrides: float,
     ) -> None:
         control = import_control()
         super().__init__(env, model)
+        self.tuned = bool(tuned)
+        preset: dict[str, float] = dict(LQG_TUNED) if self.tuned else {}
+        lam = preset.get("lam", 10.0) if lam is None else lam
+        v_band = preset.get("v_band", 2e-5) if v_band is None else v_band
+        reversal_hold = preset.get("reversal_hold", 0.06) if reversal_hold is None else reversal_hold
+        if design is None and self.tuned:
+            design = LQGDesign(**{k: v for k, v in preset.items() if k not in _OWN_ARGS})
         base = design or LQGDesign()
         unknown = sorted(set(overrides) - set(LQGDesign.__dataclass_fields__))
         if unknown:
@@ -407,7 +447,7 @@ class LQGController(Controller):
         self.reversal_hold = float(reversal_hold)
         self._n_hold = round(self.reversal_hold / self.model.dt)
         self._design(control)
-        self.name = "LQG"
+        self.name = "LQG(tuned)" if self.tuned else "LQG"
 
     # ----- design (construction only) ------------------------------------------------------------
     def _design(self, control: Any) -> None:
@@ -575,6 +615,21 @@ class LQGController(Controller):
                 f"{'nominal' if self.knowledge.startswith('nominal') else 'designer-supplied'} hydraulic model "
                 f"(linearized, {self.delay} period(s) of delay), sensor noise levels and static friction (Stribeck); "
                 "a force disturbance estimated online"
+                + ("; weights and gains from the benchmark's tuning procedure (budget 32)" if self.tuned else "")
             ),
             "told": self.knowledge,
+            **(
+                {
+                    "tuning": {
+                        "record": LQG_TUNED_RECORD,
+                        "procedure": "dhc_bench.eval.tuning.tune",
+                        "space": "lqg",
+                        "budget": 32,
+                        "seed": 0,
+                        "chosen": dict(LQG_TUNED),
+                    }
+                }
+                if self.tuned
+                else {}
+            ),
         }

@@ -19,6 +19,8 @@ in the order they are tried:
    ``adaptive:v1``               :class:`~dhc_bench.agents.adaptive_servo.AdaptiveServoController`,
                                  the paper's adaptive LuGre compensation engineered for the v1 sensors
    ``pid+ff:tuned``              the same, gains and bands from :func:`dhc_bench.eval.tuning.tune`
+   ``adaptive:v1:tuned``,        ``adaptive:v1``, ``lqg``, ``arc`` with the configurations
+   ``lqg:tuned``, ``arc:tuned``  :func:`dhc_bench.eval.tuning.tune` chose (records in ``agents/tuned/``)
    ``privileged``                :class:`~dhc_bench.agents.privileged.FrictionPrivilegedController`
                                  (reads the true friction and load; a reference row)
    ``full-information``          :class:`~dhc_bench.agents.privileged.FullInformationController`
@@ -587,6 +589,24 @@ register(
     "arc",
     "dhc_bench.agents.arc:ARCController",
     card={"name": "ARC (adaptive robust control)", "kind": "fixed", "base": None},
+)
+register(
+    "adaptive:v1:tuned",
+    "dhc_bench.agents.adaptive_servo:AdaptiveServoController",
+    kwargs={"tuned": True},
+    card={"name": "adaptive LuGre servo (v1 sensors), tuned", "kind": "fixed", "base": None},
+)
+register(
+    "lqg:tuned",
+    "dhc_bench.agents.lqg:LQGController",
+    kwargs={"tuned": True},
+    card={"name": "LQG (delay-aware Kalman filter + LQR), tuned", "kind": "fixed", "base": None},
+)
+register(
+    "arc:tuned",
+    "dhc_bench.agents.arc:ARCController",
+    kwargs={"tuned": True},
+    card={"name": "ARC (adaptive robust control), tuned", "kind": "fixed", "base": None},
 )
 register(
     "pid+ff",

@@ -26,6 +26,7 @@ __all__ = [
     "SERVO_DELAY_MARGIN",
     "SERVO_GAINS",
     "SERVO_TUNED",
+    "SERVO_TUNED_DELAY_MARGIN",
     "SERVO_TUNED_RECORD",
     "SERVO_TUNING",
     "AdaptiveServoController",
@@ -187,6 +188,19 @@ SERVO_DELAY_MARGIN: dict[str, Any] = {
     "criterion": "no termination in the 21 tuning episodes and median IAE of every task <= 2x its value at delay 1",
     "nominal": {"max_delay": 6, "extra_periods": 5, "first_termination": "none up to delay 10"},
     "frictionless": {"max_delay": 4, "extra_periods": 3, "first_termination": "delay 8 (2 of 21 episodes)"},
+    "measured_delays": [1, 2, 3, 4, 5, 6, 8, 10],
+}
+
+#: The delay margin of the tuned preset :data:`SERVO_TUNED`, measured as :data:`SERVO_DELAY_MARGIN`
+#: (the same 21 episodes, delays 1-10, the same criterion; ``AdaptiveServoController(env,
+#: tuned=True)`` in ``cmd_delay`` of ``docs/studies/adaptive_servo.py``). Median IAE step / ramp /
+#: triangle [um s] at delay 1: 2.01 / 0.24 / 0.62 nominal, 2.38 / 0.063 / 0.20 frictionless. The
+#: nominal plant exceeds 2x first at delay 6 (step 5.91) and is back within it at 8 and 10; the
+#: frictionless plant first at delay 4 (triangle 0.42 against 0.40), with the step at 17.6 at delay 8.
+SERVO_TUNED_DELAY_MARGIN: dict[str, Any] = {
+    "criterion": SERVO_DELAY_MARGIN["criterion"],
+    "nominal": {"max_delay": 5, "extra_periods": 4, "first_termination": "none up to delay 10"},
+    "frictionless": {"max_delay": 3, "extra_periods": 2, "first_termination": "delay 10 (7 of 21 episodes)"},
     "measured_delays": [1, 2, 3, 4, 5, 6, 8, 10],
 }
 
@@ -528,16 +542,14 @@ class AdaptiveServoController(Controller):
         estimates = f"sigma0..2 start at {scale} and adapt" if self.adapt else f"sigma0..2 fixed at {scale}"
         margin = SERVO_DELAY_MARGIN
         if self.tuned:
-            knows = (
-                f"{told} hydraulic and LuGre parameters ({estimates}); gains from the benchmark's tuning "
-                "procedure (dhc_bench.eval.tuning.tune, budget 32); delay margin measured for the untuned gains only"
-            )
-        else:
-            knows = (
-                f"{told} hydraulic and LuGre parameters ({estimates}); delay margin "
-                f"{margin['nominal']['extra_periods']} extra periods, "
-                f"{margin['frictionless']['extra_periods']} on the frictionless plant"
-            )
+            margin = SERVO_TUNED_DELAY_MARGIN
+        knows = (
+            f"{told} hydraulic and LuGre parameters ({estimates}); delay margin "
+            f"{margin['nominal']['extra_periods']} extra periods, "
+            f"{margin['frictionless']['extra_periods']} on the frictionless plant"
+        )
+        if self.tuned:
+            knows += "; gains from the benchmark's tuning procedure (dhc_bench.eval.tuning.tune, budget 32)"
         card = {
             "name": self.name,
             "observes": observes,
@@ -548,7 +560,7 @@ class AdaptiveServoController(Controller):
             "friction": self.use_friction,
             "load": self.use_load,
             "tuning": SERVO_TUNING,
-            "delay_margin": SERVO_DELAY_MARGIN,
+            "delay_margin": margin,
             "step_time": "110 us median per predict call on one core (docs/studies/adaptive_servo.py timing)",
         }
         if self.tuned:

@@ -153,7 +153,15 @@ ARC_GAINS = ARCGains()
 #: :data:`dhc_bench.eval.tuning.SPACES`, budget 32, seed 0, on the 27 tuning cells no suite uses), in
 #: the space's terms: ``gamma_c`` and ``gamma_d`` are the first and last rates of ``gamma`` (the
 #: viscous rate stays :data:`ARC_GAINS`'s 0). Its record is :data:`ARC_TUNED_RECORD`.
-ARC_TUNED: dict[str, float] = {}
+ARC_TUNED: dict[str, float] = {
+    "k": 72.39064835828567,
+    "k_f": 92.18675602986154,
+    "eps": 55.206754329197096,
+    "delta": 403.6221793884953,
+    "v_band": 4.414066353667173e-05,
+    "gamma_c": 5.998704500071405,
+    "gamma_d": 30000000.0,
+}
 #: The tuning record of :data:`ARC_TUNED` (repository path, from the repository root).
 ARC_TUNED_RECORD: str = "agents/tuned/arc.json"
 

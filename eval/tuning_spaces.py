@@ -388,4 +388,7 @@ REFERENCES: dict[str, tuple[Callable[..., Any], bool]] = {
     "oracle:v0-gains": (_oracle_v0, False),
     "privileged": (_privileged, False),
     "full-information": (_full_information, True),
+    "adaptive:v1:tuned": (partial(_adaptive_v1, tuned=True), False),
+    "lqg:tuned": (partial(_lqg, tuned=True), False),
+    "arc:tuned": (partial(_arc, tuned=True), False),
 }

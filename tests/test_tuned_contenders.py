@@ -157,3 +157,23 @@ def test_split_keeps_the_public_api():
         assert getattr(T, name) is getattr(TS, name)
     assert T.EXACT_SENSING is TS.EXACT_SENSING and set(T.FACTORIES) == set(T.SPACES)
     assert T.parse_space("arc") == TS.parse_space("arc")
+
+
+@pytest.mark.parametrize(
+    ("spec", "entry", "cell"),
+    [
+        ("lqg", "lqg-delay-aware-kalman-filter-lqr-20261217T212706-69e6a4d4.json", ("DHC-Triangle-v1", "random", 2)),
+        ("arc", "arc-adaptive-robust-control-20261217T212733-8f616d94.json", ("DHC-Step-v1", "wear", 0)),
+        ("adaptive:v1", "adaptive-lugre-servo-v1-sensors-20261217T212628-d0a147c5.json", ("DHC-Ramp-v1", "none", 0)),
+    ],
+)
+def test_untuned_names_reproduce_their_stored_entries_exactly(spec, entry, cell):
+    import json
+
+    from dhc_bench.eval.suite import SUITES, Cell, run_cell
+
+    stored = json.loads((ROOT / "leaderboard" / "entries" / entry).read_text())
+    assert stored["agents"] == [spec]
+    row = next(r for r in stored["results"] if (r["env_id"], r["scenario"], r["seed"]) == cell)
+    got = run_cell(spec, SUITES["standard"], Cell(*cell)).to_dict()
+    assert got["metrics"] == row["metrics"] and got["total_reward"] == row["total_reward"]

@@ -67,6 +67,7 @@ from typing import Any
 import dhc_env
 from dhc_bench.eval.suite import Cell, Suite, get_suite, run_suite
 from dhc_bench.eval.tuning_spaces import (
+    ADAPTIVE_TUNED,
     EXACT_SENSING,
     FACTORIES,
     LOCAL_WIDTH,
@@ -80,6 +81,7 @@ from dhc_bench.eval.tuning_spaces import (
 )
 
 __all__ = [
+    "ADAPTIVE_TUNED",
     "DEFAULT_BUDGET",
     "EXACT_SENSING",
     "FACTORIES",

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "ADAPTIVE_TUNED",
     "EXACT_SENSING",
     "FACTORIES",
     "LOCAL_WIDTH",
@@ -369,6 +370,18 @@ def _arc(env: Any, gamma_c: float | None = None, gamma_d: float | None = None, *
     return ARCController(env, **params)
 
 
+#: The paper's law on v1 retuned by the procedure (space ``adaptive``; record ``agents/tuned/adaptive.json``):
+#: the gains chosen over :data:`~dhc_bench.agents.adaptive.V1_GAINS`. Not a registered agent (it gains
+#: little, see docs/scoring.md); ``python -m dhc_bench.eval.tuning score adaptive:tuned`` scores it.
+ADAPTIVE_TUNED: dict[str, float] = {
+    "k": 152.878386478742,
+    "ks": 155407.76494413253,
+    "lambda_p": 156.26278195777726,
+    "eps_r": 654.500225066173,
+    "v_blend": 2.561499648064282e-05,
+}
+
+
 #: The controllers ``python -m dhc_bench.eval.tuning tune`` tunes, by the name of their space.
 FACTORIES: dict[str, Callable[..., Any]] = {
     "pid+ff": _pid_ff,
@@ -391,4 +404,5 @@ REFERENCES: dict[str, tuple[Callable[..., Any], bool]] = {
     "adaptive:v1:tuned": (partial(_adaptive_v1, tuned=True), False),
     "lqg:tuned": (partial(_lqg, tuned=True), False),
     "arc:tuned": (partial(_arc, tuned=True), False),
+    "adaptive:tuned": (partial(_adaptive, **ADAPTIVE_TUNED), False),
 }

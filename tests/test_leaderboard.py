@@ -28,8 +28,16 @@ def shipped_references(suite_name: str) -> dict:
     return {"pid+ff": json.loads(shipped("PID-B + static feed-forward", suite_name).read_text())["results"]}
 
 
-#: The two best ranked entries on ``standard``, whose intervals overlap (README "The leaderboard today").
-TOP_PAIR = {"adaptive LuGre servo (v1 sensors)", "LQG (delay-aware Kalman filter + LQR)"}
+#: The neighbours on ``standard`` (ranked entries ordered by interval) whose intervals overlap; every
+#: other pair of neighbours is separated. The untuned adaptive servo and LQG (README "The leaderboard
+#: today"), and two pairs of a tuned contender with a neighbour (docs/scoring.md, the contenders tuned).
+OVERLAPPING = {
+    frozenset({"adaptive LuGre servo (v1 sensors)", "LQG (delay-aware Kalman filter + LQR)"}),
+    frozenset({"LQG (delay-aware Kalman filter + LQR)", "LQG (delay-aware Kalman filter + LQR), tuned"}),
+    frozenset({"ARC (adaptive robust control), tuned", "PID-B + static feed-forward, tuned"}),
+}
+#: The best ranked entry on ``standard``, separated from every other.
+TOP = "adaptive LuGre servo (v1 sensors), tuned"
 
 
 def shipped(name: str, suite: str = "paper") -> Path:
@@ -60,16 +68,18 @@ def test_shipped_base_scores_0_and_the_references_rank(suite):
     # the oracle is shown, never ranked
     oracle = by_name["oracle (privileged, not ranked)"]
     assert oracle.rank is None
-    if suite == "standard":  # the headline separates every ranked neighbour but the two top contenders
+    if suite == "standard":  # the headline separates every ranked neighbour but the stated pairs
         cis = sorted((s.scores["overall"]["ci"], s.entry["name"]) for s in scored if s.status == "ranked")
-        assert len(cis) >= 10
+        assert len(cis) >= 13
+        seen = set()
         for (lo_ci, lo_name), (hi_ci, hi_name) in itertools.pairwise(cis):
-            if {lo_name, hi_name} == TOP_PAIR:  # the README states that their intervals overlap
+            if frozenset({lo_name, hi_name}) in OVERLAPPING:  # stated to overlap
                 assert lo_ci[1] >= hi_ci[0]
+                seen.add(frozenset({lo_name, hi_name}))
                 continue
             assert lo_ci[1] < hi_ci[0], f"{lo_name} {lo_ci} overlaps {hi_name} {hi_ci}"
-        top = [n for _, n in cis[-2:]]
-        assert set(top) == TOP_PAIR  # and both are above every other ranked entry
+        assert seen == OVERLAPPING  # every stated pair is a pair of neighbours
+        assert cis[-1][1] == TOP  # above every other ranked entry, separated from the next
     # on the paper's ideal plant the adaptive law's cost is far below the PID's on every cell
     pid_e, ada_e = by_name["PID-B"].entry, by_name["adaptive LuGre"].entry
     j_pid = {(r["env_id"], r["scenario"], r["seed"]): r["metrics"]["iae"] for r in pid_e["results"]}

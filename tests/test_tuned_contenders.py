@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 pytest.importorskip("control")
 from dhc_bench.agents.lqg import LQG_TUNED, LQG_TUNED_RECORD, LQGController, LQGDesign  # noqa: E402
 
-#: The paper's law has a record but no tuned preset (its retune does not beat its defaults by much).
+#: The paper's law has a record and a preset in the tuning module, no registered name.
 ADAPTIVE_RECORD = "agents/tuned/adaptive.json"
 TUNED = {
     "adaptive:v1:tuned": ("adaptive:v1", SERVO_TUNED, SERVO_TUNED_RECORD),
@@ -177,3 +177,10 @@ def test_untuned_names_reproduce_their_stored_entries_exactly(spec, entry, cell)
     row = next(r for r in stored["results"] if (r["env_id"], r["scenario"], r["seed"]) == cell)
     got = run_cell(spec, SUITES["standard"], Cell(*cell)).to_dict()
     assert got["metrics"] == row["metrics"] and got["total_reward"] == row["total_reward"]
+
+
+def test_the_paper_laws_retune_is_its_records_chosen_point(env):
+    assert T.TuningRecord.load(ROOT / ADAPTIVE_RECORD).chosen == T.ADAPTIVE_TUNED
+    factory, exact = T.REFERENCES["adaptive:tuned"]
+    ctrl = factory(env)
+    assert not exact and {k: getattr(ctrl.gains, k) for k in T.ADAPTIVE_TUNED} == T.ADAPTIVE_TUNED

@@ -10,7 +10,11 @@ controllers, not the care their authors took:
   (``tests/test_tuning.py`` checks every cell against every suite of
   :data:`dhc_bench.eval.suite.SUITES`). No plant mismatch of ``heldout`` is tuned on.
 * **A search space per controller, declared as data** (:data:`SPACES`): for each parameter its
-  range, whether it is searched on a log scale, and the controller's default.
+  range, whether it is searched on a log scale, and the controller's default. The spaces, the
+  points drawn in them (:func:`configurations`, :func:`local_configurations`) and the factories
+  (:data:`FACTORIES`, :data:`REFERENCES`) live in :mod:`dhc_bench.eval.tuning_spaces` and are
+  re-exported here: ``pid+ff``, ``privileged``, ``full-information``, and the contenders
+  ``adaptive`` (the paper's law), ``adaptive:v1``, ``lqg``, ``arc``.
 * **One budget for all** (:data:`DEFAULT_BUDGET` configurations): the default configuration first,
   then the first points of a scrambled Halton sequence (:class:`scipy.stats.qmc.Halton`, seeded) over
   the unit cube, mapped to the ranges. Deterministic: same space, budget and seed, same

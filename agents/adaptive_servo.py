@@ -13,7 +13,6 @@ through a pressure *observer* on the nominal continuity equation, not the transd
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -422,7 +421,7 @@ class AdaptiveServoController(Controller):
         super().__init__(env, model)
         self.tuned = bool(tuned)
         if gains is None and self.tuned:
-            gains = dataclasses.replace(SERVO_GAINS, **SERVO_TUNED)
+            gains = AdaptiveServoGains(**{**vars(SERVO_GAINS), **SERVO_TUNED})
         if gains is not None and not isinstance(gains, AdaptiveServoGains):
             raise TypeError(f"gains must be an AdaptiveServoGains or None, got {type(gains).__name__}")
         unknown = sorted(set(overrides) - set(AdaptiveServoGains.__dataclass_fields__))
@@ -447,7 +446,7 @@ class AdaptiveServoController(Controller):
         self._kv = c.A / self._kqk
         self._tp = self.gains.preview * self.model.dt
         self._delay = int(self.model.delay)
-        preset = vars(dataclasses.replace(SERVO_GAINS, **SERVO_TUNED)) if self.tuned else vars(SERVO_GAINS)
+        preset = vars(AdaptiveServoGains(**{**vars(SERVO_GAINS), **SERVO_TUNED})) if self.tuned else vars(SERVO_GAINS)
         default = vars(self.gains) == preset and self.adapt and self.use_friction and self.use_load and model is None
         if default:
             self.name = "adaptive-servo(tuned)" if self.tuned else "adaptive-servo"

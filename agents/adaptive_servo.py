@@ -25,6 +25,9 @@ from .base import Controller, PlantModel, Signals
 __all__ = [
     "SERVO_DELAY_MARGIN",
     "SERVO_GAINS",
+    "SERVO_TUNED",
+    "SERVO_TUNED_DELAY_MARGIN",
+    "SERVO_TUNED_RECORD",
     "SERVO_TUNING",
     "AdaptiveServoController",
     "AdaptiveServoGains",
@@ -158,6 +161,24 @@ SERVO_TUNING: dict[str, Any] = {
     "chosen": {"lam": 60.0, "v_e": 1e-4, "k_pf": 2e-10, "tuning_iqm": 19.8},
 }
 
+#: The tuned preset (``AdaptiveServoController(env, tuned=True)``, registered as ``adaptive:v1:tuned``):
+#: the configuration chosen by the benchmark's one tuning procedure (:func:`dhc_bench.eval.tuning.tune`,
+#: space ``adaptive:v1`` of :data:`dhc_bench.eval.tuning.SPACES`, budget 32, seed 0, on the 27 tuning
+#: cells no suite uses), over :data:`SERVO_GAINS`; its record, with every configuration tried, is
+#: :data:`SERVO_TUNED_RECORD`. The procedure chose the adaptation gate ``e_gate`` too (9.4 um; the
+#: hand tuning's 5 um held the step loosely, see the class Notes).
+SERVO_TUNED: dict[str, float] = {
+    "lam": 51.45681338078434,
+    "v_e": 0.0001424284102270721,
+    "e_gate": 9.362458210612068e-06,
+    "k_pf": 1.4445902604029624e-10,
+    "gamma0": 1.382290842120988e19,
+    "Kp": 0.007828679391266717,
+    "Ki": 2.7652894872967915,
+}
+#: The tuning record of :data:`SERVO_TUNED` (repository path, from the repository root).
+SERVO_TUNED_RECORD: str = "agents/tuned/adaptive_servo.json"
+
 #: The measured delay margin of :data:`SERVO_GAINS` (``docs/studies/adaptive_servo.py delay``): the
 #: largest total actuation delay [control periods] (the catalogue's is 1) at which none of the 21
 #: tuning episodes terminates and every task's median IAE stays within 2x of its value at the
@@ -167,6 +188,19 @@ SERVO_DELAY_MARGIN: dict[str, Any] = {
     "criterion": "no termination in the 21 tuning episodes and median IAE of every task <= 2x its value at delay 1",
     "nominal": {"max_delay": 6, "extra_periods": 5, "first_termination": "none up to delay 10"},
     "frictionless": {"max_delay": 4, "extra_periods": 3, "first_termination": "delay 8 (2 of 21 episodes)"},
+    "measured_delays": [1, 2, 3, 4, 5, 6, 8, 10],
+}
+
+#: The delay margin of the tuned preset :data:`SERVO_TUNED`, measured as :data:`SERVO_DELAY_MARGIN`
+#: (the same 21 episodes, delays 1-10, the same criterion; ``AdaptiveServoController(env,
+#: tuned=True)`` in ``cmd_delay`` of ``docs/studies/adaptive_servo.py``). Median IAE step / ramp /
+#: triangle [um s] at delay 1: 2.01 / 0.24 / 0.62 nominal, 2.38 / 0.063 / 0.20 frictionless. The
+#: nominal plant exceeds 2x first at delay 6 (step 5.91) and is back within it at 8 and 10; the
+#: frictionless plant first at delay 4 (triangle 0.42 against 0.40), with the step at 17.6 at delay 8.
+SERVO_TUNED_DELAY_MARGIN: dict[str, Any] = {
+    "criterion": SERVO_DELAY_MARGIN["criterion"],
+    "nominal": {"max_delay": 5, "extra_periods": 4, "first_termination": "none up to delay 10"},
+    "frictionless": {"max_delay": 3, "extra_periods": 2, "first_termination": "delay 10 (7 of 21 episodes)"},
     "measured_delays": [1, 2, 3, 4, 5, 6, 8, 10],
 }
 
@@ -340,7 +374,17 @@ class AdaptiveServoController(Controller):
     ``|e| > e_gate`` the adaptation that would raise ``s0h`` is off (the load step at 0.5 s
     shakes it loose in some cells). A wider gate (``e_gate`` 2e-5 m) scored +21.5 on the tuning
     cells (step +23.4 against +3.5), measured after the tuning budget was spent and not adopted
-    (:data:`SERVO_TUNING`).
+    (:data:`SERVO_TUNING`). The benchmark's one tuning procedure, with ``e_gate`` in its space,
+    chose 9.4 um together with the other gains (:data:`SERVO_TUNED`, ``tuned=True``, registered
+    as ``adaptive:v1:tuned``): +35.3 [+33.9, +37.1] on ``standard`` (step +30.0, ramp +38.6,
+    triangle +37.3) and +37.7 [+35.6, +40.6] on ``heldout``; the defaults stay as they are.
+
+    **No delay** (``delay=0``, e.g. the exact-sensing diagnostic ``standard-exact``): the output
+    acts during the period it is computed in, so the damping uses the observed pressure of now
+    and the observer then advances under that whole output. (Advancing it under the output
+    without the damping term, as before, fed the damping's own flow back into ``p_hat``: a drift
+    of millimetres, -91.5 on ``standard-exact``; now +57.3 [+53.3, +61.1].) With a delay the law
+    is unchanged.
 
     Parameters
     ----------
@@ -357,6 +401,9 @@ class AdaptiveServoController(Controller):
         Load-cell feed-forward. Default True.
     model : PlantModel, optional
         A model supplied on purpose instead of the env's nominal one (recorded in the card).
+    tuned : bool
+        Start from the tuned preset :data:`SERVO_TUNED` over :data:`SERVO_GAINS` instead of
+        :data:`SERVO_GAINS` (``gains`` and keyword overrides still win). Default False.
     **overrides
         Any field of :class:`AdaptiveServoGains`.
     """
@@ -369,9 +416,13 @@ class AdaptiveServoController(Controller):
         friction: bool = True,
         load: bool = True,
         model: PlantModel | None = None,
+        tuned: bool = False,
         **overrides: Any,
     ) -> None:
         super().__init__(env, model)
+        self.tuned = bool(tuned)
+        if gains is None and self.tuned:
+            gains = AdaptiveServoGains(**{**vars(SERVO_GAINS), **SERVO_TUNED})
         if gains is not None and not isinstance(gains, AdaptiveServoGains):
             raise TypeError(f"gains must be an AdaptiveServoGains or None, got {type(gains).__name__}")
         unknown = sorted(set(overrides) - set(AdaptiveServoGains.__dataclass_fields__))
@@ -396,14 +447,12 @@ class AdaptiveServoController(Controller):
         self._kv = c.A / self._kqk
         self._tp = self.gains.preview * self.model.dt
         self._delay = int(self.model.delay)
-        default = (
-            vars(self.gains) == vars(SERVO_GAINS)
-            and self.adapt
-            and self.use_friction
-            and self.use_load
-            and model is None
-        )
-        self.name = "adaptive-servo" if default else "adaptive-servo(custom)"
+        preset = vars(AdaptiveServoGains(**{**vars(SERVO_GAINS), **SERVO_TUNED})) if self.tuned else vars(SERVO_GAINS)
+        default = vars(self.gains) == preset and self.adapt and self.use_friction and self.use_load and model is None
+        if default:
+            self.name = "adaptive-servo(tuned)" if self.tuned else "adaptive-servo"
+        else:
+            self.name = "adaptive-servo(custom)"
 
     def _new_state(self) -> AdaptiveServoState:
         s = self.gains.init_scale
@@ -462,14 +511,24 @@ class AdaptiveServoController(Controller):
                     min(hi[2], max(lo[2], th1 - g.gamma1 * phi1 * e2 * dt)),
                 )
         u += self._G * force
-        if g.k_pf > 0.0:
-            u_applied = st.u_past[0] if self._delay > 0 else u
-            xv = c.k1 * (c.k4 * u_applied - c.k2 * s.x)
+        if g.k_pf > 0.0 and self._delay > 0:
+            xv = c.k1 * (c.k4 * st.u_past[0] - c.k2 * s.x)
             dp = (c.beta / c.V0) * (c.kq * xv - c.Kce * st.p_hat - c.A * s.v) + g.L_p * (s.p - st.p_hat)
             st.p_hat += dt * dp  # the pressure one period ahead, under the output in flight
             dev = st.p_hat - force / c.A
             st.p_dc += dt * g.w_pf * (dev - st.p_dc)  # the slow part of the deviation (high-pass corner w_pf)
             u -= g.k_pf * (dev - st.p_dc) / self._kqk
+        elif g.k_pf > 0.0:
+            # no delay: this output acts during this period, at the pressure p_hat observed for now
+            # (propagated last period); the observer then advances under the whole output, damping term
+            # included (under the output without it, the observer would integrate the damping's own
+            # flow, k_pf dev, into p_hat: a positive feedback that drifted it by millimetres)
+            dev = st.p_hat - force / c.A
+            st.p_dc += dt * g.w_pf * (dev - st.p_dc)
+            u -= g.k_pf * (dev - st.p_dc) / self._kqk
+            xv = c.k1 * (c.k4 * u - c.k2 * s.x)
+            dp = (c.beta / c.V0) * (c.kq * xv - c.Kce * st.p_hat - c.A * s.v) + g.L_p * (s.p - st.p_hat)
+            st.p_hat += dt * dp  # the pressure at the next period, under this output
         if self._delay > 0:
             st.u_past.pop(0)
             st.u_past.append(u)
@@ -482,12 +541,16 @@ class AdaptiveServoController(Controller):
         scale = f"{self.gains.init_scale:g}x"
         estimates = f"sigma0..2 start at {scale} and adapt" if self.adapt else f"sigma0..2 fixed at {scale}"
         margin = SERVO_DELAY_MARGIN
+        if self.tuned:
+            margin = SERVO_TUNED_DELAY_MARGIN
         knows = (
             f"{told} hydraulic and LuGre parameters ({estimates}); delay margin "
             f"{margin['nominal']['extra_periods']} extra periods, "
             f"{margin['frictionless']['extra_periods']} on the frictionless plant"
         )
-        return {
+        if self.tuned:
+            knows += "; gains from the benchmark's tuning procedure (dhc_bench.eval.tuning.tune, budget 32)"
+        card = {
             "name": self.name,
             "observes": observes,
             "knows": knows,
@@ -497,6 +560,17 @@ class AdaptiveServoController(Controller):
             "friction": self.use_friction,
             "load": self.use_load,
             "tuning": SERVO_TUNING,
-            "delay_margin": SERVO_DELAY_MARGIN,
+            "delay_margin": margin,
             "step_time": "110 us median per predict call on one core (docs/studies/adaptive_servo.py timing)",
         }
+        if self.tuned:
+            card["tuning"] = {
+                "record": SERVO_TUNED_RECORD,
+                "procedure": "dhc_bench.eval.tuning.tune",
+                "space": "adaptive:v1",
+                "budget": 32,
+                "seed": 0,
+                "chosen": dict(SERVO_TUNED),
+                "hand_tuning_of_the_defaults": SERVO_TUNING,
+            }
+        return card

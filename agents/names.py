@@ -17,6 +17,7 @@ ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")
 #: Output transforms: ``clip`` (PPO's Gaussian mean clipped to [-1, 1]); ``tanh`` (SAC, TD3).
 OUTPUTS: tuple[str, ...] = ("clip", "tanh")
 #: Names of the built-in residual bases (``residual.base``, ``--base``).
-#: ``"pid+ff:tuned"`` and ``"adaptive:v1"`` are the registered controllers of those names (the strongest bases
-#: of the v1 plant: the tuned zero and the paper's law engineered for the v1 sensors).
-BASE_NAMES: tuple[str, ...] = ("pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none")
+#: ``"pid+ff:tuned"``, ``"adaptive:v1"`` and ``"adaptive:v1:tuned"`` are the registered controllers of those
+#: names (the strong bases of the v1 plant: the tuned zero, and the paper's law engineered for the v1 sensors,
+#: untuned and tuned).
+BASE_NAMES: tuple[str, ...] = ("pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none")

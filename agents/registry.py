@@ -453,7 +453,7 @@ def base_spec(residual: Mapping[str, Any]) -> str:
     Returns
     -------
     str
-        ``"pid:B"``, ``"pid:A"``, ``"adaptive"``, ``"pid+ff:tuned"`` or ``"adaptive:v1"``.
+        ``"pid:B"``, ``"pid:A"``, ``"adaptive"``, ``"pid+ff:tuned"``, ``"adaptive:v1"`` or ``"adaptive:v1:tuned"``.
 
     Raises
     ------
@@ -463,11 +463,11 @@ def base_spec(residual: Mapping[str, Any]) -> str:
     base, kwargs = residual.get("base"), dict(residual.get("base_kwargs") or {})
     if base == "pid" and set(kwargs) <= {"tuning"} and kwargs.get("tuning", "B") in ("A", "B"):
         return f"pid:{kwargs.get('tuning', 'B')}"
-    if base in ("adaptive", "pid+ff:tuned", "adaptive:v1") and not kwargs:
+    if base in ("adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned") and not kwargs:
         return str(base)
     raise ValueError(
         f"no built-in spec for base {base!r} with base_kwargs {kwargs!r}; "
-        "allowed: pid (tuning A or B), adaptive, pid+ff:tuned, adaptive:v1 (no base_kwargs)"
+        "allowed: pid (tuning A or B), adaptive, pid+ff:tuned, adaptive:v1, adaptive:v1:tuned (no base_kwargs)"
     )
 
 

@@ -21,24 +21,24 @@ as its base).
 Default scales (:data:`DEFAULT_SCALES`), from the baselines' action magnitudes on the tasks
 (PID-B ~0.02-0.06, the adaptive law up to ~0.11 at the step onset, usually <= 0.06):
 
-================  =====  ==========================================================================
-base              scale  why
-================  =====  ==========================================================================
-``pid``           0.05   the residual can at most double or cancel the PID's typical output; 0.05
-                         action = 143 um of piston command, ~3x the mechanical loop's friction
-                         deadband (45 um, 0.016 action), enough to break stiction under +40 % drift
-``adaptive``      0.005  the adaptive law already holds the tasks to ~0.01 um, and its force loop
-                         turns a steady residual bias into a position error (an action bias of 1e-3
-                         gives ~1 um); at 0.02 the trained residuals cost 1 % of the step score, at
-                         0.005 (14 um of command) none scored below the adaptive law on any task
-``pid+ff:tuned``  0.02   both strong bases already cancel the nominal static friction (median |a|
-``adaptive:v1``   0.02   0.016-0.036 on the v1 tasks, like PID-B); what is left for the residual is
-                         the friction drift (up to +40 % of Fc, ~0.006 action), sensing and delay:
-                         0.02 (57 um of command) covers 3x that drift, and deployment may lower it
-``none``          0.2    plain RL (the applied action is ``0.2 a``): covers the tracking task's
-                         references (up to 2e-4 m, action 0.07) plus friction, while keeping random
-                         exploration (0.57 mm at most) far from the 1 cm position limit
-================  =====  ==========================================================================
+======================  =====  ============================================================================
+base                    scale  why
+======================  =====  ============================================================================
+``pid``                 0.05   the residual can at most double or cancel the PID's typical output; 0.05
+                               action = 143 um of piston command, ~3x the mechanical loop's friction
+                               deadband (45 um, 0.016 action), enough to break stiction under +40 % drift
+``adaptive``            0.005  the adaptive law already holds the tasks to ~0.01 um, and its force loop
+                               turns a steady residual bias into a position error (an action bias of 1e-3
+                               gives ~1 um); at 0.02 the trained residuals cost 1 % of the step score, at
+                               0.005 (14 um of command) none scored below the adaptive law on any task
+``pid+ff:tuned``        0.02   the strong bases already cancel the nominal static friction (median |a|
+``adaptive:v1``         0.02   0.016-0.036 on the v1 tasks, like PID-B); what is left for the residual is
+``adaptive:v1:tuned``   0.02   the friction drift (up to +40 % of Fc, ~0.006 action), sensing and delay:
+                               0.02 (57 um of command) covers 3x that drift, and deployment may lower it
+``none``                0.2    plain RL (the applied action is ``0.2 a``): covers the tracking task's
+                               references (up to 2e-4 m, action 0.07) plus friction, while keeping random
+                               exploration (0.57 mm at most) far from the 1 cm position limit
+======================  =====  ============================================================================
 
 These are the scales a *training* run starts from (:class:`ResidualWrapper`, ``dhc-bench train``).
 A :class:`ResidualSpec` built without a scale describes an agent that already exists: on a base it
@@ -124,7 +124,7 @@ class ResidualWrapper(gym.Wrapper):
     ----------
     env : gymnasium.Env
         A DHC env, e.g. ``gym.make("DHC-Tracking-v0", drift="random")``.
-    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"} or callable
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none"} or callable
         A named base (:func:`make_base`) or a factory called with ``env`` that returns an object
         with SB3's ``predict``. Default ``"pid"`` (PID-B).
     scale : float or None

@@ -49,6 +49,7 @@ DEFAULT_SCALES: dict[str, float] = {
     "adaptive": 0.005,
     "pid+ff:tuned": 0.02,
     "adaptive:v1": 0.02,
+    "adaptive:v1:tuned": 0.02,
     "none": 0.2,
 }
 #: Scale of a plain agent (base ``"none"``) whose spec gives none: its action is the env's action.
@@ -64,7 +65,7 @@ def spec_default_scale(base: str) -> float:
 
     Parameters
     ----------
-    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none"}
         The base's name.
 
     Returns
@@ -87,12 +88,13 @@ def make_base(base: str, env: gym.Env | VectorEnv | PlantModel, **kwargs: Any) -
 
     Parameters
     ----------
-    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none"}
         ``"pid"``: :class:`~dhc_bench.agents.pid.PIDController` (PID-B unless ``tuning="A"``);
         ``"adaptive"``: :class:`~dhc_bench.agents.adaptive.AdaptiveController`;
         ``"pid+ff:tuned"``: :class:`~dhc_bench.agents.feedforward.FeedforwardController` with the
         tuned record (``tuned=True``, the registered ``pid+ff:tuned``);
-        ``"adaptive:v1"``: :class:`~dhc_bench.agents.adaptive_servo.AdaptiveServoController`;
+        ``"adaptive:v1"``: :class:`~dhc_bench.agents.adaptive_servo.AdaptiveServoController`
+        (``"adaptive:v1:tuned"``: with ``tuned=True``, the registered ``adaptive:v1:tuned``);
         ``"none"``: no base.
     env : gymnasium.Env, gymnasium.vector.VectorEnv or PlantModel
         The environment the base controls (its nominal model is used) or that model.
@@ -116,10 +118,10 @@ def make_base(base: str, env: gym.Env | VectorEnv | PlantModel, **kwargs: Any) -
         from .feedforward import FeedforwardController
 
         return FeedforwardController(env, **{"tuned": True, **kwargs})
-    if base == "adaptive:v1":
+    if base in ("adaptive:v1", "adaptive:v1:tuned"):
         from .adaptive_servo import AdaptiveServoController
 
-        return AdaptiveServoController(env, **kwargs)
+        return AdaptiveServoController(env, **({"tuned": True} if base.endswith(":tuned") else {}), **kwargs)
     if base == "none":
         if kwargs:
             raise ValueError(f"base_kwargs must be empty for base 'none', got {kwargs!r}")
@@ -174,7 +176,7 @@ class ResidualSpec:
 
     Parameters
     ----------
-    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none"}
         The base controller's name.
     scale : float
         Residual scale ``s`` in ``clip(a_base + s a_res, -1, 1)`` [env action units], in (0, 1];

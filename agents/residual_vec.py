@@ -73,7 +73,7 @@ class ResidualVecEnv(VecEnv):
     venv : DHCVectorEnv
         The native vector env (its ``autoreset_mode`` does not matter: this env resets the ended
         sub-envs itself); its time limit applies.
-    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none"}
         A named base (:func:`make_base`), built once for the whole batch.
     scale : float or None
         Residual scale [env action units], in (0, 1]; default :data:`DEFAULT_SCALES` of the base.

@@ -35,6 +35,7 @@ BASE_CLASSES = {
     "adaptive": AdaptiveController,
     "pid+ff:tuned": lambda env: FeedforwardController(env, tuned=True),
     "adaptive:v1": AdaptiveServoController,
+    "adaptive:v1:tuned": lambda env: AdaptiveServoController(env, tuned=True),
 }
 NOMINAL = PlantModel(dhc_env.CylinderParams(), dhc_env.LuGreParams(), 1e-3)
 
@@ -81,7 +82,7 @@ class ConstantBase:
 
 
 # ----- zero initialization: the untrained agent is its base ------------------------------------
-@pytest.mark.parametrize("base", ["pid", "adaptive", "pid+ff:tuned", "adaptive:v1"])
+@pytest.mark.parametrize("base", ["pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned"])
 def test_untrained_residual_agent_equals_base_exactly(one_torch_thread, env_id, base):
     model = _model("ppo", make_residual_env("DHC-Tracking-v0", base, {"drift": "random"}))
     zero_init_residual(model)

@@ -522,7 +522,7 @@ def build_config(
         The algorithm.
     task : str
         Training env ID, e.g. ``"DHC-Tracking-v0"``.
-    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none"}
         The base controller.
     drift : str
         Drift scenario of the training env (``dhc_env.SCENARIOS``), e.g. ``"random"``.

@@ -96,7 +96,7 @@ def export_model(
         The model's ``.zip`` (``model.save``), read by :func:`dhc_bench.agents.sb3_zip.read_sb3_zip`.
     algo : {"ppo", "sac", "td3"}
         Its algorithm.
-    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "none"}
+    base : {"pid", "adaptive", "pid+ff:tuned", "adaptive:v1", "adaptive:v1:tuned", "none"}
         The base it acts on (``"none"``: a plain agent).
     out : str or Path
         The agent folder to write (must not exist, or be empty, unless ``overwrite``).

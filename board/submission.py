@@ -36,7 +36,7 @@ from dhc_bench.board.entries import (
     new_name_problem,
     validate_entry,
 )
-from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry
+from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry, base_spec
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 
 __all__ = [
@@ -314,7 +314,9 @@ def trusted_references(suite: str | Suite, workers: int | None = None, log: Any 
     Returns
     -------
     dict of str to list
-        ``{"pid+ff": rows}``, result rows as in an entry (SI units).
+        ``{"pid+ff": rows}``, result rows as in an entry (SI units): under the key :data:`BASE_SPEC`,
+        the rows of the suite's zero (:func:`~dhc_bench.eval.scores.base_spec`: ``pid+ff:tuned`` on
+        the v2 suites).
     """
     s = get_suite(suite)
     cache = reference_cache_path(s)
@@ -333,11 +335,12 @@ def trusted_references(suite: str | Suite, workers: int | None = None, log: Any 
 
         refs = {}
         bar = log is not None and enabled() and sys.stderr.isatty()  # else one line before and one after
-        for spec in REFERENCE_SPECS:
+        for key in REFERENCE_SPECS:
+            spec = base_spec(s) if key == BASE_SPEC else key  # the suite's zero (pid+ff:tuned on v2), as "base"
             t0 = time.perf_counter()
             if log is not None:
                 log(f"running the reference {spec} on suite {s.name}, {len(s.cells())} cells (cache: {cache.parent})")
-            refs[spec] = [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=bar)]
+            refs[key] = [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=bar)]
             if log is not None:
                 log(f"reference {spec} on suite {s.name}: {len(refs[spec])} cells in {time.perf_counter() - t0:.1f} s")
         try:

@@ -16,7 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RampReference", "Reference", "StepReference", "TrackingReference", "TriangleReference"]
+__all__ = [
+    "MicroStepReference",
+    "RampReference",
+    "Reference",
+    "StepReference",
+    "TrackingReference",
+    "TriangleReference",
+]
 
 
 class Reference:
@@ -134,6 +141,107 @@ class TriangleReference(Reference):
         out = np.zeros((len(t), 4))
         out[:, 0] = 2 * self.amplitude / np.pi * np.arcsin(np.clip(np.sin(w * t), -1.0, 1.0))
         out[:, 1] = 4 * self.amplitude / self.period * np.sign(np.round(np.cos(w * t), 12))
+        return out
+
+
+@dataclass(frozen=True)
+class MicroStepReference(Reference):
+    r"""Micro-positioning: a hold, then smooth moves of 1-5 um that start and stop at rest, under a slowly varying load.
+
+    The task of benchmark v2 (``DHC-MicroStep-v*``) where friction decides the top of the scale:
+    every move breaks the piston away from stiction and stops it again, most reverse its direction
+    at standstill, and between moves it holds position while the load swings both ways. Each move
+    is a cycloidal (raised-cosine velocity) profile, continuous in position and velocity, so that
+    its error measures friction rather than the bandwidth of a jump.
+
+    Parameters
+    ----------
+    moves : tuple of float
+        Signed move heights, one after the other [m]. Default ``(2, 3, -1, -4, 5, -2, 1, -3)`` um:
+        1-5 um each, six of the seven transitions reversing at standstill, ending 1 um from 0.
+    start : float
+        Start of the first move [s]. Default 0.2 (the end of the start transient of every cost).
+    interval : float
+        Time from the start of one move to the start of the next [s]. Default 0.225 (eight moves
+        in the 2-s episode).
+    duration : float
+        Length of each move [s]. Default 0.1 (peak speed ``2 h / duration``: 20-100 um/s, inside
+        the Stribeck band, ``vs`` = 1 mm/s); the rest of each interval (0.125 s) is a hold.
+    load_amplitude : float
+        Amplitude of the sinusoidal load force [N]. Default 100 (the paper's load step).
+    load_period : float
+        Period of the load [s]. Default 2.0 (one slow swing over the episode, pushing both ways).
+
+    Raises
+    ------
+    ValueError
+        For a non-finite field, a move heavier than 1e-3 m, a non-positive ``duration`` or
+        ``load_period``, a negative ``start``, or ``duration`` longer than ``interval``.
+
+    Notes
+    -----
+    Move :math:`i` of height :math:`h_i` starts at :math:`t_i = t_0 + i\,T_s` and lasts :math:`T`;
+    with :math:`s = \mathrm{clip}((t - t_i)/T, 0, 1)`,
+
+    .. math::
+
+        x_{ref}(t) = \sum_i h_i \Big(s - \frac{\sin 2\pi s}{2\pi}\Big), \quad
+        v_{ref}(t) = \sum_i \frac{h_i}{T} (1 - \cos 2\pi s), \quad
+        a_{ref}(t) = \sum_i \frac{2\pi h_i}{T^2} \sin 2\pi s
+
+    (the derivatives inside each move's span, 0 outside), and :math:`F_L(t) = F \sin(2\pi t / T_L)`
+    with :math:`F` = ``load_amplitude``, :math:`T_L` = ``load_period``. The cycloid is the classic
+    cam law of zero velocity and acceleration at both ends (e.g. R. L. Norton, *Cam Design and
+    Manufacturing Handbook*, 2nd ed., Industrial Press, 2009, ch. 3).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> tab = MicroStepReference().table(np.arange(2001) * 1e-3)
+    >>> round(float(tab[300, 0]) * 1e6, 6), round(float(tab[-1, 0]) * 1e6, 6)
+    (2.0, 1.0)
+    """
+
+    moves: tuple[float, ...] = (2e-6, 3e-6, -1e-6, -4e-6, 5e-6, -2e-6, 1e-6, -3e-6)
+    start: float = 0.2
+    interval: float = 0.225
+    duration: float = 0.1
+    load_amplitude: float = 100.0
+    load_period: float = 2.0
+
+    def __post_init__(self) -> None:
+        fields = {
+            "start": self.start,
+            "interval": self.interval,
+            "duration": self.duration,
+            "load_amplitude": self.load_amplitude,
+            "load_period": self.load_period,
+        }
+        for name, val in fields.items():
+            if not math.isfinite(val):
+                raise ValueError(f"MicroStepReference.{name} must be finite, got {val!r}")
+        if not all(math.isfinite(h) and abs(h) <= 1e-3 for h in self.moves):
+            raise ValueError(f"MicroStepReference.moves must be finite heights in [-1e-3, 1e-3] m, got {self.moves!r}")
+        if self.start < 0:
+            raise ValueError(f"MicroStepReference.start must be >= 0 [s], got {self.start!r}")
+        if not 0 < self.duration <= self.interval:
+            raise ValueError(
+                f"MicroStepReference.duration must be in (0, interval = {self.interval!r}] [s], got {self.duration!r}"
+            )
+        if not self.load_period > 0:
+            raise ValueError(f"MicroStepReference.load_period must be > 0 [s], got {self.load_period!r}")
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+        out = np.zeros((len(t), 4))
+        T = self.duration
+        for i, h in enumerate(self.moves):
+            t_i = self.start + i * self.interval
+            s = np.clip((t - t_i) / T, 0.0, 1.0)
+            inside = (t >= t_i) & (t < t_i + T)
+            out[:, 0] += h * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
+            out[:, 1] += np.where(inside, h / T * (1.0 - np.cos(2 * np.pi * s)), 0.0)
+            out[:, 2] += np.where(inside, 2 * np.pi * h / T**2 * np.sin(2 * np.pi * s), 0.0)
+        out[:, 3] = self.load_amplitude * np.sin(2 * np.pi * t / self.load_period)
         return out
 
 

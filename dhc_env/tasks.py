@@ -19,7 +19,14 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from .references import RampReference, Reference, StepReference, TrackingReference, TriangleReference
+from .references import (
+    MicroStepReference,
+    RampReference,
+    Reference,
+    StepReference,
+    TrackingReference,
+    TriangleReference,
+)
 
 __all__ = [
     "ENCODER_HALF_COUNT",
@@ -284,6 +291,21 @@ register_task(
         "iae",
         costs=(_SETTLED,),
         description="randomized steps, ramps, triangles, sines and loads (for training)",
+    ),
+    gym_register=False,
+)
+# Benchmark v2's step (docs/scoring.md, "Benchmark v2"): micro-moves that start and stop at rest
+# under a slowly swinging load. Only costs the base (pid+ff:tuned) leaves well above their floors
+# (measured on the tuning cells: iae_settled 15 floors, max_error 49 floors): none is capped.
+register_task(
+    Task(
+        "microstep",
+        "MicroStep",
+        MicroStepReference(),
+        "iae_settled",
+        costs=(_SETTLED, Cost("max_error", _E, _HALF)),
+        board=True,
+        description="1-5 um moves from rest, most reversing at standstill, under a 100 N, 2-s sine load (v2)",
     ),
     gym_register=False,
 )

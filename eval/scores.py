@@ -34,6 +34,8 @@ Public API (what the leaderboard calls)
   "per_seed", "worst_seed", "optimality_gap", "prob_improvement", "n_seeds", "provisional",
   "ranked", "rows"}``.
 * :func:`score_cell` for one cell with its components; :func:`component_score`.
+* :func:`base_spec` ``(suite) -> spec``: the zero of a suite (its :attr:`~dhc_bench.eval.suite.Suite.base`,
+  else :data:`BASE_SPEC`; ``pid+ff:tuned`` on the v2 suites).
 * References: :data:`BASE_SPEC` (0), :data:`COST_COMPONENTS` (costs and floors), :data:`ORACLE_SPEC`
   (shown, not ranked), :data:`REFERENCE_ROWS` (the rows every suite shows), :data:`SCALE_VERSION`.
 
@@ -76,6 +78,7 @@ __all__ = [
     "Cost",
     "aggregate",
     "aggregate_entry",
+    "base_spec",
     "bootstrap_ci",
     "component_score",
     "iqm",
@@ -135,7 +138,10 @@ def aggregate(values: Sequence[float] | np.ndarray, seed: int = 0) -> Aggregate:
 # ==============================================================================================
 #: Version of the scale below (stored in entries as ``scores.scale``).
 SCALE_VERSION: str = "v1-logratio"
-#: The 0 of the scale: PID-B plus static feed-forward on the nominal model (:mod:`dhc_bench.agents.feedforward`).
+#: The 0 of the scale: PID-B plus static feed-forward on the nominal model (:mod:`dhc_bench.agents.feedforward`),
+#: on every suite that does not name its own (:func:`base_spec`). It is also the key of the base's rows
+#: in a mapping of reference rows (:func:`dhc_bench.board.submission.trusted_references`), whichever
+#: spec the suite's zero is.
 BASE_SPEC: str = "pid+ff"
 #: The privileged oracle (:mod:`dhc_bench.agents.oracle`): scored and shown on every suite, never ranked.
 ORACLE_SPEC: str = "oracle"
@@ -149,6 +155,36 @@ WORST_SCORE: float = -100.0
 WORSE_RANGE: float = 100.0
 #: Headroom H: where the base is within H x the floor, the improving side of a cost is scaled by log H [-].
 MIN_HEADROOM: float = 4.0
+
+
+def base_spec(suite: Any) -> str:
+    """The registered spec of a suite's zero: the agent whose rows on the same cells score 0.
+
+    Parameters
+    ----------
+    suite : str or Suite
+        A suite or its name (:func:`dhc_bench.eval.suite.get_suite`).
+
+    Returns
+    -------
+    str
+        The suite's :attr:`~dhc_bench.eval.suite.Suite.base` if it names one (``"pid+ff:tuned"`` on
+        ``standard-v2``, ``heldout-v2`` and their diagnostics), else :data:`BASE_SPEC` (``"pid+ff"``:
+        every v1 suite keeps its zero).
+
+    Raises
+    ------
+    ValueError
+        For an unknown suite name.
+
+    Examples
+    --------
+    >>> base_spec("standard"), base_spec("standard-v2")
+    ('pid+ff', 'pid+ff:tuned')
+    """
+    from dhc_bench.eval.suite import get_suite
+
+    return get_suite(suite).base or BASE_SPEC
 
 
 #: The costs of each task and their floors (a view of :data:`dhc_env.tasks.TASKS`; reasons in docs/scoring.md).

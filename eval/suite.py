@@ -31,6 +31,11 @@ The suites (:data:`SUITES`):
   catalogue frictionless too), and with exact signals and no delay (the catalogue saying so).
   Never ranked (:attr:`Suite.ranked`); their rows are rescored against the base's rows on
   ``standard`` to attribute an entry's gap (:mod:`dhc_bench.board.attribution`).
+* ``standard-v2`` and ``heldout-v2`` - benchmark v2 (:data:`V2_IDS`): the micro-step task
+  (``DHC-MicroStep-v1``, where friction decides the top) with the v1 ramp and triangle, under
+  ``standard``'s and ``heldout``'s conditions and seeds, scored against the zero
+  ``pid+ff:tuned`` (:attr:`Suite.base`); with their diagnostics ``standard-v2-frictionless`` and
+  ``standard-v2-exact``. New names, new hashes: the v1 suites and their entries are unchanged.
 
 A *condition* (:attr:`Suite.conditions`) names a plant mismatch: env kwargs (``cylinder=``,
 ``delay=``, ``drift=``) given to the cells whose scenario is its name.
@@ -58,6 +63,8 @@ __all__ = [
     "DIAGNOSTICS",
     "HELDOUT_CONDITIONS",
     "SUITES",
+    "V2_BASE",
+    "V2_IDS",
     "VALIDATION_CONDITIONS",
     "Cell",
     "CellResult",
@@ -112,6 +119,10 @@ class Suite:
     diagnostic_of : str or None
         For a diagnostic suite (:func:`diagnostic_suite`): the suite whose cells it repeats on a
         changed plant. A diagnostic suite is never ranked (:attr:`ranked`); ``None`` otherwise.
+    base : str or None
+        The registered spec of the scale's zero on this suite, whose rows on the same cells every
+        entry is scored against (:func:`dhc_bench.eval.scores.base_spec`); ``None`` (default): the
+        scale's own, :data:`dhc_bench.eval.scores.BASE_SPEC` (``pid+ff``). Hashed only when set.
     """
 
     name: str
@@ -123,6 +134,7 @@ class Suite:
     conditions: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     hash_name: str | None = None
     diagnostic_of: str | None = None
+    base: str | None = None
 
     @property
     def ranked(self) -> bool:
@@ -171,6 +183,8 @@ class Suite:
             out["conditions"] = {k: dict(v) for k, v in self.conditions.items()}
         if self.diagnostic_of is not None:  # likewise: only the diagnostic suites hash it
             out["diagnostic_of"] = self.diagnostic_of
+        if self.base is not None:  # likewise: only a suite with its own zero (the v2 suites) hashes it
+            out["base"] = self.base
         return out
 
     @property
@@ -298,6 +312,25 @@ def diagnostic_suite(base: str | Suite, kind: str) -> Suite:
 
 for _kind in DIAGNOSTICS:
     SUITES[f"standard-{_kind}"] = diagnostic_suite("standard", _kind)
+
+# ----- benchmark v2 ----------------------------------------------------------------------------------
+#: The tasks of benchmark v2 on the v1 plant: the micro-step (v2's step: moves of 1-5 um from rest
+#: under a swinging load, :class:`dhc_env.references.MicroStepReference`), the v1 ramp and triangle.
+V2_IDS: tuple[str, ...] = tuple(dhc_env.TASKS[t].env_id(1) for t in ("microstep", "ramp", "triangle"))
+#: The zero of the v2 suites: the tuned pid+ff (:data:`dhc_bench.agents.feedforward.TUNED`).
+V2_BASE: str = "pid+ff:tuned"
+SUITES["standard-v2"] = Suite("standard-v2", 1, env_ids=V2_IDS, base=V2_BASE)
+SUITES["heldout-v2"] = Suite(
+    "heldout-v2",
+    1,
+    env_ids=V2_IDS,
+    scenarios=tuple(HELDOUT_CONDITIONS),
+    random_seeds=tuple(range(5)),
+    conditions=HELDOUT_CONDITIONS,
+    base=V2_BASE,
+)
+for _kind in DIAGNOSTICS:
+    SUITES[f"standard-v2-{_kind}"] = diagnostic_suite("standard-v2", _kind)
 
 
 @dataclass

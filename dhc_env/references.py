@@ -158,7 +158,7 @@ class MicroStepReference(Reference):
     ----------
     moves : tuple of float
         Signed move heights, one after the other [m]. Default ``(2, 3, -1, -4, 5, -2, 1, -3)`` um:
-        1-5 um each, six of the seven transitions reversing at standstill, ending 1 um from 0.
+        1-5 um each, five of the seven transitions reversing at standstill, ending 1 um from 0.
     start : float
         Start of the first move [s]. Default 0.2 (the end of the start transient of every cost).
     interval : float

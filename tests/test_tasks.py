@@ -52,10 +52,10 @@ def sine_task():
 
 
 def test_the_shipped_tasks_are_one_record_each():
-    assert list(TASKS) == ["step", "ramp", "triangle", "tracking"]
+    assert list(TASKS) == ["step", "ramp", "triangle", "tracking", "microstep"]
     assert dhc_env.PAPER_IDS == tuple(TASKS[t].env_id(0) for t in ("step", "ramp", "triangle"))
     assert set(dhc_env.ENV_IDS) == {i for t in TASKS.values() for i in t.env_ids}
-    assert board_tasks() == ("step", "ramp", "triangle")
+    assert board_tasks() == ("step", "ramp", "triangle", "microstep")
     assert dict(PRIMARY_METRICS) == {t.name: t.primary_metric for t in TASKS.values()}
     assert {k: [c.key for c in v] for k, v in COST_COMPONENTS.items()} == {
         t.name: [c.key for c in t.costs] for t in TASKS.values()

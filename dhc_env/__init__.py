@@ -9,9 +9,10 @@ ID                        task
 ``DHC-Ramp-v0``           5e-5 m/s low-speed ramp (paper Fig. 5)
 ``DHC-Triangle-v0``       +-10 um triangle, period 0.8 s (paper Fig. 6)
 ``DHC-Tracking-v0``       randomized steps, ramps, triangles, sines and loads
-``DHC-Step-v1`` ...       the same four tasks on the v1 plant: realistic sensors, one period
+``DHC-MicroStep-v0``      1-5 um moves from rest under a swinging load (benchmark v2's step)
+``DHC-Step-v1`` ...       the same five tasks on the v1 plant: realistic sensors, one period
                           of actuation delay (``DHC-Ramp-v1``, ``DHC-Triangle-v1``,
-                          ``DHC-Tracking-v1``)
+                          ``DHC-Tracking-v1``, ``DHC-MicroStep-v1``)
 ========================  ============================================================
 
 ``gymnasium.make("dhc_env:DHC-Step-v0")`` works without importing the package first.

@@ -63,8 +63,9 @@ REFERENCE_SPECS = (BASE_SPEC,)
 #: The score's definition in words, shown on the leaderboard pages (changes with :func:`score_results`).
 SCORE_DESCRIPTION = (
     "Scale v1 (docs/scoring.md): each (task, scenario, seed) cell is scored on its task's friction costs after the "
-    "start transient, as 100 log(J_base / J) / log(J_base / J_floor) against the base pid+ff (PID-B with static "
-    "friction and load feed-forward on the nominal model: 0) and a stated floor (half an encoder count: 100), and "
+    "start transient, as 100 log(J_base / J) / log(J_base / J_floor) against the suite's zero, pid+ff (PID-B with "
+    "static friction and load feed-forward on the nominal model; its tuned preset pid+ff:tuned on the v2 suites: 0) "
+    "and a stated floor (half an encoder count: 100), and "
     "-100 at 100x worse than the base or on a termination; IQM over cells with a stratified bootstrap 95 % interval "
     "over training seeds and evaluation seeds. Higher is better."
 )

@@ -477,10 +477,10 @@ def evaluate_on_suite(
         ``score``, ``ci``, ``per_task`` ({task: {"iqm", "ci"}}), ``terminated``, ``rows`` (the
         agent's result rows).
     """
-    from dhc_bench.eval.scores import BASE_SPEC, aggregate_entry
+    from dhc_bench.eval.scores import aggregate_entry, base_spec
 
     s = get_suite(suite)
-    base_rows = [r.to_dict() for r in run_suite(BASE_SPEC, s, progress=progress)]
+    base_rows = [r.to_dict() for r in run_suite(base_spec(s), s, progress=progress)]
     run_on = exact_variant(s) if exact_sensing else s
     rows = [r.to_dict() for r in run_suite(agent, run_on, workers=1, progress=progress, cells=s.cells())]
     agg = aggregate_entry(rows, base_rows)

@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from dhc_bench.board.attribution import Attribution
 
 __all__ = [
+    "SUITE_ORDER",
     "ScoredEntry",
     "attribution_rows",
     "columns",
@@ -41,13 +42,41 @@ __all__ = [
     "ranked",
     "render_html",
     "render_markdown",
+    "reproduce_command",
     "score_chart_svg",
     "score_entries",
+    "suite_order",
     "table_rows",
 ]
 
 #: Ranking states of an entry.
 STATUSES = ("ranked", "provisional", "reference")
+#: Order of the suites on the board and in every figure: the headline suite first, then the held-out
+#: plant mismatch, then the paper's v0 plant; any other suite after them, by name.
+SUITE_ORDER: tuple[str, ...] = ("standard", "heldout", "paper")
+#: What each suite of :data:`SUITE_ORDER` is, as the pages say it.
+SUITE_ROLES: Mapping[str, str] = {
+    "standard": "the headline ranking, plant v1",
+    "heldout": "plant v1 under plant mismatch, never used for training",
+    "paper": "the paper's ideal plant v0",
+}
+
+
+def suite_order(names: Iterable[str]) -> list[str]:
+    """The distinct suite names of ``names`` in board order: :data:`SUITE_ORDER` first, then any other by name.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Suite names (repeats allowed).
+
+    Returns
+    -------
+    list of str
+        Each name once, the headline suite ``standard`` first.
+    """
+    rank = {n: i for i, n in enumerate(SUITE_ORDER)}
+    return sorted(set(names), key=lambda n: (rank.get(n, len(rank)), n))
 
 
 @dataclass
@@ -108,8 +137,9 @@ def score_entries(
     Returns
     -------
     tuple of (list of ScoredEntry, list of EntryError)
-        The scored entries, ranked ones first in rank order per suite, then provisional and
-        reference rows by score; and the entries that could not be scored.
+        The scored entries, suite after suite in :func:`suite_order` (the headline ``standard``
+        first); per suite ranked ones first in rank order, then provisional and reference rows by
+        score; and the entries that could not be scored.
     """
     from dhc_bench.board.submission import score_results, trusted_references
     from dhc_bench.eval.progress import note, steps
@@ -136,7 +166,7 @@ def score_entries(
         ok, why = is_ranked(le.entry)
         scored.append(ScoredEntry(le, scores, "ranked" if ok else why))
     out: list[ScoredEntry] = []
-    for sname in sorted({s.entry["suite"]["name"] for s in scored}):
+    for sname in suite_order(s.entry["suite"]["name"] for s in scored):
         group = [s for s in scored if s.entry["suite"]["name"] == sname]
         for status in STATUSES:
             part = sorted(
@@ -388,11 +418,32 @@ def _md_table(group: Sequence[ScoredEntry]) -> list[str]:
     return [*lines, ""]
 
 
+def _md_reproduce(group: Sequence[ScoredEntry], repo_url: str | None, board: str) -> list[str]:
+    """Per entry of one suite: the command that reproduces it, the one that verifies it, and its commit."""
+    lines = [
+        "<details><summary>reproduce each entry (commands run from the repository root, at the entry's commit)"
+        "</summary>",
+        "",
+    ]
+    for s in group:
+        code, commit = _commit_of(s.entry)
+        url = urllib.parse.quote(one_line(repo_url or "", 500), safe=":/@.-_~%")
+        at = f"[{md_escape(code)}]({url}/commit/{commit})" if url and commit else md_escape(code)
+        lines.append(
+            f"- {md_escape(s.entry['name'])} (commit {at}): "
+            f"<code>{md_escape(reproduce_command(s.entry), 4000)}</code>; "
+            f"verify: <code>{md_escape(_verify_command(s, board), 400)}</code>"
+        )
+    return [*lines, "", "</details>", ""]
+
+
 def render_markdown(
     entries: Sequence[LoadedEntry],
     errors: Sequence[EntryError],
     scored: Sequence[ScoredEntry] | None = None,
     attributions: Mapping[Path, Attribution] | None = None,
+    repo_url: str | None = None,
+    root: Path | None = None,
 ) -> str:
     """The leaderboard as Markdown: ranked, provisional and reference tables per suite; stale and rejected apart.
 
@@ -407,11 +458,16 @@ def render_markdown(
     attributions : mapping, optional
         :func:`~dhc_bench.board.attribution.board_attributions` (``{entry file: Attribution}``): with
         it, each suite with diagnostic suites gets its friction and sensing attribution table.
+    repo_url : str, optional
+        Web address of the repository; with it, each entry's commit links to it.
+    root : Path, optional
+        The folder the page is written to: ``SUBMITTING.md`` is linked only if it is there.
 
     Returns
     -------
     str
-        The Markdown page.
+        The Markdown page: suites in :func:`suite_order`, each with its tables and, per entry, the
+        command that reproduces it and its commit.
     """
     from dhc_bench.board.submission import SCORE_DESCRIPTION
 
@@ -425,10 +481,20 @@ def render_markdown(
         "",
         f"{SCORE_DESCRIPTION} Scores are recomputed from each entry's per-cell metrics. "
         "Generated by `dhc-bench leaderboard`; do not edit by hand. "
-        "How to submit: [SUBMITTING.md](SUBMITTING.md); the full page with breakdowns: [index.html](index.html).",
+        + (
+            "How to submit: [SUBMITTING.md](SUBMITTING.md); "
+            if root is None or (root / "SUBMITTING.md").is_file()
+            else "How to submit: leaderboard/SUBMITTING.md of the repository; "
+        )
+        + "the full page with breakdowns: [index.html](index.html).",
         "",
     ]
-    for sname in sorted({s.entry["suite"]["name"] for s in scored}):
+    suites = suite_order(s.entry["suite"]["name"] for s in scored)
+    if suites:
+        lines += ["Suites, in this order (the headline first):", ""]
+        lines += [f"{i}. {md_escape(n)}: {md_escape(r)}" for i, (n, r) in enumerate(_suite_roles(suites), 1)]
+        lines.append("")
+    for sname in suites:
         group = [s for s in scored if s.entry["suite"]["name"] == sname]
         lines += [f"## suite {md_escape(sname)} (hash {md_escape(group[0].entry['suite']['hash'])})", ""]
         parts = {st: [s for s in group if s.status == st] for st in STATUSES}
@@ -443,6 +509,7 @@ def render_markdown(
         if parts["reference"]:
             lines += ["### reference rows (not ranked)", "", *_md_table(parts["reference"])]
         lines += _md_attribution(group, attributions)
+        lines += _md_reproduce(group, repo_url, root.name if root is not None else "leaderboard")
     if stale:
         lines += ["## stale entries (their suite's definition has changed; not ranked)", ""]
         for e in stale:
@@ -560,6 +627,9 @@ function sortBy(th,dir){var table=th.closest('table'),tb=table.tBodies[0],i=th.c
   th.classList.add(dir);}
 document.querySelectorAll('table.sortable th').forEach(function(th){
   th.addEventListener('click',function(){sortBy(th,th.classList.contains('asc')?'desc':'asc');});});
+function openHash(){var id=decodeURIComponent(location.hash.slice(1)),el=id&&document.getElementById(id);
+  if(el&&el.tagName==='DETAILS')el.open=true;}
+window.addEventListener('hashchange',openHash);openHash();
 var q=new URLSearchParams(location.search);
 if(q.get('selftest')==='sort'){
   var col=q.get('col')||'score',clicks=parseInt(q.get('clicks')||'1',10);
@@ -583,15 +653,32 @@ def _rel_href(path: str) -> str:
 
 
 _COMMIT = re.compile(r"[0-9a-f]{7,40}")
+#: Tooltip of the 95 % CI column: what a click on it sorts by.
+CI_SORT_TIP = (
+    "95 % bootstrap interval of the overall score [-]; a click sorts by its lower bound (then by the score "
+    "IQM column's order of ties), not by its width"
+)
 
 
-def _html_board(group: Sequence[ScoredEntry], table_id: str) -> str:
-    """The sortable main table of one suite: every scored entry, with its status."""
+def _commit_html(e: Mapping[str, Any], repo_url: str | None) -> str:
+    """The entry's code version: a link to its commit when ``repo_url`` is given (and it is a hash), else plain."""
+    code, commit = _commit_of(e)
+    if repo_url and commit:
+        return f'<a href="{_h(repo_url)}/commit/{_h(commit)}"><code>{_h(code)}</code></a>'
+    return f"<code>{_h(code)}</code>"
+
+
+def _html_board(group: Sequence[ScoredEntry], table_id: str, repo_url: str | None = None) -> str:
+    """The sortable main table of one suite: every scored entry, with its status and commit."""
     cols = [("rank", "#"), ("name", "agent"), ("kind", "kind"), ("status", "status"), ("score", "score IQM")]
     tasks = board_tasks()
     cols += [("ci", "95% CI")] + [(t, t) for t in tasks]
     cols += [("episodes", "episodes"), ("seeds", "seeds"), ("terminated", "terminated"), ("date", "date")]
-    head = "".join(f'<th data-col="{k}">{_h(h)}</th>' for k, h in cols)
+    cols += [("commit", "commit")]
+    tips = {"ci": CI_SORT_TIP, "score": "overall score IQM [-]; sorts by it"}
+    head = "".join(
+        f'<th data-col="{k}"' + (f' title="{_h(tips[k])}"' if k in tips else "") + f">{_h(h)}</th>" for k, h in cols
+    )
     body = []
     for s, row in zip(group, table_rows(group), strict=True):
         ov, pt = s.scores["overall"], s.scores["per_task"]
@@ -601,12 +688,13 @@ def _html_board(group: Sequence[ScoredEntry], table_id: str) -> str:
             f"<td>{_h(row['kind'])}</td>",
             f"<td>{_h(s.status)}</td>",
             _num_td(f"{ov['iqm']:.1f}", ov["iqm"]),
-            _num_td(f"[{ov['ci'][0]:.1f}, {ov['ci'][1]:.1f}]", ov["ci"][1] - ov["ci"][0]),
+            _num_td(f"[{ov['ci'][0]:.1f}, {ov['ci'][1]:.1f}]", ov["ci"][0]),  # by the lower bound (CI_SORT_TIP)
             *(_num_td(f"{pt[t]['iqm']:.1f}" if t in pt else "–", pt[t]["iqm"] if t in pt else None) for t in tasks),
             _num_td(row["episodes"], len(s.entry["results"])),
             f"<td>{_h(row['seeds'])}</td>",
             _num_td(row["terminated"], float(row["terminated"])),
             f"<td>{_h(row['date'])}</td>",
+            f'<td data-sort="{_h(_commit_of(s.entry)[0])}">{_commit_html(s.entry, repo_url)}</td>',
         ]
         body.append(f'<tr class="{s.status}" data-name="{_h(s.entry["name"])}">' + "".join(cells) + "</tr>")
     return (
@@ -636,13 +724,58 @@ def _html_breakdown(group: Sequence[ScoredEntry], key: str, title: str) -> str:
     )
 
 
-def _html_provenance(s: ScoredEntry, repo_url: str | None) -> str:
-    e, prov = s.entry, s.entry["provenance"]
-    code = one_line(prov["code_version"], 80)
+def reproduce_command(entry: Mapping[str, Any]) -> str:
+    """The shell command, run from the repository root, that evaluates ``entry``'s agents on its suite again.
+
+    Parameters
+    ----------
+    entry : mapping
+        A leaderboard entry (``agents``, ``suite.name``, ``name``).
+
+    Returns
+    -------
+    str
+        ``dhc-bench evaluate SPEC --suite SUITE --name NAME`` for one agent, ``dhc-bench evaluate
+        --seeds-of SPEC SPEC ... --suite SUITE --name NAME`` for several training seeds (one entry);
+        every argument quoted for a POSIX shell. Add ``--submit`` to write the entry to the board;
+        ``dhc-bench leaderboard verify FILE`` re-runs a stored entry's cells and compares.
+    """
+    import shlex
+
+    specs = [shlex.quote(one_line(a, 300)) for a in entry["agents"]]
+    agents = " ".join(specs) if len(specs) == 1 else "--seeds-of " + " ".join(specs)
+    suite, name = shlex.quote(one_line(entry["suite"]["name"], 80)), shlex.quote(one_line(entry["name"], 200))
+    return f"dhc-bench evaluate {agents} --suite {suite} --name {name}"
+
+
+def _commit_of(entry: Mapping[str, Any]) -> tuple[str, str | None]:
+    """``(code version as stored, commit hash or None)`` of an entry's provenance."""
+    code = one_line(entry["provenance"]["code_version"], 80)
     commit = code.removesuffix("-dirty")
-    code_html = f"<code>{_h(code)}</code>"
-    if repo_url and _COMMIT.fullmatch(commit):
-        code_html = f'<a href="{_h(repo_url)}/commit/{_h(commit)}"><code>{_h(code)}</code></a>'
+    return code, commit if _COMMIT.fullmatch(commit) else None
+
+
+def _verify_command(s: ScoredEntry, board: str) -> str:
+    import shlex
+
+    return f"dhc-bench leaderboard verify {shlex.quote(f'{board}/entries/{s.path.name}')}"
+
+
+def _agent_href(spec: str, root: Path | None) -> str | None:
+    """A relative link to a saved agent's folder from the page in ``root``, only if that folder exists there."""
+    if root is None:
+        return None
+    for base, prefix in ((root, ""), (root.parent, "../")):
+        if (base / spec).is_dir():
+            return prefix + spec
+    return None
+
+
+def _html_provenance(s: ScoredEntry, repo_url: str | None, root: Path | None = None) -> str:
+    e, prov = s.entry, s.entry["provenance"]
+    board = root.name if root is not None else "leaderboard"
+    code, commit = _commit_of(e)
+    code_html = _commit_html(e, repo_url)
     if code.endswith("-dirty"):
         code_html += ' <span class="warn">(uncommitted changes)</span>'
     pkgs = ", ".join(f"{_h(k)} {_h(v)}" for k, v in sorted(prov["packages"].items()))
@@ -650,11 +783,12 @@ def _html_provenance(s: ScoredEntry, repo_url: str | None) -> str:
     agents = []
     for spec, h in zip(e["agents"], hashes, strict=False):
         safe_rel = not spec.startswith(("/", "\\")) and ".." not in spec and re.fullmatch(r"[\w./-]+", spec)
-        if h is not None and safe_rel:
-            href = f"{repo_url}/tree/{commit}/{spec}" if repo_url and _COMMIT.fullmatch(commit) else f"../{spec}"
-            label = f'<a href="{_rel_href(href) if not repo_url else _h(href)}"><code>{_h(spec)}</code></a>'
-        else:
-            label = f"<code>{_h(spec)}</code>"
+        href = None
+        if h is not None and safe_rel:  # a saved agent: its folder in the repository, or here if it is here
+            href = _h(f"{repo_url}/tree/{commit}/{spec}") if repo_url and commit else None
+            local = _agent_href(spec, root) if href is None else None
+            href = href or (_rel_href(local) if local else None)
+        label = f'<a href="{href}"><code>{_h(spec)}</code></a>' if href else f"<code>{_h(spec)}</code>"
         agents.append(label + (f' <span class="muted">sha256 {_h(h[:12])}…</span>' if h else ""))
     train = e.get("training") or {}
     train_txt = ", ".join(
@@ -665,6 +799,8 @@ def _html_provenance(s: ScoredEntry, repo_url: str | None) -> str:
         f'<span class="muted">({_h(s.status)})</span></summary><ul>'
         f'<li>entry file: <a href="entries/{_rel_href(s.path.name)}"><code>{_h(s.path.name)}</code></a></li>'
         f"<li>code version: {code_html}; python {_h(prov.get('python', '?'))}; date {_h(prov['date'])}</li>"
+        f"<li>reproduce (from the repository root, at that commit): <code>{_h(reproduce_command(e), 4000)}</code>"
+        f"; check the stored cells: <code>{_h(_verify_command(s, board), 400)}</code></li>"
         f"<li>packages: {pkgs}</li>"
         f"<li>agents: {'; '.join(agents)}</li>"
         f"<li>observes: {_h(', '.join(e['observes']))}</li>"
@@ -672,6 +808,20 @@ def _html_provenance(s: ScoredEntry, repo_url: str | None) -> str:
         + (f"<li>training: {train_txt}</li>" if train_txt else "")
         + "</ul></details>"
     )
+
+
+def _suite_roles(suites: Sequence[str]) -> list[tuple[str, str]]:
+    """``(suite, what it is)`` in page order; a suite outside :data:`SUITE_ORDER` is "other"."""
+    return [(n, SUITE_ROLES.get(n, "other suite, after the known ones by name")) for n in suites]
+
+
+def _html_suite_list(suites: Sequence[str]) -> str:
+    if not suites:
+        return ""
+    items = "".join(
+        f'<li><a href="#suite-{_h(n)}"><code>{_h(n)}</code></a>: {_h(r)}</li>' for n, r in _suite_roles(suites)
+    )
+    return f'<p>Suites, in this order (the headline first):</p><ol id="suite-order">{items}</ol>'
 
 
 def render_html(
@@ -694,7 +844,8 @@ def render_html(
     plots : sequence of Path
         PNG images embedded (base64) under the tables.
     root : Path
-        The leaderboard folder the page is written to (links to ``entries/`` are relative to it).
+        The leaderboard folder the page is written to: links are relative to it, and only to files
+        that exist there (its ``entries/``, ``SUBMITTING.md``, saved-agent folders in it or its parent).
     scored : sequence of ScoredEntry, optional
         :func:`score_entries` of ``entries`` (default: computed).
     repo_url : str, optional
@@ -711,26 +862,26 @@ def render_html(
     """
     from dhc_bench.board.submission import SCORE_DESCRIPTION
 
-    del root
     errors = list(errors)
     if scored is None:
         scored, more = score_entries(entries)
         errors += more
     parts: list[str] = []
-    suites = sorted({s.entry["suite"]["name"] for s in scored})
+    suites = suite_order(s.entry["suite"]["name"] for s in scored)
     for k, sname in enumerate(suites):
         group = [s for s in scored if s.entry["suite"]["name"] == sname]
         shash = group[0].entry["suite"]["hash"]
         n_rank = sum(s.status == "ranked" for s in group)
         parts.append(
-            f'<section class="suite" data-suite="{_h(sname)}"><h2>suite <code>{_h(sname)}</code> '
+            f'<section class="suite" id="suite-{_h(sname)}" data-suite="{_h(sname)}">'
+            f"<h2>suite <code>{_h(sname)}</code> "
             f'<span class="muted">hash <code>{_h(shash)}</code></span></h2>'
             f"<p>{n_rank} ranked, {sum(s.status == 'provisional' for s in group)} provisional, "
             f"{sum(s.status == 'reference' for s in group)} reference rows. Click a column header to sort.</p>"
-            + _html_board([s for s in group if s.status != "reference"], f"board-{k}")
+            + _html_board([s for s in group if s.status != "reference"], f"board-{k}", repo_url)
             + (
                 "<h3>Reference rows (not ranked)</h3>"
-                + _html_board([s for s in group if s.status == "reference"], f"refs-{k}")
+                + _html_board([s for s in group if s.status == "reference"], f"refs-{k}", repo_url)
                 if any(s.status == "reference" for s in group)
                 else ""
             )
@@ -741,7 +892,7 @@ def render_html(
             + _html_breakdown(group, "per_task", "per task")
             + _html_breakdown(group, "per_scenario", "per task and drift scenario")
             + "<h3>Provenance</h3>"
-            + "".join(_html_provenance(s, repo_url) for s in group)
+            + "".join(_html_provenance(s, repo_url, root) for s in group)
             + "</section>"
         )
     stale = [e for e in entries if e.stale]
@@ -767,7 +918,16 @@ def render_html(
             continue
         figs.append(f'<figure><img alt="{_h(Path(p).stem)}" src="data:image/png;base64,{data}"></figure>')
     if figs:
-        parts.append("<h2>Tracking error of the entries' first agents (drift none, seed 0)</h2>" + "".join(figs))
+        parts.append(
+            "<h2>Tracking error of the entries' first agents (drift none, seed 0)</h2><p>Each agent on the plant "
+            "its suite runs (v1 IDs for the v1 suites, v0 for paper), with one colour and one name in every plot."
+            "</p>" + "".join(figs)
+        )
+    submit = (
+        'How to submit: <a href="SUBMITTING.md">SUBMITTING.md</a>.'
+        if (Path(root) / "SUBMITTING.md").is_file()
+        else "How to submit: leaderboard/SUBMITTING.md of the repository."
+    )
     csp = "default-src 'none'; style-src 'unsafe-inline'; script-src 'unsafe-inline'; img-src data:"
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
@@ -777,7 +937,8 @@ def render_html(
 <body><h1>dhc-bench leaderboard</h1>
 <p>{_h(SCORE_DESCRIPTION)} Every score is recomputed from the entries' per-cell metrics against reference
 runs made by the leaderboard. Learned entries from fewer than 10 training seeds are provisional (not ranked);
-reference rows are never ranked. How to submit: <a href="SUBMITTING.md">SUBMITTING.md</a>.</p>
+reference rows are never ranked. {submit}</p>
+{_html_suite_list(suites)}
 {"".join(parts) or "<p>No entries.</p>"}
 <script>{_JS}</script>
 </body></html>

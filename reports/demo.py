@@ -4,7 +4,8 @@
 2. a plot of every registered task under both baselines and a shipped residual agent, the
    randomized tracking task included;
 3. the leaderboard of the shipped entries, rendered (Markdown and HTML with plots) into ``out``
-   (the repository's own ``leaderboard/`` is left as it is);
+   (the repository's own ``leaderboard/`` is left as it is; its entries and ``SUBMITTING.md`` are
+   copied, and the pages link only to what is in the copy);
 4. the headline figures of those entries and, for the shipped agent folders that hold an
    ``evaluations.csv``, their learning curves (:mod:`dhc_bench.reports.headline`) into ``out/headline``.
 """
@@ -67,9 +68,11 @@ def plot_tasks(out: Path, seed: int = 0) -> Path:
     ]
     for ax, env_id in zip(axes, ids, strict=True):
         residual = _residual_for(env_id)
+        r_v1 = residual == RESIDUAL_AGENT_V1
         drawn = list(agents)
         if (residual / "agent.json").is_file():
-            drawn.append(("PPO residual on PID-B", lambda env, r=residual: make_agent(str(r), env), "C2"))
+            label = f"PPO residual on PID-B ({residual.name})"  # the v0 and the v1 agent are two agents
+            drawn.append((label, lambda env, r=residual: make_agent(str(r), env), "C2" if r_v1 else "C4"))
         for label, factory, style in drawn:
             ep = rollout(factory, env_id, seed=seed)
             t = ep.column("t")
@@ -89,6 +92,8 @@ def plot_tasks(out: Path, seed: int = 0) -> Path:
 
 #: The shipped leaderboard.
 LEADERBOARD = Path(__file__).resolve().parent.parent / "leaderboard"
+#: Files of the leaderboard folder copied beside its ``entries/`` (the pages link to them).
+COPIED_FILES = ("SUBMITTING.md",)
 
 
 def run_demo(
@@ -125,6 +130,9 @@ def run_demo(
     if copied:
         shutil.rmtree(board / "entries", ignore_errors=True)
         shutil.copytree(Path(leaderboard) / "entries", board / "entries")
+        for name in COPIED_FILES:  # what the pages link to; saved-agent folders are named, not linked, here
+            if (Path(leaderboard) / name).is_file():
+                shutil.copyfile(Path(leaderboard) / name, board / name)
         readme, errors = render(board)
         for err in errors:
             print(f"rejected leaderboard entry: {err}")

@@ -2,7 +2,10 @@
 
 :func:`write_headline` (``make demo``: ``results/headline/``) draws per suite ``iqm_<suite>.png``
 (:func:`iqm_rows`), ``profiles_<suite>.png`` and ``improvement_<suite>.png`` (:func:`improvement_rows`),
-and ``learning_curves.png`` from training folders with an ``evaluations.csv`` (:func:`learning_curves`).
+and ``learning_curves.png`` from training folders with an ``evaluations.csv`` (:func:`learning_curves`),
+beside the board's score of the same agents (:func:`board_points`): the curves measure IAE on the
+training runs' own evaluation cells, the board friction costs on the suite's cells, and each panel
+says which (the curves' line at 1 is pid+ff's IAE there, the board panel's zero line the board's zero).
 Every score is the board's (:func:`dhc_bench.board.render.score_entries` recomputes it from the
 per-cell metrics; stored ``scores`` are never read); every label from an entry goes through
 :func:`dhc_bench.reports.leaderboard.plot_label`, so no name is read as mathtext.
@@ -21,7 +24,8 @@ import numpy as np
 
 from dhc_bench.agents.registry import BUILTIN_AGENTS, make_agent
 from dhc_bench.board.entries import LEARNED_KINDS, training_seed_count
-from dhc_bench.board.render import ScoredEntry
+from dhc_bench.board.render import SUITE_ORDER, ScoredEntry, suite_order
+from dhc_bench.board.submission import resolve_spec
 from dhc_bench.eval import stats
 from dhc_bench.eval.metrics import Trajectory, iae
 from dhc_bench.eval.progress import note
@@ -30,11 +34,8 @@ from dhc_bench.eval.scores import BASE_SPEC
 from dhc_bench.reports.figures import plot_performance_profiles, pyplot
 from dhc_bench.reports.leaderboard import plot_label
 
-__all__ = ["SUITE_ORDER", "improvement_rows", "iqm_rows", "learning_curves", "plot_learning_curves", "plot_rows"]
-__all__ += ["prob_improvement_ci", "rollout_base_iae", "suites", "write_headline"]
-
-#: Suites first in this order, any other after them by name.
-SUITE_ORDER = ("standard", "heldout", "paper")
+__all__ = ["SUITE_ORDER", "board_points", "board_zero", "improvement_rows", "iqm_rows", "learning_curves"]
+__all__ += ["plot_learning_curves", "plot_rows", "prob_improvement_ci", "rollout_base_iae", "suites", "write_headline"]
 #: Built-in spec of each card name (an entry's ``base`` is its base's card name, e.g. ``"PID-B"``).
 _SPEC_OF_NAME = {card["name"]: spec for spec, card in BUILTIN_AGENTS.items()}
 #: (colour, marker, filled, legend) of model-based, learned, provisional learned and reference rows.
@@ -45,9 +46,19 @@ BaseIAE = Mapping[tuple[str, str, int], float] | Callable[[str, str, int], float
 
 
 def suites(scored: Sequence[ScoredEntry]) -> list[str]:
-    """The suites of ``scored``, :data:`SUITE_ORDER` first, then any other by name."""
-    order = {n: i for i, n in enumerate(SUITE_ORDER)}
-    return sorted({s.entry["suite"]["name"] for s in scored}, key=lambda n: (order.get(n, len(order)), n))
+    """The suites of ``scored`` in the board's order (:data:`SUITE_ORDER` first, then any other by name).
+
+    Parameters
+    ----------
+    scored : sequence of ScoredEntry
+        Scored entries.
+
+    Returns
+    -------
+    list of str
+        :func:`dhc_bench.board.render.suite_order` of their suites.
+    """
+    return suite_order(s.entry["suite"]["name"] for s in scored)
 
 
 def _labels(group: Sequence[ScoredEntry]) -> list[str]:
@@ -254,12 +265,14 @@ def learning_curves(
     -------
     dict
         ``{(algo, base): {"label", "folders", "steps" (n,), "per_run" (runs, n; NaN where a run did
-        not evaluate), "iqm" (n,), "ci" (n, 2), "n_runs" (n,)}}``, steps in env steps, values [-];
+        not evaluate), "iqm" (n,), "ci" (n, 2), "n_runs" (n,), "cells" (the evaluation cells
+        ``(env_id, scenario, seed)``)}}``, steps in env steps, values [-];
         ``OSError`` or ``ValueError`` for a folder without evaluations or a record of algo and base.
     """
     memo: dict[tuple[str, str, int], float] = {}
     get = base_iae.__getitem__ if isinstance(base_iae, Mapping) else lambda c: (base_iae or rollout_base_iae)(*c)
     runs: dict[tuple[str, str], list[tuple[Path, dict[int, float]]]] = {}
+    cells: dict[tuple[str, str], set[tuple[str, str, int]]] = {}
     for f in map(Path, folders):
         algo, base, period = _folder_meta(f)
         rows = list(csv.DictReader((f / "evaluations.csv").read_text().splitlines()))
@@ -271,6 +284,7 @@ def learning_curves(
             j0 = memo[cell] = memo[cell] if cell in memo else float(get(cell))
             ratios.setdefault(int(r["timesteps"]) * period, []).append(float(r["iae"]) / j0)
         runs.setdefault((algo, base), []).append((f, {t: float(np.mean(v)) for t, v in ratios.items()}))
+        cells.setdefault((algo, base), set()).update((r["env_id"], r["scenario"], int(r["seed"])) for r in rows)
     rng = np.random.default_rng(seed)
     out = {}
     for (algo, base), group in sorted(runs.items()):
@@ -281,12 +295,102 @@ def learning_curves(
         out[(algo, base)] = {"label": label, "folders": [str(f) for f, _ in group], "steps": steps, "per_run": per_run,
                              "iqm": np.array([stats.iqm(v) for v in present]),
                              "ci": np.array([stats.iqm_bootstrap_interval(v, rng, n_resamples) for v in present]),
-                             "n_runs": np.array([v.size for v in present])}  # fmt: skip
+                             "n_runs": np.array([v.size for v in present]),
+                             "cells": sorted(cells[(algo, base)])}  # fmt: skip
     return out
 
 
-def plot_learning_curves(curves: Mapping[tuple[str, str], Mapping[str, Any]], path: str | Path) -> Path:
-    """Draw :func:`learning_curves`: one line (IQM) and band (95 % interval) per (algo, base), log scale.
+def board_zero(scored: Sequence[ScoredEntry], suite: str) -> float:
+    """The board's zero on ``suite``: the score IQM [-] the board gives the base ``pid+ff`` there.
+
+    Parameters
+    ----------
+    scored : sequence of ScoredEntry
+        :func:`~dhc_bench.board.render.score_entries` of the entries.
+    suite : str
+        The suite.
+
+    Returns
+    -------
+    float
+        The recomputed overall IQM of the suite's ``pid+ff`` entry; 0.0 where the suite has none
+        (every cell of the base scores 0 against itself, :func:`dhc_bench.eval.scores.component_score`).
+    """
+    for s in scored:
+        if s.entry["suite"]["name"] == suite and s.entry["agents"] == [BASE_SPEC]:
+            return s.iqm
+    return 0.0
+
+
+def _folders_of(s: ScoredEntry) -> set[Path]:
+    """The saved-agent folders an entry's agents name on this machine (built-in specs left out)."""
+    out = set()
+    for spec in s.entry["agents"]:
+        p = Path(resolve_spec(str(spec), s.path.parent.parent))
+        if p.is_dir():
+            out.add(p.resolve())
+    return out
+
+
+def board_points(
+    curves: Mapping[tuple[str, str], Mapping[str, Any]], scored: Sequence[ScoredEntry]
+) -> list[dict[str, Any]]:
+    """The board's score of the agents behind each learning curve: one row per (curve, suite) it is on.
+
+    An entry belongs to a curve when every agent of it is a saved-agent folder among the curve's
+    ``folders`` (the final policies of those training runs).
+
+    Parameters
+    ----------
+    curves : mapping
+        :func:`learning_curves` output.
+    scored : sequence of ScoredEntry
+        :func:`~dhc_bench.board.render.score_entries` of the entries.
+
+    Returns
+    -------
+    list of dict
+        In curve order, then :func:`suites` order: ``key`` (algo, base), ``suite``, ``name``,
+        ``file``, ``status``, ``iqm`` and ``ci`` (the board's overall score [-], recomputed), and
+        ``zero`` (:func:`board_zero` of the suite).
+    """
+    rows = []
+    for key, c in curves.items():
+        folders = {Path(f).resolve() for f in c["folders"]}
+        for suite in suites(scored):
+            for s in scored:
+                if s.entry["suite"]["name"] != suite:
+                    continue
+                mine = _folders_of(s)
+                if mine and len(mine) == len(s.entry["agents"]) and mine <= folders:
+                    rows.append({"key": key, "suite": suite, "name": s.entry["name"], "file": s.path.name,
+                                 "status": s.status, "iqm": s.iqm, "ci": [float(v) for v in s.scores["overall"]["ci"]],
+                                 "zero": board_zero(scored, suite)})  # fmt: skip
+    return rows
+
+
+def _cells_text(cells: Sequence[tuple[str, str, int]]) -> str:
+    ids = sorted({c[0] for c in cells})
+    scen = sorted({c[1] for c in cells})
+    seeds = sorted({c[2] for c in cells})
+    span = f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"{seeds[0]}" if seeds else "-"
+    return f"{', '.join(ids)}; {', '.join(scen)}; seeds {span}"
+
+
+def plot_learning_curves(
+    curves: Mapping[tuple[str, str], Mapping[str, Any]],
+    path: str | Path,
+    board: Sequence[Mapping[str, Any]] | None = None,
+) -> Path:
+    """Draw :func:`learning_curves` beside the board's score of the same agents, each labelled exactly.
+
+    Left: per (algo, base), the IQM (line) and 95 % interval (band) over training seeds of
+    ``IAE / IAE of pid+ff`` on the runs' own evaluation cells (log scale); the line at 1 is labelled
+    as what it is, pid+ff's IAE on those cells, not the board's zero. Right (with ``board``): the
+    board's overall score [95 % interval] of those agents on each suite they are on, with the
+    board's zero (:func:`board_zero`, the base pid+ff) and the perfect tracker (100) marked, so that
+    a curve under 1 next to a score under 0 reads as what it is: better IAE on the training cells,
+    worse on the board's costs and cells.
 
     Parameters
     ----------
@@ -294,25 +398,74 @@ def plot_learning_curves(curves: Mapping[tuple[str, str], Mapping[str, Any]], pa
         :func:`learning_curves` output.
     path : str or Path
         Output PNG.
+    board : sequence of mapping, optional
+        :func:`board_points` of the curves (none: the left panel alone).
 
     Returns
     -------
     Path
         The written file.
     """
-    with pyplot().rc_context({"text.usetex": False}):
-        fig, ax = pyplot().subplots(figsize=(7, 4.2))
-        for i, c in enumerate(curves.values()):
-            ax.plot(c["steps"], c["iqm"], color=f"C{i % 10}", label=f"{c['label']} ({max(c['n_runs'])} seeds)")
-            ax.fill_between(c["steps"], c["ci"][:, 0], c["ci"][:, 1], color=f"C{i % 10}", alpha=0.2)
-        ax.axhline(1.0, color="0.4", ls="--", lw=1, label="pid+ff (the scale's zero)")
+    from dhc_bench.eval.scores import PERFECT_SCORE
+
+    plt = pyplot()
+    with plt.rc_context({"text.usetex": False}):
+        if board is not None:
+            fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [1.4, 1]})
+        else:
+            fig, ax = plt.subplots(figsize=(7, 4.6))
+            bx = None
+        colour = {key: f"C{i % 10}" for i, key in enumerate(curves)}
+        cells: set[tuple[str, str, int]] = set()
+        for key, c in curves.items():
+            ax.plot(c["steps"], c["iqm"], color=colour[key], label=f"{c['label']} ({max(c['n_runs'])} seeds)")
+            ax.fill_between(c["steps"], c["ci"][:, 0], c["ci"][:, 1], color=colour[key], alpha=0.2)
+            cells.update(map(tuple, c.get("cells", ())))  # type: ignore[arg-type]
+        ax.axhline(1.0, color="0.4", ls="--", lw=1, label="1 = pid+ff's IAE on these cells (not the board's zero)")
         ax.set_yscale("log")
         ax.set_xlabel("env steps")
-        ax.set_ylabel("IAE / IAE of pid+ff, same cells (IQM over seeds)")
-        ax.set_title("Sample efficiency on the training runs' evaluation cells", fontsize=10)
+        ax.set_ylabel("IAE / pid+ff's IAE, same cells\n(mean over cells, IQM over seeds; lower is better)")
+        where = plot_label(_cells_text(sorted(cells)), 110) if cells else "the runs' evaluation cells"
+        ax.set_title(f"Training evaluations, IAE only: {where}", fontsize=8)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
+        if bx is not None:
+            _plot_board_points(bx, curves, board or [], colour, PERFECT_SCORE)
+            fig.suptitle(
+                "Left: what training measured (IAE on its evaluation cells). Right: what the board ranks "
+                "(friction costs on the suite's cells, scale v1).",
+                fontsize=9,
+            )
         return _save(fig, Path(path))
+
+
+def _plot_board_points(
+    bx: Any,
+    curves: Mapping[tuple[str, str], Mapping[str, Any]],
+    board: Sequence[Mapping[str, Any]],
+    colour: Mapping[tuple[str, str], str],
+    perfect: float,
+) -> None:
+    """The right panel of :func:`plot_learning_curves`: the board's scores, its zero and the perfect score."""
+    zeros = sorted({float(r["zero"]) for r in board}) or [0.0]
+    for z in zeros:
+        bx.axvline(z, color="0.4", ls="--", lw=1, label=f"pid+ff = the board's zero ({z:g})")
+    bx.axvline(perfect, color="0.4", ls=":", lw=1, label=f"perfect tracker ({perfect:g})")
+    for i, r in enumerate(board):
+        v, (lo, hi) = r["iqm"], r["ci"]
+        mfc = "white" if r["status"] != "ranked" else colour[r["key"]]
+        bx.errorbar(v, -i, xerr=[[max(v - lo, 0)], [max(hi - v, 0)]], fmt="o", color=colour[r["key"]], mfc=mfc,
+                    capsize=3, gid=f"board:{r['file']}")  # fmt: skip
+    labels = [plot_label(f"{curves[r['key']]['label']}: {r['name']} ({r['suite']}, {r['status']})", 70) for r in board]
+    bx.set_yticks([-i for i in range(len(board))], labels, fontsize=7)
+    bx.set_ylim(-max(len(board), 1) + 0.4, 0.6)
+    bx.yaxis.tick_right()
+    if not board:
+        bx.text(0.5, 0.5, "these agents are not on the board", ha="center", va="center", transform=bx.transAxes)
+    bx.set_xlabel("board score IQM [95 % interval] (scale v1)", fontsize=8)
+    bx.set_title("The board's score of the final agents", fontsize=9)
+    bx.grid(axis="x", alpha=0.3)
+    bx.legend(fontsize=7, loc="lower left")
 
 
 def write_headline(
@@ -341,7 +494,8 @@ def write_headline(
     -------
     dict
         ``paths`` (list of Path), ``suites`` ({suite: {"iqm", "profiles", "improvement"}}: the data
-        drawn; profiles ``{"taus", "profiles": {label: fractions}}``), ``curves`` (or ``None``).
+        drawn; profiles ``{"taus", "profiles": {label: fractions}}``), ``curves`` (or ``None``) and
+        ``board_points`` (:func:`board_points` of the curves, drawn beside them; or ``None``).
     """
     out = Path(out)
     paths: list[Path] = []
@@ -359,9 +513,10 @@ def write_headline(
         title, x = f"suite {name}: probability of improvement", "P(entry > comparator) [95 % interval]"
         paths.append(plot_rows(imp, out / f"improvement_{slug}.png", "value", title, x, (0.5,)))
         data[suite] = {"iqm": iqm_r, "profiles": prof, "improvement": imp}
-    curves = None
+    curves, points = None, None
     if curve_folders:
         note(f"headline: learning curves of {len(curve_folders)} training folders (pid+ff runs once per cell)")
         curves = learning_curves(curve_folders, base_iae, n_resamples=n_resamples)
-        paths.append(plot_learning_curves(curves, out / "learning_curves.png"))
-    return {"paths": paths, "suites": data, "curves": curves}
+        points = board_points(curves, scored)
+        paths.append(plot_learning_curves(curves, out / "learning_curves.png", points))
+    return {"paths": paths, "suites": data, "curves": curves, "board_points": points}

@@ -8,7 +8,7 @@ Rows, each timed in wall-clock and CPU seconds (the CPU of worker processes incl
 2. the same, **warm**: the reference rows now cached;
 3. in the full run only: row 1 again with an empty numba cache (``NUMBA_CACHE_DIR`` in a
    temporary folder), so every kernel compiles; and ``dhc-bench demo`` end to end (``make demo``),
-   its reference cache empty (goal: at most 5 CPU-minutes);
+   its reference cache empty (goal: at most 5 CPU-minutes), with the wall time of each of its steps;
 4. the scoring alone, in this process: every shipped entry scored from its cells
    (:func:`dhc_bench.board.render.score_entries`, references cached, no memo);
 5. one 10-seed entry's :func:`dhc_bench.eval.stats.summarize` (its six bootstrap intervals) with
@@ -16,13 +16,16 @@ Rows, each timed in wall-clock and CPU seconds (the CPU of worker processes incl
    (:func:`loop_summarize`, kept here only to be timed against), and their ratio; the report
    says whether both gave the same numbers.
 
-The goal of the board (issue 18): a cold render within 30 s on 2 cores.
+The goals (issue 18): a cold render within 30 s on 2 cores (:data:`COLD_RENDER_GOAL`), ``make demo``
+within 5 CPU-minutes (:data:`DEMO_CPU_GOAL`); the notes say whether each is met, and every timed
+command's row gives the machine's load average before and after it (other jobs inflate wall times).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import shutil
 import signal
@@ -38,12 +41,47 @@ import numpy as np
 
 from dhc_bench.bench.context import BenchContext, Section, platform_info
 
-__all__ = ["SHIPPED", "bench_board", "loop_summarize", "time_cli", "time_render"]
+__all__ = ["COLD_RENDER_GOAL", "DEMO_CPU_GOAL", "SHIPPED", "bench_board", "demo_steps", "loop_summarize", "time_cli"]
+__all__ += ["time_render"]
 
 #: The shipped leaderboard (``leaderboard/`` of a checkout; ``dhc_bench/leaderboard/`` installed).
 SHIPPED = Path(__file__).resolve().parent.parent / "leaderboard"
 #: A render that runs longer than this is a hang [s] (the section then fails, naming it).
 HANG_LIMIT = 3600.0
+#: Goal of a cold ``dhc-bench leaderboard`` (empty reference cache) on 2 cores, wall time [s] (issue 18).
+COLD_RENDER_GOAL = 30.0
+#: Goal of ``make demo`` after the install, CPU time [s] (issue 18).
+DEMO_CPU_GOAL = 300.0
+_DEMO_STEP = re.compile(r"^demo step (\d+)/(\d+): (.*) \((\d+) s so far\)$")
+
+
+def demo_steps(lines: Sequence[str], wall: float) -> list[tuple[str, float]]:
+    """The wall time of each step of ``dhc-bench demo``, from its progress lines.
+
+    Parameters
+    ----------
+    lines : sequence of str
+        The demo's stderr lines (``demo step 2/4: the task overview, ... (12 s so far)``).
+    wall : float
+        The demo's whole wall time [s]; the last step ends there.
+
+    Returns
+    -------
+    list of (str, float)
+        ``(what the step does, its wall time [s])`` in step order (to the second: the progress
+        lines give whole seconds).
+    """
+    starts = []
+    for line in lines:
+        m = _DEMO_STEP.match(line.strip())
+        if m:
+            starts.append((m.group(3), float(m.group(4))))
+    ends = [t for _, t in starts[1:]] + [wall]
+    return [(what, max(end - t, 0.0)) for (what, t), end in zip(starts, ends, strict=True)]
+
+
+def _load_text(r: dict[str, Any]) -> str:
+    return f"load average (1 min) {r['load_before'][0]:.1f} before, {r['load_after'][0]:.1f} after"
 
 
 # ----- the former bootstrap, only to be timed against ----------------------------------------------
@@ -137,10 +175,12 @@ def time_cli(args: Sequence[str], env: dict[str, str]) -> dict[str, Any]:
     -------
     dict
         ``wall`` [s], ``cpu`` [s] (user + system, worker processes included), ``stderr_lines``
-        (the progress lines) and ``returncode``; ``RuntimeError`` if it failed or ran past
+        (the progress lines), ``returncode``, and the machine's load averages (1, 5, 15 min)
+        ``load_before`` and ``load_after`` the run; ``RuntimeError`` if it failed or ran past
         :data:`HANG_LIMIT` (its process group is then killed).
     """
     cmd = [sys.executable, "-m", "dhc_bench", *args]
+    load0 = os.getloadavg()
     c0, t0 = _cpu_children(), time.perf_counter()
     proc = subprocess.Popen(
         cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
@@ -157,7 +197,14 @@ def time_cli(args: Sequence[str], env: dict[str, str]) -> dict[str, Any]:
     wall, cpu = time.perf_counter() - t0, _cpu_children() - c0
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {err.strip()[-500:]}")
-    return {"wall": wall, "cpu": cpu, "returncode": proc.returncode, "stderr_lines": err.strip().splitlines()}
+    return {
+        "wall": wall,
+        "cpu": cpu,
+        "returncode": proc.returncode,
+        "stderr_lines": err.strip().splitlines(),
+        "load_before": list(load0),
+        "load_after": list(os.getloadavg()),
+    }
 
 
 def time_render(root: Path, env: dict[str, str], args: Sequence[str] = ()) -> dict[str, Any]:
@@ -245,16 +292,21 @@ def bench_board(ctx: BenchContext) -> Section:
             ctx.log(f"board: {key} render of {what}")
             r = time_render(board, run_env, plot_args)
             data[f"render_{key}"] = r
-            rows.append([f"dhc-bench leaderboard ({key})", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", f"{what}; {cond}"])
+            cond_load = f"{what}; {cond}; {_load_text(r)}"
+            rows.append([f"dhc-bench leaderboard ({key})", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", cond_load])
         # an edit of the plant, agent or evaluation sources between the renders re-runs the references
         data["sources_changed"] = submission.source_fingerprint() != key_before
         if not ctx.quick:  # make demo, end to end, with an empty reference cache
             ctx.log("board: dhc-bench demo")
             demo_env = {**env, "DHC_BENCH_CACHE": str(tmp_path / "cache3")}
             r = time_cli(["demo", "--out", str(tmp_path / "demo")], demo_env)
+            r["steps"] = demo_steps(r["stderr_lines"], r["wall"])
             data["demo"] = r
             cond = f"new process, empty reference cache; numba cache {numba_state.split()[0]}; goal <= 300 CPU-s"
-            rows.append(["dhc-bench demo", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", cond])
+            rows.append(["dhc-bench demo", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", f"{cond}; {_load_text(r)}"])
+            for k, (label, wall) in enumerate(r["steps"], 1):
+                what = label.split(" into ")[0][:60]
+                rows.append([f"  demo step {k}: {what}", f"{wall:.0f}", "", "wall time of the step (progress lines)"])
         # the scoring alone, in this process, references cached (no memo of earlier scores)
         os.environ["DHC_BENCH_CACHE"], saved = str(tmp_path / "cache"), os.environ.get("DHC_BENCH_CACHE")
         try:
@@ -301,11 +353,21 @@ def bench_board(ctx: BenchContext) -> Section:
         rows.append(["bootstrap, vectorized (summarize)", f"{w_new:.2f}", f"{c_new:.2f}", tag])
         rows.append(["bootstrap, former loop", f"{w_old:.2f}", f"{c_old:.2f}", f"{tag}; same numbers: {same}"])
     cold = data["render_cold"]
+    n_cpu = platform_info()["cpu_count"]
+    data["goals"] = goals = {"cold_render_wall_le_30s": cold["wall"] <= COLD_RENDER_GOAL}
     notes = [
-        f"cold render {cold['wall']:.1f} s wall, {cold['cpu']:.1f} CPU-s; goal <= 30 s on 2 cores "
-        f"({platform_info()['cpu_count']} CPUs here, load average {os.getloadavg()[0]:.1f} at the end).",
-        "A loaded machine inflates the wall times; the CPU times are the better measure of the work.",
+        f"cold render {cold['wall']:.1f} s wall, {cold['cpu']:.1f} CPU-s: goal <= {COLD_RENDER_GOAL:.0f} s on 2 "
+        f"cores {'met' if goals['cold_render_wall_le_30s'] else 'NOT met'} here ({n_cpu} CPUs, {_load_text(cold)}).",
+        "A loaded machine inflates the wall times; the CPU times are the better measure of the work "
+        "(on 2 quiet cores a render's wall time is at least its CPU time / 2).",
     ]
+    if "demo" in data:
+        d = data["demo"]
+        goals["demo_cpu_le_300s"] = d["cpu"] <= DEMO_CPU_GOAL
+        notes.append(
+            f"dhc-bench demo {d['cpu']:.1f} CPU-s, {d['wall']:.1f} s wall: goal <= {DEMO_CPU_GOAL:.0f} CPU-s "
+            f"{'met' if goals['demo_cpu_le_300s'] else 'NOT met'} ({_load_text(d)})."
+        )
     if data["sources_changed"]:
         notes.append("WARNING: the sources changed during the measurement; the warm render ran the references again.")
     if "bootstrap" in data:

@@ -30,7 +30,7 @@ from dhc_bench.reports.headline import write_headline
 from dhc_bench.reports.leaderboard import render
 from dhc_bench.reports.reproduce import reproduce
 
-__all__ = ["plot_tasks", "run_demo"]
+__all__ = ["COPIED_FILES", "copy_board", "plot_tasks", "run_demo"]
 
 
 #: A shipped residual agent drawn beside the baselines (if present): the v0 zoo's on the v0 IDs,
@@ -96,6 +96,33 @@ LEADERBOARD = Path(__file__).resolve().parent.parent / "leaderboard"
 COPIED_FILES = ("SUBMITTING.md",)
 
 
+def copy_board(leaderboard: str | Path, board: str | Path) -> Path:
+    """Copy a leaderboard's ``entries/`` and :data:`COPIED_FILES` into ``board`` (replacing its entries).
+
+    The saved-agent folders the entries name are not copied: the pages rendered there name them
+    without a link (:func:`dhc_bench.board.render.render_html` links only to what exists).
+
+    Parameters
+    ----------
+    leaderboard : str or Path
+        The source leaderboard folder (with ``entries/``).
+    board : str or Path
+        The copy (created).
+
+    Returns
+    -------
+    Path
+        ``board``.
+    """
+    src, board = Path(leaderboard), Path(board)
+    shutil.rmtree(board / "entries", ignore_errors=True)
+    shutil.copytree(src / "entries", board / "entries")
+    for name in COPIED_FILES:  # what the pages link to
+        if (src / name).is_file():
+            shutil.copyfile(src / name, board / name)
+    return board
+
+
 def run_demo(
     out: str | Path = "results",
     leaderboard: str | Path = LEADERBOARD,
@@ -128,11 +155,7 @@ def run_demo(
     print(f"task overview written to {path}")
     step(3, f"the leaderboard of {leaderboard}/entries" if copied else f"no leaderboard: no {leaderboard}/entries")
     if copied:
-        shutil.rmtree(board / "entries", ignore_errors=True)
-        shutil.copytree(Path(leaderboard) / "entries", board / "entries")
-        for name in COPIED_FILES:  # what the pages link to; saved-agent folders are named, not linked, here
-            if (Path(leaderboard) / name).is_file():
-                shutil.copyfile(Path(leaderboard) / name, board / name)
+        copy_board(leaderboard, board)
         readme, errors = render(board)
         for err in errors:
             print(f"rejected leaderboard entry: {err}")

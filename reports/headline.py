@@ -465,7 +465,7 @@ def _plot_board_points(
     bx.set_xlabel("board score IQM [95 % interval] (scale v1)", fontsize=8)
     bx.set_title("The board's score of the final agents", fontsize=9)
     bx.grid(axis="x", alpha=0.3)
-    bx.legend(fontsize=7, loc="lower left")
+    bx.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
 
 
 def write_headline(

@@ -195,3 +195,39 @@ def test_learning_curves_give_the_iqm_over_seeds_per_step(tmp_path):
     (tmp_path / "bare" / "evaluations.csv").write_text((folders[0] / "evaluations.csv").read_text())
     with pytest.raises(ValueError, match="algorithm and the base"):
         headline.learning_curves([tmp_path / "bare"], j0)
+
+
+def test_learning_curves_figure_and_board_tell_the_same_story(board, monkeypatch, tmp_path):
+    """The curves' line at 1 is pid+ff's IAE on the training cells, labelled so; the zero line drawn is the board's."""
+    sc, _ = board
+    zoo = REPO / "agents" / "zoo"
+    folders = sorted(p for p in zoo.glob("ppo-residual-pid-v1_s*") if (p / "evaluations.csv").is_file())
+    assert len(folders) == 10
+    curves = headline.learning_curves(folders, lambda env_id, scenario, seed: 4e-5, n_resamples=50)
+    points = headline.board_points(curves, sc)
+    by_file = {s.path.name: s for s in sc}
+    assert [p["suite"] for p in points] == ["standard", "heldout"]  # the headline suite first
+    for p in points:
+        s = by_file[p["file"]]
+        assert s.entry["name"] == p["name"] == "ppo-residual-pid-v1"
+        assert p["iqm"] == s.iqm and p["ci"] == s.scores["overall"]["ci"]
+        base = next(b for b in sc if b.entry["suite"]["name"] == p["suite"] and b.entry["agents"] == ["pid+ff"])
+        assert p["zero"] == headline.board_zero(sc, p["suite"]) == base.iqm == 0.0
+        assert p["iqm"] < p["zero"]  # the board ranks it below its zero on both suites
+    figs = []
+    save = headline._save
+    monkeypatch.setattr(headline, "_save", lambda fig, path: (figs.append(fig), save(fig, path))[1])
+    path = headline.plot_learning_curves(curves, tmp_path / "curves.png", points)
+    assert path.stat().st_size > 10_000
+    curve_ax, board_ax = figs[0].axes
+    zero_lines = [ln for ax in (curve_ax, board_ax) for ln in ax.get_lines() if "zero" in ln.get_label()]
+    said_zero = [ln for ln in zero_lines if "not the board's zero" not in ln.get_label()]
+    assert len(said_zero) == 1 and said_zero[0] in board_ax.get_lines()  # one zero line, on the board's scale
+    assert list(said_zero[0].get_xdata()) == [0.0, 0.0]
+    assert "the board's zero" in said_zero[0].get_label() and "pid+ff" in said_zero[0].get_label()
+    one = [ln for ln in curve_ax.get_lines() if list(ln.get_ydata()) == [1.0, 1.0]]
+    assert len(one) == 1 and "pid+ff's IAE on these cells" in one[0].get_label()
+    assert "IAE only" in curve_ax.get_title() and "DHC-Tracking-v1" in curve_ax.get_title()
+    # the board panel draws the board's numbers: each point at the entry's recomputed IQM
+    drawn = sorted(float(ln.get_xdata()[0]) for ln in board_ax.get_lines() if ln.get_marker() == "o")
+    assert drawn == sorted(p["iqm"] for p in points)

@@ -76,6 +76,8 @@ def demo_steps(lines: Sequence[str], wall: float) -> list[tuple[str, float]]:
         m = _DEMO_STEP.match(line.strip())
         if m:
             starts.append((m.group(3), float(m.group(4))))
+    if not starts:
+        return []
     ends = [t for _, t in starts[1:]] + [wall]
     return [(what, max(end - t, 0.0)) for (what, t), end in zip(starts, ends, strict=True)]
 

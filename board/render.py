@@ -655,8 +655,8 @@ def _rel_href(path: str) -> str:
 _COMMIT = re.compile(r"[0-9a-f]{7,40}")
 #: Tooltip of the 95 % CI column: what a click on it sorts by.
 CI_SORT_TIP = (
-    "95 % bootstrap interval of the overall score [-]; a click sorts by its lower bound (then by the score "
-    "IQM column's order of ties), not by its width"
+    "95 % bootstrap interval of the overall score [-]; a click sorts by its lower bound (ties keep their "
+    "order), not by its width"
 )
 
 

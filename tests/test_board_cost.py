@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import dhc_bench.board.submission as submission
-from dhc_bench.bench.board import loop_summarize, time_render
+from dhc_bench.bench.board import demo_steps, loop_summarize, time_render
 from dhc_bench.board.entries import load_entries
 from dhc_bench.board.render import score_entries
 from dhc_bench.eval import progress
@@ -110,5 +110,21 @@ def test_time_render_runs_the_command_and_reports_its_cost(tmp_path):
     env = {**os.environ, "DHC_BENCH_CACHE": str(tmp_path / "cache")}
     r = time_render(board, env, ["--no-plots"])
     assert r["returncode"] == 0 and r["wall"] > 0 and r["cpu"] > 0 and (board / "README.md").is_file()
+    assert len(r["load_before"]) == len(r["load_after"]) == 3 and min(r["load_before"] + r["load_after"]) >= 0
     with pytest.raises(RuntimeError, match="failed"):
         time_render(tmp_path / "missing", env, ["--no-plots"])
+
+
+def test_the_demos_steps_are_timed_from_its_progress_lines():
+    lines = [
+        "warning: something else",
+        "demo step 1/4: the paper's reproduction into /tmp/x/reproduce (0 s so far)",
+        "demo step 2/4: the task overview, 8 registered IDs (41 s so far)",
+        "leaderboard: scoring entry 3/35: ...",
+        "demo step 3/4: the leaderboard of leaderboard/entries (55 s so far)",
+        "demo step 4/4: the headline figures (98 s so far)",
+    ]
+    got = demo_steps(lines, 130.0)
+    assert [w for _, w in got] == [41.0, 14.0, 43.0, 32.0]
+    assert got[1][0] == "the task overview, 8 registered IDs" and sum(w for _, w in got) == 130.0
+    assert demo_steps(["no steps here"], 5.0) == []

@@ -88,6 +88,20 @@ def test_clicking_headers_sorts_the_table(page, tmp_path):
     assert bars == len(scored) == len(entries) == len(iqm) + 1
 
 
+def test_the_interval_column_sorts_by_its_lower_bound(page, tmp_path):
+    """A click on the 95 % CI header orders rows by the interval's lower bound (not its width), as its tooltip says."""
+    entries, _ = load_entries(page.parent)
+    scored, _ = score_entries(entries, references)
+    lo = {s.entry["name"]: s.scores["overall"]["ci"][0] for s in scored if s.status != "reference"}
+    width = {s.entry["name"]: s.scores["overall"]["ci"][1] - s.scores["overall"]["ci"][0] for s in scored}
+    got, _ = selftest(page, tmp_path, "ci", 1)
+    assert sorted(got) == sorted(lo) and [lo[n] for n in got] == sorted(lo.values())
+    assert [width[n] for n in got] != sorted(width[n] for n in got)  # the shipped rows tell the two orders apart
+    got, _ = selftest(page, tmp_path, "ci", 2)
+    assert [lo[n] for n in got] == sorted(lo.values(), reverse=True)
+    assert re.search(r'<th data-col="ci" title="[^"]*sorts by its lower bound', page.read_text())
+
+
 def test_page_renders_the_chart_and_a_screenshot(page, tmp_path):
     dom = chromium("--dump-dom", page.as_uri(), tmp=tmp_path)
     assert dom.count("<svg") == 1 and dom.count('<rect class="bar') == len(load_entries(page.parent)[0])

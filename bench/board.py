@@ -8,7 +8,8 @@ Rows, each timed in wall-clock and CPU seconds (the CPU of worker processes incl
 2. the same, **warm**: the reference rows now cached;
 3. in the full run only: row 1 again with an empty numba cache (``NUMBA_CACHE_DIR`` in a
    temporary folder), so every kernel compiles; and ``dhc-bench demo`` end to end (``make demo``),
-   its reference cache empty (goal: at most 5 CPU-minutes), with the wall time of each of its steps;
+   its reference cache empty, then with an empty numba cache too, as right after the install
+   (goal: at most 5 CPU-minutes), each with the wall time of each of its steps;
 4. the scoring alone, in this process: every shipped entry scored from its cells
    (:func:`dhc_bench.board.render.score_entries`, references cached, no memo);
 5. one 10-seed entry's :func:`dhc_bench.eval.stats.summarize` (its six bootstrap intervals) with
@@ -298,17 +299,25 @@ def bench_board(ctx: BenchContext) -> Section:
             rows.append([f"dhc-bench leaderboard ({key})", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", cond_load])
         # an edit of the plant, agent or evaluation sources between the renders re-runs the references
         data["sources_changed"] = submission.source_fingerprint() != key_before
-        if not ctx.quick:  # make demo, end to end, with an empty reference cache
-            ctx.log("board: dhc-bench demo")
-            demo_env = {**env, "DHC_BENCH_CACHE": str(tmp_path / "cache3")}
-            r = time_cli(["demo", "--out", str(tmp_path / "demo")], demo_env)
-            r["steps"] = demo_steps(r["stderr_lines"], r["wall"])
-            data["demo"] = r
-            cond = f"new process, empty reference cache; numba cache {numba_state.split()[0]}; goal <= 300 CPU-s"
-            rows.append(["dhc-bench demo", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", f"{cond}; {_load_text(r)}"])
-            for k, (label, wall) in enumerate(r["steps"], 1):
-                what = label.split(" into ")[0][:60]
-                rows.append([f"  demo step {k}: {what}", f"{wall:.0f}", "", "wall time of the step (progress lines)"])
+        if not ctx.quick:  # make demo, end to end, with an empty reference cache; then as after the install
+            demos = [("demo", {"DHC_BENCH_CACHE": str(tmp_path / "cache3")}, f"numba cache {numba_state.split()[0]}")]
+            demos.append(
+                (
+                    "demo_cold_numba",
+                    {"DHC_BENCH_CACHE": str(tmp_path / "cache4"), "NUMBA_CACHE_DIR": str(tmp_path / "nb2")},
+                    "empty numba cache too (as after the install)",
+                )
+            )
+            for key, extra, numba_cond in demos:
+                ctx.log(f"board: dhc-bench demo ({key})")
+                r = time_cli(["demo", "--out", str(tmp_path / key)], {**env, **extra})
+                r["steps"] = demo_steps(r["stderr_lines"], r["wall"])
+                data[key] = r
+                cond = f"new process, empty reference cache; {numba_cond}; goal <= 300 CPU-s; {_load_text(r)}"
+                rows.append([f"dhc-bench demo ({key})", f"{r['wall']:.1f}", f"{r['cpu']:.1f}", cond])
+                for k, (label, wall) in enumerate(r["steps"], 1):
+                    what = label.split(" into ")[0][:60]
+                    rows.append([f"  demo step {k}: {what}", f"{wall:.0f}", "", "wall time of the step (progress)"])
         # the scoring alone, in this process, references cached (no memo of earlier scores)
         os.environ["DHC_BENCH_CACHE"], saved = str(tmp_path / "cache"), os.environ.get("DHC_BENCH_CACHE")
         try:
@@ -363,13 +372,14 @@ def bench_board(ctx: BenchContext) -> Section:
         "A loaded machine inflates the wall times; the CPU times are the better measure of the work "
         "(on 2 quiet cores a render's wall time is at least its CPU time / 2).",
     ]
-    if "demo" in data:
-        d = data["demo"]
-        goals["demo_cpu_le_300s"] = d["cpu"] <= DEMO_CPU_GOAL
-        notes.append(
-            f"dhc-bench demo {d['cpu']:.1f} CPU-s, {d['wall']:.1f} s wall: goal <= {DEMO_CPU_GOAL:.0f} CPU-s "
-            f"{'met' if goals['demo_cpu_le_300s'] else 'NOT met'} ({_load_text(d)})."
-        )
+    for key in ("demo", "demo_cold_numba"):
+        if key in data:
+            d = data[key]
+            goals[f"{key}_cpu_le_300s"] = ok = d["cpu"] <= DEMO_CPU_GOAL
+            notes.append(
+                f"dhc-bench demo ({key}) {d['cpu']:.1f} CPU-s, {d['wall']:.1f} s wall: goal <= "
+                f"{DEMO_CPU_GOAL:.0f} CPU-s {'met' if ok else 'NOT met'} ({_load_text(d)})."
+            )
     if data["sources_changed"]:
         notes.append("WARNING: the sources changed during the measurement; the warm render ran the references again.")
     if "bootstrap" in data:

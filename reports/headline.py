@@ -420,7 +420,7 @@ def plot_learning_curves(
         for key, c in curves.items():
             ax.plot(c["steps"], c["iqm"], color=colour[key], label=f"{c['label']} ({max(c['n_runs'])} seeds)")
             ax.fill_between(c["steps"], c["ci"][:, 0], c["ci"][:, 1], color=colour[key], alpha=0.2)
-            cells.update(map(tuple, c.get("cells", ())))  # type: ignore[arg-type]
+            cells.update(map(tuple, c.get("cells", ())))
         ax.axhline(1.0, color="0.4", ls="--", lw=1, label="1 = pid+ff's IAE on these cells (not the board's zero)")
         ax.set_yscale("log")
         ax.set_xlabel("env steps")

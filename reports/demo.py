@@ -4,7 +4,8 @@
 2. a plot of every registered task under both baselines and a shipped residual agent, the
    randomized tracking task included;
 3. the leaderboard of the shipped entries, rendered (Markdown and HTML with plots) into ``out``
-   (the repository's own ``leaderboard/`` is left as it is);
+   (the repository's own ``leaderboard/`` is left as it is; its entries and ``SUBMITTING.md`` are
+   copied, and the pages link only to what is in the copy);
 4. the headline figures of those entries and, for the shipped agent folders that hold an
    ``evaluations.csv``, their learning curves (:mod:`dhc_bench.reports.headline`) into ``out/headline``.
 """
@@ -29,7 +30,7 @@ from dhc_bench.reports.headline import write_headline
 from dhc_bench.reports.leaderboard import render
 from dhc_bench.reports.reproduce import reproduce
 
-__all__ = ["plot_tasks", "run_demo"]
+__all__ = ["COPIED_FILES", "copy_board", "plot_tasks", "run_demo"]
 
 
 #: A shipped residual agent drawn beside the baselines (if present): the v0 zoo's on the v0 IDs,
@@ -67,9 +68,11 @@ def plot_tasks(out: Path, seed: int = 0) -> Path:
     ]
     for ax, env_id in zip(axes, ids, strict=True):
         residual = _residual_for(env_id)
+        r_v1 = residual == RESIDUAL_AGENT_V1
         drawn = list(agents)
         if (residual / "agent.json").is_file():
-            drawn.append(("PPO residual on PID-B", lambda env, r=residual: make_agent(str(r), env), "C2"))
+            label = f"PPO residual on PID-B ({residual.name})"  # the v0 and the v1 agent are two agents
+            drawn.append((label, lambda env, r=residual: make_agent(str(r), env), "C2" if r_v1 else "C4"))
         for label, factory, style in drawn:
             ep = rollout(factory, env_id, seed=seed)
             t = ep.column("t")
@@ -89,6 +92,35 @@ def plot_tasks(out: Path, seed: int = 0) -> Path:
 
 #: The shipped leaderboard.
 LEADERBOARD = Path(__file__).resolve().parent.parent / "leaderboard"
+#: Files of the leaderboard folder copied beside its ``entries/`` (the pages link to them).
+COPIED_FILES = ("SUBMITTING.md",)
+
+
+def copy_board(leaderboard: str | Path, board: str | Path) -> Path:
+    """Copy a leaderboard's ``entries/`` and :data:`COPIED_FILES` into ``board`` (replacing its entries).
+
+    The saved-agent folders the entries name are not copied: the pages rendered there name them
+    without a link (:func:`dhc_bench.board.render.render_html` links only to what exists).
+
+    Parameters
+    ----------
+    leaderboard : str or Path
+        The source leaderboard folder (with ``entries/``).
+    board : str or Path
+        The copy (created).
+
+    Returns
+    -------
+    Path
+        ``board``.
+    """
+    src, board = Path(leaderboard), Path(board)
+    shutil.rmtree(board / "entries", ignore_errors=True)
+    shutil.copytree(src / "entries", board / "entries")
+    for name in COPIED_FILES:  # what the pages link to
+        if (src / name).is_file():
+            shutil.copyfile(src / name, board / name)
+    return board
 
 
 def run_demo(
@@ -123,8 +155,7 @@ def run_demo(
     print(f"task overview written to {path}")
     step(3, f"the leaderboard of {leaderboard}/entries" if copied else f"no leaderboard: no {leaderboard}/entries")
     if copied:
-        shutil.rmtree(board / "entries", ignore_errors=True)
-        shutil.copytree(Path(leaderboard) / "entries", board / "entries")
+        copy_board(leaderboard, board)
         readme, errors = render(board)
         for err in errors:
             print(f"rejected leaderboard entry: {err}")

@@ -317,6 +317,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", parents=[common], help="train a grid of runs (local processes or Dask), then submit")
     add_sweep_arguments(p)
 
+    from dhc_bench.train.tune import add_tune_arguments
+
+    p = sub.add_parser(
+        "tune", parents=[common], help="tune a training recipe's hyperparameters on validation (Optuna: TPE, pruning)"
+    )
+    add_tune_arguments(p)
+
     from dhc_bench.train.safety import add_safety_arguments
 
     p = sub.add_parser(

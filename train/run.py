@@ -47,7 +47,7 @@ import math
 import platform
 import shutil
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -213,7 +213,9 @@ def _make_callbacks(cfg: Mapping[str, Any], spec: Any, run: Path) -> tuple[list[
     return callbacks, evaluator
 
 
-def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = False) -> Path:
+def train(
+    cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = False, callbacks: Sequence[Any] = ()
+) -> Path:
     """Run one training from a validated configuration (:func:`build_config`).
 
     Parameters
@@ -224,6 +226,9 @@ def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = Fa
         Root folder of the runs; the run goes to :func:`run_dir_for`.
     overwrite : bool
         Replace an existing, non-empty run folder (otherwise ``FileExistsError``).
+    callbacks : sequence of stable_baselines3 BaseCallback, optional
+        Extra callbacks of ``learn()``, after the run's own (e.g. the intermediate evaluations of
+        ``dhc-bench tune``); not part of the configuration or its hash.
 
     Returns
     -------
@@ -242,14 +247,14 @@ def train(cfg: Mapping[str, Any], out: str | Path = "runs", overwrite: bool = Fa
         shutil.rmtree(run)
     run.mkdir(parents=True, exist_ok=True)
     try:
-        return _train_in(cfg, run)
+        return _train_in(cfg, run, callbacks)
     except KeyboardInterrupt:
         # an interrupted run has no agent and would block a rerun: leave no partial folder behind
         shutil.rmtree(run, ignore_errors=True)
         raise
 
 
-def _train_in(cfg: dict[str, Any], run: Path) -> Path:
+def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = ()) -> Path:
     import gymnasium
     import numpy as np
     import stable_baselines3
@@ -313,6 +318,7 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
     )
     zero_init_residual(model)
     callbacks, evaluator = _make_callbacks(cfg, spec, run)
+    callbacks.extend(extra_callbacks)
     t0 = time.perf_counter()
     model.learn(
         total_timesteps=cfg["n_timesteps"], callback=callbacks, progress_bar=cfg["progress_bar"], tb_log_name="run"

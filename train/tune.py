@@ -80,6 +80,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import socket
 import time
@@ -280,12 +281,13 @@ class TuneSpec:
     def budget_line(self) -> str:
         """The budget in one line: trials x agent steps, and the evaluation per trial."""
         final, inter = objective_cells(self.objective)
+        n_out = len(objective_cells(self.objective, keep_shared=True)[0]) - len(final)
         total = self.n_trials * self.timesteps
         return (
             f"budget: {self.n_trials} trials x {self.timesteps:,} agent steps = {total:,} agent steps "
             f"(at most); {self.reports - 1} intermediate reports per trial on {len(inter)} validation cells, "
             f"objective on {len(final)} validation cells"
-            + (f" ({len(shared_episodes())} left out: episodes of heldout too)" if shared_episodes() else "")
+            + (f" ({n_out} left out: episodes of a test suite too)" if n_out else "")
         )
 
 
@@ -477,7 +479,7 @@ def _select(cells: Sequence[Any], block: Mapping[str, Any], seeded: Any) -> list
     return out
 
 
-def objective_cells(objective: Mapping[str, Any]) -> tuple[list[Any], list[Any]]:
+def objective_cells(objective: Mapping[str, Any], keep_shared: bool = False) -> tuple[list[Any], list[Any]]:
     """The cells of a study's objective and of its intermediate reports, in the suite's order.
 
     Parameters
@@ -487,13 +489,16 @@ def objective_cells(objective: Mapping[str, Any]) -> tuple[list[Any], list[Any]]
         ``scenarios`` and ``seeds`` (the seeds of the seeded scenarios; default: all), the same
         under ``intermediate`` (default :data:`DEFAULT_INTERMEDIATE`), which only narrows the
         objective's cells.
+    keep_shared : bool
+        Keep the cells that are episodes of a test suite too (only to count them: they are refused
+        when run).
 
     Returns
     -------
     tuple of list of Cell
         ``(objective cells, intermediate cells)``, both checked by :func:`check_tuning_cells`.
         The validation cells that are also episodes of a test suite (:func:`shared_episodes`) are
-        left out.
+        left out (unless ``keep_shared``).
     """
     from dhc_bench.eval.suite import get_suite
 
@@ -504,9 +509,11 @@ def objective_cells(objective: Mapping[str, Any]) -> tuple[list[Any], list[Any]]
     def seeded(scen: str) -> bool:
         return len(s.seeds_for(scen)) > 1
 
-    shared = set(shared_episodes())
+    shared = set() if keep_shared else set(shared_episodes())
     final = [c for c in _select(s.cells(), objective, seeded) if c not in shared]
     inter = _select(final, objective.get("intermediate") or DEFAULT_INTERMEDIATE, seeded)
+    if keep_shared:
+        return final, inter
     check_tuning_cells(suite, final)
     check_tuning_cells(suite, inter)
     return final, inter
@@ -632,7 +639,12 @@ def load_space(path: str | Path) -> TuneSpec:
             try:
                 trial_config(spec, {key: value}, ".")
             except ValueError as exc:
-                raise schema.fail(where, f"space.{key}", f"value {value!r} is refused: {_one_line(exc)}") from None
+                why = re.sub(r"^spec '[^']*': ", "", _one_line(exc))
+                if "is not allowed here" in why:
+                    raise schema.fail(
+                        where, f"space.{key}", f"is not a parameter of the run configuration ({why})"
+                    ) from None
+                raise schema.fail(where, f"space.{key}", f"value {value!r} is refused ({why})") from None
     for i, point in enumerate(spec.start):
         for key, value in point.items():
             if key not in space:
@@ -641,7 +653,8 @@ def load_space(path: str | Path) -> TuneSpec:
         try:
             trial_config(spec, point, ".")
         except ValueError as exc:
-            raise schema.fail(where, f"start[{i}]", f"is refused: {_one_line(exc)}") from None
+            why = re.sub(r"^spec '[^']*': ", "", _one_line(exc))
+            raise schema.fail(where, f"start[{i}]", f"is refused ({why})") from None
     return spec
 
 
@@ -967,6 +980,9 @@ class StudyResult:
         The sweep file written for it.
     wall_time_s : float
         Wall time of the call [s].
+    timings : dict
+        Wall times [s] of its parts: ``warm`` (numba's cache), ``base`` (the zero's rows),
+        ``cluster`` (the workers' start), ``trials`` (the batches).
     """
 
     name: str
@@ -978,6 +994,7 @@ class StudyResult:
     best: dict[str, Any] | None = None
     best_sweep: Path | None = None
     wall_time_s: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
 
 
 def _require_optuna() -> Any:
@@ -1154,15 +1171,26 @@ def run_study(
         if c + p + f + r < total:
             first_cfg = trial_config(spec, {}, study_dir / "trials")
             plan = _plan.RunPlan("tune", spec.seed, first_cfg, _config.run_hash(first_cfg), Path(out))
-            _engines.warm_numba_cache([plan], cache)
+            t0 = time.perf_counter()
+            res.timings["warm"] = round(_engines.warm_numba_cache([plan], cache), 3)
+            t0 = time.perf_counter()
             suite = get_suite(OBJECTIVE_SUITE)
-            needed = [cl for cl in final]  # the intermediate cells are a subset
-            base_rows = [row.to_dict() for row in run_suite(BASE_SPEC, suite, workers=1, progress=False, cells=needed)]
+            # the zero's rows on the objective's cells (the intermediate cells are a subset)
+            base_rows = [row.to_dict() for row in run_suite(BASE_SPEC, suite, workers=1, progress=False, cells=final)]
+            res.timings["base"] = round(time.perf_counter() - t0, 3)
+            t0 = time.perf_counter()
             runner = _Runner(engine, n_workers, address, env, client)
             size = int(batch or runner.size())
+            res.timings["cluster"] = round(time.perf_counter() - t0, 3)
             if progress:
-                print(f"tune: engine {engine}, batch {size}, base {BASE_SPEC} on {len(needed)} cells", flush=True)
+                print(
+                    f"tune: engine {engine}, batch {size}; numba cache warmed in {res.timings['warm']:.1f} s, "
+                    f"{BASE_SPEC} run on the {len(final)} objective cells in {res.timings['base']:.1f} s",
+                    flush=True,
+                )
+            t0 = time.perf_counter()
             _loop(spec, study, optuna, runner, size, total, study_dir, final, inter, base_rows, env, res, progress)
+            res.timings["trials"] = round(time.perf_counter() - t0, 3)
     except BaseException:
         if runner is not None:
             runner.close(kill=True)
@@ -1228,7 +1256,9 @@ def _requeue_stale(study: Any, optuna: Any, study_dir: Path, progress: bool) -> 
 def _print_end(spec: TuneSpec, res: StudyResult, total: int) -> None:
     print(
         f"tune: {res.complete} complete, {res.pruned} pruned, {res.failed} failed of {total} trials "
-        f"({len(res.ran)} run now, {res.wall_time_s:.1f} s)",
+        f"({len(res.ran)} run now in {res.wall_time_s:.1f} s: "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in res.timings.items())
+        + ")",
         flush=True,
     )
     if res.best is not None:

@@ -86,12 +86,14 @@ def resumed(tmp_path_factory, client):
     torch.set_num_threads(1)
     tmp = tmp_path_factory.mktemp("resumed")
     space = _write(tmp, TINY)
-    first = T.run_study(space, out=tmp / "runs", n_trials=2, engine="dask", client=client, batch=2, progress=False)
+    first = T.run_study(
+        space, out=tmp / "runs", n_trials=2, engine="dask", client=client, batch=2, progress=False, warm=False
+    )
     journal = tmp / "runs" / "tiny" / "journal.log"
     before = _trials(journal)
     folders = {t.number: Path(t.user_attrs["run_dir"]) for t in before}
     stamps = {n: (f / "agent" / "agent.json").stat().st_mtime_ns for n, f in folders.items()}
-    second = T.run_study(space, out=tmp / "runs", engine="dask", client=client, batch=2, progress=False)
+    second = T.run_study(space, out=tmp / "runs", engine="dask", client=client, batch=2, progress=False, warm=False)
     return {
         "space": space,
         "tmp": tmp,
@@ -209,7 +211,7 @@ def test_a_pruned_trial_leaves_no_run_folder(tmp_path, client, capsys):
     space = _write(tmp_path, TINY)
     journal = tmp_path / "runs" / "tiny" / "journal.log"
     _seed_study(space, journal, 100.0)  # a perfect trial: any real one falls below the median
-    res = T.run_study(space, out=tmp_path / "runs", n_trials=2, engine="dask", client=client, progress=True)
+    res = T.run_study(space, out=tmp_path / "runs", n_trials=2, engine="dask", client=client, progress=True, warm=False)
     trials = _trials(journal)
     assert res.ran == [1] and res.pruned == 1
     assert trials[1].state.name == "PRUNED"
@@ -232,7 +234,9 @@ def test_a_failed_trial_leaves_no_run_folder(tmp_path, client, monkeypatch):
 
     monkeypatch.setattr(ET, "score_rows", broken)  # the worker is a thread of this process
     space = _write(tmp_path, TINY)
-    res = T.run_study(space, out=tmp_path / "runs", n_trials=1, engine="dask", client=client, progress=False)
+    res = T.run_study(
+        space, out=tmp_path / "runs", n_trials=1, engine="dask", client=client, progress=False, warm=False
+    )
     trials = _trials(tmp_path / "runs" / "tiny" / "journal.log")
     assert res.failed == 1 and trials[0].state.name == "FAIL"
     assert "scoring broke" in trials[0].user_attrs["error"]

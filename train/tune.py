@@ -1091,6 +1091,7 @@ def run_study(
     best: str | Path | None = None,
     client: Any = None,
     progress: bool = True,
+    warm: bool = True,
 ) -> StudyResult:
     """Run (or continue) the study of a space file (see the module docstring).
 
@@ -1123,6 +1124,10 @@ def run_study(
         An existing client (``engine="dask"``; not closed).
     progress : bool
         Print the budget at the start and one line per finished trial.
+    warm : bool
+        Compile the env kernels into the workers' numba cache before the first batch
+        (:func:`~dhc_bench.train.engines.warm_numba_cache`); skip it when the cache is known warm
+        (e.g. trials on an in-process Dask cluster).
 
     Returns
     -------
@@ -1171,8 +1176,7 @@ def run_study(
         if c + p + f + r < total:
             first_cfg = trial_config(spec, {}, study_dir / "trials")
             plan = _plan.RunPlan("tune", spec.seed, first_cfg, _config.run_hash(first_cfg), Path(out))
-            t0 = time.perf_counter()
-            res.timings["warm"] = round(_engines.warm_numba_cache([plan], cache), 3)
+            res.timings["warm"] = round(_engines.warm_numba_cache([plan], cache), 3) if warm else 0.0
             t0 = time.perf_counter()
             suite = get_suite(OBJECTIVE_SUITE)
             # the zero's rows on the objective's cells (the intermediate cells are a subset)
@@ -1180,6 +1184,8 @@ def run_study(
             res.timings["base"] = round(time.perf_counter() - t0, 3)
             t0 = time.perf_counter()
             runner = _Runner(engine, n_workers, address, env, client)
+            if address and warm:  # each host of a remote cluster warms its own cache, once
+                _engines._warm_remote(runner.client, [plan])
             size = int(batch or runner.size())
             res.timings["cluster"] = round(time.perf_counter() - t0, 3)
             if progress:

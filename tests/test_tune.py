@@ -143,6 +143,13 @@ def test_the_best_configuration_is_a_sweep_of_ten_seeds_of_the_best_trial(resume
     for key in ("eval", "checkpoint_freq", "progress_bar"):
         trial_cfg.pop(key), cfg.pop(key)
     assert cfg == trial_cfg
+    # ... to the same weights: the trial's intermediate evaluation left training alone
+    from dhc_bench.train.run import train
+
+    quick = {**plans[0].cfg, "eval": {**plans[0].cfg["eval"], "scenarios": []}}  # no drift evaluation: faster
+    run = train(quick, resumed["tmp"] / "best")
+    weights = "agent/policy.safetensors"
+    assert (run / weights).read_bytes() == (Path(best.user_attrs["run_dir"]) / weights).read_bytes()
 
 
 def test_resume_insists_on_an_existing_study_and_refuses_a_changed_file(tmp_path, resumed):

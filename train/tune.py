@@ -285,7 +285,7 @@ class TuneSpec:
         total = self.n_trials * self.timesteps
         return (
             f"budget: {self.n_trials} trials x {self.timesteps:,} agent steps = {total:,} agent steps "
-            f"(at most); {self.reports - 1} intermediate reports per trial on {len(inter)} validation cells, "
+            f"(at most); {self.reports - 1} intermediate report(s) per trial on {len(inter)} validation cells, "
             f"objective on {len(final)} validation cells"
             + (f" ({n_out} left out: episodes of a test suite too)" if n_out else "")
         )
@@ -1180,7 +1180,9 @@ def run_study(
             t0 = time.perf_counter()
             suite = get_suite(OBJECTIVE_SUITE)
             # the zero's rows on the objective's cells (the intermediate cells are a subset)
-            base_rows = [row.to_dict() for row in run_suite(BASE_SPEC, suite, workers=1, progress=False, cells=final)]
+            base_rows = [
+                row.to_dict() for row in run_suite(BASE_SPEC, suite, workers=n_workers, progress=False, cells=final)
+            ]
             res.timings["base"] = round(time.perf_counter() - t0, 3)
             t0 = time.perf_counter()
             runner = _Runner(engine, n_workers, address, env, client)

@@ -339,3 +339,32 @@ def test_the_command_line_reports_user_errors_and_a_missing_optuna_in_one_line(t
     assert cli.main(["tune", str(tmp_path / "ok.yml"), "--out", str(tmp_path / "runs")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "pip install -e .[tune]" in err
+
+
+def test_a_trial_left_running_by_a_dead_driver_runs_again_and_is_not_counted(tmp_path, client):
+    import socket
+
+    space = _write(tmp_path, TINY)
+    journal = tmp_path / "runs" / "tiny" / "journal.log"
+    spec = T.load_space(space)
+    journal.parent.mkdir(parents=True)
+    study = optuna.create_study(
+        study_name="tiny",
+        direction="maximize",
+        storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal))),
+    )
+    study.set_user_attr("fingerprint", spec.fingerprint())
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()  # a process id that no longer runs
+    trial = study.ask({k: p.to_optuna() for k, p in spec.space.items()})
+    trial.set_user_attr("driver", f"{socket.gethostname()}:{dead.pid}")
+    stale_dir = tmp_path / "runs" / "tiny" / "trials" / "0000"
+    (stale_dir / "partial").mkdir(parents=True)
+    res = T.run_study(
+        space, out=tmp_path / "runs", n_trials=1, engine="dask", client=client, progress=False, warm=False
+    )
+    trials = _trials(journal)
+    assert [t.state.name for t in trials] == ["FAIL", "COMPLETE"]
+    assert trials[0].user_attrs["interrupted"] is True and not stale_dir.exists()
+    assert trials[1].params == trials[0].params and trials[1].user_attrs["retry_of"] == 0
+    assert res.ran == [1] and (res.complete, res.failed) == (1, 0)

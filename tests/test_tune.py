@@ -146,7 +146,7 @@ def test_the_best_configuration_is_a_sweep_of_ten_seeds_of_the_best_trial(resume
     # ... to the same weights: the trial's intermediate evaluation left training alone
     from dhc_bench.train.run import train
 
-    quick = {**plans[0].cfg, "eval": {**plans[0].cfg["eval"], "scenarios": []}}  # no drift evaluation: faster
+    quick = {**plans[0].cfg, "eval": {**plans[0].cfg["eval"], "scenarios": []}, "progress_bar": False}  # faster
     run = train(quick, resumed["tmp"] / "best")
     weights = "agent/policy.safetensors"
     assert (run / weights).read_bytes() == (Path(best.user_attrs["run_dir"]) / weights).read_bytes()
@@ -163,16 +163,17 @@ def test_resume_insists_on_an_existing_study_and_refuses_a_changed_file(tmp_path
 
 # ----- (b) local and Dask ------------------------------------------------------------------------
 def test_local_and_dask_engines_give_the_same_trials(tmp_path, resumed):
-    """The local engine (2 spawned processes), uninterrupted, gives the resumed Dask study's trials."""
+    """The local engine (2 spawned processes) gives the Dask study's first batch (the slow test: all 4 trials)."""
     space = _write(tmp_path, TINY)
-    res = T.run_study(space, out=tmp_path / "runs", engine="local", workers=2, progress=False)
-    assert res.ran == [0, 1, 2, 3]
+    res = T.run_study(space, out=tmp_path / "runs", n_trials=2, engine="local", workers=2, progress=False)
+    assert res.ran == [0, 1]
     local = _summary(_trials(tmp_path / "runs" / "tiny" / "journal.log"))
-    assert local == _summary(resumed["after"])
+    assert local == _summary(resumed["after"][:2])
 
 
 @pytest.mark.slow
 def test_dask_cluster_of_processes_gives_the_same_trials_from_the_command_line(tmp_path, resumed):
+    """All 4 trials, uninterrupted, on a Dask LocalCluster of 2 worker processes: the resumed in-process study's."""
     space = _write(tmp_path, TINY)
     proc = subprocess.Popen(
         [sys.executable, "-m", "dhc_bench", "tune", str(space), "--out", str(tmp_path / "runs"),

@@ -663,7 +663,7 @@ def _check_in(where: str, name: str, prm: Param, value: Any) -> None:
         if json.dumps(value, sort_keys=True) not in {json.dumps(c, sort_keys=True) for c in prm.choices}:
             raise schema.fail(where, name, f"must be one of {list(prm.choices)}, got {value!r}")
         return
-    ok = (_is_int(value) if prm.distribution == "int" else _is_num(value)) and prm.low <= value <= prm.high  # type: ignore[operator]
+    ok = (_is_int(value) if prm.distribution == "int" else _is_num(value)) and prm.low <= value <= prm.high
     if not ok:
         raise schema.fail(where, name, f"must be in [{prm.low}, {prm.high}], got {value!r}")
 

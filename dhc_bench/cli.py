@@ -324,6 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_safety_arguments(p, workers=_int_in(1, MAX_WORKERS))
 
+    from dhc_bench.train.noninferiority import add_null_arguments
+
+    p = sub.add_parser(
+        "safety-null", parents=[common], help="measure the paired null (a base against itself) behind safety rule v2"
+    )
+    add_null_arguments(p, workers=_int_in(1, MAX_WORKERS))
+
     from dhc_bench.train.export import add_export_arguments
 
     p = sub.add_parser("export", parents=[common], help="turn your own SB3 model .zip into an agent folder")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RampReference", "Reference", "StepReference", "TrackingReference", "TriangleReference"]
+__all__ = ["RampReference", "Reference", "SineReference", "StepReference", "TrackingReference", "TriangleReference"]
 
 
 class Reference:
@@ -134,6 +134,49 @@ class TriangleReference(Reference):
         out = np.zeros((len(t), 4))
         out[:, 0] = 2 * self.amplitude / np.pi * np.arcsin(np.clip(np.sin(w * t), -1.0, 1.0))
         out[:, 1] = 4 * self.amplitude / self.period * np.sign(np.round(np.cos(w * t), 12))
+        return out
+
+
+@dataclass(frozen=True)
+class SineReference(Reference):
+    r"""Sinusoidal reference starting at 0 rising: smooth velocity reversals (no paper task uses it).
+
+    Used by the ``generalization`` diagnostic suite (:mod:`dhc_bench.eval.suite`) as a shape outside
+    the training references; reversals at ``1/(4 f) + k/(2 f)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        Half peak-to-peak [m]. Default 5e-6.
+    frequency : float
+        Frequency [Hz]. Default 8.
+
+    Notes
+    -----
+    .. math::
+
+        x_{ref}(t) = A \sin \omega t, \qquad v_{ref}(t) = A \omega \cos \omega t, \qquad
+        a_{ref}(t) = -A \omega^2 \sin \omega t, \qquad \omega = 2 \pi f
+
+    with ``A = amplitude``, ``f = frequency``; ``F_L = 0``.
+    """
+
+    amplitude: float = 5e-6
+    frequency: float = 8.0
+
+    def __post_init__(self) -> None:
+        """Check the parameters."""
+        if not (math.isfinite(self.amplitude) and self.amplitude > 0):
+            raise ValueError(f"amplitude must be a finite length > 0 m, got {self.amplitude!r}")
+        if not (math.isfinite(self.frequency) and self.frequency > 0):
+            raise ValueError(f"frequency must be a finite rate > 0 Hz, got {self.frequency!r}")
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+        w = 2 * np.pi * self.frequency
+        out = np.zeros((len(t), 4))
+        out[:, 0] = self.amplitude * np.sin(w * t)
+        out[:, 1] = self.amplitude * w * np.cos(w * t)
+        out[:, 2] = -self.amplitude * w * w * np.sin(w * t)
         return out
 
 

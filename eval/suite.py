@@ -53,9 +53,12 @@ import numpy as np
 
 import dhc_env
 from dhc_env.drift import HYDRAULIC_FIELDS, box_corner, box_face, make_drift
+from dhc_env.references import RampReference, SineReference, StepReference, TriangleReference
 
 __all__ = [
     "DIAGNOSTICS",
+    "GENERALIZATION_CONDITIONS",
+    "GENERALIZATION_IDS",
     "HELDOUT_CONDITIONS",
     "SUITES",
     "VALIDATION_CONDITIONS",
@@ -112,6 +115,10 @@ class Suite:
     diagnostic_of : str or None
         For a diagnostic suite (:func:`diagnostic_suite`): the suite whose cells it repeats on a
         changed plant. A diagnostic suite is never ranked (:attr:`ranked`); ``None`` otherwise.
+    scenario_ids : mapping
+        ``{scenario: env IDs}``: a scenario named here runs only on those of :attr:`env_ids` (e.g. a
+        condition that replaces the triangle's reference runs on the triangle's ID only). Empty by
+        default (every scenario on every ID).
     """
 
     name: str
@@ -123,6 +130,7 @@ class Suite:
     conditions: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     hash_name: str | None = None
     diagnostic_of: str | None = None
+    scenario_ids: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def ranked(self) -> bool:
@@ -147,7 +155,13 @@ class Suite:
 
     def cells(self) -> list[Cell]:
         """Every cell, in a fixed order."""
-        return [Cell(e, s, seed) for e in self.env_ids for s in self.scenarios for seed in self.seeds_for(s)]
+        return [
+            Cell(e, s, seed)
+            for e in self.env_ids
+            for s in self.scenarios
+            if e in self.scenario_ids.get(s, (e,))
+            for seed in self.seeds_for(s)
+        ]
 
     def env_kwargs_for(self, cell: Cell) -> dict[str, Any]:
         """The kwargs of ``gym.make`` for a cell."""
@@ -171,6 +185,8 @@ class Suite:
             out["conditions"] = {k: dict(v) for k, v in self.conditions.items()}
         if self.diagnostic_of is not None:  # likewise: only the diagnostic suites hash it
             out["diagnostic_of"] = self.diagnostic_of
+        if self.scenario_ids:  # likewise: only the suites that restrict a scenario's IDs hash it
+            out["scenario_ids"] = {k: list(v) for k, v in self.scenario_ids.items()}
         return out
 
     @property
@@ -207,6 +223,25 @@ VALIDATION_CONDITIONS: dict[str, dict[str, Any]] = {
     "randomized": {"drift": "randomized", "delay": (1, 2)},
 }
 
+#: The conditions of ``generalization`` (v1): references outside the training distribution
+#: (``DHC-Tracking-v1``'s steps up to 1e-4 m, loads up to 200 N, ramp and triangle slopes up to
+#: 2e-4 m/s, triangle amplitudes 5-30 um), each on the ID of its task only
+#: (:data:`GENERALIZATION_IDS`), under the ``random`` friction drift.
+GENERALIZATION_CONDITIONS: dict[str, dict[str, Any]] = {
+    "step_load_x3": {"task": StepReference(load=300.0), "drift": "random"},  # 3x the task's 100 N load step
+    "step_load_x5": {"task": StepReference(load=500.0), "drift": "random"},  # 5x, 2.5x the training's largest
+    "ramp_x4": {"task": RampReference(slope=2e-4), "drift": "random"},  # 4x the task's 5e-5 m/s
+    "ramp_x8": {"task": RampReference(slope=4e-4), "drift": "random"},  # 8x, twice the training's fastest
+    "triangle_fast4": {"task": TriangleReference(period=0.2), "drift": "random"},  # 4x faster: 2e-4 m/s
+    "triangle_large": {"task": TriangleReference(amplitude=5e-5, period=1.0), "drift": "random"},  # 50 um
+    "sine_8hz": {"task": SineReference(amplitude=5e-6, frequency=8.0), "drift": "random"},  # smooth reversals
+}
+#: The ID each ``generalization`` condition runs on (its metrics are that task's).
+GENERALIZATION_IDS: dict[str, tuple[str, ...]] = {
+    k: (dhc_env.TASKS[k.split("_")[0] if not k.startswith("sine") else "triangle"].env_id(1),)
+    for k in GENERALIZATION_CONDITIONS
+}
+
 #: The suites by name. ``standard`` is the leaderboard's headline (v1); ``paper`` the v0 reproduction
 #: (the former ``standard``, same hash); ``heldout`` plant mismatch on v1; ``quick`` smoke tests.
 SUITES: dict[str, Suite] = {
@@ -229,6 +264,17 @@ SUITES: dict[str, Suite] = {
         conditions=VALIDATION_CONDITIONS,
     ),
     "quick": Suite("quick", 1, scenarios=("none", "warmup", "random"), random_seeds=(0, 1)),
+    # never ranked (diagnostic_of names the suite whose tasks it stretches)
+    "generalization": Suite(
+        "generalization",
+        1,
+        env_ids=dhc_env.V1_IDS,
+        scenarios=tuple(GENERALIZATION_CONDITIONS),
+        random_seeds=tuple(range(300, 304)),  # apart from every other suite's and the tuning cells'
+        conditions=GENERALIZATION_CONDITIONS,
+        diagnostic_of="standard",
+        scenario_ids=GENERALIZATION_IDS,
+    ),
 }
 
 

@@ -14,6 +14,14 @@ corners of the training distribution's hydraulic box and fresh draws of the trai
 :data:`dhc_bench.eval.suite.VALIDATION_CONDITIONS`). Only then is ``heldout`` run, once, as the
 acceptance test. :func:`with_authority` writes the deployed agent folder, with the factor, the
 training scale and the validation suite's hash under ``deployment`` in its ``agent.json``.
+
+That zero-tolerance comparison is **rule v1**, kept for the reports made with it. The default of
+:func:`select_authority`, :func:`deploy_spec` and ``dhc-bench safety`` is **rule v2**
+(:func:`dhc_bench.train.noninferiority.check_noninferiority`): non-inferiority per metric within
+the measured paired null, a one-sided bound on the mean log ratio, and hard limits (no
+termination, no cell above 1.5x the base); :func:`deploy_spec` then also runs the
+``generalization`` suite (references outside the training distribution) under the same rule, and
+ships a spec only if ``heldout`` and ``generalization`` both pass.
 """
 
 from __future__ import annotations
@@ -31,11 +39,13 @@ from dhc_bench.eval.metrics import primary_metric
 
 __all__ = [
     "AUTHORITY_FACTORS",
+    "RULES",
     "AuthorityChoice",
     "Deployment",
     "SafetyReport",
     "add_safety_arguments",
     "base_rows",
+    "check_rule",
     "check_safety",
     "copy_agent",
     "deploy_spec",
@@ -49,6 +59,36 @@ __all__ = [
 
 #: Deployed authority factors tried by :func:`select_authority`, largest first [-].
 AUTHORITY_FACTORS: tuple[float, ...] = (1.0, 0.75, 0.5, 0.35, 0.25)
+#: The safety rules: ``"v1"`` (:func:`check_safety`, zero tolerance) and ``"v2"`` (the default,
+#: :func:`dhc_bench.train.noninferiority.check_noninferiority`).
+RULES: tuple[str, ...] = ("v1", "v2")
+
+
+def check_rule(rule: str, rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[str, Any]]) -> SafetyReport:
+    """Check ``rows`` against ``base_rows`` by safety rule ``rule`` (``"v1"`` or ``"v2"``).
+
+    Parameters
+    ----------
+    rule : str
+        ``"v1"`` (:func:`check_safety`) or ``"v2"`` (:func:`~dhc_bench.train.noninferiority.check_noninferiority`
+        with the committed paired-null table).
+    rows : sequence of mapping
+        The agent's rows, tagged with ``agent_index``.
+    base_rows : sequence of mapping
+        The base's rows on the same cells.
+
+    Returns
+    -------
+    SafetyReport
+        A :class:`~dhc_bench.train.noninferiority.NoninferiorityReport` for v2.
+    """
+    if rule == "v1":
+        return check_safety(rows, base_rows)
+    if rule == "v2":
+        from dhc_bench.train.noninferiority import check_noninferiority
+
+        return check_noninferiority(rows, base_rows)
+    raise ValueError(f"rule must be one of {list(RULES)}, got {rule!r}")
 
 
 @dataclass
@@ -238,6 +278,7 @@ def select_authority(
     factors: Sequence[float] = AUTHORITY_FACTORS,
     workers: int | None = None,
     log: Any = None,
+    rule: str = "v2",
 ) -> AuthorityChoice:
     """The largest authority factor whose every seed is no worse than the base on ``suite``.
 
@@ -250,11 +291,13 @@ def select_authority(
     suite : str
         The suite the choice is made on; never ``heldout`` (that is the test of the choice).
     factors : sequence of float
-        Factors tried, largest first; the first that passes :func:`check_safety` is taken.
+        Factors tried, largest first; the first that passes the rule (:func:`check_rule`) is taken.
     workers : int, optional
         Worker processes per suite run.
     log : callable, optional
         Called with one line per factor tried.
+    rule : str
+        ``"v2"`` (default) or ``"v1"`` (:data:`RULES`).
 
     Returns
     -------
@@ -264,6 +307,8 @@ def select_authority(
 
     if suite == "heldout":
         raise ValueError("suite must not be 'heldout': the held-out suite tests the choice, it does not make it")
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {list(RULES)}, got {rule!r}")
     s = get_suite(suite)
     selected_on = {"suite": s.name, "hash": s.hash}
     base = base_rows(folders[0], s, workers=workers)
@@ -272,10 +317,13 @@ def select_authority(
         cand = [
             with_authority(d, Path(work) / f"authority_{f:g}" / str(i), f, selected_on) for i, d in enumerate(folders)
         ]
-        rep = check_safety(seed_rows(cand, s, workers=workers), base)
+        rep = check_rule(rule, seed_rows(cand, s, workers=workers), base)
         reports[f] = rep
         if log is not None:
-            log(f"authority {f:g}: {'passes' if rep.ok else 'fails'} on {s.name} ({len(rep.failures)} failures)")
+            log(
+                f"authority {f:g}: {'passes' if rep.ok else 'fails'} rule {rule} on {s.name} "
+                f"({len(rep.failures)} failures)"
+            )
         if rep.ok:
             return AuthorityChoice(f, reports, selected_on)
     return AuthorityChoice(None, reports, selected_on)
@@ -295,17 +343,37 @@ class Deployment:
         The held-out test of the choice (``None`` when no factor passed validation).
     heldout_results : list of list of CellResult or None
         The deployed agents' held-out results behind it, per agent (reused for their entry).
+    generalization : SafetyReport or None
+        Rule v2 only: the ``generalization`` suite's test of the choice (``None`` otherwise).
+    rule : str
+        The safety rule (:data:`RULES`).
     """
 
     folders: list[Path] | None
     choice: AuthorityChoice
     heldout: SafetyReport | None
     heldout_results: list[list[Any]] | None = None
+    generalization: SafetyReport | None = None
+    rule: str = "v1"
+
+    @property
+    def failures(self) -> list[str]:
+        """Why the spec does not ship (empty when it does): the tests' failures, or no factor passing."""
+        if self.heldout is None:
+            return [] if self.folders is not None else [f"no authority passes validation (rule {self.rule})"]
+        out = list(self.heldout.failures)
+        if self.generalization is not None:
+            out += [f"generalization: {f}" for f in self.generalization.failures]
+        return out
 
     def summary(self) -> dict[str, Any]:
         """JSON form (written as ``safety.json`` beside the deployed agents)."""
 
         def rep(r: SafetyReport) -> dict[str, Any]:
+            from dhc_bench.train.noninferiority import NoninferiorityReport
+
+            if isinstance(r, NoninferiorityReport):
+                return r.to_dict()
             worst = {f"{t}/{m}": r.worst(t, m) for (t, m) in {(t, m) for (_, t, m) in r.ratios}}
             return {
                 "ok": r.ok,
@@ -313,8 +381,9 @@ class Deployment:
                 "worst": {k: {"seed": s, "ratio": v} for k, (s, v) in sorted(worst.items())},
             }
 
-        return {
+        out = {
             "shipped": self.folders is not None,
+            "rule": self.rule,
             "authority": self.choice.factor,
             "validation": {
                 "suite": self.choice.selected_on,
@@ -322,6 +391,18 @@ class Deployment:
             },
             "heldout": None if self.heldout is None else rep(self.heldout),
         }
+        if self.rule != "v1":  # a v1 report keeps its form
+            from dhc_bench.eval.suite import get_suite
+
+            g = get_suite("generalization")
+            out["generalization"] = (
+                None
+                if self.generalization is None
+                else {"suite": {"suite": g.name, "hash": g.hash}, **rep(self.generalization)}
+            )
+        else:
+            del out["rule"]
+        return out
 
 
 def deploy_spec(
@@ -330,6 +411,7 @@ def deploy_spec(
     name: str | None = None,
     workers: int | None = None,
     log: Any = None,
+    rule: str = "v2",
 ) -> Deployment:
     """Choose a residual spec's authority on ``validation``, deploy its seeds, test them on ``heldout``.
 
@@ -346,11 +428,14 @@ def deploy_spec(
         Worker processes per suite run.
     log : callable, optional
         Called with progress lines.
+    rule : str
+        ``"v2"`` (default): the authority chosen by rule v2 on ``validation``, then ``heldout`` and
+        ``generalization`` run once each, both under rule v2; ``"v1"``: ``heldout`` by rule v1.
 
     Returns
     -------
     Deployment
-        The deployed folders if the held-out test passes, else ``None`` (the spec does not ship).
+        The deployed folders if the tests pass, else ``None`` (the spec does not ship).
     """
     import tempfile
 
@@ -365,8 +450,9 @@ def deploy_spec(
     out.mkdir(parents=True, exist_ok=True)
     prefix = f"{name}_" if name else ""
     with tempfile.TemporaryDirectory(prefix="dhc-authority-") as work:
-        choice = select_authority(folders, work, workers=workers, log=log)
+        choice = select_authority(folders, work, workers=workers, log=log, rule=rule)
     heldout = None
+    general = None
     results = None
     deployed: list[Path] | None = None
     if choice.factor is not None:
@@ -376,16 +462,24 @@ def deploy_spec(
         ]
         s = get_suite("heldout")
         results = suite_results(deployed, s, workers=workers)
-        heldout = check_safety(tagged_rows(results), base_rows(deployed[0], s, workers=workers))
+        heldout = check_rule(rule, tagged_rows(results), base_rows(deployed[0], s, workers=workers))
         if log is not None:
-            log(
-                format_report(
-                    heldout, f"{len(deployed)} seeds at authority {choice.factor:g} against their base on heldout"
-                )
-            )
-    result = Deployment(deployed if heldout is not None and heldout.ok else None, choice, heldout, results)
+            log(_format(heldout, f"{len(deployed)} seeds at authority {choice.factor:g} against their base on heldout"))
+        if rule == "v2":
+            g = get_suite("generalization")
+            general = check_rule(rule, seed_rows(deployed, g, workers=workers), base_rows(deployed[0], g, workers))
+            if log is not None:
+                log(_format(general, f"{len(deployed)} seeds at authority {choice.factor:g} on generalization"))
+    passed = heldout is not None and heldout.ok and (general is None or general.ok)
+    result = Deployment(deployed if passed else None, choice, heldout, results, general, rule)
     (out / (f"{name}.safety.json" if name else "safety.json")).write_text(json.dumps(result.summary(), indent=2) + "\n")
     return result
+
+
+def _format(report: SafetyReport, title: str) -> str:
+    from dhc_bench.train.noninferiority import NoninferiorityReport, format_v2
+
+    return format_v2(report, title) if isinstance(report, NoninferiorityReport) else format_report(report, title)
 
 
 def format_report(report: SafetyReport, title: str) -> str:
@@ -430,6 +524,13 @@ def add_safety_arguments(parser: Any, workers: Any = int) -> Any:
     parser.add_argument(
         "--workers", type=workers, default=None, help="worker processes per suite run, 1 to 64 (default: 2)"
     )
+    parser.add_argument(
+        "--rule",
+        choices=RULES,
+        default="v2",
+        help="v2 (default: non-inferiority within the measured null, hard limits, and the generalization suite "
+        "after heldout) or v1 (every seed no worse, zero tolerance)",
+    )
     parser.set_defaults(func=_cmd_safety)
     return parser
 
@@ -448,10 +549,11 @@ def _cmd_safety(args: Any) -> int:
     if len(folders) > 1:
         check_one_spec(folders)
     if args.select_authority:
-        dep = deploy_spec(folders, args.select_authority, workers=args.workers, log=print)
+        dep = deploy_spec(folders, args.select_authority, workers=args.workers, log=print, rule=args.rule)
         print(f"{'shipped' if dep.folders else 'NOT shipped'}: {Path(args.select_authority) / 'safety.json'}")
         return 0 if dep.folders else 1
     suite = get_suite(args.suite)
-    report = check_safety(seed_rows(folders, suite, workers=args.workers), base_rows(folders[0], suite, args.workers))
-    print(format_report(report, f"{len(folders)} seeds against their base on {suite.name}"))
+    rows = seed_rows(folders, suite, workers=args.workers)
+    report = check_rule(args.rule, rows, base_rows(folders[0], suite, args.workers))
+    print(_format(report, f"{len(folders)} seeds against their base on {suite.name} (rule {args.rule})"))
     return 0 if report.ok else 1

@@ -425,9 +425,9 @@ def _submit(
             continue
         dep = deploy_spec(folders, deploy, name=name, workers=workers, log=print if progress else None)
         if dep.folders is None:
-            rejected[name] = dep.heldout.failures if dep.heldout is not None else ["no authority passes validation"]
+            rejected[name] = dep.failures if dep.heldout is not None else ["no authority passes validation"]
             if progress:
-                why = f"{len(rejected[name])} failures on heldout" if dep.heldout is not None else rejected[name][0]
+                why = f"{len(rejected[name])} failures on its tests" if dep.heldout is not None else rejected[name][0]
                 print(f"not submitted: {name} fails the safety rule ({why})", flush=True)
         else:
             agents_of[name] = [str(f) for f in dep.folders]

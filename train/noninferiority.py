@@ -34,7 +34,6 @@ from typing import Any
 import numpy as np
 
 from dhc_bench.eval.metrics import primary_metric
-from dhc_bench.train.safety import SafetyReport
 
 __all__ = [
     "CELL_LIMIT",
@@ -44,6 +43,7 @@ __all__ = [
     "PerturbedAgent",
     "add_null_arguments",
     "check_noninferiority",
+    "format_v2",
     "load_delta",
     "measure_null",
     "null_cells",
@@ -62,11 +62,19 @@ REDRAW_OFFSET: int = 1000
 
 
 @dataclass
-class NoninferiorityReport(SafetyReport):
-    """The outcome of :func:`check_noninferiority` (a :class:`SafetyReport` with the rule v2 extras).
+class NoninferiorityReport:
+    """The outcome of :func:`check_noninferiority` (the fields of rule v1's ``SafetyReport``, and more).
 
     Attributes
     ----------
+    ok : bool
+        Whether every condition of rule v2 holds.
+    ratios : dict
+        ``{(seed, task, metric): agent cost / base cost}`` [-], the mean over the task's cells.
+    terminated : list
+        ``(seed, env_id, scenario, eval_seed)`` of every terminated episode of the agent.
+    failures : list of str
+        One line per failed condition.
     delta : dict
         ``{"task/metric": delta}`` the seeds were held to [-].
     bounds : dict
@@ -77,10 +85,19 @@ class NoninferiorityReport(SafetyReport):
         ``"v2"``.
     """
 
+    ok: bool
+    ratios: dict[tuple[int, str, str], float] = field(default_factory=dict)
+    terminated: list[tuple[int, str, str, int]] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
     delta: dict[str, float] = field(default_factory=dict)
     bounds: dict[tuple[str, str], float] = field(default_factory=dict)
     worst_cells: dict[tuple[int, str, str], tuple[float, str, int]] = field(default_factory=dict)
     rule: str = "v2"
+
+    def worst(self, task: str, metric: str) -> tuple[int, float]:
+        """The worst seed and its ratio on ``task`` by ``metric``."""
+        cand = [(s, r) for (s, t, m), r in self.ratios.items() if t == task and m == metric]
+        return max(cand, key=lambda sr: sr[1])
 
     def worst_cell(self, task: str, metric: str) -> tuple[int, float, str, int]:
         """The seed, ratio, scenario and evaluation seed of the worst single cell on ``task`` by ``metric``."""

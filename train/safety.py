@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from dhc_bench.eval.metrics import primary_metric
+from dhc_bench.train.noninferiority import NoninferiorityReport, check_noninferiority, format_v2
 
 __all__ = [
     "AUTHORITY_FACTORS",
@@ -64,7 +65,9 @@ AUTHORITY_FACTORS: tuple[float, ...] = (1.0, 0.75, 0.5, 0.35, 0.25)
 RULES: tuple[str, ...] = ("v1", "v2")
 
 
-def check_rule(rule: str, rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[str, Any]]) -> SafetyReport:
+def check_rule(
+    rule: str, rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[str, Any]]
+) -> SafetyReport | NoninferiorityReport:
     """Check ``rows`` against ``base_rows`` by safety rule ``rule`` (``"v1"`` or ``"v2"``).
 
     Parameters
@@ -79,14 +82,12 @@ def check_rule(rule: str, rows: Sequence[Mapping[str, Any]], base_rows: Sequence
 
     Returns
     -------
-    SafetyReport
-        A :class:`~dhc_bench.train.noninferiority.NoninferiorityReport` for v2.
+    SafetyReport or NoninferiorityReport
+        A :class:`SafetyReport` for v1, a :class:`~dhc_bench.train.noninferiority.NoninferiorityReport` for v2.
     """
     if rule == "v1":
         return check_safety(rows, base_rows)
     if rule == "v2":
-        from dhc_bench.train.noninferiority import check_noninferiority
-
         return check_noninferiority(rows, base_rows)
     raise ValueError(f"rule must be one of {list(RULES)}, got {rule!r}")
 
@@ -267,7 +268,7 @@ class AuthorityChoice:
     """
 
     factor: float | None
-    reports: dict[float, SafetyReport]
+    reports: dict[float, SafetyReport | NoninferiorityReport]
     selected_on: dict[str, str]
 
 
@@ -312,7 +313,7 @@ def select_authority(
     s = get_suite(suite)
     selected_on = {"suite": s.name, "hash": s.hash}
     base = base_rows(folders[0], s, workers=workers)
-    reports: dict[float, SafetyReport] = {}
+    reports: dict[float, SafetyReport | NoninferiorityReport] = {}
     for f in sorted(factors, reverse=True):
         cand = [
             with_authority(d, Path(work) / f"authority_{f:g}" / str(i), f, selected_on) for i, d in enumerate(folders)
@@ -351,9 +352,9 @@ class Deployment:
 
     folders: list[Path] | None
     choice: AuthorityChoice
-    heldout: SafetyReport | None
+    heldout: SafetyReport | NoninferiorityReport | None
     heldout_results: list[list[Any]] | None = None
-    generalization: SafetyReport | None = None
+    generalization: SafetyReport | NoninferiorityReport | None = None
     rule: str = "v1"
 
     @property
@@ -369,9 +370,7 @@ class Deployment:
     def summary(self) -> dict[str, Any]:
         """JSON form (written as ``safety.json`` beside the deployed agents)."""
 
-        def rep(r: SafetyReport) -> dict[str, Any]:
-            from dhc_bench.train.noninferiority import NoninferiorityReport
-
+        def rep(r: SafetyReport | NoninferiorityReport) -> dict[str, Any]:
             if isinstance(r, NoninferiorityReport):
                 return r.to_dict()
             worst = {f"{t}/{m}": r.worst(t, m) for (t, m) in {(t, m) for (_, t, m) in r.ratios}}
@@ -476,9 +475,7 @@ def deploy_spec(
     return result
 
 
-def _format(report: SafetyReport, title: str) -> str:
-    from dhc_bench.train.noninferiority import NoninferiorityReport, format_v2
-
+def _format(report: SafetyReport | NoninferiorityReport, title: str) -> str:
     return format_v2(report, title) if isinstance(report, NoninferiorityReport) else format_report(report, title)
 
 

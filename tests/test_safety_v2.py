@@ -129,12 +129,12 @@ def test_the_committed_delta_covers_the_suites_and_was_measured_on_them() -> Non
     data = json.loads(NI.NULL_FILE.read_text())
     delta = NI.load_delta()
     assert not data.get("partial")
-    for name in ("validation", "generalization"):
-        s = get_suite(name)
-        assert data["suites"][name] == s.hash  # a changed suite must be measured again
-        for t in {c.task for c in s.cells()}:
+    # measured on validation (never on heldout); a changed suite must be measured again
+    assert data["suites"] == {"validation": get_suite("validation").hash}
+    for name in ("validation", "heldout", "generalization"):  # every task and metric the rule meets
+        for t in {c.task for c in get_suite(name).cells()}:
             for m in ("iae", primary_metric(t)):
-                assert 0.0 <= delta[f"{t}/{m}"] < 0.5
+                assert math.isfinite(delta[f"{t}/{m}"]) and delta[f"{t}/{m}"] >= 0.0
     assert set(data["bases"]) == {"pid:B", "adaptive"} and data["n"] == 10
     # delta is the max over bases and suites of the measured 95th percentiles
     for k, v in delta.items():

@@ -145,7 +145,7 @@ def test_safety_command_reports_the_worst_seed_per_task_and_metric(capsys) -> No
     from dhc_bench.train.safety import base_rows, check_safety, seed_rows
 
     agents = [str(ZOO_DIR / "ppo_pid_s0"), str(ZOO_DIR / "ppo_pid_s1")]
-    rc = main(["safety", *agents, "--suite", "quick", "--workers", "1"])
+    rc = main(["safety", *agents, "--suite", "quick", "--workers", "1", "--rule", "v1"])
     out = capsys.readouterr().out
     quick = get_suite("quick")
     report = check_safety(seed_rows(agents, quick, workers=1), base_rows(agents[0], quick, workers=1))
@@ -162,6 +162,8 @@ def test_deploy_spec_ships_a_safe_spec_with_its_report_and_heldout_results(tmp_p
 
     monkeypatch.setitem(SUITES, "validation", Suite("validation", 1, env_ids=("DHC-Step-v1",), scenarios=("none",)))
     monkeypatch.setitem(SUITES, "heldout", Suite("heldout", 1, env_ids=("DHC-Ramp-v1",), scenarios=("none",)))
+    gen = Suite("generalization", 1, env_ids=("DHC-Triangle-v1",), scenarios=("none",))
+    monkeypatch.setitem(SUITES, "generalization", gen)
     agents = [_constant_agent(tmp_path, f"zero{i}", 0.0, seed=i) for i in range(2)]
     dep = deploy_spec(agents, tmp_path / "zoo", name="zero")
     assert dep.choice.factor == 1.0 and dep.heldout is not None and dep.heldout.ok
@@ -170,6 +172,7 @@ def test_deploy_spec_ships_a_safe_spec_with_its_report_and_heldout_results(tmp_p
     assert all(r[0].env_id == "DHC-Ramp-v1" for r in dep.heldout_results)
     report = json.loads((tmp_path / "zoo" / "zero.safety.json").read_text())
     assert report["shipped"] and report["authority"] == 1.0 and report["heldout"]["ok"]
+    assert report["rule"] == "v2" and report["generalization"]["ok"] and dep.generalization is not None
 
 
 def test_deploy_spec_refuses_repeated_training_seeds(tmp_path) -> None:

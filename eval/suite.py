@@ -26,6 +26,11 @@ The suites (:data:`SUITES`):
   recipe's choices (e.g. its deployed authority, :func:`dhc_bench.train.safety.select_authority`)
   are made, so that ``heldout`` stays a test the recipe never looked at.
 * ``quick`` - smoke tests (v0).
+* ``generalization`` - v1 on references outside the training distribution (:data:`GENERALIZATION_CONDITIONS`:
+  3x and 5x load steps, ramps 4x and 8x faster, a triangle 4x faster, a 50 um triangle, an 8 Hz
+  sine), each on its task's ID only (:attr:`Suite.scenario_ids`), seeds 300-303; never ranked.
+  Safety rule v2 (:func:`dhc_bench.train.noninferiority.check_noninferiority`) tests a deployed
+  residual on it after ``heldout``.
 * ``standard-frictionless`` and ``standard-exact`` - the diagnostic variants of ``standard``
   (:func:`diagnostic_suite`, :data:`DIAGNOSTICS`): the same cells on the frictionless plant (its
   catalogue frictionless too), and with exact signals and no delay (the catalogue saying so).
@@ -114,7 +119,8 @@ class Suite:
         hash, and the entries scored on it their meaning.
     diagnostic_of : str or None
         For a diagnostic suite (:func:`diagnostic_suite`): the suite whose cells it repeats on a
-        changed plant. A diagnostic suite is never ranked (:attr:`ranked`); ``None`` otherwise.
+        changed plant; for ``generalization``, the suite whose tasks it runs on other references.
+        A diagnostic suite is never ranked (:attr:`ranked`); ``None`` otherwise.
     scenario_ids : mapping
         ``{scenario: env IDs}``: a scenario named here runs only on those of :attr:`env_ids` (e.g. a
         condition that replaces the triangle's reference runs on the triangle's ID only). Empty by

@@ -20,6 +20,7 @@ __all__ = [
     "MicroStepReference",
     "RampReference",
     "Reference",
+    "SineReference",
     "StepReference",
     "TrackingReference",
     "TriangleReference",
@@ -242,6 +243,45 @@ class MicroStepReference(Reference):
             out[:, 1] += np.where(inside, h / T * (1.0 - np.cos(2 * np.pi * s)), 0.0)
             out[:, 2] += np.where(inside, 2 * np.pi * h / T**2 * np.sin(2 * np.pi * s), 0.0)
         out[:, 3] = self.load_amplitude * np.sin(2 * np.pi * t / self.load_period)
+class SineReference(Reference):
+    r"""Sinusoidal reference starting at 0 rising: smooth velocity reversals (no paper task uses it).
+
+    Used by the ``generalization`` diagnostic suite (:mod:`dhc_bench.eval.suite`) as a shape outside
+    the training references; reversals at ``1/(4 f) + k/(2 f)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        Half peak-to-peak [m]. Default 5e-6.
+    frequency : float
+        Frequency [Hz]. Default 8.
+
+    Notes
+    -----
+    .. math::
+
+        x_{ref}(t) = A \sin \omega t, \qquad v_{ref}(t) = A \omega \cos \omega t, \qquad
+        a_{ref}(t) = -A \omega^2 \sin \omega t, \qquad \omega = 2 \pi f
+
+    with ``A = amplitude``, ``f = frequency``; ``F_L = 0``.
+    """
+
+    amplitude: float = 5e-6
+    frequency: float = 8.0
+
+    def __post_init__(self) -> None:
+        """Check the parameters."""
+        if not (math.isfinite(self.amplitude) and self.amplitude > 0):
+            raise ValueError(f"amplitude must be a finite length > 0 m, got {self.amplitude!r}")
+        if not (math.isfinite(self.frequency) and self.frequency > 0):
+            raise ValueError(f"frequency must be a finite rate > 0 Hz, got {self.frequency!r}")
+
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+        w = 2 * np.pi * self.frequency
+        out = np.zeros((len(t), 4))
+        out[:, 0] = self.amplitude * np.sin(w * t)
+        out[:, 1] = self.amplitude * w * np.cos(w * t)
+        out[:, 2] = -self.amplitude * w * w * np.sin(w * t)
         return out
 
 

@@ -26,6 +26,11 @@ The suites (:data:`SUITES`):
   recipe's choices (e.g. its deployed authority, :func:`dhc_bench.train.safety.select_authority`)
   are made, so that ``heldout`` stays a test the recipe never looked at.
 * ``quick`` - smoke tests (v0).
+* ``generalization`` - v1 on references outside the training distribution (:data:`GENERALIZATION_CONDITIONS`:
+  3x and 5x load steps, ramps 4x and 8x faster, a triangle 4x faster, a 50 um triangle, an 8 Hz
+  sine), each on its task's ID only (:attr:`Suite.scenario_ids`), seeds 300-303; never ranked.
+  Safety rule v2 (:func:`dhc_bench.train.noninferiority.check_noninferiority`) tests a deployed
+  residual on it after ``heldout``.
 * ``standard-frictionless`` and ``standard-exact`` - the diagnostic variants of ``standard``
   (:func:`diagnostic_suite`, :data:`DIAGNOSTICS`): the same cells on the frictionless plant (its
   catalogue frictionless too), and with exact signals and no delay (the catalogue saying so).
@@ -58,9 +63,12 @@ import numpy as np
 
 import dhc_env
 from dhc_env.drift import HYDRAULIC_FIELDS, box_corner, box_face, make_drift
+from dhc_env.references import RampReference, SineReference, StepReference, TriangleReference
 
 __all__ = [
     "DIAGNOSTICS",
+    "GENERALIZATION_CONDITIONS",
+    "GENERALIZATION_IDS",
     "HELDOUT_CONDITIONS",
     "SUITES",
     "V2_BASE",
@@ -118,11 +126,16 @@ class Suite:
         hash, and the entries scored on it their meaning.
     diagnostic_of : str or None
         For a diagnostic suite (:func:`diagnostic_suite`): the suite whose cells it repeats on a
-        changed plant. A diagnostic suite is never ranked (:attr:`ranked`); ``None`` otherwise.
+        changed plant; for ``generalization``, the suite whose tasks it runs on other references.
+        A diagnostic suite is never ranked (:attr:`ranked`); ``None`` otherwise.
     base : str or None
         The registered spec of the scale's zero on this suite, whose rows on the same cells every
         entry is scored against (:func:`dhc_bench.eval.scores.base_spec`); ``None`` (default): the
         scale's own, :data:`dhc_bench.eval.scores.BASE_SPEC` (``pid+ff``). Hashed only when set.
+    scenario_ids : mapping
+        ``{scenario: env IDs}``: a scenario named here runs only on those of :attr:`env_ids` (e.g. a
+        condition that replaces the triangle's reference runs on the triangle's ID only). Empty by
+        default (every scenario on every ID).
     """
 
     name: str
@@ -135,6 +148,7 @@ class Suite:
     hash_name: str | None = None
     diagnostic_of: str | None = None
     base: str | None = None
+    scenario_ids: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def ranked(self) -> bool:
@@ -159,7 +173,13 @@ class Suite:
 
     def cells(self) -> list[Cell]:
         """Every cell, in a fixed order."""
-        return [Cell(e, s, seed) for e in self.env_ids for s in self.scenarios for seed in self.seeds_for(s)]
+        return [
+            Cell(e, s, seed)
+            for e in self.env_ids
+            for s in self.scenarios
+            if e in self.scenario_ids.get(s, (e,))
+            for seed in self.seeds_for(s)
+        ]
 
     def env_kwargs_for(self, cell: Cell) -> dict[str, Any]:
         """The kwargs of ``gym.make`` for a cell."""
@@ -185,6 +205,8 @@ class Suite:
             out["diagnostic_of"] = self.diagnostic_of
         if self.base is not None:  # likewise: only a suite with its own zero (the v2 suites) hashes it
             out["base"] = self.base
+        if self.scenario_ids:  # likewise: only the suites that restrict a scenario's IDs hash it
+            out["scenario_ids"] = {k: list(v) for k, v in self.scenario_ids.items()}
         return out
 
     @property
@@ -221,6 +243,25 @@ VALIDATION_CONDITIONS: dict[str, dict[str, Any]] = {
     "randomized": {"drift": "randomized", "delay": (1, 2)},
 }
 
+#: The conditions of ``generalization`` (v1): references outside the training distribution
+#: (``DHC-Tracking-v1``'s steps up to 1e-4 m, loads up to 200 N, ramp and triangle slopes up to
+#: 2e-4 m/s, triangle amplitudes 5-30 um), each on the ID of its task only
+#: (:data:`GENERALIZATION_IDS`), under the ``random`` friction drift.
+GENERALIZATION_CONDITIONS: dict[str, dict[str, Any]] = {
+    "step_load_x3": {"task": StepReference(load=300.0), "drift": "random"},  # 3x the task's 100 N load step
+    "step_load_x5": {"task": StepReference(load=500.0), "drift": "random"},  # 5x, 2.5x the training's largest
+    "ramp_x4": {"task": RampReference(slope=2e-4), "drift": "random"},  # 4x the task's 5e-5 m/s
+    "ramp_x8": {"task": RampReference(slope=4e-4), "drift": "random"},  # 8x, twice the training's fastest
+    "triangle_fast4": {"task": TriangleReference(period=0.2), "drift": "random"},  # 4x faster: 2e-4 m/s
+    "triangle_large": {"task": TriangleReference(amplitude=5e-5, period=1.0), "drift": "random"},  # 50 um
+    "sine_8hz": {"task": SineReference(amplitude=5e-6, frequency=8.0), "drift": "random"},  # smooth reversals
+}
+#: The ID each ``generalization`` condition runs on (its metrics are that task's).
+GENERALIZATION_IDS: dict[str, tuple[str, ...]] = {
+    k: (dhc_env.TASKS[k.split("_")[0] if not k.startswith("sine") else "triangle"].env_id(1),)
+    for k in GENERALIZATION_CONDITIONS
+}
+
 #: The suites by name. ``standard`` is the leaderboard's headline (v1); ``paper`` the v0 reproduction
 #: (the former ``standard``, same hash); ``heldout`` plant mismatch on v1; ``quick`` smoke tests.
 SUITES: dict[str, Suite] = {
@@ -243,6 +284,17 @@ SUITES: dict[str, Suite] = {
         conditions=VALIDATION_CONDITIONS,
     ),
     "quick": Suite("quick", 1, scenarios=("none", "warmup", "random"), random_seeds=(0, 1)),
+    # never ranked (diagnostic_of names the suite whose tasks it stretches)
+    "generalization": Suite(
+        "generalization",
+        1,
+        env_ids=dhc_env.V1_IDS,
+        scenarios=tuple(GENERALIZATION_CONDITIONS),
+        random_seeds=tuple(range(300, 304)),  # apart from every other suite's and the tuning cells'
+        conditions=GENERALIZATION_CONDITIONS,
+        diagnostic_of="standard",
+        scenario_ids=GENERALIZATION_IDS,
+    ),
 }
 
 

@@ -243,8 +243,10 @@ class MicroStepReference(Reference):
             out[:, 1] += np.where(inside, h / T * (1.0 - np.cos(2 * np.pi * s)), 0.0)
             out[:, 2] += np.where(inside, 2 * np.pi * h / T**2 * np.sin(2 * np.pi * s), 0.0)
         out[:, 3] = self.load_amplitude * np.sin(2 * np.pi * t / self.load_period)
+        return out
 
 
+@dataclass(frozen=True)
 class SineReference(Reference):
     r"""Sinusoidal reference starting at 0 rising: smooth velocity reversals (no paper task uses it).
 

@@ -310,9 +310,9 @@ def test_the_test_suites_never_enter_tuning():
 
 def test_a_trial_refuses_cells_of_a_test_suite():
     with pytest.raises(ValueError, match="not a cell of the 'validation' suite"):
-        T._rows("pid", [Cell("DHC-Step-v1", "delay_2", 0)])
+        T.score_cells("pid", [Cell("DHC-Step-v1", "delay_2", 0)])
     with pytest.raises(ValueError, match="is an episode of a test suite"):
-        T._rows("pid", [Cell("DHC-Step-v1", "face_delay", 0)])
+        T.score_cells("pid", [Cell("DHC-Step-v1", "face_delay", 0)])
 
 
 def test_the_shipped_space_file_is_valid_and_states_its_budget(tmp_path):

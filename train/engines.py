@@ -361,8 +361,9 @@ def _run_local(
                 res.finished += 1
                 log(p, "finished", **{k: info[k] for k in ("host", "attempt", "wall_time_s")})
         except BaseException:
+            procs = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() forgets them
             pool.shutdown(wait=False, cancel_futures=True)
-            for proc in list(getattr(pool, "_processes", {}).values()):
+            for proc in procs:
                 with contextlib.suppress(Exception):
                     proc.terminate()
             raise

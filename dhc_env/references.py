@@ -77,7 +77,22 @@ class StepReference(Reference):
     load: float = 100.0
     load_time: float = 0.5
 
-    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Step of ``amplitude`` and load step of ``load`` at ``load_time``, at times ``t`` [s].
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape ``(n,)``, evenly spaced from 0 [s].
+        rng : numpy.random.Generator, optional
+            Unused (the step is deterministic).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N]: ``x_ref`` = ``amplitude``
+            throughout, ``v_ref = a_ref = 0``, ``F_L`` = 0 before ``load_time`` and ``load`` from it on.
+        """
         out = np.zeros((len(t), 4))
         out[:, 0] = self.amplitude
         out[:, 3] = np.where(t >= self.load_time - 1e-12, self.load, 0.0)
@@ -104,7 +119,22 @@ class RampReference(Reference):
 
     slope: float = 5e-5
 
-    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Ramp of slope ``slope`` from 0, at times ``t`` [s].
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape ``(n,)``, evenly spaced from 0 [s].
+        rng : numpy.random.Generator, optional
+            Unused (the ramp is deterministic).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N]: ``x_ref = slope t``,
+            ``v_ref = slope``, ``a_ref = F_L = 0``.
+        """
         out = np.zeros((len(t), 4))
         out[:, 0] = self.slope * t
         out[:, 1] = self.slope
@@ -137,7 +167,23 @@ class TriangleReference(Reference):
     amplitude: float = 1e-5
     period: float = 0.8
 
-    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Triangle wave of ``amplitude`` and ``period``, at times ``t`` [s].
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape ``(n,)``, evenly spaced from 0 [s].
+        rng : numpy.random.Generator, optional
+            Unused (the wave is deterministic).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N]: ``x_ref`` in
+            ``[-amplitude, amplitude]``, ``v_ref = +-4 amplitude / period``, ``a_ref = F_L = 0`` (the
+            acceleration impulses at the reversals are not represented).
+        """
         w = 2 * np.pi / self.period
         out = np.zeros((len(t), 4))
         out[:, 0] = 2 * self.amplitude / np.pi * np.arcsin(np.clip(np.sin(w * t), -1.0, 1.0))
@@ -232,7 +278,23 @@ class MicroStepReference(Reference):
         if not self.load_period > 0:
             raise ValueError(f"MicroStepReference.load_period must be > 0 [s], got {self.load_period!r}")
 
-    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The cycloidal moves and the sinusoidal load, at times ``t`` [s].
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape ``(n,)``, evenly spaced from 0 [s].
+        rng : numpy.random.Generator, optional
+            Unused (the moves are deterministic).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N]: ``x_ref`` the sum of
+            the moves started by then, ``v_ref`` and ``a_ref`` its exact derivatives (0 during the holds),
+            ``F_L = load_amplitude sin(2 pi t / load_period)``.
+        """
         out = np.zeros((len(t), 4))
         T = self.duration
         for i, h in enumerate(self.moves):
@@ -280,7 +342,22 @@ class SineReference(Reference):
         if not (math.isfinite(self.frequency) and self.frequency > 0):
             raise ValueError(f"frequency must be a finite rate > 0 Hz, got {self.frequency!r}")
 
-    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Sine of ``amplitude`` and ``frequency``, at times ``t`` [s].
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape ``(n,)``, evenly spaced from 0 [s].
+        rng : numpy.random.Generator, optional
+            Unused (the sine is deterministic).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N]: ``x_ref`` in
+            ``[-amplitude, amplitude]``, ``v_ref`` and ``a_ref`` its exact derivatives, ``F_L = 0``.
+        """
         w = 2 * np.pi * self.frequency
         out = np.zeros((len(t), 4))
         out[:, 0] = self.amplitude * np.sin(w * t)
@@ -324,7 +401,22 @@ class TrackingReference(Reference):
 
     KINDS = ("hold", "step", "ramp", "triangle", "sine")
 
-    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:  # noqa: D102
+    def table(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """A new random trajectory at times ``t`` [s], drawn from ``rng``.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape ``(n,)``, evenly spaced from 0 [s].
+        rng : numpy.random.Generator, optional
+            Required: the env's ``np_random``; the draw advances it.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, 4)`` float64 array ``(x_ref, v_ref, a_ref, F_L)`` [m, m/s, m/s^2, N]: ``|x_ref|`` at most
+            ``max_position``, ``|F_L|`` at most ``max_load`` (up to three load steps).
+        """
         if rng is None:
             raise ValueError("TrackingReference needs a random generator (the env's np_random)")
         n = len(t)

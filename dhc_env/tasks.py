@@ -103,7 +103,19 @@ class Task:
     description: str = ""
 
     def env_id(self, version: int) -> str:
-        """The registered Gymnasium ID of this task on plant ``version``."""
+        """The registered Gymnasium ID of this task on plant ``version``.
+
+        Parameters
+        ----------
+        version : int
+            Plant version, one of :data:`VERSIONS` (not checked here: an unknown version gives an
+            ID that is not registered).
+
+        Returns
+        -------
+        str
+            ``"DHC-<id_name>-v<version>"``, e.g. ``"DHC-Step-v0"``.
+        """
         return f"DHC-{self.id_name}-v{version}"
 
     @property

@@ -90,7 +90,29 @@ __all__ = [
 
 
 def normalized_score(j: float, j_pid: float, j_adaptive: float) -> float:
-    """``100 (J_PID - J) / (J_PID - J_adaptive)`` [-]; raises if the references coincide."""
+    """Scale-v0 score ``100 (J_PID - J) / (J_PID - J_adaptive)`` [-]; raises if the references coincide.
+
+    Parameters
+    ----------
+    j : float
+        The agent's cost on the cell (the IAE [m s] on scale v0; any cost in the unit of the two
+        references).
+    j_pid : float
+        PID-B's cost on the same cell (the score's 0), same unit.
+    j_adaptive : float
+        The adaptive law's cost on the same cell (the score's 100), same unit.
+
+    Returns
+    -------
+    float
+        The score: 0 at ``j_pid``, 100 at ``j_adaptive``, unbounded either way (above 100 for a cost
+        below the adaptive law's, negative for one above PID-B's).
+
+    Raises
+    ------
+    ValueError
+        If ``j_pid - j_adaptive`` is zero or not finite.
+    """
     denom = j_pid - j_adaptive
     if not np.isfinite(denom) or denom == 0:
         raise ValueError(f"references must differ: J_PID = {j_pid!r}, J_adaptive = {j_adaptive!r}")
@@ -334,6 +356,19 @@ def is_ranked(spec_or_entry: str | Mapping[str, Any]) -> bool:
 
     A spec is a reference row when its registration says so (:func:`dhc_bench.agents.registry.is_reference`,
     e.g. the privileged oracle); the card decides, not a flag in an entry file.
+
+    Parameters
+    ----------
+    spec_or_entry : str or mapping
+        An agent spec (e.g. ``"pid+ff"``), or a leaderboard entry: a mapping whose ``agents`` (a list of
+        specs, one per training seed; missing or empty for none) are looked up, and whose
+        ``privileged`` flag (default False), when true, also makes it unranked.
+
+    Returns
+    -------
+    bool
+        True unless the spec, or any of the entry's agents, is a registered reference row (or the entry
+        is flagged ``privileged``).
     """
     from dhc_bench.agents.registry import is_reference
 

@@ -156,13 +156,43 @@ class Suite:
         return self.diagnostic_of is None
 
     def drift_of(self, scenario: str) -> Any:
-        """The drift of a scenario: its condition's ``drift`` (default ``"none"``), or the scenario name."""
+        """The drift of a scenario: its condition's ``drift`` (default ``"none"``), or the scenario name.
+
+        Parameters
+        ----------
+        scenario : str
+            A scenario of the suite: a name of :attr:`conditions`, or a drift scenario name (not
+            checked here: :func:`dhc_env.drift.make_drift` rejects an unknown one).
+
+        Returns
+        -------
+        Any
+            What the env gets as ``drift=``: the condition's ``drift`` entry (a scenario name, a
+            :class:`~dhc_env.drift.DriftSpec` or its dict form), else ``scenario`` itself.
+        """
         if scenario in self.conditions:
             return self.conditions[scenario].get("drift", "none")
         return scenario
 
     def seeds_for(self, scenario: str) -> tuple[int, ...]:
-        """Seeds run for ``scenario``: all random seeds if it draws anything, else ``(0,)``."""
+        """Seeds run for ``scenario``: all random seeds if it draws anything, else ``(0,)``.
+
+        Parameters
+        ----------
+        scenario : str
+            A scenario of the suite (a condition name or a drift scenario name, as in :meth:`drift_of`).
+
+        Returns
+        -------
+        tuple of int
+            :attr:`random_seeds` when a drift profile of the scenario has a random amplitude, scale,
+            duration or start (a ``(low, high)`` range) or is a random walk; else ``(0,)``.
+
+        Raises
+        ------
+        ValueError
+            For a drift that :func:`dhc_env.drift.make_drift` does not resolve.
+        """
         spec = make_drift(self.drift_of(scenario))
         randomized = any(
             isinstance(getattr(p, f), tuple) or p.kind == "random_walk"
@@ -182,7 +212,19 @@ class Suite:
         ]
 
     def env_kwargs_for(self, cell: Cell) -> dict[str, Any]:
-        """The kwargs of ``gym.make`` for a cell."""
+        """The kwargs of ``gym.make`` for a cell.
+
+        Parameters
+        ----------
+        cell : Cell
+            A cell of the suite (its ``env_id`` and ``seed`` are not used: only its scenario).
+
+        Returns
+        -------
+        dict
+            :attr:`env_kwargs` with, for a condition, ``drift="none"`` overridden by the condition's
+            kwargs; for a drift scenario, ``drift=cell.scenario``. A new dict at each call.
+        """
         if cell.scenario in self.conditions:
             return {**dict(self.env_kwargs), "drift": "none", **dict(self.conditions[cell.scenario])}
         return {**dict(self.env_kwargs), "drift": cell.scenario}
@@ -299,7 +341,23 @@ SUITES: dict[str, Suite] = {
 
 
 def get_suite(name: str | Suite) -> Suite:
-    """Resolve a suite name; raise ``ValueError`` naming the allowed ones."""
+    """Resolve a suite name; raise ``ValueError`` naming the allowed ones.
+
+    Parameters
+    ----------
+    name : str or Suite
+        A key of :data:`SUITES` (e.g. ``"standard"``), or a suite, returned as it is.
+
+    Returns
+    -------
+    Suite
+        The suite.
+
+    Raises
+    ------
+    ValueError
+        For a name not in :data:`SUITES`, listing the allowed ones.
+    """
     if isinstance(name, Suite):
         return name
     if name not in SUITES:

@@ -281,7 +281,19 @@ class TuningRecord:
         return d
 
     def save(self, path: str | Path) -> Path:
-        """Write the record as JSON (indented) and return the path."""
+        """Write the record as JSON (indented) and return the path.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            File to write (replaced if it exists); missing parent folders are created.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``, as a path. The file holds :meth:`to_dict` (the derived ``chosen``,
+            ``chosen_objective`` and ``default_objective`` included, for a reader).
+        """
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
@@ -289,7 +301,28 @@ class TuningRecord:
 
     @classmethod
     def load(cls, path: str | Path) -> TuningRecord:
-        """Read a record written by :meth:`save`."""
+        """Read a record written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            A JSON file written by :meth:`save`; its derived fields (``chosen``, ``chosen_objective``,
+            ``default_objective``) are dropped and recomputed from the trials.
+
+        Returns
+        -------
+        TuningRecord
+            The record, its ``trials`` as :class:`Trial` objects.
+
+        Raises
+        ------
+        OSError
+            If the file cannot be read.
+        ValueError
+            If it is not JSON (:class:`json.JSONDecodeError`).
+        KeyError, TypeError
+            If it has no ``trials``, or fields a record does not have (or lacks required ones).
+        """
         d = json.loads(Path(path).read_text())
         for k in ("chosen", "chosen_objective", "default_objective"):
             d.pop(k, None)

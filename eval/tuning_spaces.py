@@ -83,13 +83,38 @@ class Param:
             raise ValueError(f"default {self.default!r} lies outside [{self.low!r}, {self.high!r}]")
 
     def to_unit(self, value: float) -> float:
-        """The unit coordinate in [0, 1] of ``value`` (the inverse of :meth:`at`)."""
+        """The unit coordinate in [0, 1] of ``value`` (the inverse of :meth:`at`).
+
+        Parameters
+        ----------
+        value : float
+            A value of the parameter [its :attr:`unit`], in ``[low, high]`` (> 0 on a log scale);
+            not checked: a value outside the range maps outside [0, 1].
+
+        Returns
+        -------
+        float
+            ``log(value / low) / log(high / low)`` on a log scale, else
+            ``(value - low) / (high - low)`` [-].
+        """
         if self.log:
             return float(math.log(value / self.low) / math.log(self.high / self.low))
         return float((value - self.low) / (self.high - self.low))
 
     def at(self, h: float) -> float:
-        """The value at the unit coordinate ``h`` in [0, 1)."""
+        """The value at the unit coordinate ``h`` in [0, 1).
+
+        Parameters
+        ----------
+        h : float
+            Unit coordinate [-], in [0, 1) (a sampler's draw; 1 gives ``high``); not checked.
+
+        Returns
+        -------
+        float
+            ``low (high / low) ** h`` on a log scale, else ``low + h (high - low)`` [the parameter's
+            :attr:`unit`].
+        """
         if self.log:
             return float(self.low * (self.high / self.low) ** h)
         return float(self.low + h * (self.high - self.low))

@@ -41,7 +41,20 @@ def _series(ep: Episode) -> dict[str, np.ndarray]:
 
 
 def plot_step(res: ReproResult, path: Path, drift: str = "none") -> None:
-    """Fig. 4: step response with the load step, PID-B and PID-A vs adaptive, and an enlarged view."""
+    """Fig. 4: step response with the load step, PID-B and PID-A vs adaptive, and an enlarged view.
+
+    Displacement [um] against time [s]; the enlarged view spans 0.3-2.0 s and 70-130 um.
+
+    Parameters
+    ----------
+    res : ReproResult
+        The reproduction's episodes (:func:`~dhc_bench.reports.reproduce.run_all`); it must hold the
+        ``("PID-A" | "PID-B" | "adaptive", "step", drift)`` episodes (``KeyError`` otherwise).
+    path : pathlib.Path
+        Image file to write (format from its suffix, 130 dpi); its folder must exist.
+    drift : str
+        Drift scenario of the episodes drawn (a scenario ``res`` was run under). Default ``"none"``.
+    """
     plt = pyplot()
     fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.1, 1]})
     ref = _series(res.episodes[("adaptive", "step", drift)])
@@ -97,19 +110,59 @@ def _plot_tracking(
 
 
 def plot_ramp(res: ReproResult, path: Path, drift: str = "none") -> None:
-    """Fig. 5: ramp displacement, tracking error and velocity (stick-slip creep under PID)."""
+    """Fig. 5: ramp displacement, tracking error and velocity (stick-slip creep under PID).
+
+    Three panels against time [s]: displacement [um], error ``x_ref - x`` [um], velocity [mm/s].
+
+    Parameters
+    ----------
+    res : ReproResult
+        The reproduction's episodes (:func:`~dhc_bench.reports.reproduce.run_all`); it must hold the
+        ``("PID-A" | "PID-B" | "adaptive", "ramp", drift)`` episodes (``KeyError`` otherwise).
+    path : pathlib.Path
+        Image file to write (format from its suffix, 130 dpi); its folder must exist.
+    drift : str
+        Drift scenario of the episodes drawn (a scenario ``res`` was run under). Default ``"none"``.
+    """
     title = f"Fig. 5 - low-speed ramp, 50 um/s (drift: {drift}): stick-slip creep under PID"
     _plot_tracking(res, path, "ramp", drift, title, legend="upper left")
 
 
 def plot_triangle(res: ReproResult, path: Path, drift: str = "none") -> None:
-    """Fig. 6: triangle displacement, error and velocity: truncation and dead zone at reversals."""
+    """Fig. 6: triangle displacement, error and velocity: truncation and dead zone at reversals.
+
+    Three panels against time [s]: displacement [um], error ``x_ref - x`` [um], velocity [mm/s]
+    (shown within +-1 mm/s), with the reference's reversals marked.
+
+    Parameters
+    ----------
+    res : ReproResult
+        The reproduction's episodes (:func:`~dhc_bench.reports.reproduce.run_all`); it must hold the
+        ``("PID-A" | "PID-B" | "adaptive", "triangle", drift)`` episodes (``KeyError`` otherwise).
+    path : pathlib.Path
+        Image file to write (format from its suffix, 130 dpi); its folder must exist.
+    drift : str
+        Drift scenario of the episodes drawn (a scenario ``res`` was run under). Default ``"none"``.
+    """
     title = f"Fig. 6 - triangle +-10 um (drift: {drift}): truncation at reversals under PID"
     _plot_tracking(res, path, "triangle", drift, title, legend="upper right", vlim=1.0)
 
 
 def plot_estimates(res: ReproResult, path: Path) -> None:
-    """Convergence of sigma0-hat, sigma1-hat, sigma2-hat on the step, with and without drift."""
+    """Convergence of sigma0-hat, sigma1-hat, sigma2-hat on the step, with and without drift.
+
+    One panel per parameter (sigma0 [N/m], sigma1 and sigma2 [N s/m]): the adaptive law's estimates
+    and the plant's true values against time [s] (linear to 10 ms, logarithmic beyond).
+
+    Parameters
+    ----------
+    res : ReproResult
+        The reproduction's episodes (:func:`~dhc_bench.reports.reproduce.run_all`); it must hold
+        ``("adaptive", "step", "none")`` and ``("adaptive", "step", "warmup")`` (``KeyError``
+        otherwise), with the estimates recorded in their ``extras``.
+    path : pathlib.Path
+        Image file to write (format from its suffix, 130 dpi); its folder must exist.
+    """
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
     for drift, style in (("none", "C3"), ("warmup", "C2")):

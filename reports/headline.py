@@ -234,7 +234,23 @@ def _folder_meta(folder: Path) -> tuple[str, str, int]:
 
 
 def rollout_base_iae(env_id: str, scenario: str, seed: int) -> float:
-    """IAE [m s] of the scale's zero ``pid+ff`` on one evaluation cell, run as training evaluates (``train/run.py``)."""
+    """IAE [m s] of the scale's zero ``pid+ff`` on one evaluation cell, run as training evaluates (``train/run.py``).
+
+    Parameters
+    ----------
+    env_id : str
+        Registered ID of the cell (e.g. ``"DHC-Step-v1"``).
+    scenario : str
+        Drift scenario name of the cell, given to the env as ``drift=`` (e.g. ``"warmup"``).
+    seed : int
+        Reset seed of the episode (>= 0).
+
+    Returns
+    -------
+    float
+        IAE over the whole episode [m s] (:func:`dhc_bench.eval.metrics.iae` from ``t = 0``, also
+        when the episode terminated early).
+    """
     ep = rollout(lambda env: make_agent(BASE_SPEC, env), env_id, seed=seed, env_kwargs={"drift": scenario})
     return iae(Trajectory.from_infos(ep.infos))
 

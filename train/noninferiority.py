@@ -95,12 +95,50 @@ class NoninferiorityReport:
     rule: str = "v2"
 
     def worst(self, task: str, metric: str) -> tuple[int, float]:
-        """The worst seed and its ratio on ``task`` by ``metric``."""
+        """The worst seed and its ratio on ``task`` by ``metric``.
+
+        Parameters
+        ----------
+        task : str
+            Task name of :attr:`ratios` (e.g. ``"step"``).
+        metric : str
+            Metric name of :attr:`ratios` (``"iae"`` or the task's friction metric).
+
+        Returns
+        -------
+        tuple of (int, float)
+            The training seed (``agent_index``) with the largest ratio agent cost / base cost [-], and
+            that ratio (1 is the base; lower is better).
+
+        Raises
+        ------
+        ValueError
+            If :attr:`ratios` has no entry for ``task`` and ``metric``.
+        """
         cand = [(s, r) for (s, t, m), r in self.ratios.items() if t == task and m == metric]
         return max(cand, key=lambda sr: sr[1])
 
     def worst_cell(self, task: str, metric: str) -> tuple[int, float, str, int]:
-        """The seed, ratio, scenario and evaluation seed of the worst single cell on ``task`` by ``metric``."""
+        """The seed, ratio, scenario and evaluation seed of the worst single cell on ``task`` by ``metric``.
+
+        Parameters
+        ----------
+        task : str
+            Task name of :attr:`worst_cells` (e.g. ``"step"``).
+        metric : str
+            Metric name of :attr:`worst_cells` (``"iae"`` or the task's friction metric).
+
+        Returns
+        -------
+        tuple of (int, float, str, int)
+            Over the seeds' worst cells: the training seed, the cell's ratio agent cost / base cost [-]
+            (the largest), its scenario and its evaluation seed.
+
+        Raises
+        ------
+        ValueError
+            If :attr:`worst_cells` has no entry for ``task`` and ``metric``.
+        """
         cand = [(s, *v) for (s, t, m), v in self.worst_cells.items() if t == task and m == metric]
         return max(cand, key=lambda c: c[1])
 
@@ -288,7 +326,22 @@ def check_noninferiority(
 
 
 def format_v2(report: NoninferiorityReport, title: str) -> str:
-    """A plain-text table of a rule v2 report: worst seed, delta, bound and worst cell per task and metric."""
+    """A plain-text table of a rule v2 report: worst seed, delta, bound and worst cell per task and metric.
+
+    Parameters
+    ----------
+    report : NoninferiorityReport
+        A report of :func:`check_noninferiority` (every task and metric of its ratios needs a worst cell).
+    title : str
+        First line of the table.
+
+    Returns
+    -------
+    str
+        The lines (no trailing newline): the title, one row per task and metric (worst seed, its ratio,
+        ``1 + delta``, the upper bound of the mean log ratio, the worst cell's ratio), the number of
+        terminated episodes, the verdict and up to 20 failures.
+    """
     lines = [
         title,
         f"  {'task':9s} {'metric':20s} {'worst seed':>10s} {'ratio':>7s} {'1+delta':>7s} "

@@ -114,7 +114,26 @@ class SafetyReport:
     failures: list[str] = field(default_factory=list)
 
     def worst(self, task: str, metric: str) -> tuple[int, float]:
-        """The worst seed and its ratio on ``task`` by ``metric``."""
+        """The worst seed and its ratio on ``task`` by ``metric``.
+
+        Parameters
+        ----------
+        task : str
+            Task name of :attr:`ratios` (e.g. ``"step"``).
+        metric : str
+            Metric name of :attr:`ratios` (``"iae"`` or the task's friction metric).
+
+        Returns
+        -------
+        tuple of (int, float)
+            The training seed (``agent_index``) with the largest ratio agent cost / base cost [-], and
+            that ratio (1 is the base; lower is better).
+
+        Raises
+        ------
+        ValueError
+            If :attr:`ratios` has no entry for ``task`` and ``metric``.
+        """
         cand = [(s, r) for (s, t, m), r in self.ratios.items() if t == task and m == metric]
         return max(cand, key=lambda sr: sr[1])
 
@@ -165,24 +184,92 @@ def check_safety(
 
 
 def suite_results(folders: Sequence[str | Path], suite: Any, workers: int | None = None) -> list[list[Any]]:
-    """Every agent's :class:`~dhc_bench.eval.suite.CellResult` list on ``suite``, in ``folders`` order."""
+    """Every agent's :class:`~dhc_bench.eval.suite.CellResult` list on ``suite``, in ``folders`` order.
+
+    Parameters
+    ----------
+    folders : sequence of str or pathlib.Path
+        Agent folders (one per training seed), each run as the agent spec ``str(folder)``.
+    suite : Suite or str
+        The suite run (a :class:`~dhc_bench.eval.suite.Suite` or a name of
+        :data:`~dhc_bench.eval.suite.SUITES`).
+    workers : int, optional
+        Worker processes of :func:`~dhc_bench.eval.suite.run_suite` (its default when None).
+
+    Returns
+    -------
+    list of list of CellResult
+        One list per folder, in ``folders`` order, each in the suite's cell order.
+    """
     from dhc_bench.eval.suite import run_suite
 
     return [run_suite(str(f), suite, workers=workers, progress=False) for f in folders]
 
 
 def tagged_rows(results: Sequence[Sequence[Any]]) -> list[dict[str, Any]]:
-    """Result rows of several agents, each tagged with ``agent_index`` (the agent's place in ``results``)."""
+    """Result rows of several agents, each tagged with ``agent_index`` (the agent's place in ``results``).
+
+    Parameters
+    ----------
+    results : sequence of sequence of CellResult
+        One result list per agent, as :func:`suite_results` gives.
+
+    Returns
+    -------
+    list of dict
+        Every result's :meth:`~dhc_bench.eval.suite.CellResult.to_dict` with ``agent_index`` (0 for the
+        first agent) added, agent by agent.
+    """
     return [{**r.to_dict(), "agent_index": i} for i, res in enumerate(results) for r in res]
 
 
 def seed_rows(folders: Sequence[str | Path], suite: Any, workers: int | None = None) -> list[dict[str, Any]]:
-    """Every agent's rows on ``suite``, each tagged with ``agent_index`` (its place in ``folders``)."""
+    """Every agent's rows on ``suite``, each tagged with ``agent_index`` (its place in ``folders``).
+
+    Parameters
+    ----------
+    folders : sequence of str or pathlib.Path
+        Agent folders (one per training seed), as for :func:`suite_results`.
+    suite : Suite or str
+        The suite run (a :class:`~dhc_bench.eval.suite.Suite` or a name of
+        :data:`~dhc_bench.eval.suite.SUITES`).
+    workers : int, optional
+        Worker processes of :func:`~dhc_bench.eval.suite.run_suite` (its default when None).
+
+    Returns
+    -------
+    list of dict
+        The rows of :func:`tagged_rows` over :func:`suite_results`.
+    """
     return tagged_rows(suite_results(folders, suite, workers))
 
 
 def base_rows(folder: str | Path, suite: Any, workers: int | None = None) -> list[dict[str, Any]]:
-    """The rows of a residual agent's base on ``suite`` (:func:`dhc_bench.agents.registry.base_spec`)."""
+    """The rows of a residual agent's base on ``suite`` (:func:`dhc_bench.agents.registry.base_spec`).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        A residual agent folder; its ``agent.json`` names the residual (``"residual"``) whose base is run.
+    suite : Suite or str
+        The suite run (a :class:`~dhc_bench.eval.suite.Suite` or a name of
+        :data:`~dhc_bench.eval.suite.SUITES`).
+    workers : int, optional
+        Worker processes of :func:`~dhc_bench.eval.suite.run_suite` (its default when None).
+
+    Returns
+    -------
+    list of dict
+        The base's result rows (:meth:`~dhc_bench.eval.suite.CellResult.to_dict`), in the suite's cell
+        order, without ``agent_index``.
+
+    Raises
+    ------
+    OSError
+        If the folder has no readable ``agent.json``.
+    KeyError
+        If ``agent.json`` has no ``"residual"`` entry.
+    """
     from dhc_bench.agents.registry import base_spec
     from dhc_bench.eval.suite import run_suite
 
@@ -480,7 +567,21 @@ def _format(report: SafetyReport | NoninferiorityReport, title: str) -> str:
 
 
 def format_report(report: SafetyReport, title: str) -> str:
-    """A plain-text table of a report: the worst seed per task and metric, terminations, verdict."""
+    """A plain-text table of a report: the worst seed per task and metric, terminations, verdict.
+
+    Parameters
+    ----------
+    report : SafetyReport
+        A rule v1 report (:func:`check_safety`).
+    title : str
+        First line of the table.
+
+    Returns
+    -------
+    str
+        The lines (no trailing newline): the title, one row per task and metric (worst seed and its
+        ratio [-]), the number of terminated episodes, the verdict and up to 20 failures.
+    """
     lines = [title, f"  {'task':10s} {'metric':22s} {'worst seed':>10s} {'ratio':>8s}"]
     for t, m in dict.fromkeys((t, m) for (_, t, m) in sorted(report.ratios, key=lambda k: (k[1], k[2]))):
         s, r = report.worst(t, m)

@@ -69,8 +69,11 @@ from .residual_spec import (
     ENV_OBS_DIM,
     FULL_AUTHORITY,
     BaseFactory,
+    ObservationMemory,
     ResidualSpec,
     agent_obs,
+    check_action_history,
+    check_frame_stack,
     check_period,
     check_scale,
     make_base,
@@ -103,9 +106,12 @@ class ResidualWrapper(gym.Wrapper):
     ``clip(scale * a_res, -1, 1)`` (plain RL).
 
     ## Observation Space
-    ``Box(-inf, inf, (8,) or (9,), float32)``: the env's 8 scaled signals (``dhc_env.OBS_NAMES``)
+    ``Box(-inf, inf, (obs_dim,), float32)``: the env's 8 scaled signals (``dhc_env.OBS_NAMES``)
     and, with ``include_base_action=True``, ``a_base / scale`` [-] — the base's action for this
-    observation in residual units (so that ``a_res = -obs[8]`` would cancel the base).
+    observation in residual units (so that ``a_res = -obs[8]`` would cancel the base): 8 or 9
+    entries, a *frame*. The delay-aware options (:class:`ResidualSpec`) add the frames of the
+    ``frame_stack - 1`` previous decisions, then the ``action_history`` last applied actions
+    over ``scale`` (the actions in flight of the env's actuation delay).
 
     ## Decision period
     One ``step(a_res)`` runs ``decision_period`` env steps (``decision_period`` ms) holding
@@ -137,6 +143,10 @@ class ResidualWrapper(gym.Wrapper):
         expected). Needs a base.
     base_kwargs : dict or None
         Keyword arguments of a named base (e.g. ``{"tuning": "A"}``).
+    action_history : int
+        Past applied actions observed, in [0, 50] [env steps]; default 0 (:class:`ResidualSpec`).
+    frame_stack : int
+        Frames stacked, in [1, 16]; default 1, the current one only (:class:`ResidualSpec`).
 
     Examples
     --------
@@ -159,6 +169,8 @@ class ResidualWrapper(gym.Wrapper):
         decision_period: int = 1,
         include_base_action: bool = False,
         base_kwargs: Mapping[str, Any] | None = None,
+        action_history: int = 0,
+        frame_stack: int = 1,
     ) -> None:
         super().__init__(env)
         if isinstance(base, str):
@@ -184,12 +196,23 @@ class ResidualWrapper(gym.Wrapper):
         self.base: Agent | None = make_base(base, env, **self.base_kwargs) if isinstance(base, str) else base(env)
         if self.base is not None and not hasattr(self.base, "predict"):
             raise ValueError(f"the base factory must return an object with SB3's predict, got {self.base!r}")
-        n_obs = ENV_OBS_DIM + int(self.include_base_action)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
+        self.action_history = check_action_history(action_history)
+        self.frame_stack = check_frame_stack(frame_stack)
+        layout = ResidualSpec(
+            self.base_name or "pid",
+            self.scale,
+            self.decision_period,
+            self.include_base_action,
+            action_history=self.action_history,
+            frame_stack=self.frame_stack,
+        )
+        self._memory = ObservationMemory(layout, 1)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(layout.obs_dim,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._obs = np.zeros(ENV_OBS_DIM, dtype=np.float32)
         self._a_base = np.zeros(1, dtype=np.float32)
         self._start = True
+        self._row = np.zeros(1, dtype=np.int64)
 
     @property
     def spec_residual(self) -> ResidualSpec:
@@ -197,7 +220,13 @@ class ResidualWrapper(gym.Wrapper):
         if self.base_name is None:
             raise ValueError("the residual spec needs a named base ('pid', 'adaptive' or 'none'), not a factory")
         return ResidualSpec(
-            self.base_name, self.scale, self.decision_period, self.include_base_action, self.base_kwargs
+            self.base_name,
+            self.scale,
+            self.decision_period,
+            self.include_base_action,
+            self.base_kwargs,
+            action_history=self.action_history,
+            frame_stack=self.frame_stack,
         )
 
     def _base_action(self, obs: np.ndarray) -> np.ndarray:
@@ -207,9 +236,10 @@ class ResidualWrapper(gym.Wrapper):
         self._start = False
         return np.asarray(a, dtype=np.float32).reshape(1)
 
-    def _observation(self) -> np.ndarray:
+    def _observation(self, fresh: bool) -> np.ndarray:
         a = self._a_base.reshape(1, 1) if self.include_base_action else None
-        return agent_obs(self._obs.reshape(1, -1), a, self.include_base_action, self.scale)[0]
+        frame = agent_obs(self._obs.reshape(1, -1), a, self.include_base_action, self.scale)
+        return self._memory.observe(self._row, frame, fresh)[0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         """Reset the env and the base; return the agent's first observation."""
@@ -219,7 +249,7 @@ class ResidualWrapper(gym.Wrapper):
         self._start = True
         self._obs = np.asarray(obs, dtype=np.float32)
         self._a_base = self._base_action(self._obs)
-        return self._observation(), info
+        return self._observation(fresh=True), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Hold the residual ``action`` for ``decision_period`` env steps; sum their rewards."""
@@ -235,6 +265,7 @@ class ResidualWrapper(gym.Wrapper):
             a_base = float(self._a_base[0])
             applied = residual_action([a_base], self.scale, a_res)
             obs, reward, terminated, truncated, info = self.env.step(applied)
+            self._memory.push_actions(self._row, applied.reshape(1, 1))
             n += 1
             total += float(reward)
             self._obs = np.asarray(obs, dtype=np.float32)
@@ -243,7 +274,7 @@ class ResidualWrapper(gym.Wrapper):
                 break
         info = dict(info)
         info.update(a_base=a_base, a_res=a_res, a_applied=float(applied[0]), env_steps=n)
-        return self._observation(), total, bool(terminated), bool(truncated), info
+        return self._observation(fresh=False), total, bool(terminated), bool(truncated), info
 
 
 def make_residual_env(
@@ -254,6 +285,8 @@ def make_residual_env(
     decision_period: int = 1,
     include_base_action: bool = False,
     base_kwargs: Mapping[str, Any] | None = None,
+    action_history: int = 0,
+    frame_stack: int = 1,
 ) -> ResidualWrapper:
     """``ResidualWrapper(gym.make(env_id, **env_kwargs), ...)``; see :class:`ResidualWrapper`.
 
@@ -261,7 +294,7 @@ def make_residual_env(
     ----------
     env_id : str
         A registered ID, e.g. ``"DHC-Tracking-v0"``.
-    base, scale, decision_period, include_base_action, base_kwargs
+    base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
         As in :class:`ResidualWrapper`.
     env_kwargs : dict or None
         Keyword arguments of ``gym.make`` (e.g. ``{"drift": "random"}``).
@@ -273,7 +306,9 @@ def make_residual_env(
     import dhc_env  # noqa: F401  (registers the IDs)
 
     env = gym.make(env_id, **dict(env_kwargs or {}))
-    return ResidualWrapper(env, base, scale, decision_period, include_base_action, base_kwargs)
+    return ResidualWrapper(
+        env, base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
+    )
 
 
 Policy = Callable[[np.ndarray, bool], np.ndarray]
@@ -286,7 +321,14 @@ class ResidualAgent:
     on every observation (1 kHz), queries the policy every ``decision_period`` calls and holds its
     residual in between, and returns ``clip(a_base + scale a_res, -1, 1)``. A true
     ``episode_start`` (per row of a batch) resets the base and the decision clock; so does a change
-    of batch size.
+    of batch size. With the delay-aware options of ``spec`` it keeps, per row, the frames of its
+    last decisions and the actions it returned (the env applies them), and builds the policy's
+    observation as the wrapper does (:class:`~dhc_bench.agents.residual_spec.ObservationMemory`).
+
+    A recurrent policy (one with ``initial_state(m)`` and ``step(obs, state, deterministic)``,
+    e.g. the LSTM actor of :func:`dhc_bench.agents.loading.load_agent` or :meth:`from_sb3` of a
+    ``RecurrentPPO``) has its hidden state carried per row: zeros at an episode start, advanced
+    at every decision, returned as ``predict``'s ``state`` and taken from it when given.
 
     Parameters
     ----------
@@ -294,7 +336,8 @@ class ResidualAgent:
         The base controller (``None``: plain RL, applied action ``scale a_res``).
     policy : callable
         ``policy(obs, deterministic)`` maps agent observations ``(m, obs_dim)`` float32 to residuals
-        ``(m, 1)`` in [-1, 1] (e.g. :meth:`from_sb3`, or the actor of :func:`dhc_bench.agents.loading.load_agent`).
+        ``(m, 1)`` in [-1, 1] (e.g. :meth:`from_sb3`, or the actor of :func:`dhc_bench.agents.loading.load_agent`);
+        or a recurrent policy (above).
     spec : ResidualSpec
         Scale, decision period, observation options and base name.
 
@@ -325,6 +368,9 @@ class ResidualAgent:
         self.metadata: dict[str, Any] = {}
         self._count = np.zeros(0, dtype=np.int64)
         self._held = np.zeros((0, 1), dtype=np.float64)
+        self._memory = ObservationMemory(spec, 0)
+        self.recurrent = callable(getattr(policy, "initial_state", None)) and callable(getattr(policy, "step", None))
+        self._rstate: Any = None
 
     @classmethod
     def from_sb3(cls, model: Any, base: Agent | None, spec: ResidualSpec) -> ResidualAgent:
@@ -342,7 +388,10 @@ class ResidualAgent:
         Returns
         -------
         ResidualAgent
+            A ``RecurrentPPO`` model's hidden state is carried per row (a recurrent policy).
         """
+        if hasattr(model.policy, "lstm_actor"):
+            return cls(base, _SB3Recurrent(model), spec)
 
         def policy(obs: np.ndarray, deterministic: bool) -> np.ndarray:
             a, _ = model.predict(obs, deterministic=deterministic)
@@ -354,6 +403,8 @@ class ResidualAgent:
         """Forget all internal states (base and decision clocks)."""
         self._count = np.zeros(0, dtype=np.int64)
         self._held = np.zeros((0, 1), dtype=np.float64)
+        self._memory.resize(0)
+        self._rstate = None
         if self.base is not None and hasattr(self.base, "reset"):
             self.base.reset()
 
@@ -371,7 +422,8 @@ class ResidualAgent:
         observation : numpy.ndarray
             Observation(s) of a DHC env (the original env, not the wrapper).
         state : Any
-            Unused (the internal state lives in the agent); returned as ``None``.
+            A recurrent policy's hidden state of the rows (as returned by the previous call); None:
+            the state the agent carries. Unused by a feed-forward policy.
         episode_start : numpy.ndarray, bool or None
             Per-row flags; a true flag resets that row's base and decision clock.
         deterministic : bool
@@ -380,7 +432,8 @@ class ResidualAgent:
         Returns
         -------
         tuple
-            ``(action, None)``, action of shape ``(1,)`` or ``(n, 1)``, float32, in [-1, 1].
+            ``(action, state)``, action of shape ``(1,)`` or ``(n, 1)``, float32, in [-1, 1];
+            ``state`` the recurrent policy's hidden state after this call (copies), else None.
         """
         rows, single = as_obs_batch(np.asarray(observation, dtype=np.float32), ENV_OBS_DIM)
         n = rows.shape[0]
@@ -388,7 +441,15 @@ class ResidualAgent:
         if len(self._count) != n:
             self._count = np.zeros(n, dtype=np.int64)
             self._held = np.zeros((n, 1), dtype=np.float64)
+            self._memory.resize(n)
+            if self.recurrent:
+                self._rstate = tuple(np.array(x) for x in self.policy.initial_state(n))  # type: ignore[attr-defined]
             starts[:] = True
+        if self.recurrent:
+            if state is not None:
+                self._rstate = tuple(np.array(x, dtype=np.float32) for x in state)
+            for x in self._rstate:
+                x[:, starts] = 0.0
         self._count[starts] = 0
         if self.base is None:
             a_base = np.zeros((n, 1), dtype=np.float32)
@@ -397,12 +458,43 @@ class ResidualAgent:
             a_base = np.asarray(a, dtype=np.float32).reshape(n, 1)
         due = self._count % self.spec.decision_period == 0
         if due.any():
-            seen = agent_obs(rows[due], a_base[due], self.spec.include_base_action, self.spec.scale)
-            res = np.asarray(self.policy(seen, deterministic), dtype=np.float64).reshape(-1, 1)
+            frames = agent_obs(rows[due], a_base[due], self.spec.include_base_action, self.spec.scale)
+            seen = self._memory.observe(np.flatnonzero(due), frames, starts[due])
+            if self.recurrent:
+                sub = tuple(x[:, due] for x in self._rstate)
+                out, new = self.policy.step(seen, sub, deterministic)  # type: ignore[attr-defined]
+                for x, y in zip(self._rstate, new, strict=True):
+                    x[:, due] = y
+            else:
+                out = self.policy(seen, deterministic)
+            res = np.asarray(out, dtype=np.float64).reshape(-1, 1)
             self._held[due] = np.clip(res, -1.0, 1.0)
         self._count += 1
         applied = residual_action(a_base, self.spec.scale, self._held)
-        return (applied[0] if single else applied), None
+        self._memory.push_actions(np.arange(n), applied)
+        out_state = tuple(x.copy() for x in self._rstate) if self.recurrent else None
+        return (applied[0] if single else applied), out_state
+
+
+class _SB3Recurrent:
+    """A ``RecurrentPPO`` model as a recurrent policy of :class:`ResidualAgent` (its ``predict``, one step)."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        lstm = model.policy.lstm_actor
+        self.shape = (lstm.num_layers, lstm.hidden_size)
+
+    def initial_state(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Zero hidden and cell states ``(layers, m, hidden)``."""
+        layers, hidden = self.shape
+        return np.zeros((layers, m, hidden), np.float32), np.zeros((layers, m, hidden), np.float32)
+
+    def step(self, obs: np.ndarray, state: tuple[np.ndarray, np.ndarray], deterministic: bool) -> tuple[Any, Any]:
+        """One step of the model's ``predict`` from ``state`` (no episode start: the agent zeroed it)."""
+        a, new = self.model.predict(
+            obs, state=state, episode_start=np.zeros(len(obs), dtype=bool), deterministic=deterministic
+        )
+        return np.asarray(a, dtype=np.float64).reshape(-1, 1), new
 
 
 def zero_init_residual(model: Any) -> None:

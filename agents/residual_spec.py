@@ -32,8 +32,13 @@ __all__ = [
     "DEFAULT_SCALES",
     "ENV_OBS_DIM",
     "FULL_AUTHORITY",
+    "MAX_ACTION_HISTORY",
+    "MAX_FRAME_STACK",
+    "ObservationMemory",
     "ResidualSpec",
     "agent_obs",
+    "check_action_history",
+    "check_frame_stack",
     "check_period",
     "check_scale",
     "make_base",
@@ -78,6 +83,10 @@ def spec_default_scale(base: str) -> float:
 
 #: Number of env observation entries (``dhc_env.OBS_NAMES``).
 ENV_OBS_DIM: int = len(OBS_NAMES)
+#: Longest ``action_history`` [env steps]: the env's longest actuation delay (``dhc_env.config.MAX_DELAY``).
+MAX_ACTION_HISTORY: int = 50
+#: Largest ``frame_stack`` [agent observations].
+MAX_FRAME_STACK: int = 16
 
 BaseFactory = Callable[[Any], Agent]
 
@@ -168,9 +177,47 @@ def check_period(decision_period: Any) -> int:
     return int(decision_period)
 
 
+def _check_count(name: str, value: Any, low: int, high: int, unit: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer with {low} <= {name} <= {high} ({unit}), got {value!r}")
+    return int(value)
+
+
+def check_action_history(action_history: Any) -> int:
+    """``action_history`` checked to be an integer in [0, :data:`MAX_ACTION_HISTORY`] [env steps].
+
+    Parameters
+    ----------
+    action_history : Any
+        The value to check.
+
+    Returns
+    -------
+    int
+        The number of past applied actions observed.
+    """
+    return _check_count("action_history", action_history, 0, MAX_ACTION_HISTORY, "past applied actions, env steps")
+
+
+def check_frame_stack(frame_stack: Any) -> int:
+    """``frame_stack`` checked to be an integer in [1, :data:`MAX_FRAME_STACK`] [agent observations].
+
+    Parameters
+    ----------
+    frame_stack : Any
+        The value to check.
+
+    Returns
+    -------
+    int
+        The number of stacked observations (1: the current one only).
+    """
+    return _check_count("frame_stack", frame_stack, 1, MAX_FRAME_STACK, "stacked observations, 1 = none")
+
+
 @dataclass(frozen=True)
 class ResidualSpec:
-    """Everything that defines a residual task besides the env: stored in ``agent.json``.
+    r"""Everything that defines a residual task besides the env: stored in ``agent.json``.
 
     Parameters
     ----------
@@ -186,6 +233,32 @@ class ResidualSpec:
         Whether the agent observes the base action (as ``a_base / scale``, the last entry).
     base_kwargs : dict
         Keyword arguments of the base's constructor (e.g. ``{"tuning": "A"}``); JSON-serializable.
+    action_history : int
+        Number ``d`` of past **applied** actions appended to the observation, in [0, 50] [env steps]
+        (default 0: none). Entry ``action_t-i`` (i = 1..d, most recent first) is the action the env
+        was given ``i`` env steps before this observation, ``clip(a_base + s a_res, -1, 1)``, in
+        residual units: divided by ``scale`` (so that its entries are O(1) like the env's signals);
+        zeros after a reset, as the env's actuation queue. With an actuation delay of ``d``
+        periods, ``action_history = d`` shows exactly the actions in flight.
+    frame_stack : int
+        Number ``k`` of agent observations stacked, in [1, 16] (default 1: the current one only).
+        A frame is what the agent observes at one decision (the env's 8 signals, then
+        ``a_base / scale`` if included); the observation is the current frame, then the frames of
+        the ``k - 1`` previous decisions (most recent first). After a reset the first frame fills
+        the stack (the plant starts at rest, so its past was that frame; Gymnasium's
+        ``FrameStackObservation`` default ``padding_type="reset"``).
+
+    Notes
+    -----
+    The agent's observation at decision ``j`` (env step ``t``) is
+
+    .. math:: o^{agent}_j = \left[f_j,\ f_{j-1},\ \dots,\ f_{j-k+1},\ a_{t-1}/s,\ \dots,\ a_{t-d}/s\right]
+
+    with :math:`f_j` the frame, :math:`a_{t-i}` the action applied at env step :math:`t - i`
+    and :math:`s` the scale: ``obs_dim = k (8 + include_base_action) + d``. The frames are per
+    decision, the actions per env step (the actuation delay is counted in env steps). With the
+    defaults the observation is the frame alone, and ``agent.json`` stores neither option (every
+    agent exported before these options loads and hashes as it did).
     """
 
     base: str = "pid"
@@ -193,6 +266,8 @@ class ResidualSpec:
     decision_period: int = 1
     include_base_action: bool = False
     base_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    action_history: int = 0
+    frame_stack: int = 1
 
     def __post_init__(self) -> None:
         if self.base not in BASE_NAMES:
@@ -207,26 +282,141 @@ class ResidualSpec:
         if not isinstance(self.base_kwargs, Mapping):
             raise ValueError(f"base_kwargs must be a mapping, got {self.base_kwargs!r}")
         object.__setattr__(self, "base_kwargs", dict(self.base_kwargs))
+        object.__setattr__(self, "action_history", check_action_history(self.action_history))
+        object.__setattr__(self, "frame_stack", check_frame_stack(self.frame_stack))
+
+    @property
+    def frame_dim(self) -> int:
+        """Size of one frame: the env's signals, and the base action if included."""
+        return ENV_OBS_DIM + int(self.include_base_action)
 
     @property
     def obs_dim(self) -> int:
-        """Size of the agent's observation."""
-        return ENV_OBS_DIM + int(self.include_base_action)
+        """Size of the agent's observation: ``frame_stack * frame_dim + action_history``."""
+        return self.frame_stack * self.frame_dim + self.action_history
+
+    @property
+    def has_memory(self) -> bool:
+        """Whether the observation holds more than the current frame (a delay-aware option is on)."""
+        return self.frame_stack > 1 or self.action_history > 0
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-serializable form."""
-        return {
+        """JSON-serializable form; the delay-aware options only when on (older agents' form otherwise)."""
+        out: dict[str, Any] = {
             "base": self.base,
             "base_kwargs": dict(self.base_kwargs),
             "scale": self.scale,
             "decision_period": self.decision_period,
             "include_base_action": bool(self.include_base_action),
         }
+        if self.action_history:
+            out["action_history"] = self.action_history
+        if self.frame_stack > 1:
+            out["frame_stack"] = self.frame_stack
+        return out
 
 
-def residual_obs_names(include_base_action: bool) -> tuple[str, ...]:
-    """Names of the agent's observation entries (the env's, then ``"base_action"`` if included)."""
-    return (*OBS_NAMES, "base_action") if include_base_action else tuple(OBS_NAMES)
+def residual_obs_names(include_base_action: bool, frame_stack: int = 1, action_history: int = 0) -> tuple[str, ...]:
+    """Names of the agent's observation entries (see :class:`ResidualSpec`'s Notes).
+
+    Parameters
+    ----------
+    include_base_action : bool
+        A frame ends with ``"base_action"``.
+    frame_stack : int
+        Stacked frames: frame ``j >= 1`` back has its names suffixed ``_t-j`` (``error_t-1``).
+    action_history : int
+        Past applied actions ``action_t-1`` ... ``action_t-d`` (env steps back).
+
+    Returns
+    -------
+    tuple of str
+        The env's names (then ``"base_action"``), for each frame, then the actions.
+    """
+    frame = (*OBS_NAMES, "base_action") if include_base_action else tuple(OBS_NAMES)
+    names = list(frame)
+    for j in range(1, check_frame_stack(frame_stack)):
+        names += [f"{n}_t-{j}" for n in frame]
+    names += [f"action_t-{i}" for i in range(1, check_action_history(action_history) + 1)]
+    return tuple(names)
+
+
+class ObservationMemory:
+    """Per-row state of the delay-aware options: the last frames and the last applied actions.
+
+    The one implementation of :class:`ResidualSpec`'s observation layout, which the training
+    wrapper, the vector env and the deployed agent all use, so that they build the same numbers.
+
+    Parameters
+    ----------
+    spec : ResidualSpec
+        Its ``frame_stack``, ``action_history``, ``scale`` and frame size.
+    n : int
+        Number of rows (sub-envs, or rows of a batch).
+    """
+
+    def __init__(self, spec: ResidualSpec, n: int) -> None:
+        self.k = spec.frame_stack
+        self.d = spec.action_history
+        self.scale = spec.scale
+        self.frame_dim = spec.frame_dim
+        self.active = spec.has_memory
+        self.resize(n)
+
+    def resize(self, n: int) -> None:
+        """Forget everything and hold ``n`` rows (zeros; every row is refilled at its next fresh frame)."""
+        self.n = int(n)
+        self.frames = np.zeros((self.n, self.k, self.frame_dim), dtype=np.float32)
+        self.actions = np.zeros((self.n, self.d), dtype=np.float64)
+
+    def push_actions(self, rows: np.ndarray, applied: np.ndarray) -> None:
+        """Record the actions ``(len(rows), 1)`` [env units] just applied to ``rows`` (most recent first).
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            Row indices.
+        applied : numpy.ndarray
+            The applied actions, float32 (:func:`residual_action`).
+        """
+        if self.d == 0:
+            return
+        new = np.asarray(applied, dtype=np.float64).reshape(-1, 1) / self.scale
+        self.actions[rows] = np.concatenate([new, self.actions[rows, : self.d - 1]], axis=1)
+
+    def observe(self, rows: np.ndarray, frames: np.ndarray, fresh: np.ndarray | bool) -> np.ndarray:
+        """Push the new frames of ``rows`` and return their observations ``(len(rows), obs_dim)``, float32.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            Row indices.
+        frames : numpy.ndarray
+            Their current frames ``(len(rows), frame_dim)``, float32 (:func:`agent_obs`).
+        fresh : numpy.ndarray or bool
+            Per row (or for all): a first observation of an episode. Its frame fills the stack
+            and its past actions are zeros.
+
+        Returns
+        -------
+        numpy.ndarray
+            The agent's observations (``frames`` themselves when no option is on).
+        """
+        if not self.active:
+            return frames
+        frames = np.asarray(frames, dtype=np.float32)
+        rows = np.asarray(rows)
+        m = len(rows)
+        fresh_rows = np.broadcast_to(np.asarray(fresh, dtype=bool), (m,))
+        stack = np.concatenate([frames[:, None, :], self.frames[rows, : self.k - 1]], axis=1)
+        if fresh_rows.any():
+            stack[fresh_rows] = frames[fresh_rows, None, :]
+            acts = self.actions[rows]
+            acts[fresh_rows] = 0.0
+            self.actions[rows] = acts
+        self.frames[rows] = stack
+        parts = [stack.reshape(m, self.k * self.frame_dim), self.actions[rows].astype(np.float32)]
+        return np.concatenate(parts, axis=1)
 
 
 def agent_obs(obs: np.ndarray, a_base: np.ndarray | None, include_base_action: bool, scale: float) -> np.ndarray:

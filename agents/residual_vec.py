@@ -20,7 +20,15 @@ from dhc_env import OBS_NAMES
 from dhc_env.vector import DHCVectorEnv, reset_sub_envs
 
 from .base import Agent, Controller
-from .residual_spec import BASE_NAMES, DEFAULT_SCALES, ResidualSpec, agent_obs, make_base, residual_action
+from .residual_spec import (
+    BASE_NAMES,
+    DEFAULT_SCALES,
+    ObservationMemory,
+    ResidualSpec,
+    agent_obs,
+    make_base,
+    residual_action,
+)
 
 __all__ = ["ResidualVecEnv", "base_rows", "make_residual_vec_env"]
 
@@ -66,7 +74,9 @@ class ResidualVecEnv(VecEnv):
     period stops there (the others go on) and is reset at the end of the agent step, its last
     observation in ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]``
     telling whether the time limit ended it (``DummyVecEnv``'s conventions). ``reset()``
-    uses the seeds of :meth:`seed` once (sub-env ``i`` gets ``seed + i``).
+    uses the seeds of :meth:`seed` once (sub-env ``i`` gets ``seed + i``). The delay-aware
+    options (``action_history``, ``frame_stack``) keep their state per sub-env, refilled at each
+    sub-env's reset (:class:`~dhc_bench.agents.residual_spec.ObservationMemory`).
 
     Parameters
     ----------
@@ -83,6 +93,10 @@ class ResidualVecEnv(VecEnv):
         Append ``a_base / scale`` to the observation (needs a base).
     base_kwargs : mapping or None
         Keyword arguments of the named base.
+    action_history : int
+        Past applied actions observed, in [0, 50] [env steps] (:class:`ResidualSpec`).
+    frame_stack : int
+        Frames stacked, in [1, 16] (:class:`ResidualSpec`).
     """
 
     def __init__(
@@ -93,6 +107,8 @@ class ResidualVecEnv(VecEnv):
         decision_period: int = 1,
         include_base_action: bool = False,
         base_kwargs: Mapping[str, Any] | None = None,
+        action_history: int = 0,
+        frame_stack: int = 1,
     ) -> None:
         if not isinstance(venv, DHCVectorEnv):
             raise TypeError(f"venv must be a DHCVectorEnv, got {type(venv).__name__}")
@@ -104,12 +120,16 @@ class ResidualVecEnv(VecEnv):
             decision_period,
             include_base_action,
             dict(base_kwargs or {}),
+            action_history=action_history,
+            frame_stack=frame_stack,
         )
         self.venv = venv
         self.base_name = base
         self.scale = self.spec_residual.scale
         self.decision_period = self.spec_residual.decision_period
         self.include_base_action = self.spec_residual.include_base_action
+        self.action_history = self.spec_residual.action_history
+        self.frame_stack = self.spec_residual.frame_stack
         self.base: Agent | None = make_base(base, venv, **self.spec_residual.base_kwargs)
         n = venv.num_envs
         obs_space = spaces.Box(-np.inf, np.inf, shape=(self.spec_residual.obs_dim,), dtype=np.float32)
@@ -118,6 +138,7 @@ class ResidualVecEnv(VecEnv):
         self._all_rows = np.arange(n)
         self._a_base = np.zeros((n, 1), dtype=np.float32)
         self._actions: np.ndarray | None = None
+        self._memory = ObservationMemory(self.spec_residual, n)
 
     # ----- the native env (its step/reset of row subsets) -----------------------------------------
 
@@ -126,8 +147,9 @@ class ResidualVecEnv(VecEnv):
             return np.zeros((len(rows), 1), dtype=np.float32)
         return base_rows(self.base, obs, rows, starts, self.num_envs)
 
-    def _observation(self, obs: np.ndarray, a_base: np.ndarray) -> np.ndarray:
-        return agent_obs(obs, a_base if self.include_base_action else None, self.include_base_action, self.scale)
+    def _observation(self, obs: np.ndarray, a_base: np.ndarray, rows: np.ndarray, fresh: Any) -> np.ndarray:
+        frames = agent_obs(obs, a_base if self.include_base_action else None, self.include_base_action, self.scale)
+        return self._memory.observe(rows, frames, fresh)
 
     # ----- VecEnv API -------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
@@ -139,7 +161,7 @@ class ResidualVecEnv(VecEnv):
         if self.base is not None and hasattr(self.base, "reset"):
             self.base.reset()
         self._a_base = self._base_actions(obs, self._all_rows, np.ones(self.num_envs, dtype=bool))
-        return self._observation(obs, self._a_base)
+        return self._observation(obs, self._a_base, self._all_rows, True)
 
     def step_async(self, actions: np.ndarray) -> None:
         """Store the residuals, shape ``(num_envs, 1)``, for :meth:`step_wait`."""
@@ -170,6 +192,7 @@ class ResidualVecEnv(VecEnv):
             a_base_used[rows] = self._a_base[rows]
             applied[rows] = residual_action(self._a_base[rows], self.scale, a_res[rows])
             step_obs, reward, terminated, truncated = venv.step_arrays(applied, None if len(rows) == n else active)
+            self._memory.push_actions(rows, applied[rows])
             obs[rows] = step_obs[rows]
             total[rows] += reward[rows]
             steps[rows] += 1
@@ -177,7 +200,7 @@ class ResidualVecEnv(VecEnv):
             ended = (terminated | truncated) & active
             if ended.any():
                 end_rows = np.flatnonzero(ended)
-                term_obs = self._observation(obs[end_rows], self._a_base[end_rows])
+                term_obs = self._observation(obs[end_rows], self._a_base[end_rows], end_rows, False)
                 for j, (i, info) in enumerate(zip(end_rows, venv.infos_list(end_rows), strict=True)):
                     info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                     info["terminal_observation"] = term_obs[j]
@@ -205,7 +228,7 @@ class ResidualVecEnv(VecEnv):
             self._a_base[rows] = self._base_actions(obs[rows], rows, np.ones(len(rows), dtype=bool))
             for i, info in zip(rows, venv.infos_list(rows), strict=True):
                 self.reset_infos[i] = info
-        return self._observation(obs, self._a_base), total.astype(np.float32), done, infos
+        return self._observation(obs, self._a_base, self._all_rows, done), total.astype(np.float32), done, infos
 
     def close(self) -> None:
         """Close the vector env."""
@@ -213,7 +236,8 @@ class ResidualVecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         """The attribute of this env (residual settings) or of the vector env (shared by every sub-env)."""
-        owner = self if attr_name in ("scale", "decision_period", "include_base_action", "base") else self.venv
+        own = ("scale", "decision_period", "include_base_action", "base", "action_history", "frame_stack")
+        owner = self if attr_name in own else self.venv
         value = getattr(owner, attr_name)
         return [value for _ in self._get_indices(indices)]
 
@@ -246,6 +270,8 @@ def make_residual_vec_env(
     include_base_action: bool = False,
     base_kwargs: Mapping[str, Any] | None = None,
     monitor: bool = True,
+    action_history: int = 0,
+    frame_stack: int = 1,
 ) -> Any:
     """A :class:`ResidualVecEnv` of ``n_envs`` native cylinders.
 
@@ -259,7 +285,7 @@ def make_residual_vec_env(
         Number of sub-envs.
     seed : int, optional
         Seed of the first reset (sub-env ``i`` gets ``seed + i``, as SB3's ``make_vec_env``).
-    base, scale, decision_period, include_base_action, base_kwargs
+    base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
         As in :class:`~dhc_bench.agents.residual.ResidualWrapper` (a named base only).
     env_kwargs : mapping, optional
         Keyword arguments of the env (``drift``, ``delay``, ...), as given to ``gym.make``.
@@ -283,7 +309,9 @@ def make_residual_vec_env(
         **dict(env_kwargs or {}),
     )
     native = cast(DHCVectorEnv, venv.unwrapped)  # ResidualVecEnv checks it
-    env = ResidualVecEnv(native, base, scale, decision_period, include_base_action, base_kwargs)
+    env = ResidualVecEnv(
+        native, base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
+    )
     if seed is not None:
         env.seed(seed)
     return VecMonitor(env) if monitor else env

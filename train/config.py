@@ -74,6 +74,13 @@ MAX_ACTION_PENALTY: float = 100.0
 VEC_ENGINES: tuple[str, ...] = ("native", "dummy")
 #: Configuration keys that change how a run executes but not what it computes (not in :func:`run_hash`).
 EXECUTION_KEYS: tuple[str, ...] = ("progress_bar", "vec")
+#: Bounds of the delay-aware observation options (owned by :mod:`dhc_bench.agents.residual_spec`,
+#: which imports numpy: repeated here, and a test checks they agree).
+_MAX_ACTION_HISTORY: int = 50
+_MAX_FRAME_STACK: int = 16
+#: The delay-aware options' values that mean "off": left out of a configuration, so that its hash
+#: is the one of a configuration that never named them.
+_RESIDUAL_DEFAULTS: dict[str, int] = {"action_history": 0, "frame_stack": 1}
 #: Env keyword arguments set by the run itself, not by ``env_kwargs``.
 _RUN_ENV_KWARGS: tuple[str, ...] = (
     "task",
@@ -427,6 +434,8 @@ def config_schema(algo: str | None = None) -> schema.Field:
                     "decision_period": schema.integer(1, MAX_DECISION_PERIOD),
                     "include_base_action": schema.boolean(),
                     "action_penalty": schema.number(0.0, MAX_ACTION_PENALTY, required=False),
+                    "action_history": schema.integer(0, _MAX_ACTION_HISTORY, required=False),
+                    "frame_stack": schema.integer(1, _MAX_FRAME_STACK, required=False),
                 }
             ),
             "eval": schema.mapping(
@@ -435,6 +444,9 @@ def config_schema(algo: str | None = None) -> schema.Field:
                     "scenarios": schema.array(schema.string(choices=scenarios)),
                     "seeds": schema.array(schema.integer(0, MAX_SEED)),
                     "freq": schema.integer(0),
+                    "env_kwargs": schema.mapping(
+                        {k: schema.forbidden(by_run) for k in (*_RUN_ENV_KWARGS, "drift")}, extra=True, required=False
+                    ),
                 }
             ),
             "checkpoint_freq": schema.integer(0),
@@ -470,19 +482,27 @@ def _validate(cfg: Mapping[str, Any]) -> None:
     except ValueError as exc:
         raise schema.fail("config", "residual", f"is not valid: {exc}") from None
     if cfg.get("env_kwargs"):
-        import gymnasium
+        _check_env(cfg["task"], cfg["drift"], env_kwargs_of(cfg), "env_kwargs")
+    if cfg["eval"].get("env_kwargs"):
+        eval_kwargs = env_kwargs_of({"env_kwargs": cfg["eval"]["env_kwargs"]})
+        _check_env(cfg["eval"]["env_id"], "none", eval_kwargs, "eval.env_kwargs")
 
-        import dhc_env  # noqa: F401  (registers the IDs)
 
-        key = json.dumps([cfg["task"], cfg["drift"], cfg["env_kwargs"]], sort_keys=True, default=repr)
-        if key not in _ENV_CHECKED:  # a sweep plans many runs of the same env: build each env once
-            try:
-                gymnasium.make(cfg["task"], drift=cfg["drift"], **env_kwargs_of(cfg)).close()
-            except (TypeError, ValueError) as exc:
-                raise schema.fail("config", "env_kwargs", f"is not valid: {' '.join(str(exc).split())}") from None
-            if len(_ENV_CHECKED) > 256:
-                _ENV_CHECKED.clear()
-            _ENV_CHECKED.add(key)
+def _check_env(env_id: str, drift: str, kwargs: Mapping[str, Any], field: str) -> None:
+    """Build the env once (cached) to check its keyword arguments; a bad one fails naming ``field``."""
+    import gymnasium
+
+    import dhc_env  # noqa: F401  (registers the IDs)
+
+    key = json.dumps([env_id, drift, kwargs], sort_keys=True, default=repr)
+    if key not in _ENV_CHECKED:  # a sweep plans many runs of the same env: build each env once
+        try:
+            gymnasium.make(env_id, drift=drift, **kwargs).close()
+        except (TypeError, ValueError) as exc:
+            raise schema.fail("config", field, f"is not valid: {' '.join(str(exc).split())}") from None
+        if len(_ENV_CHECKED) > 256:
+            _ENV_CHECKED.clear()
+        _ENV_CHECKED.add(key)
 
 
 _ENV_CHECKED: set[str] = set()
@@ -549,6 +569,9 @@ def build_config(
     _validate(cfg)
     if cfg["residual"]["scale"] is None:  # save the scale it runs with, not "the default"
         cfg["residual"]["scale"] = _spec(cfg).scale
+    for key, off in _RESIDUAL_DEFAULTS.items():  # an option set to "off" is the run without it
+        if key in cfg["residual"] and cfg["residual"][key] == off:
+            del cfg["residual"][key]
     return cfg
 
 
@@ -624,4 +647,11 @@ def _spec(cfg: Mapping[str, Any]) -> Any:
 
     r = cfg["residual"]
     scale = DEFAULT_SCALES[cfg["base"]] if r["scale"] is None else r["scale"]
-    return ResidualSpec(cfg["base"], scale, r["decision_period"], r["include_base_action"])
+    return ResidualSpec(
+        cfg["base"],
+        scale,
+        r["decision_period"],
+        r["include_base_action"],
+        action_history=r.get("action_history", 0),
+        frame_stack=r.get("frame_stack", 1),
+    )

@@ -134,7 +134,7 @@ def _evaluate(model: Any, spec: Any, eval_cfg: Mapping[str, Any]) -> list[dict[s
                 lambda env: ResidualAgent(make_base(spec.base, env, **spec.base_kwargs), actor, spec),
                 eval_cfg["env_id"],
                 seed=s,
-                env_kwargs={"drift": scen},
+                env_kwargs={**env_kwargs_of({"env_kwargs": eval_cfg.get("env_kwargs")}), "drift": scen},
             )
             rows.append(
                 {
@@ -278,6 +278,8 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
             spec.decision_period,
             spec.include_base_action,
             spec.base_kwargs,
+            spec.action_history,
+            spec.frame_stack,
         )
 
     if cfg["vec"] == "native":
@@ -291,6 +293,8 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
             spec.decision_period,
             spec.include_base_action,
             spec.base_kwargs,
+            action_history=spec.action_history,
+            frame_stack=spec.frame_stack,
         )
     else:
         venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])

@@ -5,8 +5,10 @@ A shipped agent is a folder with two files:
 ``agent.json``
     What the network is and how it is used: ``architecture`` (an MLP: ``layer_sizes``,
     ``activation``, ``output``), ``obs_dim`` and ``obs_names`` (the env's scaled signals, then
-    ``base_action`` = a_base / scale if observed; informational), ``action_dim``, the
-    ``residual`` spec (base, scale, decision period, observation options;
+    ``base_action`` = a_base / scale if observed, then the stacked frames and past applied
+    actions of the delay-aware options; informational), ``action_dim``, the ``residual`` spec
+    (base, scale, decision period, observation options: ``include_base_action``, and
+    ``action_history`` / ``frame_stack`` only when on;
     :class:`~dhc_bench.agents.residual.ResidualSpec`), the training ``algo``, the ``weights`` file name and
     its SHA-256, and ``training`` provenance (env ID, drift, seed, config hash, package versions).
 ``policy.safetensors``
@@ -43,6 +45,7 @@ from . import schema
 from .base import PlantModel
 from .names import ACTIVATIONS, ALGOS, BASE_NAMES, OUTPUTS
 from .residual import ResidualAgent, ResidualSpec, make_base, residual_obs_names
+from .residual_spec import MAX_ACTION_HISTORY, MAX_FRAME_STACK
 from .safetensors import read_safetensors, read_safetensors_data, read_safetensors_header, write_safetensors
 
 __all__ = [
@@ -436,7 +439,7 @@ def write_agent_folder(
         "algo": algo,
         "architecture": {"type": "mlp", "layer_sizes": sizes, "activation": activation, "output": output},
         "obs_dim": obs_dim,
-        "obs_names": list(residual_obs_names(spec.include_base_action)),
+        "obs_names": list(residual_obs_names(spec.include_base_action, spec.frame_stack, spec.action_history)),
         "action_dim": act_dim,
         "residual": spec.to_dict(),
         "weights": {"file": WEIGHTS_FILE, "sha256": _sha256(wpath)},
@@ -489,6 +492,8 @@ def agent_schema() -> schema.Field:
                     "scale": schema.number(0.0, 1.0, exclusive_minimum=True),
                     "decision_period": schema.integer(1),
                     "include_base_action": schema.boolean(),
+                    "action_history": schema.integer(0, MAX_ACTION_HISTORY, required=False),
+                    "frame_stack": schema.integer(1, MAX_FRAME_STACK, required=False),
                 }
             ),
             "weights": schema.mapping(
@@ -610,6 +615,8 @@ def check_agent_json(meta: Any, where: str = AGENT_JSON) -> dict[str, Any]:
             decision_period=res["decision_period"],
             include_base_action=res["include_base_action"],
             base_kwargs=res.get("base_kwargs", {}),
+            action_history=res.get("action_history", 0),
+            frame_stack=res.get("frame_stack", 1),
         )
     except ValueError as exc:
         raise schema.fail(where, "residual", f"is not valid: {exc}") from None
@@ -617,7 +624,8 @@ def check_agent_json(meta: Any, where: str = AGENT_JSON) -> dict[str, Any]:
         raise schema.fail(
             where,
             "obs_dim",
-            f"is {obs_dim}, but residual.include_base_action={spec.include_base_action} gives {spec.obs_dim}",
+            f"is {obs_dim}, but residual.include_base_action={spec.include_base_action}, "
+            f"frame_stack={spec.frame_stack} and action_history={spec.action_history} give {spec.obs_dim}",
         )
     meta["spec"] = spec
     return meta

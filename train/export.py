@@ -12,7 +12,9 @@ take. For a model saved by ``dhc-bench train`` the folder is byte for byte what 
 export (SB3's ``load``, then :func:`~dhc_bench.agents.loading.export_agent`) wrote, besides the
 card fields below.
 
-The model acts on the 8 observations of a DHC env (9 with ``--include-base-action``). With
+The model acts on the 8 observations of a DHC env (9 with ``--include-base-action``; with
+``--frame-stack k`` and ``--action-history d``, ``k`` such frames and ``d`` past applied actions,
+the layout of :class:`~dhc_bench.agents.residual_spec.ResidualSpec`). With
 ``--base none`` (a plain agent) its action is applied with full authority (``--scale`` 1 unless
 given): exactly as it acted on the env it was trained on. With a base (``pid``, ``adaptive``) it
 is a residual ``clip(a_base + scale a, -1, 1)``, the scale defaulting to the base's
@@ -87,6 +89,8 @@ def export_model(
     timesteps: int | None = None,
     seed: int | None = None,
     vecnormalize: str | Path | None = None,
+    action_history: int = 0,
+    frame_stack: int = 1,
 ) -> Path:
     """Export an SB3 model file to an agent folder, reading the file as data (no unpickling).
 
@@ -117,6 +121,10 @@ def export_model(
         Env steps trained and the training seed, for a zip that does not hold them.
     vecnormalize : str or Path, optional
         The model's ``VecNormalize`` file; default :func:`find_vecnormalize`.
+    action_history : int
+        Past applied actions the model observes, in [0, 50] [env steps] (:class:`ResidualSpec`).
+    frame_stack : int
+        Frames stacked in its observation, in [1, 16] (:class:`ResidualSpec`).
 
     Returns
     -------
@@ -132,7 +140,14 @@ def export_model(
     if algo not in ALGOS:
         raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
     given = {} if scale is None else {"scale": scale}
-    spec = ResidualSpec(base, decision_period=decision_period, include_base_action=include_base_action, **given)
+    spec = ResidualSpec(
+        base,
+        decision_period=decision_period,
+        include_base_action=include_base_action,
+        action_history=action_history,
+        frame_stack=frame_stack,
+        **given,
+    )
     dest = Path(out)
     if dest.exists() and (not dest.is_dir() or (any(dest.iterdir()) and not overwrite)):
         raise FileExistsError(f"--out {dest} exists and is not an empty folder; pass --overwrite to replace its agent")
@@ -158,7 +173,8 @@ def export_model(
     if actor.layer_sizes[0] != spec.obs_dim:
         raise ValueError(
             f"{src.name}: the model observes {actor.layer_sizes[0]} entries but --include-base-action="
-            f"{include_base_action} gives {spec.obs_dim}"
+            f"{include_base_action}, --frame-stack {frame_stack} and --action-history {action_history} "
+            f"give {spec.obs_dim}"
         )
     digest = hashlib.sha256(src.read_bytes()).hexdigest()
     training = {"source": "export", "model_file": src.name, "model_sha256": digest, **card}
@@ -212,6 +228,10 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     )
     parser.add_argument("--decision-period", type=int, default=1, help="env steps per decision (default: 1)")
     parser.add_argument("--include-base-action", action="store_true", help="the model observes a_base / scale")
+    parser.add_argument(
+        "--action-history", type=int, default=0, help="past applied actions observed, 0 to 50 (default: 0)"
+    )
+    parser.add_argument("--frame-stack", type=int, default=1, help="observations stacked, 1 to 16 (default: 1)")
     parser.add_argument("--out", required=True, help="the agent folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing agent folder's files")
     parser.add_argument("--env", required=True, help="the registered DHC env the model was trained on (for its card)")
@@ -242,6 +262,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
         timesteps=args.timesteps,
         seed=args.seed,
         vecnormalize=args.vecnormalize,
+        action_history=args.action_history,
+        frame_stack=args.frame_stack,
     )
     print(f"agent folder: {out} (score it with: dhc-bench evaluate {out})")
     return 0

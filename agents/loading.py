@@ -21,6 +21,14 @@ A shipped agent is a folder with two files:
 SB3's own ``.zip`` (pickled, for resuming training) stays in the run folder and is never needed to
 run or verify an agent.
 
+A recurrent agent (``algo`` ``"recurrent-ppo"``, sb3-contrib's ``RecurrentPPO`` with its
+``MlpLstmPolicy``) has ``architecture.type`` ``"lstm"``: its actor's LSTM (``lstm_hidden_size``,
+``lstm_layers``, fed the agent's observation) and then the MLP of ``layer_sizes`` (from the
+LSTM's output to the action); the LSTM's weights are ``lstm.weight_ih_l{i}``,
+``lstm.weight_hh_l{i}``, ``lstm.bias_ih_l{i}`` and ``lstm.bias_hh_l{i}`` in the same file, and
+:class:`LSTMActor` carries its hidden state per row (:class:`~dhc_bench.agents.residual.ResidualAgent`
+holds it and returns it as ``predict``'s ``state``).
+
 Deterministic actions of a loaded actor equal the SB3 model's bit for bit: the network runs the
 same torch operations as SB3's modules (``torch.nn.functional.linear`` and the activation, in
 float32) and the output is post-processed as SB3's ``predict`` does (PPO: ``clip(mean, -1, 1)``;
@@ -57,11 +65,13 @@ __all__ = [
     "MAX_AGENT_JSON_DEPTH",
     "MAX_LAYER_WIDTH",
     "MAX_LINEAR_LAYERS",
+    "MAX_LSTM_LAYERS",
     "MAX_OPTIONAL_FILE_BYTES",
     "MAX_PARAMETERS",
     "OPTIONAL_FILES",
     "OUTPUTS",
     "WEIGHTS_FILE",
+    "LSTMActor",
     "MLPActor",
     "activation_class",
     "actor_layers",
@@ -90,6 +100,8 @@ WEIGHTS_FILE: str = "policy.safetensors"
 MAX_LAYER_WIDTH: int = 1024
 MAX_LINEAR_LAYERS: int = 8
 MAX_PARAMETERS: int = 1_000_000
+#: Most stacked LSTM layers of a recurrent actor.
+MAX_LSTM_LAYERS: int = 4
 MAX_AGENT_JSON_BYTES: int = 1024 * 1024
 #: Deepest nesting of arrays and objects in ``agent.json`` (the schema needs 4), checked before parsing.
 MAX_AGENT_JSON_DEPTH: int = 16
@@ -240,6 +252,182 @@ class MLPActor:
         return np.clip(a, low, high)
 
 
+class LSTMActor:
+    """A deterministic recurrent actor (``RecurrentPPO``'s ``MlpLstmPolicy``) rebuilt from its weights.
+
+    One step maps the agent observations ``(m, obs_dim)`` and the hidden state ``(h, c)``, each
+    ``(lstm_layers, m, lstm_hidden_size)``, to the actions and the next state: the LSTM (torch's
+    own ``torch.lstm`` kernel, what ``torch.nn.LSTM`` runs, on a sequence of length 1), then the
+    MLP head of ``layer_sizes`` with the Gaussian mean clipped to [-1, 1] (:class:`MLPActor`).
+
+    Parameters
+    ----------
+    obs_dim : int
+        Size of the observation fed to the LSTM.
+    hidden_size : int
+        LSTM hidden units per layer.
+    num_layers : int
+        Stacked LSTM layers, in [1, :data:`MAX_LSTM_LAYERS`].
+    layer_sizes : list of int
+        The head: ``[hidden_size, hidden..., action_dim]``.
+    activation : str
+        The head's hidden activation, one of :data:`ACTIVATIONS`.
+    weights : mapping of str to numpy.ndarray
+        ``lstm.weight_ih_l{i}`` ``(4 H, in)``, ``lstm.weight_hh_l{i}`` ``(4 H, H)``,
+        ``lstm.bias_ih_l{i}``, ``lstm.bias_hh_l{i}`` ``(4 H,)``, and the head's ``layers.{i}.*``.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        hidden_size: int,
+        num_layers: int,
+        layer_sizes: list[int],
+        activation: str,
+        weights: Mapping[str, np.ndarray],
+    ) -> None:
+        import torch
+
+        if not (1 <= int(num_layers) <= MAX_LSTM_LAYERS):
+            raise ValueError(f"lstm_layers must be in [1, {MAX_LSTM_LAYERS}], got {num_layers!r}")
+        if int(layer_sizes[0]) != int(hidden_size):
+            raise ValueError(f"layer_sizes must start with lstm_hidden_size {hidden_size}, got {layer_sizes}")
+        expected = _lstm_tensors(int(obs_dim), int(hidden_size), int(num_layers))
+        lstm = {k: v for k, v in weights.items() if k.startswith("lstm.")}
+        if set(lstm) != set(expected):
+            missing, extra = sorted(set(expected) - set(lstm)), sorted(set(lstm) - set(expected))
+            raise ValueError(f"LSTM weights do not match the architecture: missing {missing}, unexpected {extra}")
+        params = []
+        for name, shape in expected.items():
+            w = np.asarray(lstm[name], dtype=np.float32)
+            if w.shape != shape:
+                raise ValueError(f"weights {name} has shape {w.shape}, the architecture needs {shape}")
+            if not np.all(np.isfinite(w)):
+                raise ValueError(f"weights {name} hold non-finite values (NaN or infinity)")
+            params.append(torch.from_numpy(w.copy()))
+        self.head = MLPActor(
+            layer_sizes, activation, "clip", {k: v for k, v in weights.items() if k.startswith("layers.")}
+        )
+        self.obs_dim, self.hidden_size, self.num_layers = int(obs_dim), int(hidden_size), int(num_layers)
+        self._params = params
+
+    def initial_state(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Zero hidden and cell states ``(lstm_layers, m, lstm_hidden_size)``, float32 (an episode start)."""
+        shape = (self.num_layers, int(m), self.hidden_size)
+        return np.zeros(shape, np.float32), np.zeros(shape, np.float32)
+
+    def step(
+        self, obs: np.ndarray, state: tuple[np.ndarray, np.ndarray], deterministic: bool = True
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Actions ``(m, action_dim)`` in [-1, 1] and the next state, for observations ``(m, obs_dim)``.
+
+        Parameters
+        ----------
+        obs : numpy.ndarray
+            Agent observations, float32.
+        state : tuple of numpy.ndarray
+            ``(h, c)``, each ``(lstm_layers, m, lstm_hidden_size)``.
+        deterministic : bool
+            Accepted for the policy signature; the exported actor acts with the mode.
+
+        Returns
+        -------
+        tuple
+            ``(actions, (h, c))``.
+        """
+        import torch
+
+        x = np.asarray(obs, dtype=np.float32)
+        if x.ndim != 2 or x.shape[1] != self.obs_dim:
+            raise ValueError(f"obs must have shape (m, {self.obs_dim}), got {x.shape}")
+        h0, c0 = (np.ascontiguousarray(s, dtype=np.float32) for s in state)
+        shape = (self.num_layers, x.shape[0], self.hidden_size)
+        if h0.shape != shape or c0.shape != shape:
+            raise ValueError(f"state must be two arrays of shape {shape}, got {h0.shape} and {c0.shape}")
+        with torch.inference_mode():
+            seq = torch.from_numpy(np.ascontiguousarray(x))[None]
+            out, h, c = torch.lstm(
+                seq,
+                (torch.from_numpy(h0), torch.from_numpy(c0)),
+                self._params,
+                True,
+                self.num_layers,
+                0.0,
+                False,
+                False,
+                False,
+            )
+            latent = out[0].numpy().copy()
+            new = (h.numpy().copy(), c.numpy().copy())
+        a = self.head.raw(latent)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("the actor's output is not finite (NaN) for this observation: its weights overflow")
+        return np.clip(a, -1.0, 1.0).astype(np.float32), new
+
+
+def _lstm_tensors(obs_dim: int, hidden: int, layers: int) -> dict[str, tuple[int, ...]]:
+    """The LSTM's tensor names and shapes, in ``torch.nn.LSTM``'s flat-weights order."""
+    out: dict[str, tuple[int, ...]] = {}
+    for i in range(layers):
+        out[f"lstm.weight_ih_l{i}"] = (4 * hidden, obs_dim if i == 0 else hidden)
+        out[f"lstm.weight_hh_l{i}"] = (4 * hidden, hidden)
+        out[f"lstm.bias_ih_l{i}"] = (4 * hidden,)
+        out[f"lstm.bias_hh_l{i}"] = (4 * hidden,)
+    return out
+
+
+def lstm_parameter_count(obs_dim: int, hidden: int, layers: int) -> int:
+    """Number of weights and biases of an LSTM of ``layers`` layers of ``hidden`` units fed ``obs_dim`` entries."""
+    return sum(int(np.prod(s)) for s in _lstm_tensors(obs_dim, hidden, layers).values())
+
+
+def recurrent_actor_parts(model: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The actor of a ``RecurrentPPO`` model: its tensors and ``agent.json``'s ``architecture``.
+
+    Parameters
+    ----------
+    model : sb3_contrib.RecurrentPPO
+        A model with the ``MlpLstmPolicy`` (the default flatten extractor, no gSDE, and the
+        actor's own LSTM: ``shared_lstm`` False, the default).
+
+    Returns
+    -------
+    tuple
+        ``(tensors, architecture)``.
+    """
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    policy = model.policy
+    if getattr(policy, "shared_lstm", False):
+        raise ValueError("export needs the actor's own LSTM (shared_lstm=False, the default)")
+    if not isinstance(policy.pi_features_extractor, FlattenExtractor):
+        raise ValueError("export needs the default FlattenExtractor (MlpLstmPolicy)")
+    if getattr(policy, "use_sde", False):
+        raise ValueError("export does not support gSDE policies")
+    lstm = policy.lstm_actor
+    if lstm.bidirectional or lstm.batch_first or not lstm.bias or getattr(lstm, "proj_size", 0):
+        raise ValueError("export needs a plain LSTM (unidirectional, with biases, no projection)")
+    mods = [*policy.mlp_extractor.policy_net, policy.action_net]
+    from torch import nn
+
+    linears = [m for m in mods if isinstance(m, nn.Linear)]
+    acts = {_activation_name(m) for m in mods if not isinstance(m, nn.Linear)}
+    if len(mods) != 2 * len(linears) - 1 or None in acts or len(acts) > 1:
+        raise ValueError(f"the actor's head must alternate Linear and one activation of {list(ACTIVATIONS)}")
+    tensors = _actor_tensors(linears)
+    for name in _lstm_tensors(lstm.input_size, lstm.hidden_size, lstm.num_layers):
+        tensors[name] = getattr(lstm, name[len("lstm.") :]).detach().cpu().numpy().copy()
+    arch = {
+        "type": "lstm",
+        "lstm_hidden_size": int(lstm.hidden_size),
+        "lstm_layers": int(lstm.num_layers),
+        "layer_sizes": [linears[0].in_features] + [lin.out_features for lin in linears],
+        "activation": acts.pop() if acts else "tanh",
+        "output": "clip",
+    }
+    return tensors, arch
+
+
 def actor_layers(model: Any) -> tuple[list[Any], str, str]:
     """The linear layers, activation and output transform of an SB3 model's actor.
 
@@ -313,9 +501,20 @@ def actor_of(model: Any) -> MLPActor:
 
     Returns
     -------
-    MLPActor
-        A copy: later training steps of ``model`` do not change it.
+    MLPActor or LSTMActor
+        A copy: later training steps of ``model`` do not change it (an :class:`LSTMActor` for a
+        ``RecurrentPPO`` model).
     """
+    if hasattr(model.policy, "lstm_actor"):
+        tensors, arch = recurrent_actor_parts(model)
+        return LSTMActor(
+            model.policy.lstm_actor.input_size,
+            arch["lstm_hidden_size"],
+            arch["lstm_layers"],
+            arch["layer_sizes"],
+            arch["activation"],
+            tensors,
+        )
     linears, activation, output = actor_layers(model)
     sizes = [linears[0].in_features] + [lin.out_features for lin in linears]
     return MLPActor(sizes, activation, output, _actor_tensors(linears))
@@ -360,6 +559,12 @@ def export_agent(
         raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
     if not isinstance(spec, ResidualSpec):
         raise ValueError(f"spec must be a ResidualSpec, got {type(spec).__name__}")
+    if hasattr(model.policy, "lstm_actor"):
+        tensors, arch = recurrent_actor_parts(model)
+        lstm = {"lstm_hidden_size": arch["lstm_hidden_size"], "lstm_layers": arch["lstm_layers"]}
+        return write_agent_folder(
+            folder, tensors, arch["layer_sizes"], arch["activation"], "clip", spec, algo, training, lstm=lstm
+        )
     linears, activation, output = actor_layers(model)
     sizes = [linears[0].in_features] + [lin.out_features for lin in linears]
     obs_dim = int(np.prod(model.observation_space.shape))
@@ -379,6 +584,7 @@ def write_agent_folder(
     algo: str,
     training: Mapping[str, Any] | None = None,
     observation_normalization: Mapping[str, Any] | None = None,
+    lstm: Mapping[str, int] | None = None,
 ) -> Path:
     """Write an actor's weights and description to an agent folder (``agent.json`` + weights).
 
@@ -407,6 +613,10 @@ def write_agent_folder(
         ``{"mean", "var", "epsilon", "clip"}`` of a ``VecNormalize`` the model was trained behind
         (:func:`dhc_bench.agents.sb3_zip.read_vecnormalize`), stored as ``agent.json``'s
         ``observation_normalization`` block and applied by the loaded actor.
+    lstm : mapping, optional
+        ``{"lstm_hidden_size", "lstm_layers"}`` of a recurrent actor (``architecture.type``
+        ``"lstm"``): ``tensors`` then hold its ``lstm.*`` weights and ``layer_sizes`` is the head
+        after the LSTM.
 
     Returns
     -------
@@ -423,6 +633,8 @@ def write_agent_folder(
         raise ValueError(f"spec must be a ResidualSpec, got {type(spec).__name__}")
     sizes = [int(n) for n in layer_sizes]
     obs_dim, act_dim = sizes[0], sizes[-1]
+    if lstm is not None:
+        obs_dim = int(np.shape(tensors["lstm.weight_ih_l0"])[1])
     if obs_dim != spec.obs_dim:
         raise ValueError(f"the model observes {obs_dim} entries but the spec gives {spec.obs_dim}")
     try:
@@ -449,6 +661,13 @@ def write_agent_folder(
             "torch": torch.__version__,
         },
     }
+    if lstm is not None:
+        meta["architecture"] = {
+            **meta["architecture"],  # type: ignore[dict-item]
+            "type": "lstm",
+            "lstm_hidden_size": int(lstm["lstm_hidden_size"]),
+            "lstm_layers": int(lstm["lstm_layers"]),
+        }
     if observation_normalization is not None:
         meta["observation_normalization"] = dict(observation_normalization)
     (out / AGENT_JSON).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
@@ -474,7 +693,9 @@ def agent_schema() -> schema.Field:
             "algo": schema.string(choices=ALGOS),
             "architecture": schema.mapping(
                 {
-                    "type": schema.string(choices=["mlp"]),
+                    "type": schema.string(choices=["mlp", "lstm"]),
+                    "lstm_hidden_size": schema.integer(1, MAX_LAYER_WIDTH, required=False),
+                    "lstm_layers": schema.integer(1, MAX_LSTM_LAYERS, required=False),
                     "layer_sizes": schema.array(
                         schema.integer(1, MAX_LAYER_WIDTH), min_items=2, max_items=MAX_LINEAR_LAYERS + 1
                     ),
@@ -594,17 +815,22 @@ def check_agent_json(meta: Any, where: str = AGENT_JSON) -> dict[str, Any]:
     """
     schema.validate(meta, agent_schema(), where)
     meta = dict(meta)
-    sizes = meta["architecture"]["layer_sizes"]
-    n_params = parameter_count(sizes)
+    arch = meta["architecture"]
+    sizes = arch["layer_sizes"]
+    obs_dim, act_dim = meta["obs_dim"], meta["action_dim"]
+    _check_recurrence(meta, where)
+    n_params = _weights_count(arch, obs_dim)
     if n_params > MAX_PARAMETERS:
         raise schema.fail(
             where,
             "architecture.layer_sizes",
             f"gives {n_params} parameters, more than the limit of {MAX_PARAMETERS}, got {sizes}",
         )
-    obs_dim, act_dim = meta["obs_dim"], meta["action_dim"]
-    if sizes[0] != obs_dim:
-        raise schema.fail(where, "architecture.layer_sizes", f"starts with {sizes[0]}, but obs_dim is {obs_dim}")
+    first, what = (
+        (arch["lstm_hidden_size"], "architecture.lstm_hidden_size") if _is_lstm(arch) else (obs_dim, "obs_dim")
+    )
+    if sizes[0] != first:
+        raise schema.fail(where, "architecture.layer_sizes", f"starts with {sizes[0]}, but {what} is {first}")
     if sizes[-1] != act_dim:
         raise schema.fail(where, "architecture.layer_sizes", f"ends with {sizes[-1]}, but action_dim is {act_dim}")
     res = meta["residual"]
@@ -629,6 +855,39 @@ def check_agent_json(meta: Any, where: str = AGENT_JSON) -> dict[str, Any]:
         )
     meta["spec"] = spec
     return meta
+
+
+def _is_lstm(arch: Mapping[str, Any]) -> bool:
+    return arch["type"] == "lstm"
+
+
+def _weights_count(arch: Mapping[str, Any], obs_dim: int) -> int:
+    """Weights and biases of an ``architecture`` (its LSTM, if any, fed ``obs_dim`` entries, then the MLP)."""
+    n = parameter_count(arch["layer_sizes"])
+    if _is_lstm(arch):
+        n += lstm_parameter_count(obs_dim, arch["lstm_hidden_size"], arch["lstm_layers"])
+    return n
+
+
+def _check_recurrence(meta: Mapping[str, Any], where: str) -> None:
+    """The cross-field rules of the ``lstm`` architecture (its sizes, its algo, no normalization)."""
+    arch = meta["architecture"]
+    lstm_keys = [k for k in ("lstm_hidden_size", "lstm_layers") if k in arch]
+    if _is_lstm(arch):
+        for key in ("lstm_hidden_size", "lstm_layers"):
+            if key not in arch:
+                raise schema.fail(where, f"architecture.{key}", "is required for architecture.type 'lstm'")
+        if meta["algo"] != "recurrent-ppo":
+            raise schema.fail(
+                where, "architecture.type", f"is 'lstm', but algo is {meta['algo']!r}, not 'recurrent-ppo'"
+            )
+        if "observation_normalization" in meta:
+            raise schema.fail(where, "observation_normalization", "is not supported with architecture.type 'lstm'")
+    else:
+        if lstm_keys:
+            raise schema.fail(where, f"architecture.{lstm_keys[0]}", "is only allowed with architecture.type 'lstm'")
+        if meta["algo"] == "recurrent-ppo":
+            raise schema.fail(where, "architecture.type", "must be 'lstm' for algo 'recurrent-ppo'")
 
 
 def _agent_folder(path: str | Path) -> tuple[Path, Path]:
@@ -717,7 +976,7 @@ def agent_files(path: str | Path) -> list[Path]:
     arch = meta["architecture"]
     caps = {
         AGENT_JSON: MAX_AGENT_JSON_BYTES,
-        meta["weights"]["file"]: 8 + _MAX_AGENT_HEADER + 4 * parameter_count(arch["layer_sizes"]),
+        meta["weights"]["file"]: 8 + _MAX_AGENT_HEADER + 4 * _weights_count(arch, meta["obs_dim"]),
     }
     files = []
     for name in sorted({*caps, *OPTIONAL_FILES}):
@@ -769,7 +1028,7 @@ def _normalization(meta: Mapping[str, Any]) -> Mapping[str, Any] | None:
     return norm
 
 
-def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
+def load_actor(path: str | Path) -> tuple[MLPActor | LSTMActor, dict[str, Any]]:
     """Rebuild the actor network of an agent folder (no unpickling).
 
     In order, before anything is allocated: ``agent.json`` (schema and size caps), the weights
@@ -785,8 +1044,8 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     Returns
     -------
     tuple
-        ``(actor, meta)``: the :class:`MLPActor` and the validated ``agent.json``
-        (:func:`read_agent_json`).
+        ``(actor, meta)``: the :class:`MLPActor` (:class:`LSTMActor` for an ``lstm``
+        architecture) and the validated ``agent.json`` (:func:`read_agent_json`).
     """
     meta = read_agent_json(path)
     folder = Path(meta["_folder"])
@@ -797,7 +1056,9 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
         raise ValueError(f"{where}: field 'weights.file' names {fname!r}, which is not in {folder}")
     arch = meta["architecture"]
     expected = _expected_tensors(arch["layer_sizes"])
-    n_data = 4 * parameter_count(arch["layer_sizes"])
+    if _is_lstm(arch):
+        expected.update(_lstm_tensors(meta["obs_dim"], arch["lstm_hidden_size"], arch["lstm_layers"]))
+    n_data = 4 * _weights_count(arch, meta["obs_dim"])
     size = wpath.stat().st_size
     if size > 8 + _MAX_AGENT_HEADER + n_data:
         raise ValueError(
@@ -824,9 +1085,26 @@ def load_actor(path: str | Path) -> tuple[MLPActor, dict[str, Any]]:
     for name in expected:
         if not np.all(np.isfinite(tensors[name])):
             raise ValueError(f"{wpath}: weights {name} hold non-finite values (NaN or infinity)")
-    actor = MLPActor(arch["layer_sizes"], arch["activation"], arch["output"], tensors, _normalization(meta))
-    with np.errstate(all="ignore"):
-        probe = actor.raw(_probe_observations(arch["layer_sizes"][0]))
+    actor: MLPActor | LSTMActor
+    if _is_lstm(arch):
+        actor = LSTMActor(
+            meta["obs_dim"],
+            arch["lstm_hidden_size"],
+            arch["lstm_layers"],
+            arch["layer_sizes"],
+            arch["activation"],
+            tensors,
+        )
+        probes = _probe_observations(meta["obs_dim"])
+        with np.errstate(all="ignore"):
+            try:
+                probe, _ = actor.step(probes, actor.initial_state(len(probes)))
+            except ValueError:
+                probe = np.full(1, np.nan)
+    else:
+        actor = MLPActor(arch["layer_sizes"], arch["activation"], arch["output"], tensors, _normalization(meta))
+        with np.errstate(all="ignore"):
+            probe = actor.raw(_probe_observations(arch["layer_sizes"][0]))
     if not np.all(np.isfinite(probe)):
         raise ValueError(f"{wpath}: the actor gives NaN actions on probe observations: its weights overflow")
     return actor, meta

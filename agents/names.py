@@ -10,7 +10,8 @@ from __future__ import annotations
 __all__ = ["ACTIVATIONS", "ALGOS", "BASE_NAMES", "OUTPUTS"]
 
 #: Algorithms whose actors can be trained and exported (``agent.json``'s ``algo``, ``--algo``).
-ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
+#: ``"recurrent-ppo"`` is sb3-contrib's ``RecurrentPPO`` (the ``contrib`` extra), an LSTM actor.
+ALGOS: tuple[str, ...] = ("ppo", "sac", "td3", "recurrent-ppo")
 #: Hidden-layer activations of an exported MLP (``architecture.activation``; the training
 #: configuration's ``model.policy_kwargs.activation_fn``).
 ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")

@@ -208,3 +208,111 @@ def test_shipped_agents_keep_their_run_hash_and_load_unchanged():
         assert agent.spec.to_dict() == {"base_kwargs": {}, **meta["residual"]}  # a re-export writes the same block
         assert agent.spec.obs_dim == meta["obs_dim"] in (8, 9)
         assert list(residual_obs_names(agent.spec.include_base_action)) == meta.get("obs_names", meta["obs_names"])
+
+
+# ----- the recurrent policy: RecurrentPPO exported pickle-free -----------------------------------
+def _recurrent_model(env, seed=0):
+    import torch
+    from sb3_contrib import RecurrentPPO
+
+    kw = {"net_arch": [16], "lstm_hidden_size": 8}
+    model = RecurrentPPO("MlpLstmPolicy", env, n_steps=32, batch_size=32, policy_kwargs=kw, seed=seed, device="cpu")
+    gen = torch.Generator().manual_seed(seed + 1)
+    with torch.no_grad():  # actor weights of order 1: actions far from 0 and from each other
+        for module in (model.policy.lstm_actor, model.policy.mlp_extractor.policy_net, model.policy.action_net):
+            for p in module.parameters():
+                p.copy_(0.5 * torch.randn(p.shape, generator=gen))
+    return model
+
+
+def test_recurrent_export_equals_sb3_on_a_rollout(one_torch_thread, tmp_path):
+    pytest.importorskip("sb3_contrib")
+    spec = ResidualSpec("pid", 0.05, 2, True, action_history=1)
+    env = make_residual_env("DHC-Tracking-v1", "pid", V1, 0.05, 2, True, None, 1)
+    model = _recurrent_model(env)
+    export_agent(model, tmp_path / "agent", spec, "recurrent-ppo", {"env_id": "DHC-Tracking-v1"})
+    meta = json.loads((tmp_path / "agent" / "agent.json").read_text())
+    assert meta["architecture"] == {
+        "type": "lstm",
+        "lstm_hidden_size": 8,
+        "lstm_layers": 1,
+        "layer_sizes": [8, 16, 1],
+        "activation": "tanh",
+        "output": "clip",
+    }
+    kwargs = {"drift": "wear", "delay": 2}
+    ep_sb3 = rollout(lambda e: ResidualAgent.from_sb3(model, make_base("pid", e), spec), "DHC-Tracking-v1", 5, kwargs)
+    ep_exp = rollout(lambda e: load_agent(tmp_path / "agent", e), "DHC-Tracking-v1", 5, kwargs)
+    u_sb3, u_exp = ep_sb3.column("u"), ep_exp.column("u")
+    assert len(u_sb3) >= 2000
+    np.testing.assert_array_equal(u_exp, u_sb3)
+    # the residual is not zero: the comparison is not between two copies of the base
+    ep_base = rollout(PIDController, "DHC-Tracking-v1", 5, kwargs)
+    assert np.abs(u_sb3 - ep_base.column("u")).max() > 1e-7
+    # the actor itself, step by step on a batch with episode starts, against SB3's predict
+    actor = load_agent(tmp_path / "agent").policy
+    rng = np.random.default_rng(0)
+    state_sb3, state_exp = None, actor.initial_state(3)
+    for k in range(30):
+        obs = rng.normal(size=(3, spec.obs_dim)).astype(np.float32)
+        starts = np.array([k == 0, k % 7 == 0, False])
+        a_sb3, state_sb3 = model.predict(obs, state=state_sb3, episode_start=starts, deterministic=True)
+        state_exp = tuple(np.where(starts[None, :, None], 0.0, s).astype(np.float32) for s in state_exp)
+        a_exp, state_exp = actor.step(obs, state_exp)
+        np.testing.assert_array_equal(a_exp, a_sb3)
+        np.testing.assert_array_equal(state_exp[0], state_sb3[0])
+
+
+def test_recurrent_agent_carries_its_state_in_predict(one_torch_thread, tmp_path):
+    pytest.importorskip("sb3_contrib")
+    spec = ResidualSpec("none", 0.2)  # no base: the action is the policy's alone (a base has a state of its own)
+    model = _recurrent_model(make_residual_env("DHC-Tracking-v1", "none", V1, 0.2))
+    export_agent(model, tmp_path / "agent", spec, "recurrent-ppo")
+    agent = load_agent(tmp_path / "agent")
+    obs = np.random.default_rng(0).normal(size=(2, 8)).astype(np.float32)
+    a0, s0 = agent.predict(obs, episode_start=np.array([True, True]))
+    assert s0[0].shape == (1, 2, 8) and np.abs(s0[0]).max() > 0
+    a1, s1 = agent.predict(obs, episode_start=np.array([False, False]))
+    assert not np.array_equal(s1[0], s0[0])  # the state advances
+    # handing back an earlier state replays from it
+    a1_again, _ = agent.predict(obs, state=s0, episode_start=np.array([False, False]))
+    np.testing.assert_array_equal(a1_again, a1)
+    # an episode start forgets it: the first action again
+    a_start, _ = agent.predict(obs, episode_start=np.array([True, False]))
+    assert a_start[0, 0] == a0[0, 0]
+    # a recurrent agent.json that claims another algorithm is refused naming the field
+    meta = json.loads((tmp_path / "agent" / "agent.json").read_text())
+    meta["algo"] = "ppo"
+    (tmp_path / "agent" / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"field 'architecture.type' is 'lstm', but algo is 'ppo'"):
+        read_agent_json(tmp_path / "agent")
+
+
+def test_recurrent_ppo_trains_and_ships(one_torch_thread, tmp_path):
+    pytest.importorskip("sb3_contrib")
+    from dhc_bench.train.run import train
+
+    over = {
+        "eval": {"seeds": [0], "scenarios": ["wear"], "freq": 0, "env_kwargs": {"delay": 2}},
+        "env_kwargs": {"delay": 2},
+        "residual": {"action_history": 2},
+        "progress_bar": False,
+        "checkpoint_freq": 0,
+        "n_envs": 2,
+        "model": {"n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"lstm_hidden_size": 4}},
+    }
+    cfg = build_config("recurrent-ppo", "DHC-Tracking-v1", "pid", "randomized", 0, timesteps=64, overrides=over)
+    run = train(cfg, tmp_path)
+    agent = load_agent(run / "agent")
+    assert agent.recurrent and agent.metadata["algo"] == "recurrent-ppo" and agent.spec.action_history == 2
+    rows = json.loads((run / "eval_final.json").read_text())
+    assert len(rows) == 1 and rows[0]["iae"] > 0
+    with pytest.raises(ValueError, match=r"field 'model.policy_kwargs.n_lstm_layers'"):
+        build_config(
+            "recurrent-ppo",
+            "DHC-Tracking-v1",
+            "pid",
+            "random",
+            0,
+            overrides={"model": {"policy_kwargs": {"n_lstm_layers": 9}}},
+        )

@@ -324,7 +324,7 @@ def _model_fields(algo: str | None) -> dict[str, schema.Field]:
         "verbose": schema.integer(0, 2, **opt),
         "stats_window_size": schema.integer(1, 1_000_000, **opt),
     }
-    if algo == "ppo":
+    if algo in ("ppo", "recurrent-ppo"):
         return {
             **common,
             "n_steps": schema.integer(1, 1_000_000, **opt),
@@ -363,6 +363,17 @@ def _model_fields(algo: str | None) -> dict[str, schema.Field]:
             "target_noise_clip": schema.number(0.0, 10.0, **opt),
         }
     return {}
+
+
+#: ``policy_kwargs`` of sb3-contrib's ``MlpLstmPolicy`` that a ``recurrent-ppo`` run may set.
+_LSTM_POLICY_FIELDS: dict[str, schema.Field] = {
+    "lstm_hidden_size": schema.integer(1, 1024, required=False),
+    "n_lstm_layers": schema.integer(1, 4, required=False),
+    "enable_critic_lstm": schema.boolean(required=False),
+    "shared_lstm": schema.anything(
+        check=lambda v: None if v is False else "must be false (export needs the actor's own LSTM)", required=False
+    ),
+}
 
 
 def _is_number(value: Any) -> bool:
@@ -462,6 +473,7 @@ def config_schema(algo: str | None = None) -> schema.Field:
                             "ortho_init": schema.boolean(required=False),
                             "n_critics": schema.integer(1, 10, required=False),
                             "share_features_extractor": schema.boolean(required=False),
+                            **(_LSTM_POLICY_FIELDS if algo == "recurrent-ppo" else {}),
                         },
                         extra=algo not in ALGOS,
                         required=False,

@@ -311,7 +311,14 @@ def _train_in(cfg: dict[str, Any], run: Path) -> Path:
         tb_log: str | None = str(run / "tb")
     except ImportError:
         tb_log = None
-    algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[cfg["algo"]]
+    if cfg["algo"] == "recurrent-ppo":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError:
+            raise ImportError("--algo recurrent-ppo needs sb3-contrib: pip install 'dhc-bench[contrib]'") from None
+        algo_cls: Any = RecurrentPPO
+    else:
+        algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[cfg["algo"]]
     model = algo_cls(
         cfg["policy"], venv, seed=cfg["seed"], device="cpu", tensorboard_log=tb_log, verbose=0, **_model_kwargs(cfg)
     )

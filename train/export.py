@@ -139,6 +139,11 @@ def export_model(
         raise FileNotFoundError(f"no such model file: {src}")
     if algo not in ALGOS:
         raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
+    if algo == "recurrent-ppo":
+        raise ValueError(
+            "--algo recurrent-ppo: a RecurrentPPO zip is not read as data (its LSTM actor); "
+            "dhc-bench train --algo recurrent-ppo writes its agent folder"
+        )
     given = {} if scale is None else {"scale": scale}
     spec = ResidualSpec(
         base,

@@ -3,7 +3,8 @@
 #   dhc-bench sweep train/sweeps/delay_obs.yml --workers 2
 # PPO residual on PID-B (base pid, scale 0.05) on DHC-Tracking-v1 under the randomized scenario, trained
 # and evaluated at one fixed delay d per spec; for each d: (a) no option, (b) action_history = d (exactly
-# the actions in flight), (c) frame_stack = 3. 100k agent steps and 2 seeds here (the first measurement);
+# the actions in flight), (c) frame_stack = 3, (d) no option but an LSTM actor (recurrent-ppo, sb3-contrib's
+# RecurrentPPO: `pip install 'dhc-bench[contrib]'`). 100k agent steps and 2 seeds here (the first measurement);
 # raise `seeds` and `timesteps` to rerun it at a larger budget. The evaluation of each run
 # (evaluations.csv, eval_final.json) is on the same delay: 3 scenarios x 5 seeds at 0, 50k and 100k steps;
 # its first row (timesteps 0) is PID-B itself, since a zero-initialized residual acts as its base.
@@ -33,3 +34,6 @@ specs:
   - {name: delay3-plain, set: {env_kwargs.delay: 3, eval.env_kwargs.delay: 3}}
   - {name: delay3-history, set: {env_kwargs.delay: 3, eval.env_kwargs.delay: 3, residual.action_history: 3}}
   - {name: delay3-stack3, set: {env_kwargs.delay: 3, eval.env_kwargs.delay: 3, residual.frame_stack: 3}}
+  - {name: delay1-recurrent, algo: recurrent-ppo, set: {env_kwargs.delay: 1, eval.env_kwargs.delay: 1}}
+  - {name: delay2-recurrent, algo: recurrent-ppo, set: {env_kwargs.delay: 2, eval.env_kwargs.delay: 2}}
+  - {name: delay3-recurrent, algo: recurrent-ppo, set: {env_kwargs.delay: 3, eval.env_kwargs.delay: 3}}

@@ -317,7 +317,7 @@ class LSTMActor:
         return np.zeros(shape, np.float32), np.zeros(shape, np.float32)
 
     def step(
-        self, obs: np.ndarray, state: tuple[np.ndarray, np.ndarray], deterministic: bool = True
+        self, obs: np.ndarray, state: tuple[np.ndarray, ...], deterministic: bool = True
     ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """Actions ``(m, action_dim)`` in [-1, 1] and the next state, for observations ``(m, obs_dim)``.
 
@@ -487,7 +487,7 @@ def _actor_tensors(linears: Sequence[Any]) -> dict[str, np.ndarray]:
     return tensors
 
 
-def actor_of(model: Any) -> MLPActor:
+def actor_of(model: Any) -> MLPActor | LSTMActor:
     """A snapshot of an SB3 model's deterministic actor as an :class:`MLPActor`.
 
     The same network, weights and output transform as :func:`export_agent` writes, without a file:

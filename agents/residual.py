@@ -56,7 +56,7 @@ bases and the residual law itself live in :mod:`dhc_bench.agents.residual_spec`.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -314,6 +314,16 @@ def make_residual_env(
 Policy = Callable[[np.ndarray, bool], np.ndarray]
 
 
+class RecurrentPolicy(Protocol):
+    """A policy with a hidden state per row (e.g. :class:`~dhc_bench.agents.loading.LSTMActor`)."""
+
+    def initial_state(self, m: int) -> tuple[np.ndarray, ...]:
+        """The state of ``m`` rows at an episode start (arrays with the rows on axis 1)."""
+
+    def step(self, obs: np.ndarray, state: tuple[np.ndarray, ...], deterministic: bool) -> tuple[Any, Any]:
+        """``(actions (m, 1), next state)`` for observations ``(m, obs_dim)`` and the rows' state."""
+
+
 class ResidualAgent:
     """A base controller plus a trained residual policy, behind SB3's ``predict`` on the env's obs.
 
@@ -353,7 +363,7 @@ class ResidualAgent:
     True
     """
 
-    def __init__(self, base: Agent | None, policy: Policy, spec: ResidualSpec) -> None:
+    def __init__(self, base: Agent | None, policy: Policy | RecurrentPolicy, spec: ResidualSpec) -> None:
         if not isinstance(spec, ResidualSpec):
             raise ValueError(f"spec must be a ResidualSpec, got {type(spec).__name__}")
         if (base is None) != (spec.base == "none"):
@@ -443,7 +453,7 @@ class ResidualAgent:
             self._held = np.zeros((n, 1), dtype=np.float64)
             self._memory.resize(n)
             if self.recurrent:
-                self._rstate = tuple(np.array(x) for x in self.policy.initial_state(n))  # type: ignore[attr-defined]
+                self._rstate = tuple(np.array(x) for x in self.policy.initial_state(n))  # type: ignore[union-attr]
             starts[:] = True
         if self.recurrent:
             if state is not None:
@@ -462,11 +472,11 @@ class ResidualAgent:
             seen = self._memory.observe(np.flatnonzero(due), frames, starts[due])
             if self.recurrent:
                 sub = tuple(x[:, due] for x in self._rstate)
-                out, new = self.policy.step(seen, sub, deterministic)  # type: ignore[attr-defined]
+                out, new = self.policy.step(seen, sub, deterministic)  # type: ignore[union-attr]
                 for x, y in zip(self._rstate, new, strict=True):
                     x[:, due] = y
             else:
-                out = self.policy(seen, deterministic)
+                out = self.policy(seen, deterministic)  # type: ignore[operator]
             res = np.asarray(out, dtype=np.float64).reshape(-1, 1)
             self._held[due] = np.clip(res, -1.0, 1.0)
         self._count += 1
@@ -489,7 +499,7 @@ class _SB3Recurrent:
         layers, hidden = self.shape
         return np.zeros((layers, m, hidden), np.float32), np.zeros((layers, m, hidden), np.float32)
 
-    def step(self, obs: np.ndarray, state: tuple[np.ndarray, np.ndarray], deterministic: bool) -> tuple[Any, Any]:
+    def step(self, obs: np.ndarray, state: tuple[np.ndarray, ...], deterministic: bool) -> tuple[Any, Any]:
         """One step of the model's ``predict`` from ``state`` (no episode start: the agent zeroed it)."""
         a, new = self.model.predict(
             obs, state=state, episode_start=np.zeros(len(obs), dtype=bool), deterministic=deterministic

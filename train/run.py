@@ -134,7 +134,7 @@ def _evaluate(model: Any, spec: Any, eval_cfg: Mapping[str, Any]) -> list[dict[s
                 lambda env: ResidualAgent(make_base(spec.base, env, **spec.base_kwargs), actor, spec),
                 eval_cfg["env_id"],
                 seed=s,
-                env_kwargs={"drift": scen},
+                env_kwargs={**env_kwargs_of({"env_kwargs": eval_cfg.get("env_kwargs")}), "drift": scen},
             )
             rows.append(
                 {
@@ -283,6 +283,8 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
             spec.decision_period,
             spec.include_base_action,
             spec.base_kwargs,
+            spec.action_history,
+            spec.frame_stack,
         )
 
     if cfg["vec"] == "native":
@@ -296,6 +298,8 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
             spec.decision_period,
             spec.include_base_action,
             spec.base_kwargs,
+            action_history=spec.action_history,
+            frame_stack=spec.frame_stack,
         )
     else:
         venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])
@@ -312,7 +316,14 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
         tb_log: str | None = str(run / "tb")
     except ImportError:
         tb_log = None
-    algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[cfg["algo"]]
+    if cfg["algo"] == "recurrent-ppo":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError:
+            raise ImportError("--algo recurrent-ppo needs sb3-contrib: pip install 'dhc-bench[contrib]'") from None
+        algo_cls: Any = RecurrentPPO
+    else:
+        algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[cfg["algo"]]
     model = algo_cls(
         cfg["policy"], venv, seed=cfg["seed"], device="cpu", tensorboard_log=tb_log, verbose=0, **_model_kwargs(cfg)
     )

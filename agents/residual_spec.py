@@ -130,7 +130,8 @@ def make_base(base: str, env: gym.Env | VectorEnv | PlantModel, **kwargs: Any) -
     if base in ("adaptive:v1", "adaptive:v1:tuned"):
         from .adaptive_servo import AdaptiveServoController
 
-        return AdaptiveServoController(env, **({"tuned": True} if base.endswith(":tuned") else {}), **kwargs)
+        tuned: dict[str, Any] = {"tuned": True} if base.endswith(":tuned") else {}
+        return AdaptiveServoController(env, **tuned, **kwargs)
     if base == "none":
         if kwargs:
             raise ValueError(f"base_kwargs must be empty for base 'none', got {kwargs!r}")

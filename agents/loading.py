@@ -312,7 +312,18 @@ class LSTMActor:
         self._params = params
 
     def initial_state(self, m: int) -> tuple[np.ndarray, np.ndarray]:
-        """Zero hidden and cell states ``(lstm_layers, m, lstm_hidden_size)``, float32 (an episode start)."""
+        """Zero hidden and cell states ``(lstm_layers, m, lstm_hidden_size)``, float32 (an episode start).
+
+        Parameters
+        ----------
+        m : int
+            Number of rows (sub-envs) of the batch.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            The hidden and the cell state, zeros.
+        """
         shape = (self.num_layers, int(m), self.hidden_size)
         return np.zeros(shape, np.float32), np.zeros(shape, np.float32)
 
@@ -377,7 +388,22 @@ def _lstm_tensors(obs_dim: int, hidden: int, layers: int) -> dict[str, tuple[int
 
 
 def lstm_parameter_count(obs_dim: int, hidden: int, layers: int) -> int:
-    """Number of weights and biases of an LSTM of ``layers`` layers of ``hidden`` units fed ``obs_dim`` entries."""
+    """Number of weights and biases of an LSTM of ``layers`` layers of ``hidden`` units fed ``obs_dim`` entries.
+
+    Parameters
+    ----------
+    obs_dim : int
+        Size of the LSTM's input (the agent's observation).
+    hidden : int
+        Hidden units per layer.
+    layers : int
+        Number of stacked layers.
+
+    Returns
+    -------
+    int
+        The parameter count (torch's ``nn.LSTM`` layout: input and hidden weights and biases per layer).
+    """
     return sum(int(np.prod(s)) for s in _lstm_tensors(obs_dim, hidden, layers).values())
 
 

@@ -318,10 +318,36 @@ class RecurrentPolicy(Protocol):
     """A policy with a hidden state per row (e.g. :class:`~dhc_bench.agents.loading.LSTMActor`)."""
 
     def initial_state(self, m: int) -> tuple[np.ndarray, ...]:
-        """The state of ``m`` rows at an episode start (arrays with the rows on axis 1)."""
+        """The state of ``m`` rows at an episode start (arrays with the rows on axis 1).
+
+        Parameters
+        ----------
+        m : int
+            Number of rows (sub-envs) of the batch.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            The recurrent state of the rows.
+        """
 
     def step(self, obs: np.ndarray, state: tuple[np.ndarray, ...], deterministic: bool) -> tuple[Any, Any]:
-        """``(actions (m, 1), next state)`` for observations ``(m, obs_dim)`` and the rows' state."""
+        """``(actions (m, 1), next state)`` for observations ``(m, obs_dim)`` and the rows' state.
+
+        Parameters
+        ----------
+        obs : numpy.ndarray
+            Agent observations ``(m, obs_dim)``, float32.
+        state : tuple of numpy.ndarray
+            The rows' recurrent state (:meth:`initial_state` at an episode start).
+        deterministic : bool
+            The policy's mean action (True) or a sample.
+
+        Returns
+        -------
+        tuple
+            The residual actions ``(m, 1)`` in [-1, 1] and the next state.
+        """
 
 
 class ResidualAgent:

@@ -367,7 +367,13 @@ class ObservationMemory:
         self.resize(n)
 
     def resize(self, n: int) -> None:
-        """Forget everything and hold ``n`` rows (zeros; every row is refilled at its next fresh frame)."""
+        """Forget everything and hold ``n`` rows (zeros; every row is refilled at its next fresh frame).
+
+        Parameters
+        ----------
+        n : int
+            The new number of rows (sub-envs), >= 1.
+        """
         self.n = int(n)
         self.frames = np.zeros((self.n, self.k, self.frame_dim), dtype=np.float32)
         self.actions = np.zeros((self.n, self.d), dtype=np.float64)

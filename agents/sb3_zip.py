@@ -520,7 +520,16 @@ def read_vecnormalize(path: str | Path, obs_dim: int) -> dict[str, Any] | None:
         raise _say(src, f"file of {size} bytes is larger than the cap of {MAX_VECNORMALIZE_BYTES} bytes")
     try:
         obj = _VecNormUnpickler(io.BytesIO(src.read_bytes())).load()
-    except (pickle.UnpicklingError, EOFError, TypeError, ValueError, AttributeError, IndexError, KeyError) as exc:
+    except (
+        pickle.UnpicklingError,
+        EOFError,
+        TypeError,
+        ValueError,
+        AttributeError,
+        IndexError,
+        KeyError,
+        OverflowError,
+    ) as exc:
         raise _say(src, f"not a VecNormalize file read as data ({' '.join(str(exc).split())[:160]})") from None
     except (RecursionError, MemoryError):
         raise _say(src, "not a VecNormalize file read as data (nested too deeply or too large)") from None

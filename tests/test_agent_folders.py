@@ -264,7 +264,7 @@ def test_actor_refuses_to_return_a_nan_action() -> None:
         (lambda m: m.pop("residual"), r"field 'residual' is missing"),
         (lambda m: m.update(training=5), r"field 'training' must be an object"),
         (lambda m: m.update(obs_names="error"), r"field 'obs_names' must be a list"),
-        (lambda m: m.update(algo=None), r"field 'algo' must be one of \['ppo', 'sac', 'td3'\]"),
+        (lambda m: m.update(algo=None), r"field 'algo' must be one of \['ppo', 'sac', 'td3', 'recurrent-ppo'\]"),
         (lambda m: m["residual"].update(base="lqr"), r"field 'residual\.base' must be one of"),
         (lambda m: m["residual"].update(scale=float("nan")), r"field 'residual\.scale' must be a finite number"),
         (lambda m: m["architecture"].update(layer_sizes=[8, True, 1]), r"layer_sizes\[1\]' must be an integer"),

@@ -60,7 +60,6 @@ PENDING: frozenset[str] = frozenset({
     "agents/loading.py:parameter_count",
     "agents/residual.py:ResidualWrapper.reset",
     "agents/residual.py:ResidualWrapper.step",
-    "agents/residual_spec.py:residual_obs_names",
     "agents/residual_vec.py:ResidualVecEnv.env_is_wrapped",
     "agents/residual_vec.py:ResidualVecEnv.env_method",
     "agents/residual_vec.py:ResidualVecEnv.get_attr",

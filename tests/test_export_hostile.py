@@ -409,6 +409,12 @@ CASES: list[ExportCase] = [
     # ----- VecNormalize
     ExportCase("VecNormalize as saved", _vecnorm(lambda m, t, c: m.ppon_pkl.read_bytes()), None),
     ExportCase("VecNormalize garbage", _vecnorm(lambda m, t, c: os.urandom(512)), r"not a VecNormalize file"),
+    # a string length past the platform's maximum (random bytes hit it now and then): OverflowError in pickle
+    ExportCase(
+        "VecNormalize string of 2**63 bytes",
+        _vecnorm(lambda m, t, c: b"\x80\x04\x8d" + (2**63 + 5).to_bytes(8, "little")),
+        r"not a VecNormalize file",
+    ),
     ExportCase(
         "VecNormalize of 3 observations",
         _vecnorm(_vecnorm_obj(_set("obs_rms.mean", np.zeros(3)))),

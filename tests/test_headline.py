@@ -14,7 +14,7 @@ import dhc_bench.board.submission as submission
 from dhc_bench.board.entries import load_entries
 from dhc_bench.board.render import score_entries
 from dhc_bench.eval import stats
-from dhc_bench.eval.scores import aggregate_entry, score_cells
+from dhc_bench.eval.scores import BASE_SPEC, aggregate_entry, base_spec, score_cells
 from dhc_bench.reports import headline
 
 REPO = Path(__file__).resolve().parent.parent
@@ -32,9 +32,16 @@ def shipped_entry(name: str, suite: str) -> dict:
     raise AssertionError(f"no shipped entry {name!r} on {suite!r}")
 
 
+#: The shipped entry of each suite zero (``dhc_bench.eval.scores.base_spec``).
+ZERO_ENTRY = {"pid+ff": "PID-B + static feed-forward", "pid+ff:tuned": "PID-B + static feed-forward, tuned"}
+
+
 def references(suite: str) -> dict:
-    """The base's rows, from the shipped pid+ff entry (the base scores 0 against itself)."""
-    return {"pid+ff": shipped_entry("PID-B + static feed-forward", suite)["results"]}
+    """The zero's rows, from the suite zero's shipped entry (the zero scores 0 against itself).
+
+    Stored under ``BASE_SPEC``'s key, as :func:`~dhc_bench.board.submission.trusted_references` does.
+    """
+    return {BASE_SPEC: shipped_entry(ZERO_ENTRY[base_spec(suite)], suite)["results"]}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -70,11 +77,12 @@ def board_with(tmp_path: Path, entries: dict[str, dict]) -> Path:
 
 def test_figures_are_written_for_every_suite_of_the_shipped_entries(board):
     sc, out = board
-    assert list(out["suites"]) == ["standard", "heldout", "paper"]
+    suites = ["standard", "heldout", "paper", "heldout-v2", "standard-v2"]  # the headline first, then by name
+    assert list(out["suites"]) == suites
     names = {p.name for p in out["paths"]}
-    for suite in ("standard", "heldout", "paper"):
+    for suite in suites:
         assert {f"iqm_{suite}.png", f"profiles_{suite}.png", f"improvement_{suite}.png"} <= names
-    assert len(out["paths"]) == 9 and out["curves"] is None  # no training folders given
+    assert len(out["paths"]) == 3 * len(suites) and out["curves"] is None  # no training folders given
     assert all(p.stat().st_size > 10_000 for p in out["paths"])
     for suite, data in out["suites"].items():
         group = [s for s in sc if s.entry["suite"]["name"] == suite]
@@ -85,7 +93,7 @@ def test_plotted_iqm_is_the_boards_recomputed_score(board):
     sc, out = board
     by_file = {s.path.name: s for s in sc}
     for suite, data in out["suites"].items():
-        base = references(suite)["pid+ff"]
+        base = references(suite)[BASE_SPEC]
         for row in data["iqm"]:
             s = by_file[row["file"]]
             assert row["iqm"] == s.iqm and row["ci"] == s.scores["overall"]["ci"]

@@ -440,12 +440,13 @@ def test_tables_are_consistent():
         assert set(keys) <= set(METRIC_UNITS)
         assert "iae" in keys and "terminated" in keys
         assert primary_metric(task) in keys
-    assert set(PRIMARY_METRICS) == set(TASK_METRIC_KEYS) == {"step", "ramp", "triangle", "tracking"}
+    assert set(PRIMARY_METRICS) == set(TASK_METRIC_KEYS) == {"step", "ramp", "triangle", "tracking", "microstep"}
     assert PRIMARY_METRICS == {
         "step": "p2p_post_load",
         "ramp": "max_error",
         "triangle": "reversal_peak_error",
         "tracking": "iae",
+        "microstep": "iae_settled",
     }
     assert METRIC_UNITS["iae"] == "m*s" and METRIC_UNITS["v_ripple"] == "m/s" and METRIC_UNITS["terminated"] == "1"
     with pytest.raises(ValueError, match="unknown task"):

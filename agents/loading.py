@@ -114,7 +114,25 @@ _MAX_AGENT_HEADER = 64 * 1024  # bytes, the safetensors header of an agent's wei
 
 # ----- the actor network -------------------------------------------------------------------------
 def activation_class(name: str) -> Any:
-    """The ``torch.nn`` module class of an activation name of :data:`ACTIVATIONS`."""
+    """The ``torch.nn`` module class of an activation name of :data:`ACTIVATIONS`.
+
+    Parameters
+    ----------
+    name : {"tanh", "relu", "elu", "leaky_relu"}
+        The activation's name, one of :data:`ACTIVATIONS` (as ``architecture.activation`` of
+        ``agent.json`` spells it).
+
+    Returns
+    -------
+    type
+        The module class (``torch.nn.Tanh``, ``ReLU``, ``ELU`` or ``LeakyReLU``), not an instance;
+        instantiated without arguments it has PyTorch's (and SB3's) defaults.
+
+    Raises
+    ------
+    ValueError
+        For a name not in :data:`ACTIVATIONS`, naming the allowed ones.
+    """
     from torch import nn
 
     classes = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
@@ -215,7 +233,30 @@ class MLPActor:
         self._high = np.full(sizes[-1], 1.0, dtype=np.float32)
 
     def raw(self, obs: np.ndarray) -> np.ndarray:
-        """The network's output ``(m, action_dim)`` (after ``tanh`` for that output), before clipping/unscaling."""
+        """The network's output ``(m, action_dim)`` (after ``tanh`` for that output), before clipping/unscaling.
+
+        The observations are normalized first when the actor carries VecNormalize statistics
+        (``(obs - mean) / sqrt(var + epsilon)``, clipped to ``[-clip, clip]``), then run through
+        the linear layers, the hidden activation between them, and ``tanh`` for the ``"tanh"``
+        output.
+
+        Parameters
+        ----------
+        obs : numpy.ndarray
+            Observations of the residual task, shape ``(m, obs_dim)`` with ``obs_dim`` the first
+            entry of ``layer_sizes``, any ``m >= 0``; cast to float32.
+
+        Returns
+        -------
+        numpy.ndarray
+            Float32 array ``(m, action_dim)``: in [-1, 1] for the ``"tanh"`` output, unbounded (the
+            Gaussian mean) for ``"clip"``; not checked for finiteness (:meth:`__call__` is).
+
+        Raises
+        ------
+        ValueError
+            When ``obs`` is not two-dimensional with ``obs_dim`` columns.
+        """
         import torch
         import torch.nn.functional as F
 
@@ -810,7 +851,19 @@ def _training_schema() -> schema.Field:
 
 
 def parameter_count(layer_sizes: Sequence[int]) -> int:
-    """Number of weights and biases of an MLP with ``layer_sizes`` ``[in, hidden..., out]``."""
+    """Number of weights and biases of an MLP with ``layer_sizes`` ``[in, hidden..., out]``.
+
+    Parameters
+    ----------
+    layer_sizes : sequence of int
+        The widths ``[in, hidden..., out]``, each >= 1; fewer than two entries describe no layer.
+
+    Returns
+    -------
+    int
+        The sum of ``(a + 1) * b`` over consecutive widths ``a, b`` (a weight matrix and a bias per
+        linear layer), e.g. 8 -> 64 -> 1 has 641 parameters; 0 for fewer than two widths.
+    """
     return sum((a + 1) * b for a, b in itertools.pairwise(layer_sizes))
 
 

@@ -55,9 +55,6 @@ INTERFACE_METHODS: dict[str, tuple[str, ...]] = {
 # the rewrite. The lead removes each entry once its branch is merged; the test fails for an entry
 # that is documented (or gone), so that the list can only shrink.
 PENDING: frozenset[str] = frozenset({
-    "agents/loading.py:MLPActor.raw",
-    "agents/loading.py:activation_class",
-    "agents/loading.py:parameter_count",
     "agents/residual.py:ResidualWrapper.reset",
     "agents/residual.py:ResidualWrapper.step",
     "agents/residual_vec.py:ResidualVecEnv.env_is_wrapped",

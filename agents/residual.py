@@ -242,7 +242,19 @@ class ResidualWrapper(gym.Wrapper):
         return self._memory.observe(self._row, frame, fresh)[0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Reset the env and the base; return the agent's first observation."""
+        """Reset the env and the base; return the agent's first observation.
+
+        Implements ``gymnasium.Wrapper.reset``: ``seed`` and ``options`` go to the wrapped env
+        unchanged. The base is reset too, the delay-aware memory (``action_history``,
+        ``frame_stack``) is refilled from the first observation, and the base's action for it is
+        computed (the ``a_base / scale`` entry with ``include_base_action``).
+
+        Returns
+        -------
+        tuple
+            The agent's observation ``(obs_dim,)`` float32 (the class's Observation Space) and the
+            wrapped env's ``info``.
+        """
         obs, info = self.env.reset(seed=seed, options=options)
         if self.base is not None and hasattr(self.base, "reset"):
             self.base.reset()
@@ -252,7 +264,25 @@ class ResidualWrapper(gym.Wrapper):
         return self._observation(fresh=True), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """Hold the residual ``action`` for ``decision_period`` env steps; sum their rewards."""
+        """Hold the residual ``action`` for ``decision_period`` env steps; sum their rewards.
+
+        Implements ``gymnasium.Wrapper.step`` for the residual task: ``action`` is the residual
+        :math:`a_{res}`, shape ``(1,)`` (or anything that reshapes to it), clipped to [-1, 1]; the
+        env receives ``clip(a_base + scale * a_res, -1, 1)`` at each held step (see the class's
+        Decision period).
+
+        Returns
+        -------
+        tuple
+            ``(obs, reward, terminated, truncated, info)``: the agent's last observation, the sum of
+            the env rewards over the steps run, the env's flags of the last step, and its ``info``
+            with ``a_base``, ``a_res``, ``a_applied`` (of the last env step) and ``env_steps``.
+
+        Raises
+        ------
+        ValueError
+            For an action of another shape, or a non-finite one.
+        """
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (1,):
             raise ValueError(f"action must have shape (1,), got {np.shape(action)}")

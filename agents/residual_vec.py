@@ -164,7 +164,10 @@ class ResidualVecEnv(VecEnv):
         return self._observation(obs, self._a_base, self._all_rows, True)
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Store the residuals, shape ``(num_envs, 1)``, for :meth:`step_wait`."""
+        """Store the residuals, shape ``(num_envs, 1)``, for :meth:`step_wait` (implements ``VecEnv.step_async``).
+
+        The residuals are checked (shape, finiteness) and clipped to [-1, 1] by :meth:`step_wait`.
+        """
         self._actions = actions
 
     def step_wait(self) -> Any:
@@ -235,23 +238,39 @@ class ResidualVecEnv(VecEnv):
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        """The attribute of this env (residual settings) or of the vector env (shared by every sub-env)."""
+        """The attribute of this env (residual settings) or of the vector env (shared by every sub-env).
+
+        Implements ``VecEnv.get_attr``: ``scale``, ``decision_period``, ``include_base_action``,
+        ``base``, ``action_history`` and ``frame_stack`` are read from this env, any other name from
+        the native vector env; the one value is repeated for each of ``indices`` (None: all).
+        """
         own = ("scale", "decision_period", "include_base_action", "base", "action_history", "frame_stack")
         owner = self if attr_name in own else self.venv
         value = getattr(owner, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        """Sub-envs share their attributes: setting one is not supported."""
+        """Sub-envs share their attributes: setting one is not supported (implements ``VecEnv.set_attr``).
+
+        Raises
+        ------
+        NotImplementedError
+            Always, naming ``attr_name``.
+        """
         raise NotImplementedError(f"ResidualVecEnv cannot set {attr_name!r}: the sub-envs share one configuration")
 
     def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list:
-        """Call a method of the vector env once (the sub-envs have no methods of their own)."""
+        """Call a method of the vector env once (the sub-envs have no methods of their own).
+
+        Implements ``VecEnv.env_method``: ``method_name`` is called on the native vector env with
+        ``method_args`` and ``method_kwargs``, once whatever ``indices`` selects, and its result is
+        repeated for each selected sub-env.
+        """
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        """Sub-envs are never wrapped."""
+        """Sub-envs are never wrapped (implements ``VecEnv.env_is_wrapped``): False for each of ``indices``."""
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> list[None]:

@@ -55,13 +55,6 @@ INTERFACE_METHODS: dict[str, tuple[str, ...]] = {
 # the rewrite. The lead removes each entry once its branch is merged; the test fails for an entry
 # that is documented (or gone), so that the list can only shrink.
 PENDING: frozenset[str] = frozenset({
-    "agents/residual.py:ResidualWrapper.reset",
-    "agents/residual.py:ResidualWrapper.step",
-    "agents/residual_vec.py:ResidualVecEnv.env_is_wrapped",
-    "agents/residual_vec.py:ResidualVecEnv.env_method",
-    "agents/residual_vec.py:ResidualVecEnv.get_attr",
-    "agents/residual_vec.py:ResidualVecEnv.set_attr",
-    "agents/residual_vec.py:ResidualVecEnv.step_async",
     "agents/schema.py:anything",
     "agents/schema.py:array",
     "agents/schema.py:boolean",

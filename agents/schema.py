@@ -72,7 +72,22 @@ def _printable(text: str, limit: int = 200) -> str:
 
 
 def fail(where: str, field: str, reason: str) -> SchemaError:
-    """A :class:`SchemaError` to raise (for cross-field rules in the caller's code)."""
+    """A :class:`SchemaError` to raise (for cross-field rules in the caller's code).
+
+    Parameters
+    ----------
+    where : str
+        What is validated (``"agent.json"``, ``"config"``, a file name); the message's prefix.
+    field : str
+        The dotted field name, e.g. ``"architecture.layer_sizes[0]"`` (``""``: the whole document).
+    reason : str
+        What is wrong, e.g. ``"must equal obs_dim (9), got 8"``.
+
+    Returns
+    -------
+    SchemaError
+        The error, not raised: ``raise fail(...)``; its message is ``WHERE: field 'FIELD' REASON``.
+    """
     return SchemaError(where, field, reason)
 
 
@@ -174,7 +189,24 @@ def integer(
     required: bool = True,
     nullable: bool = False,
 ) -> Field:
-    """An integer (not a bool) in ``[minimum, maximum]``, or one of ``choices``."""
+    """An integer (not a bool) in ``[minimum, maximum]``, or one of ``choices``.
+
+    Parameters
+    ----------
+    minimum, maximum : int or None
+        Inclusive bounds; None (default): unbounded on that side.
+    choices : sequence of int or None
+        The allowed values; None (default): any integer within the bounds.
+    required : bool
+        Whether the key must be present in its mapping; default True.
+    nullable : bool
+        Whether ``null`` (None) is allowed; default False.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"int"``).
+    """
     return Field("int", required, nullable, minimum, maximum, choices=choices)
 
 
@@ -186,7 +218,24 @@ def number(
     required: bool = True,
     nullable: bool = False,
 ) -> Field:
-    """A finite int or float (not a bool) within the bounds."""
+    """A finite int or float (not a bool) within the bounds.
+
+    Parameters
+    ----------
+    minimum, maximum : float or None
+        Inclusive bounds; None (default): unbounded on that side. NaN and infinities are always refused.
+    exclusive_minimum : bool
+        ``minimum`` itself is not allowed (e.g. a positive step size); default False.
+    required : bool
+        Whether the key must be present in its mapping; default True.
+    nullable : bool
+        Whether ``null`` (None) is allowed; default False.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"number"``).
+    """
     return Field("number", required, nullable, minimum, maximum, exclusive_minimum)
 
 
@@ -198,7 +247,28 @@ def string(
     required: bool = True,
     nullable: bool = False,
 ) -> Field:
-    """A string, optionally one of ``choices`` or matching ``pattern`` entirely."""
+    """A string, optionally one of ``choices`` or matching ``pattern`` entirely.
+
+    Parameters
+    ----------
+    choices : sequence of str or None
+        The allowed values; None (default): any string.
+    pattern : str or None
+        A regular expression the whole string must match (``re.fullmatch``), compiled once here;
+        None (default): no pattern.
+    check : callable or None
+        ``check(value) -> reason or None``, an extra rule run after the others; a returned reason
+        becomes the error's reason. None (default): none.
+    required : bool
+        Whether the key must be present in its mapping; default True.
+    nullable : bool
+        Whether ``null`` (None) is allowed; default False.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"str"``).
+    """
     return Field(
         "str",
         required,
@@ -211,7 +281,20 @@ def string(
 
 
 def boolean(*, required: bool = True, nullable: bool = False) -> Field:
-    """``true`` or ``false``."""
+    """``true`` or ``false``.
+
+    Parameters
+    ----------
+    required : bool
+        Whether the key must be present in its mapping; default True.
+    nullable : bool
+        Whether ``null`` (None) is allowed; default False.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"bool"``; integers 0 and 1 are refused).
+    """
     return Field("bool", required, nullable)
 
 
@@ -223,7 +306,25 @@ def array(
     required: bool = True,
     nullable: bool = False,
 ) -> Field:
-    """A list whose elements fit ``items``, with ``min_items`` to ``max_items`` elements."""
+    """A list whose elements fit ``items``, with ``min_items`` to ``max_items`` elements.
+
+    Parameters
+    ----------
+    items : Field or None
+        The schema of every element (errors name the element as ``field[i]``); None (default): any
+        elements.
+    min_items, max_items : int or None
+        Inclusive bounds of the length, >= 0; None (default): unbounded on that side.
+    required : bool
+        Whether the key must be present in its mapping; default True.
+    nullable : bool
+        Whether ``null`` (None) is allowed; default False.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"list"``; a tuple is refused, as JSON has none).
+    """
     return Field("list", required, nullable, items=items, min_items=min_items, max_items=max_items)
 
 
@@ -236,7 +337,32 @@ def mapping(
     nullable: bool = False,
     check: Callable[[Any], str | None] | None = None,
 ) -> Field:
-    """An object with the keys ``fields``; others are refused unless ``extra`` or ``values`` (their schema)."""
+    """An object with the keys ``fields``; others are refused unless ``extra`` or ``values`` (their schema).
+
+    Parameters
+    ----------
+    fields : mapping of str to Field or None
+        The known keys and their schemas (a key whose field is ``required`` must be present);
+        None (default): no known keys.
+    extra : bool
+        Allow keys not in ``fields``, unchecked; default False (an unknown key is refused, naming
+        the allowed ones).
+    values : Field or None
+        The schema of the values of keys not in ``fields`` (e.g. metrics by name); giving it
+        implies ``extra``. None (default): none.
+    required : bool
+        Whether the key must be present in its mapping; default True.
+    nullable : bool
+        Whether ``null`` (None) is allowed; default False.
+    check : callable or None
+        ``check(value) -> reason or None``, a cross-key rule run after the keys are checked; None
+        (default): none.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"mapping"``).
+    """
     return Field(
         "mapping",
         required,
@@ -251,12 +377,40 @@ def mapping(
 def anything(
     *, check: Callable[[Any], str | None] | None = None, required: bool = True, nullable: bool = True
 ) -> Field:
-    """Any value, optionally checked by ``check(value) -> reason or None``."""
+    """Any value, optionally checked by ``check(value) -> reason or None``.
+
+    Parameters
+    ----------
+    check : callable or None
+        ``check(value) -> reason or None``; a returned reason becomes the error's reason. It is not
+        called for None when ``nullable``. None (default): every value passes.
+    required : bool
+        Whether the key must be present in its mapping; default True.
+    nullable : bool
+        Whether ``null`` (None) is allowed; default True.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"any"``).
+    """
     return Field("any", required, nullable, check=check)
 
 
 def forbidden(reason: str) -> Field:
-    """A key that may not be given, with the reason (e.g. ``"is set by the run"``)."""
+    """A key that may not be given, with the reason (e.g. ``"is set by the run"``).
+
+    Parameters
+    ----------
+    reason : str
+        The error's reason when the key is present, phrased to follow ``field 'NAME'``.
+
+    Returns
+    -------
+    Field
+        The schema node (kind ``"forbidden"``, not required; left out of the allowed keys that an
+        unknown-key error lists).
+    """
     return Field("forbidden", required=False, reason=reason)
 
 

@@ -14,7 +14,7 @@ Not checked, as numpydoc has it:
   (:data:`INTERFACE_METHODS`), and only when their docstring names that interface.
 
 A ``Parameters`` section must name exactly the function's arguments (each described, none that
-is gone). :data:`PENDING` lists the functions of modules being rewritten; it must only shrink.
+is gone).
 """
 
 from __future__ import annotations
@@ -50,22 +50,6 @@ INTERFACE_METHODS: dict[str, tuple[str, ...]] = {
     "env_method": ("VecEnv.env_method",),
     "env_is_wrapped": ("VecEnv.env_is_wrapped",),
 }
-
-# Pending: these modules are being rewritten on other branches, and their docstrings come with
-# the rewrite. The lead removes each entry once its branch is merged; the test fails for an entry
-# that is documented (or gone), so that the list can only shrink.
-PENDING: frozenset[str] = frozenset({
-    "agents/schema.py:anything",
-    "agents/schema.py:array",
-    "agents/schema.py:boolean",
-    "agents/schema.py:fail",
-    "agents/schema.py:forbidden",
-    "agents/schema.py:integer",
-    "agents/schema.py:mapping",
-    "agents/schema.py:number",
-    "agents/schema.py:string",
-    "train/config.py:config_sha256",
-})  # fmt: skip
 
 _SECTION = re.compile(r"^Parameters\n-{3,}$", flags=re.M)
 _NEXT_SECTION = re.compile(r"^\S.*\n-{3,}$", flags=re.M)
@@ -190,11 +174,10 @@ def test_section_detection():
 
 
 def test_every_public_function_with_arguments_has_a_parameters_section():
-    undocumented = [m for m in MISSING if m not in PENDING]
-    assert not undocumented, (
-        f"{len(undocumented)} public functions with arguments have no numpydoc 'Parameters' section "
+    assert not MISSING, (
+        f"{len(MISSING)} public functions with arguments have no numpydoc 'Parameters' section "
         "(or, for an inherited interface method, a docstring naming the interface it implements):\n  "
-        + "\n  ".join(undocumented)
+        + "\n  ".join(MISSING)
     )
 
 
@@ -221,9 +204,3 @@ def test_interface_methods_name_their_interface():
     # and the allow-list stays as small as its use: an entry no method needs must go
     used = {key.rsplit(".", 1)[1] for key in EXCUSED}
     assert set(INTERFACE_METHODS) == used, f"unused INTERFACE_METHODS entries: {set(INTERFACE_METHODS) - used}"
-
-
-def test_pending_only_shrinks():
-    # pending: an entry documented since (or removed) must leave the list
-    stale = sorted(PENDING - set(MISSING))
-    assert not stale, f"documented or gone, remove from PENDING: {stale}"

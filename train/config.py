@@ -588,7 +588,21 @@ def build_config(
 
 
 def config_sha256(cfg: Mapping[str, Any]) -> str:
-    """SHA-256 of a configuration's canonical JSON (sorted keys)."""
+    """SHA-256 of a configuration's canonical JSON (sorted keys).
+
+    Parameters
+    ----------
+    cfg : mapping
+        A JSON-serialisable configuration (:func:`build_config`); every key counts, execution keys
+        included (:func:`run_hash` leaves those out).
+
+    Returns
+    -------
+    str
+        64 lowercase hex digits of the SHA-256 of ``json.dumps(cfg, sort_keys=True,
+        separators=(",", ":"))`` in UTF-8: the same for equal configurations, whatever their key
+        order, across processes.
+    """
     return hashlib.sha256(json.dumps(cfg, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 

@@ -53,12 +53,14 @@ __all__ = [
 STATUSES = ("ranked", "provisional", "reference")
 #: Order of the suites on the board and in every figure: the headline suite first, then the held-out
 #: plant mismatch, then the paper's v0 plant; any other suite after them, by name.
-SUITE_ORDER: tuple[str, ...] = ("standard", "heldout", "paper")
+SUITE_ORDER: tuple[str, ...] = ("standard", "heldout", "paper", "standard-v2", "heldout-v2")
 #: What each suite of :data:`SUITE_ORDER` is, as the pages say it.
 SUITE_ROLES: Mapping[str, str] = {
     "standard": "the headline ranking, plant v1",
     "heldout": "plant v1 under plant mismatch, never used for training",
     "paper": "the paper's ideal plant v0",
+    "standard-v2": "benchmark v2: the micro-step, ramp and triangle on plant v1, zero the tuned pid+ff",
+    "heldout-v2": "benchmark v2 under plant mismatch, never used for training",
 }
 
 

@@ -359,7 +359,7 @@ def trusted_references(suite: str | Suite, workers: int | None = None, log: Any 
                 log(f"running the reference {spec} on suite {s.name}, {len(s.cells())} cells (cache: {cache.parent})")
             refs[key] = [r.to_dict() for r in run_suite(spec, s, workers=workers, progress=bar)]
             if log is not None:
-                log(f"reference {spec} on suite {s.name}: {len(refs[spec])} cells in {time.perf_counter() - t0:.1f} s")
+                log(f"reference {spec} on suite {s.name}: {len(refs[key])} cells in {time.perf_counter() - t0:.1f} s")
         try:
             cache.parent.mkdir(parents=True, exist_ok=True)
             tmp = cache.with_name(f".{cache.name}.{os.getpid()}.tmp")

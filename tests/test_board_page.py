@@ -72,18 +72,21 @@ def _order_in(text: str, needles: list[str]) -> list[int]:
 
 
 def test_the_headline_suite_comes_first_then_the_stated_order(copy):
-    assert SUITE_ORDER == ("standard", "heldout", "paper")
-    assert suite_order(["paper", "zeta", "heldout", "alpha", "standard", "paper"]) == [*SUITE_ORDER, "alpha", "zeta"]
+    assert SUITE_ORDER == ("standard", "heldout", "paper", "standard-v2", "heldout-v2")
+    everything = [*SUITE_ORDER, "paper", "zeta", "heldout", "alpha", "standard"]
+    assert suite_order(everything) == [*SUITE_ORDER, "alpha", "zeta"]
+    assert suite_order(["paper", "zeta", "heldout", "standard"]) == ["standard", "heldout", "paper", "zeta"]
     scored, _ = score_entries(load_entries(copy)[0], references, progress=False)
-    assert list(dict.fromkeys(s.entry["suite"]["name"] for s in scored)) == list(SUITE_ORDER)
+    v1 = ["standard", "heldout", "paper"]  # the suites of the picked entries, in SUITE_ORDER
+    assert list(dict.fromkeys(s.entry["suite"]["name"] for s in scored)) == v1
     md = (copy / "README.md").read_text()
     heads = re.findall(r"^## suite (\S+)", md, re.M)
-    assert heads == list(SUITE_ORDER)
+    assert heads == v1
     assert "Suites, in this order (the headline first):" in md and "1. standard: the headline ranking" in md
     page = (copy / "index.html").read_text()
-    assert re.findall(r'<section class="suite" id="suite-(\w+)"', page) == list(SUITE_ORDER)
+    assert re.findall(r'<section class="suite" id="suite-([\w-]+)"', page) == v1
     listed = re.search(r'<ol id="suite-order">(.*?)</ol>', page, re.S)
-    assert listed and re.findall(r'href="#suite-(\w+)"', listed.group(1)) == list(SUITE_ORDER)
+    assert listed and re.findall(r'href="#suite-([\w-]+)"', listed.group(1)) == v1
 
 
 def test_the_interval_column_sorts_by_its_lower_bound_and_says_so(copy):

@@ -77,7 +77,7 @@ def board_with(tmp_path: Path, entries: dict[str, dict]) -> Path:
 
 def test_figures_are_written_for_every_suite_of_the_shipped_entries(board):
     sc, out = board
-    suites = ["standard", "heldout", "paper", "heldout-v2", "standard-v2"]  # the headline first, then by name
+    suites = ["standard", "heldout", "paper", "standard-v2", "heldout-v2"]  # the headline first (SUITE_ORDER)
     assert list(out["suites"]) == suites
     names = {p.name for p in out["paths"]}
     for suite in suites:

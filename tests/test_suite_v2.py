@@ -180,3 +180,30 @@ def test_a_microstep_cell_leaves_the_base_headroom_on_every_cost():
 def test_pid_b_on_the_paper_step_is_unchanged_bit_for_bit():
     ep = rollout(lambda env: make_agent("pid:B", env), "DHC-Step-v0", seed=0)
     assert iae(Trajectory.from_infos(ep.infos)) == 3.4529986063139135e-05
+
+
+def test_a_cold_reference_cache_runs_the_v2_zero_and_logs_it(tmp_path, monkeypatch):
+    """A fresh machine has no cached reference rows: the v2 suite's zero is run, logged and stored under BASE_SPEC."""
+    import dhc_bench.board.submission as submission
+    from dhc_bench.eval.scores import BASE_SPEC
+
+    monkeypatch.setenv("DHC_BENCH_CACHE", str(tmp_path))
+    monkeypatch.setattr(submission, "_MEMO", {})
+    ran: list[str] = []
+
+    class Row:
+        def __init__(self, spec: str) -> None:
+            self.spec = spec
+
+        def to_dict(self) -> dict:
+            return {"spec": self.spec}
+
+    def fake_run_suite(spec, suite, workers=None, progress=False):
+        ran.append(spec)
+        return [Row(spec) for _ in suite.cells()]
+
+    monkeypatch.setattr(submission, "run_suite", fake_run_suite)
+    lines: list[str] = []
+    refs = submission.trusted_references("standard-v2", log=lines.append)
+    assert ran[0] == "pid+ff:tuned" and refs[BASE_SPEC][0] == {"spec": "pid+ff:tuned"}
+    assert any("reference pid+ff:tuned on suite standard-v2: 39 cells" in line for line in lines)

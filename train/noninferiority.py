@@ -49,6 +49,7 @@ __all__ = [
     "null_cells",
     "null_statistics",
     "t_upper_bound",
+    "worst_seed",
 ]
 
 #: The committed paired-null measurement whose ``delta`` table rule v2 reads.
@@ -59,6 +60,35 @@ CELL_LIMIT: float = 1.5
 NULL_STEP: float = 1e-6
 #: Seed offset between redraws of a suite's evaluation seeds in :func:`null_cells` [-].
 REDRAW_OFFSET: int = 1000
+
+
+def worst_seed(ratios: Mapping[tuple[int, str, str], float], task: str, metric: str) -> tuple[int, float]:
+    """The worst seed and its ratio on ``task`` by ``metric``, from ``{(seed, task, metric): ratio}``.
+
+    The one owner of this lookup for both safety rules (:class:`NoninferiorityReport` and
+    :class:`dhc_bench.train.safety.SafetyReport`).
+
+    Parameters
+    ----------
+    ratios : mapping
+        ``{(agent_index, task, metric): agent cost / base cost}`` [-].
+    task : str
+        Task name (e.g. ``"step"``).
+    metric : str
+        Metric name (``"iae"`` or the task's friction metric).
+
+    Returns
+    -------
+    tuple of (int, float)
+        The training seed with the largest ratio, and that ratio (1 is the base; lower is better).
+
+    Raises
+    ------
+    ValueError
+        If ``ratios`` has no entry for ``task`` and ``metric``.
+    """
+    cand = [(s, r) for (s, t, m), r in ratios.items() if t == task and m == metric]
+    return max(cand, key=lambda sr: sr[1])
 
 
 @dataclass
@@ -115,8 +145,7 @@ class NoninferiorityReport:
         ValueError
             If :attr:`ratios` has no entry for ``task`` and ``metric``.
         """
-        cand = [(s, r) for (s, t, m), r in self.ratios.items() if t == task and m == metric]
-        return max(cand, key=lambda sr: sr[1])
+        return worst_seed(self.ratios, task, metric)
 
     def worst_cell(self, task: str, metric: str) -> tuple[int, float, str, int]:
         """The seed, ratio, scenario and evaluation seed of the worst single cell on ``task`` by ``metric``.

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from dhc_bench.eval.metrics import primary_metric
-from dhc_bench.train.noninferiority import NoninferiorityReport, check_noninferiority, format_v2
+from dhc_bench.train.noninferiority import NoninferiorityReport, check_noninferiority, format_v2, worst_seed
 
 __all__ = [
     "AUTHORITY_FACTORS",
@@ -134,8 +134,7 @@ class SafetyReport:
         ValueError
             If :attr:`ratios` has no entry for ``task`` and ``metric``.
         """
-        cand = [(s, r) for (s, t, m), r in self.ratios.items() if t == task and m == metric]
-        return max(cand, key=lambda sr: sr[1])
+        return worst_seed(self.ratios, task, metric)
 
 
 def check_safety(

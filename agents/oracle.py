@@ -40,7 +40,26 @@ from dhc_env.params import stribeck
 from .adaptive import AdaptiveGains, default_gains
 from .base import Controller, Signals
 
-__all__ = ["FrictionTruth", "OracleController", "OracleState"]
+__all__ = ["FrictionTruth", "OracleController", "OracleState", "check_single_observation"]
+
+
+def check_single_observation(observation: Any, who: str) -> None:
+    """Refuse a batch of more than one observation: a truth channel reads one :class:`~dhc_env.DHCEnv`.
+
+    Parameters
+    ----------
+    observation : array_like
+        The observation given to ``predict``, shape ``(8,)`` or ``(m, 8)``.
+    who : str
+        What controls the env, for the message (e.g. ``"the oracle"``).
+
+    Raises
+    ------
+    ValueError
+        For ``m > 1``.
+    """
+    if getattr(observation, "ndim", 1) == 2 and observation.shape[0] != 1:
+        raise ValueError(f"{who} controls one environment (its truth is one DHCEnv's), got {observation.shape[0]} rows")
 
 
 class FrictionTruth:
@@ -185,9 +204,7 @@ class OracleController(Controller):
         ValueError
             For a batch of more than one observation.
         """
-        rows = getattr(observation, "ndim", 1)
-        if rows == 2 and observation.shape[0] != 1:
-            raise ValueError("the oracle controls one environment (its truth channel reads a single DHCEnv)")
+        check_single_observation(observation, "the oracle")
         return super().predict(observation, state, episode_start, deterministic)
 
     def describe(self) -> dict[str, Any]:

@@ -41,7 +41,7 @@ import gymnasium as gym
 from .adaptive import AdaptiveGains
 from .base import Signals
 from .feedforward import FeedforwardController
-from .oracle import FrictionTruth, OracleController
+from .oracle import FrictionTruth, OracleController, check_single_observation
 
 __all__ = [
     "FULL_INFORMATION_TUNED",
@@ -184,9 +184,7 @@ class FrictionPrivilegedController(FeedforwardController):
         ValueError
             For a batch of more than one observation.
         """
-        rows = getattr(observation, "ndim", 1)
-        if rows == 2 and observation.shape[0] != 1:
-            raise ValueError("the friction-privileged reference controls one environment (its truth is one DHCEnv's)")
+        check_single_observation(observation, "the friction-privileged reference")
         return super().predict(observation, state, episode_start, deterministic)
 
     def describe(self) -> dict[str, Any]:

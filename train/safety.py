@@ -114,25 +114,12 @@ class SafetyReport:
     failures: list[str] = field(default_factory=list)
 
     def worst(self, task: str, metric: str) -> tuple[int, float]:
-        """The worst seed and its ratio on ``task`` by ``metric``.
+        """The worst seed and its ratio on ``task`` by ``metric``: :func:`~.noninferiority.worst_seed`.
 
         Parameters
         ----------
-        task : str
-            Task name of :attr:`ratios` (e.g. ``"step"``).
-        metric : str
-            Metric name of :attr:`ratios` (``"iae"`` or the task's friction metric).
-
-        Returns
-        -------
-        tuple of (int, float)
-            The training seed (``agent_index``) with the largest ratio agent cost / base cost [-], and
-            that ratio (1 is the base; lower is better).
-
-        Raises
-        ------
-        ValueError
-            If :attr:`ratios` has no entry for ``task`` and ``metric``.
+        task, metric : str
+            The task (e.g. ``"step"``) and metric (``"iae"`` or the task's friction metric).
         """
         return worst_seed(self.ratios, task, metric)
 

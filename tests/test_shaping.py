@@ -59,3 +59,73 @@ def test_a_penalty_changes_the_run_and_stays_identical_across_vec_engines(tmp_pa
         runs[(vec, pen)] = train(cfg, tmp_path / f"{vec}{pen}") / "agent" / "policy.safetensors"
     assert runs[("native", 0.05)].read_bytes() == runs[("dummy", 0.05)].read_bytes()
     assert runs[("native", 0.05)].read_bytes() != runs[("native", 0.0)].read_bytes()
+
+
+def test_rate_penalty_charges_the_squared_change_once_per_decision_from_zero_at_each_episode_start() -> None:
+    d = 3
+    plain, shaped = _venv(decision_period=d), ResidualPenalty(_venv(decision_period=d), 0.0, d, rate_penalty=0.7)
+    plain.seed(0)
+    shaped.seed(0)
+    plain.reset()
+    shaped.reset()
+    sequence = [[0.5, -1.0, 2.0], [0.25, 1.0, -0.5], [0.25, 0.0, -0.5]]  # 2.0 is clipped to 1, as the env clips it
+    previous = np.zeros(3)
+    for row in sequence:
+        a = np.array(row, dtype=np.float32).reshape(3, 1)
+        _, r0, _, _ = plain.step(a)
+        _, r1, _, _ = shaped.step(a)
+        held = np.clip(a.astype(np.float64)[:, 0], -1.0, 1.0)
+        assert np.allclose(r0.astype(np.float64) - r1, 0.7 * (held - previous) ** 2, rtol=0, atol=1e-12)
+        previous = held
+
+
+def test_rate_penalty_restarts_from_zero_after_an_episode_ends() -> None:
+    env = ResidualPenalty(DummyVecEnv([lambda: make_residual_env("DHC-Step-v0", "pid", decision_period=500)]), 0.0, 500, 1.0)
+    ref = DummyVecEnv([lambda: make_residual_env("DHC-Step-v0", "pid", decision_period=500)])
+    env.seed(1)
+    ref.seed(1)
+    env.reset()
+    ref.reset()
+    a = np.array([[0.5]], dtype=np.float32)
+    charged = []
+    for _ in range(6):  # a 2-s episode is 4 decisions of 500 steps; the 5th decision starts a new one
+        _, r0, done0, _ = ref.step(a)
+        _, r1, done1, _ = env.step(a)
+        assert done0[0] == done1[0]
+        charged.append(float(r0[0]) - float(r1[0]))
+    # the first decision of each episode is charged 1.0 * 0.5**2; a held residual costs nothing
+    assert charged == pytest.approx([0.25, 0.0, 0.0, 0.0, 0.25, 0.0], abs=1e-9)
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf")])
+def test_rate_penalty_must_be_finite_and_non_negative(bad: float) -> None:
+    with pytest.raises(ValueError, match="rate_penalty must be a finite number >= 0"):
+        ResidualPenalty(_venv(1), 0.0, rate_penalty=bad)
+
+
+def test_config_refuses_a_rate_penalty_out_of_range_and_drops_zero_from_the_hash() -> None:
+    from dhc_bench.train.config import run_hash
+
+    with pytest.raises(ValueError, match=r"residual\.rate_penalty"):
+        build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"rate_penalty": -1}})
+    plain = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0)
+    zero = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"rate_penalty": 0.0}})
+    priced = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"rate_penalty": 0.5}})
+    assert run_hash(zero) == run_hash(plain) != run_hash(priced)
+
+
+def test_a_rate_penalty_changes_the_run_and_stays_identical_across_vec_engines(tmp_path, one_torch_thread) -> None:
+    over = {
+        "eval": {"seeds": [0], "scenarios": ["wear"], "freq": 0},
+        "progress_bar": False,
+        "checkpoint_freq": 0,
+        "n_envs": 2,
+        "model": {"n_steps": 64, "batch_size": 64, "n_epochs": 1},
+    }
+    runs = {}
+    for vec, rate in (("native", 0.5), ("dummy", 0.5), ("native", 0.0)):
+        o = {**over, "vec": vec, "residual": {"rate_penalty": rate}}
+        cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256, overrides=o)
+        runs[(vec, rate)] = train(cfg, tmp_path / f"{vec}{rate}") / "agent" / "policy.safetensors"
+    assert runs[("native", 0.5)].read_bytes() == runs[("dummy", 0.5)].read_bytes()
+    assert runs[("native", 0.5)].read_bytes() != runs[("native", 0.0)].read_bytes()

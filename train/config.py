@@ -70,6 +70,8 @@ MAX_YAML_DEPTH: int = 32
 MAX_YAML_NODES: int = 100_000
 #: Upper bound of ``residual.action_penalty`` [reward units per env step at a full residual].
 MAX_ACTION_PENALTY: float = 100.0
+#: Upper bound of ``residual.rate_penalty`` [reward units per decision at a unit change of the residual].
+MAX_RATE_PENALTY: float = 100.0
 #: How the training envs are stepped (``vec``): the native vector env, or SB3's DummyVecEnv.
 VEC_ENGINES: tuple[str, ...] = ("native", "dummy")
 #: Configuration keys that change how a run executes but not what it computes (not in :func:`run_hash`).
@@ -78,9 +80,9 @@ EXECUTION_KEYS: tuple[str, ...] = ("progress_bar", "vec")
 #: which imports numpy: repeated here, and a test checks they agree).
 _MAX_ACTION_HISTORY: int = 50
 _MAX_FRAME_STACK: int = 16
-#: The delay-aware options' values that mean "off": left out of a configuration, so that its hash
-#: is the one of a configuration that never named them.
-_RESIDUAL_DEFAULTS: dict[str, int] = {"action_history": 0, "frame_stack": 1}
+#: The values of the delay-aware options and of the rate price that mean "off": left out of a
+#: configuration, so that its hash is the one of a configuration that never named them.
+_RESIDUAL_DEFAULTS: dict[str, float] = {"action_history": 0, "frame_stack": 1, "rate_penalty": 0.0}
 #: Env keyword arguments set by the run itself, not by ``env_kwargs``.
 _RUN_ENV_KWARGS: tuple[str, ...] = (
     "task",
@@ -445,6 +447,7 @@ def config_schema(algo: str | None = None) -> schema.Field:
                     "decision_period": schema.integer(1, MAX_DECISION_PERIOD),
                     "include_base_action": schema.boolean(),
                     "action_penalty": schema.number(0.0, MAX_ACTION_PENALTY, required=False),
+                    "rate_penalty": schema.number(0.0, MAX_RATE_PENALTY, required=False),
                     "action_history": schema.integer(0, _MAX_ACTION_HISTORY, required=False),
                     "frame_stack": schema.integer(1, _MAX_FRAME_STACK, required=False),
                 }

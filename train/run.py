@@ -304,10 +304,11 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
     else:
         venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])
     penalty = float(cfg["residual"].get("action_penalty", 0.0))
-    if penalty > 0.0:
+    rate_penalty = float(cfg["residual"].get("rate_penalty", 0.0))
+    if penalty > 0.0 or rate_penalty > 0.0:
         from dhc_bench.train.shaping import ResidualPenalty
 
-        venv = ResidualPenalty(venv, penalty, spec.decision_period)
+        venv = ResidualPenalty(venv, penalty, spec.decision_period, rate_penalty)
     if cfg["normalize_reward"]:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg["model"].get("gamma", 0.99))
     try:

@@ -53,7 +53,7 @@ from . import schema
 from .base import PlantModel
 from .names import ACTIVATIONS, ALGOS, BASE_NAMES, OUTPUTS
 from .residual import ResidualAgent, ResidualSpec, make_base, residual_obs_names
-from .residual_spec import MAX_ACTION_HISTORY, MAX_FRAME_STACK
+from .residual_spec import MAX_ACTION_HISTORY, MAX_ERROR_GATE, MAX_FRAME_STACK
 from .safetensors import read_safetensors, read_safetensors_data, read_safetensors_header, write_safetensors
 
 __all__ = [
@@ -782,6 +782,7 @@ def agent_schema() -> schema.Field:
                     "include_base_action": schema.boolean(),
                     "action_history": schema.integer(0, MAX_ACTION_HISTORY, required=False),
                     "frame_stack": schema.integer(1, MAX_FRAME_STACK, required=False),
+                    "error_gate": schema.number(0.0, MAX_ERROR_GATE, required=False),
                 }
             ),
             "weights": schema.mapping(
@@ -922,6 +923,7 @@ def check_agent_json(meta: Any, where: str = AGENT_JSON) -> dict[str, Any]:
             base_kwargs=res.get("base_kwargs", {}),
             action_history=res.get("action_history", 0),
             frame_stack=res.get("frame_stack", 1),
+            error_gate=res.get("error_gate", 0.0),
         )
     except ValueError as exc:
         raise schema.fail(where, "residual", f"is not valid: {exc}") from None

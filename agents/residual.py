@@ -73,9 +73,11 @@ from .residual_spec import (
     ResidualSpec,
     agent_obs,
     check_action_history,
+    check_error_gate,
     check_frame_stack,
     check_period,
     check_scale,
+    error_gate_factor,
     make_base,
     residual_action,
     residual_obs_names,
@@ -147,6 +149,8 @@ class ResidualWrapper(gym.Wrapper):
         Past applied actions observed, in [0, 50] [env steps]; default 0 (:class:`ResidualSpec`).
     frame_stack : int
         Frames stacked, in [1, 16]; default 1, the current one only (:class:`ResidualSpec`).
+    error_gate : float
+        The residual's error gate ``e_g`` [m], in [0, 1e-3]; default 0, none (:class:`ResidualSpec`).
 
     Examples
     --------
@@ -171,6 +175,7 @@ class ResidualWrapper(gym.Wrapper):
         base_kwargs: Mapping[str, Any] | None = None,
         action_history: int = 0,
         frame_stack: int = 1,
+        error_gate: float = 0.0,
     ) -> None:
         super().__init__(env)
         if isinstance(base, str):
@@ -198,6 +203,9 @@ class ResidualWrapper(gym.Wrapper):
             raise ValueError(f"the base factory must return an object with SB3's predict, got {self.base!r}")
         self.action_history = check_action_history(action_history)
         self.frame_stack = check_frame_stack(frame_stack)
+        self.error_gate = check_error_gate(error_gate)
+        if self.error_gate > 0.0 and base == "none":
+            raise ValueError("error_gate > 0 needs a base (it hands the action to the base below it); base is 'none'")
         layout = ResidualSpec(
             self.base_name or "pid",
             self.scale,
@@ -227,6 +235,7 @@ class ResidualWrapper(gym.Wrapper):
             self.base_kwargs,
             action_history=self.action_history,
             frame_stack=self.frame_stack,
+            error_gate=self.error_gate,
         )
 
     def _base_action(self, obs: np.ndarray) -> np.ndarray:
@@ -293,7 +302,8 @@ class ResidualWrapper(gym.Wrapper):
         n = 0
         while True:  # decision_period >= 1 env steps (check_period)
             a_base = float(self._a_base[0])
-            applied = residual_action([a_base], self.scale, a_res)
+            gate = error_gate_factor(self._obs.reshape(1, -1), self.error_gate)
+            applied = residual_action([a_base], self.scale, a_res, gate).reshape(1)
             obs, reward, terminated, truncated, info = self.env.step(applied)
             self._memory.push_actions(self._row, applied.reshape(1, 1))
             n += 1
@@ -317,6 +327,7 @@ def make_residual_env(
     base_kwargs: Mapping[str, Any] | None = None,
     action_history: int = 0,
     frame_stack: int = 1,
+    error_gate: float = 0.0,
 ) -> ResidualWrapper:
     """``ResidualWrapper(gym.make(env_id, **env_kwargs), ...)``; see :class:`ResidualWrapper`.
 
@@ -324,7 +335,7 @@ def make_residual_env(
     ----------
     env_id : str
         A registered ID, e.g. ``"DHC-Tracking-v0"``.
-    base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
+    base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack, error_gate
         As in :class:`ResidualWrapper`.
     env_kwargs : dict or None
         Keyword arguments of ``gym.make`` (e.g. ``{"drift": "random"}``).
@@ -337,7 +348,7 @@ def make_residual_env(
 
     env = gym.make(env_id, **dict(env_kwargs or {}))
     return ResidualWrapper(
-        env, base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
+        env, base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack, error_gate
     )
 
 
@@ -536,7 +547,7 @@ class ResidualAgent:
             res = np.asarray(out, dtype=np.float64).reshape(-1, 1)
             self._held[due] = np.clip(res, -1.0, 1.0)
         self._count += 1
-        applied = residual_action(a_base, self.spec.scale, self._held)
+        applied = residual_action(a_base, self.spec.scale, self._held, error_gate_factor(rows, self.spec.error_gate))
         self._memory.push_actions(np.arange(n), applied)
         out_state = tuple(x.copy() for x in self._rstate) if self.recurrent else None
         return (applied[0] if single else applied), out_state

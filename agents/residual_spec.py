@@ -2,9 +2,10 @@ r"""What defines a residual agent besides its policy: the spec, the named bases,
 
 The one home of the residual law (:func:`residual_action`)
 
-.. math:: a = \operatorname{clip}\left(a_{base} + s \, a_{res},\ -1,\ 1\right)
+.. math:: a = \operatorname{clip}\left(a_{base} + s \, g(e) \, a_{res},\ -1,\ 1\right)
 
-which the training wrapper (:class:`~dhc_bench.agents.residual.ResidualWrapper`), its vector form
+(:math:`g = 1` unless the spec sets an error gate, :func:`error_gate_factor`), which the
+training wrapper (:class:`~dhc_bench.agents.residual.ResidualWrapper`), its vector form
 (:class:`~dhc_bench.agents.residual_vec.ResidualVecEnv`) and the deployed agent
 (:class:`~dhc_bench.agents.residual.ResidualAgent`) all call; of :class:`ResidualSpec` (stored in
 ``agent.json``), the default scales and the named bases (:func:`make_base`). See
@@ -22,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv
 
-from dhc_env import OBS_NAMES
+from dhc_env import OBS_NAMES, OBS_SCALES
 
 from .base import Agent, PlantModel
 from .names import BASE_NAMES
@@ -31,16 +32,20 @@ __all__ = [
     "BASE_NAMES",
     "DEFAULT_SCALES",
     "ENV_OBS_DIM",
+    "ERROR_OBS_SCALE",
     "FULL_AUTHORITY",
     "MAX_ACTION_HISTORY",
+    "MAX_ERROR_GATE",
     "MAX_FRAME_STACK",
     "ObservationMemory",
     "ResidualSpec",
     "agent_obs",
     "check_action_history",
+    "check_error_gate",
     "check_frame_stack",
     "check_period",
     "check_scale",
+    "error_gate_factor",
     "make_base",
     "residual_action",
     "residual_obs_names",
@@ -88,6 +93,10 @@ ENV_OBS_DIM: int = len(OBS_NAMES)
 MAX_ACTION_HISTORY: int = 50
 #: Largest ``frame_stack`` [agent observations].
 MAX_FRAME_STACK: int = 16
+#: Largest ``error_gate`` [m]: 1 mm, ten times the tasks' largest step (1e-4 m).
+MAX_ERROR_GATE: float = 1e-3
+#: Scale of the env's observed error, ``obs[0] = e / ERROR_OBS_SCALE`` (``dhc_env.OBS_SCALES[0]``) [m].
+ERROR_OBS_SCALE: float = float(OBS_SCALES[0])
 
 BaseFactory = Callable[[Any], Agent]
 
@@ -202,6 +211,60 @@ def check_action_history(action_history: Any) -> int:
     return _check_count("action_history", action_history, 0, MAX_ACTION_HISTORY, "past applied actions, env steps")
 
 
+def check_error_gate(error_gate: Any) -> float:
+    """``error_gate`` checked to be a finite number in [0, :data:`MAX_ERROR_GATE`] [m].
+
+    Parameters
+    ----------
+    error_gate : Any
+        The value to check.
+
+    Returns
+    -------
+    float
+        The gate's threshold ``e_g`` [m] (0: no gate).
+    """
+    if isinstance(error_gate, bool) or not isinstance(error_gate, (int, float, np.integer, np.floating)):
+        raise ValueError(f"error_gate must be a number with 0 <= error_gate <= {MAX_ERROR_GATE} m, got {error_gate!r}")
+    value = float(error_gate)
+    if not (math.isfinite(value) and 0.0 <= value <= MAX_ERROR_GATE):
+        raise ValueError(f"error_gate must be a number with 0 <= error_gate <= {MAX_ERROR_GATE} m, got {error_gate!r}")
+    return value
+
+
+def error_gate_factor(obs: np.ndarray, error_gate: float) -> np.ndarray | float:
+    r"""The residual's gate :math:`g(e)` on rows of env observations, ``(m, 1)`` float64 (1.0 without a gate).
+
+    Parameters
+    ----------
+    obs : numpy.ndarray
+        Env observations ``(m, 8)`` (the ones the base acts on); entry 0 is the observed error
+        over :data:`ERROR_OBS_SCALE`.
+    error_gate : float
+        ``e_g`` [m]; 0 means no gate.
+
+    Returns
+    -------
+    numpy.ndarray or float
+        ``clip(|e| / e_g - 1, 0, 1)`` per row, or the scalar 1.0 when ``e_g = 0`` (so the law is
+        the ungated one bit for bit).
+
+    Notes
+    -----
+    The gate closes the residual where the base already holds the target: below ``e_g`` of
+    observed error the applied action is the base's exactly, above ``2 e_g`` the residual has its
+    full authority, linearly in between (a continuous dead zone, as the adaptive servo's
+    ``e_gate`` gates its adaptation). Where a strong base tracks to a fraction of an encoder
+    count, an ungated residual's small constant output is what makes it worse than its base
+    (docs/learned_agents.md, section 11); the gate is a design choice of the agent, stored in its
+    spec and applied in training and deployment alike.
+    """
+    if error_gate == 0.0:
+        return 1.0
+    e = np.abs(np.asarray(obs, dtype=np.float64).reshape(-1, np.shape(obs)[-1])[:, :1]) * ERROR_OBS_SCALE
+    return np.clip(e / error_gate - 1.0, 0.0, 1.0)
+
+
 def check_frame_stack(frame_stack: Any) -> int:
     """``frame_stack`` checked to be an integer in [1, :data:`MAX_FRAME_STACK`] [agent observations].
 
@@ -250,6 +313,11 @@ class ResidualSpec:
         the ``k - 1`` previous decisions (most recent first). After a reset the first frame fills
         the stack (the plant starts at rest, so its past was that frame; Gymnasium's
         ``FrameStackObservation`` default ``padding_type="reset"``).
+    error_gate : float
+        ``e_g`` [m], in [0, 1e-3] (default 0: none). With ``e_g > 0`` the residual is scaled by
+        the gate :math:`g = \operatorname{clip}(|e| / e_g - 1, 0, 1)` of the observed error ``e``
+        of the observation the base acts on (:func:`error_gate_factor`): the base alone below
+        ``e_g``, the full residual above ``2 e_g``. Stored in ``agent.json`` only when on.
 
     Notes
     -----
@@ -271,6 +339,7 @@ class ResidualSpec:
     base_kwargs: Mapping[str, Any] = field(default_factory=dict)
     action_history: int = 0
     frame_stack: int = 1
+    error_gate: float = 0.0
 
     def __post_init__(self) -> None:
         if self.base not in BASE_NAMES:
@@ -287,6 +356,9 @@ class ResidualSpec:
         object.__setattr__(self, "base_kwargs", dict(self.base_kwargs))
         object.__setattr__(self, "action_history", check_action_history(self.action_history))
         object.__setattr__(self, "frame_stack", check_frame_stack(self.frame_stack))
+        object.__setattr__(self, "error_gate", check_error_gate(self.error_gate))
+        if self.error_gate > 0.0 and self.base == "none":
+            raise ValueError("error_gate > 0 needs a base (it hands the action to the base below it); base is 'none'")
 
     @property
     def frame_dim(self) -> int:
@@ -304,7 +376,7 @@ class ResidualSpec:
         return self.frame_stack > 1 or self.action_history > 0
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-serializable form; the delay-aware options only when on (older agents' form otherwise)."""
+        """JSON-serializable form; the delay-aware options and the gate only when on (older agents' form otherwise)."""
         out: dict[str, Any] = {
             "base": self.base,
             "base_kwargs": dict(self.base_kwargs),
@@ -316,6 +388,8 @@ class ResidualSpec:
             out["action_history"] = self.action_history
         if self.frame_stack > 1:
             out["frame_stack"] = self.frame_stack
+        if self.error_gate > 0.0:
+            out["error_gate"] = self.error_gate
         return out
 
 
@@ -453,8 +527,8 @@ def agent_obs(obs: np.ndarray, a_base: np.ndarray | None, include_base_action: b
     return np.concatenate([obs, np.asarray(a_base, dtype=np.float64).reshape(-1, 1) / scale], axis=1).astype(np.float32)
 
 
-def residual_action(a_base: Any, scale: float, a_res: Any) -> np.ndarray:
-    """The applied action ``clip(a_base + scale a_res, -1, 1)``, in float64 then float32.
+def residual_action(a_base: Any, scale: float, a_res: Any, gate: Any = 1.0) -> np.ndarray:
+    """The applied action ``clip(a_base + scale gate a_res, -1, 1)``, in float64 then float32.
 
     Parameters
     ----------
@@ -464,11 +538,16 @@ def residual_action(a_base: Any, scale: float, a_res: Any) -> np.ndarray:
         Residual scale [env action units per residual unit].
     a_res : array_like
         Residual action(s), already clipped to [-1, 1].
+    gate : array_like or float
+        The gate :math:`g` in [0, 1] per row (:func:`error_gate_factor`); default 1.0, no gate
+        (``scale * 1.0`` is ``scale`` exactly, so the ungated law is unchanged bit for bit).
 
     Returns
     -------
     numpy.ndarray
         The applied action(s), float32, broadcast shape of the inputs.
     """
-    total = np.asarray(a_base, dtype=np.float64) + scale * np.asarray(a_res, dtype=np.float64)
+    total = np.asarray(a_base, dtype=np.float64) + scale * np.asarray(gate, dtype=np.float64) * np.asarray(
+        a_res, dtype=np.float64
+    )
     return np.clip(total, -1.0, 1.0).astype(np.float32)

@@ -26,6 +26,7 @@ from .residual_spec import (
     ObservationMemory,
     ResidualSpec,
     agent_obs,
+    error_gate_factor,
     make_base,
     residual_action,
 )
@@ -97,6 +98,8 @@ class ResidualVecEnv(VecEnv):
         Past applied actions observed, in [0, 50] [env steps] (:class:`ResidualSpec`).
     frame_stack : int
         Frames stacked, in [1, 16] (:class:`ResidualSpec`).
+    error_gate : float
+        The residual's error gate ``e_g`` [m], in [0, 1e-3] (:class:`ResidualSpec`); 0, none.
     """
 
     def __init__(
@@ -109,6 +112,7 @@ class ResidualVecEnv(VecEnv):
         base_kwargs: Mapping[str, Any] | None = None,
         action_history: int = 0,
         frame_stack: int = 1,
+        error_gate: float = 0.0,
     ) -> None:
         if not isinstance(venv, DHCVectorEnv):
             raise TypeError(f"venv must be a DHCVectorEnv, got {type(venv).__name__}")
@@ -122,6 +126,7 @@ class ResidualVecEnv(VecEnv):
             dict(base_kwargs or {}),
             action_history=action_history,
             frame_stack=frame_stack,
+            error_gate=error_gate,
         )
         self.venv = venv
         self.base_name = base
@@ -130,6 +135,7 @@ class ResidualVecEnv(VecEnv):
         self.include_base_action = self.spec_residual.include_base_action
         self.action_history = self.spec_residual.action_history
         self.frame_stack = self.spec_residual.frame_stack
+        self.error_gate = self.spec_residual.error_gate
         self.base: Agent | None = make_base(base, venv, **self.spec_residual.base_kwargs)
         n = venv.num_envs
         obs_space = spaces.Box(-np.inf, np.inf, shape=(self.spec_residual.obs_dim,), dtype=np.float32)
@@ -137,6 +143,7 @@ class ResidualVecEnv(VecEnv):
         super().__init__(n, obs_space, act_space)
         self._all_rows = np.arange(n)
         self._a_base = np.zeros((n, 1), dtype=np.float32)
+        self._obs = np.zeros((n, len(OBS_NAMES)), dtype=np.float32)  # the observations the base acted on
         self._actions: np.ndarray | None = None
         self._memory = ObservationMemory(self.spec_residual, n)
 
@@ -161,6 +168,7 @@ class ResidualVecEnv(VecEnv):
         if self.base is not None and hasattr(self.base, "reset"):
             self.base.reset()
         self._a_base = self._base_actions(obs, self._all_rows, np.ones(self.num_envs, dtype=bool))
+        self._obs = obs.copy()
         return self._observation(obs, self._a_base, self._all_rows, True)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -193,10 +201,12 @@ class ResidualVecEnv(VecEnv):
         for _ in range(self.decision_period):
             rows = self._all_rows if active.all() else np.flatnonzero(active)
             a_base_used[rows] = self._a_base[rows]
-            applied[rows] = residual_action(self._a_base[rows], self.scale, a_res[rows])
+            gate = error_gate_factor(self._obs[rows], self.error_gate)
+            applied[rows] = residual_action(self._a_base[rows], self.scale, a_res[rows], gate)
             step_obs, reward, terminated, truncated = venv.step_arrays(applied, None if len(rows) == n else active)
             self._memory.push_actions(rows, applied[rows])
             obs[rows] = step_obs[rows]
+            self._obs[rows] = step_obs[rows]
             total[rows] += reward[rows]
             steps[rows] += 1
             self._a_base[rows] = self._base_actions(obs[rows], rows, None)
@@ -228,6 +238,7 @@ class ResidualVecEnv(VecEnv):
         if done.any():
             rows = np.flatnonzero(done)
             obs[rows] = venv.reset_rows(rows)
+            self._obs[rows] = obs[rows]
             self._a_base[rows] = self._base_actions(obs[rows], rows, np.ones(len(rows), dtype=bool))
             for i, info in zip(rows, venv.infos_list(rows), strict=True):
                 self.reset_infos[i] = info
@@ -241,10 +252,10 @@ class ResidualVecEnv(VecEnv):
         """The attribute of this env (residual settings) or of the vector env (shared by every sub-env).
 
         Implements ``VecEnv.get_attr``: ``scale``, ``decision_period``, ``include_base_action``,
-        ``base``, ``action_history`` and ``frame_stack`` are read from this env, any other name from
+        ``base``, ``action_history``, ``frame_stack`` and ``error_gate`` are read from this env, any other name from
         the native vector env; the one value is repeated for each of ``indices`` (None: all).
         """
-        own = ("scale", "decision_period", "include_base_action", "base", "action_history", "frame_stack")
+        own = ("scale", "decision_period", "include_base_action", "base", "action_history", "frame_stack", "error_gate")
         owner = self if attr_name in own else self.venv
         value = getattr(owner, attr_name)
         return [value for _ in self._get_indices(indices)]
@@ -291,6 +302,7 @@ def make_residual_vec_env(
     monitor: bool = True,
     action_history: int = 0,
     frame_stack: int = 1,
+    error_gate: float = 0.0,
 ) -> Any:
     """A :class:`ResidualVecEnv` of ``n_envs`` native cylinders.
 
@@ -304,7 +316,7 @@ def make_residual_vec_env(
         Number of sub-envs.
     seed : int, optional
         Seed of the first reset (sub-env ``i`` gets ``seed + i``, as SB3's ``make_vec_env``).
-    base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
+    base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack, error_gate
         As in :class:`~dhc_bench.agents.residual.ResidualWrapper` (a named base only).
     env_kwargs : mapping, optional
         Keyword arguments of the env (``drift``, ``delay``, ...), as given to ``gym.make``.
@@ -329,7 +341,7 @@ def make_residual_vec_env(
     )
     native = cast(DHCVectorEnv, venv.unwrapped)  # ResidualVecEnv checks it
     env = ResidualVecEnv(
-        native, base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack
+        native, base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack, error_gate
     )
     if seed is not None:
         env.seed(seed)

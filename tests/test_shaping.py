@@ -80,7 +80,9 @@ def test_rate_penalty_charges_the_squared_change_once_per_decision_from_zero_at_
 
 
 def test_rate_penalty_restarts_from_zero_after_an_episode_ends() -> None:
-    env = ResidualPenalty(DummyVecEnv([lambda: make_residual_env("DHC-Step-v0", "pid", decision_period=500)]), 0.0, 500, 1.0)
+    env = ResidualPenalty(
+        DummyVecEnv([lambda: make_residual_env("DHC-Step-v0", "pid", decision_period=500)]), 0.0, 500, 1.0
+    )
     ref = DummyVecEnv([lambda: make_residual_env("DHC-Step-v0", "pid", decision_period=500)])
     env.seed(1)
     ref.seed(1)

@@ -80,9 +80,10 @@ EXECUTION_KEYS: tuple[str, ...] = ("progress_bar", "vec")
 #: which imports numpy: repeated here, and a test checks they agree).
 _MAX_ACTION_HISTORY: int = 50
 _MAX_FRAME_STACK: int = 16
-#: The values of the delay-aware options and of the rate price that mean "off": left out of a
+_MAX_ERROR_GATE: float = 1e-3
+#: The values of the delay-aware options, the rate price and the error gate that mean "off": left out of a
 #: configuration, so that its hash is the one of a configuration that never named them.
-_RESIDUAL_DEFAULTS: dict[str, float] = {"action_history": 0, "frame_stack": 1, "rate_penalty": 0.0}
+_RESIDUAL_DEFAULTS: dict[str, float] = {"action_history": 0, "frame_stack": 1, "rate_penalty": 0.0, "error_gate": 0.0}
 #: Env keyword arguments set by the run itself, not by ``env_kwargs``.
 _RUN_ENV_KWARGS: tuple[str, ...] = (
     "task",
@@ -450,6 +451,7 @@ def config_schema(algo: str | None = None) -> schema.Field:
                     "rate_penalty": schema.number(0.0, MAX_RATE_PENALTY, required=False),
                     "action_history": schema.integer(0, _MAX_ACTION_HISTORY, required=False),
                     "frame_stack": schema.integer(1, _MAX_FRAME_STACK, required=False),
+                    "error_gate": schema.number(0.0, _MAX_ERROR_GATE, required=False),
                 }
             ),
             "eval": schema.mapping(
@@ -683,4 +685,5 @@ def _spec(cfg: Mapping[str, Any]) -> Any:
         r["include_base_action"],
         action_history=r.get("action_history", 0),
         frame_stack=r.get("frame_stack", 1),
+        error_gate=r.get("error_gate", 0.0),
     )

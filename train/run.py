@@ -285,6 +285,7 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
             spec.base_kwargs,
             spec.action_history,
             spec.frame_stack,
+            spec.error_gate,
         )
 
     if cfg["vec"] == "native":
@@ -300,6 +301,7 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
             spec.base_kwargs,
             action_history=spec.action_history,
             frame_stack=spec.frame_stack,
+            error_gate=spec.error_gate,
         )
     else:
         venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])

@@ -61,6 +61,7 @@ from typing import Any
 import gymnasium as gym
 
 from .base import Agent
+from .schema import one_line
 
 __all__ = [
     "BUILTIN_AGENTS",
@@ -275,10 +276,6 @@ def is_reference(spec: str) -> bool:
 ZOO_DIR: Path = Path(__file__).resolve().parent / "zoo"
 
 
-def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
-
-
 def _import_attribute(target: str, spec: str) -> Any:
     """``module:attribute`` imported (the current folder is searched last), or a one-line ValueError."""
     module_name, attr = target.split(":")
@@ -289,7 +286,7 @@ def _import_attribute(target: str, spec: str) -> Any:
         module = importlib.import_module(module_name)
     except Exception as exc:  # an outside module may raise anything on import
         raise ValueError(
-            f"agent {spec!r}: cannot import module {module_name!r} ({type(exc).__name__}: {_one_line(exc)})"
+            f"agent {spec!r}: cannot import module {module_name!r} ({type(exc).__name__}: {one_line(exc)})"
         ) from exc
     try:
         return getattr(module, attr)
@@ -398,7 +395,7 @@ def make_agent(spec: str, env: gym.Env) -> Agent:
         try:
             agent = cls(env)
         except Exception as exc:  # an outside constructor may raise anything
-            why = f"{type(exc).__name__}: {_one_line(exc)}"
+            why = f"{type(exc).__name__}: {one_line(exc)}"
             raise ValueError(f"agent {spec!r}: {cls.__name__}(env) failed ({why})") from exc
         return agent
     from .loading import load_agent

@@ -38,6 +38,7 @@ __all__ = [
     "loads_capped",
     "mapping",
     "number",
+    "one_line",
     "string",
     "validate",
 ]
@@ -588,7 +589,7 @@ def loads_capped(raw: bytes, where: str, *, max_bytes: int, max_depth: int) -> A
     except RecursionError:  # pragma: no cover - the scan above bounds the nesting
         raise SchemaError(where, "", f"is nested more than the limit of {max_depth} levels") from None
     except ValueError as exc:  # JSONDecodeError, integers too long to convert
-        raise ValueError(f"{_printable(where)}: not valid JSON ({_one_line(exc)})") from None
+        raise ValueError(f"{_printable(where)}: not valid JSON ({one_line(exc)})") from None
     stack: list[tuple[Any, str]] = [(data, "")]
     while stack:  # NaN and infinities anywhere, named by their field (no recursion)
         value, name = stack.pop()
@@ -601,5 +602,27 @@ def loads_capped(raw: bytes, where: str, *, max_bytes: int, max_depth: int) -> A
     return data
 
 
-def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
+def one_line(text: object, limit: int | None = None) -> str:
+    """``text`` (an exception, a message) on one line: every run of whitespace made one space.
+
+    The one owner of the project's one-line messages (errors and logs name one line each).
+
+    Parameters
+    ----------
+    text : object
+        The text, converted with ``str`` (an exception gives its message, without its type).
+    limit : int, optional
+        Longest result [characters]; ``None`` (default) for no cut.
+
+    Returns
+    -------
+    str
+        The collapsed, stripped text, cut to ``limit`` characters if given.
+
+    Examples
+    --------
+    >>> one_line("  cannot read   the file ")
+    'cannot read the file'
+    """
+    s = " ".join(str(text).split())
+    return s if limit is None else s[:limit]

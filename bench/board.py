@@ -322,7 +322,7 @@ def bench_board(ctx: BenchContext) -> Section:
         os.environ["DHC_BENCH_CACHE"], saved = str(tmp_path / "cache"), os.environ.get("DHC_BENCH_CACHE")
         try:
             entries = load_entries(board)[0]
-            submission._SCORE_MEMO.clear()
+            submission.clear_score_memo()
             refs = {s: submission.trusted_references(s) for s in sorted({e.entry["suite"]["name"] for e in entries})}
             c0, t0 = _cpu_self(), time.perf_counter()
             scored, errors = score_entries(entries, refs.__getitem__, progress=False)

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from dhc_bench.bench.fuzz_cases import DEFAULT_STEPS, Case, _repr, make_case
+from dhc_bench.bench.fuzz_cases import DEFAULT_STEPS, Case, case_repr, make_case
 
 __all__ = [
     "BAD_OUTCOMES",
@@ -170,7 +170,7 @@ class Result:
 
 def _classify_error(err: BaseException) -> tuple[str, str]:
     """``(outcome, detail)`` of an exception raised by the environment."""
-    detail = f"{type(err).__name__}: {_repr(str(err), 500)}"
+    detail = f"{type(err).__name__}: {case_repr(str(err), 500)}"
     if isinstance(err, MemoryError):
         return "memory", detail
     if type(err) is ValueError and names_a_field(str(err)):
@@ -182,7 +182,7 @@ def _bad_observation(obs: Any) -> str:
     import numpy as np
 
     if not isinstance(obs, np.ndarray) or obs.dtype != np.float32 or obs.shape != (8,):
-        return f"observation is not float32 of shape (8,): {_repr(obs, 200)}"
+        return f"observation is not float32 of shape (8,): {case_repr(obs, 200)}"
     if not np.all(np.isfinite(obs)):
         return f"observation is not finite: {obs.tolist()}"
     return ""
@@ -515,7 +515,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 try:
                     env.step(a)
                 except ValueError as err:
-                    print(f"refused action {_repr(a, 100)}: {err}")
+                    print(f"refused action {case_repr(a, 100)}: {err}")
         except Exception:
             traceback.print_exc()
         res = run_case(case)

@@ -15,7 +15,7 @@ from typing import Any
 
 import dhc_env
 
-__all__ = ["DEFAULT_STEPS", "ENV_IDS", "Case", "make_case"]
+__all__ = ["DEFAULT_STEPS", "ENV_IDS", "Case", "case_repr", "make_case"]
 
 #: The IDs a case is made of: every registered one.
 ENV_IDS: tuple[str, ...] = tuple(dhc_env.ENV_IDS)
@@ -61,15 +61,29 @@ class Case:
         """A readable reproducer (the values as ``repr`` gives them; replay with ``--case``)."""
         lines = [
             f"# python -m dhc_bench.bench.fuzz --seed {self.seed} --case {self.index}",
-            f"env = gym.make({self.env_id!r}, **{_repr(self.kwargs)})",
-            f"env.reset(seed={self.reset_seed}, options={_repr(self.options)})",
-            f"for a in {_repr(self.actions)}:",
+            f"env = gym.make({self.env_id!r}, **{case_repr(self.kwargs)})",
+            f"env.reset(seed={self.reset_seed}, options={case_repr(self.options)})",
+            f"for a in {case_repr(self.actions)}:",
             "    env.step(a)",
         ]
         return "\n".join(lines)
 
 
-def _repr(value: Any, limit: int = 2000) -> str:
+def case_repr(value: Any, limit: int = 2000) -> str:
+    """``repr(value)`` on one line, cut at ``limit`` characters: a case, an observation or an error in a report.
+
+    Parameters
+    ----------
+    value : Any
+        The value (a ``repr`` that raises gives ``<TypeName>``).
+    limit : int
+        Longest result [characters], >= 4. Default 2000.
+
+    Returns
+    -------
+    str
+        The text, line breaks made spaces, ending in ``...`` when cut.
+    """
     try:
         text = repr(value)
     except Exception:  # an integer too long for str(), an object whose repr fails

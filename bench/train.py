@@ -45,10 +45,10 @@ def time_train(overrides: dict[str, Any], timesteps: int | None) -> dict[str, fl
     """
     import json
 
-    from dhc_bench.train.config import _deep_merge, build_config
+    from dhc_bench.train.config import build_config, deep_merge
     from dhc_bench.train.run import train
 
-    cfg = build_config(**_TASK, timesteps=timesteps, overrides=_deep_merge(_COMMON, overrides))
+    cfg = build_config(**_TASK, timesteps=timesteps, overrides=deep_merge(_COMMON, overrides))
     with tempfile.TemporaryDirectory(prefix="dhc-bench-train-") as tmp:
         t0 = time.perf_counter()
         run = train(cfg, out=tmp)

@@ -32,13 +32,15 @@ import stat
 import tempfile
 import uuid
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from dhc_bench.agents import schema as sc
-from dhc_bench.eval.suite import SUITES, Suite, get_suite
+from dhc_bench.eval.stats import LEARNED_KINDS as _LEARNED
+from dhc_bench.eval.stats import MIN_RANKED_SEEDS
+from dhc_bench.eval.suite import Suite, get_suite
 
 __all__ = [
     "KINDS",
@@ -53,18 +55,16 @@ __all__ = [
     "TEMP_PREFIX",
     "EntryError",
     "LoadedEntry",
-    "card_reference",
     "coverage_problems",
     "entry_schema",
-    "is_ranked",
     "load_entries",
     "name_collision",
     "new_name_problem",
     "parse_entry_text",
     "read_entry_file",
+    "slug",
     "submit",
     "sweep_temp_files",
-    "training_seed_count",
     "validate_entry",
     "write_bytes_atomic",
     "write_json_atomic",
@@ -75,10 +75,13 @@ __all__ = [
 SCHEMA_VERSION = 1
 #: Kinds of agent an entry may hold.
 KINDS = ("fixed", "residual", "rl")
-#: Kinds that are trained, and so need :data:`MIN_TRAINING_SEEDS` seeds to be ranked.
-LEARNED_KINDS = ("residual", "rl")
-#: Training seeds a learned entry needs to be ranked; with fewer it is listed as provisional.
-MIN_TRAINING_SEEDS = 10
+#: Kinds that are trained, and so need :data:`MIN_TRAINING_SEEDS` seeds to be ranked (the tuple of
+#: :data:`dhc_bench.eval.stats.LEARNED_KINDS`, their one owner).
+LEARNED_KINDS: tuple[str, ...] = tuple(sorted(_LEARNED))
+#: Training seeds a learned entry needs to be ranked; with fewer it is listed as provisional
+#: (:data:`dhc_bench.eval.stats.MIN_RANKED_SEEDS`, its one owner; the rule is
+#: :func:`dhc_bench.eval.scores.rank_status`).
+MIN_TRAINING_SEEDS: int = MIN_RANKED_SEEDS
 #: The metric every result row must carry and every cell is scored on.
 SCORE_METRIC = "iae"
 #: The metrics that feed a cell's score (``t_end`` and ``final_abs_error`` extend a terminated episode).
@@ -427,112 +430,29 @@ def coverage_problems(entry: Mapping[str, Any], suite: Suite) -> list[str]:
     return problems
 
 
-def training_seed_count(entry: Mapping[str, Any]) -> int:
-    """Independent training seeds behind an entry: distinct weights, distinct agents, and seeds if listed.
-
-    Seeds are what their weights are: agents whose weights files hash alike
-    (``provenance.weight_hashes``) count once, whatever their ``agent.json`` says (a copied folder
-    with another ``training.seed`` is the same seed). An entry without weight hashes is counted by
-    distinct agent specs and model hashes; ``dhc-bench leaderboard verify`` recomputes both.
-
-    Parameters
-    ----------
-    entry : mapping
-        A validated entry: ``agents`` and, if present, ``provenance.model_hashes``,
-        ``provenance.weight_hashes`` and ``training.seeds``.
-
-    Returns
-    -------
-    int
-        The smallest of the counts of distinct (agent, model hash) pairs, distinct hashes and
-        distinct listed seeds, >= 0.
-    """
-    agents = entry["agents"]
-    prov = entry.get("provenance") or {}
-    hashes = prov.get("model_hashes") or [None] * len(agents)
-    n = len({(a, h) for a, h in zip(agents, hashes, strict=False)})
-    for key in ("model_hashes", "weight_hashes"):
-        hs = prov.get(key) or []
-        if any(h is not None for h in hs):
-            n = min(n, len({h for h in hs if h is not None}))
-    seeds = (entry.get("training") or {}).get("seeds")
-    if seeds is not None:
-        n = min(n, len({s for s in seeds if s is not None}))
-    return n
-
-
-def _builtin_card(spec: str) -> Mapping[str, Any] | None:
-    """The registered card of a built-in agent spec, or ``None`` for a saved agent's folder (or an unknown name)."""
-    from dhc_bench.agents.registry import agent_card, is_registered
-
-    if not is_registered(spec):
-        # a saved agent's folder (its agent.json never makes it a reference) or an outside module:Class,
-        # which reading the board must never import
-        return None
-    try:
-        return agent_card(spec)
-    except ValueError:
-        return None
-
-
-def card_reference(agents: Sequence[str]) -> str | None:
-    """Why agents are a reference row (never ranked), from their registered cards, or ``None``.
-
-    Parameters
-    ----------
-    agents : sequence of str
-        An entry's agent specs.
-
-    Returns
-    -------
-    str or None
-        ``"privileged"`` (the card says the agent reads what a controller cannot measure, e.g. the
-        oracle), ``"reference"`` (the card marks it a reference) or ``None`` (rankable).
-    """
-    for spec in agents:
-        card = _builtin_card(spec)
-        if card is None:
-            continue
-        if card.get("privileged"):
-            return "privileged"
-        if card.get("reference"):
-            return "reference"
-    return None
-
-
-def is_ranked(entry: Mapping[str, Any]) -> tuple[bool, str]:
-    """Whether an entry may be ranked, and else why (``"reference"`` or ``"provisional"``).
-
-    A reference row (shown apart, never ranked) is one whose agent's registered card is privileged
-    or a reference (:func:`card_reference`), or one on a diagnostic suite (:attr:`Suite.ranked`
-    false); the entry file's own ``ranked`` flag decides nothing (``dhc-bench leaderboard verify``
-    reports it when it disagrees). A learned entry (:data:`LEARNED_KINDS`) from fewer than
-    :data:`MIN_TRAINING_SEEDS` training seeds (:func:`training_seed_count`) is provisional.
-
-    Parameters
-    ----------
-    entry : mapping
-        A validated entry (``agents``, ``kind``, ``suite`` and its provenance).
-
-    Returns
-    -------
-    tuple
-        ``(True, "")`` for a ranked entry, else ``(False, "reference")`` or
-        ``(False, "provisional")``.
-    """
-    if card_reference(entry["agents"]) is not None:
-        return False, "reference"
-    suite = SUITES.get(str((entry.get("suite") or {}).get("name")))
-    if suite is not None and not suite.ranked:
-        return False, "reference"
-    if entry["kind"] in LEARNED_KINDS and training_seed_count(entry) < MIN_TRAINING_SEEDS:
-        return False, "provisional"
-    return True, ""
-
-
 # ----- the folder ---------------------------------------------------------------------------------
-def _slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-").lower()[:60] or "entry"
+def slug(text: str, limit: int | None = 60) -> str:
+    """``text`` as a file-name part: every run of other characters than ASCII letters and digits made ``-``.
+
+    Parameters
+    ----------
+    text : str
+        The text (an entry's name, a cache key).
+    limit : int, optional
+        Longest result [characters]; ``None`` for no cut. Default 60.
+
+    Returns
+    -------
+    str
+        The lower-cased slug, stripped of ``-`` at both ends, or ``"entry"`` when nothing is left.
+
+    Examples
+    --------
+    >>> slug("PPO residual, PID-B (10 seeds)")
+    'ppo-residual-pid-b-10-seeds'
+    """
+    s = re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower()
+    return (s if limit is None else s[:limit]) or "entry"
 
 
 def _name_key(name: str) -> str:
@@ -683,7 +603,7 @@ def submit(entry: Mapping[str, Any], root: str | Path = "leaderboard") -> Path:
     if clash:
         raise EntryError("name", clash)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
-    final = folder / f"{_slug(entry['name'])}-{stamp}-{uuid.uuid4().hex[:8]}.json"
+    final = folder / f"{slug(entry['name'])}-{stamp}-{uuid.uuid4().hex[:8]}.json"
     return write_json_atomic(final, entry, temp_prefix=TEMP_PREFIX, temp_suffix=".json", allow_nan=False)
 
 

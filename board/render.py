@@ -27,7 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from dhc_bench.board.entries import EntryError, LoadedEntry, is_ranked, training_seed_count
+from dhc_bench.board.entries import EntryError, LoadedEntry
+from dhc_bench.eval.scores import rank_status, training_seed_count
 from dhc_env.tasks import board_tasks
 
 if TYPE_CHECKING:
@@ -165,7 +166,7 @@ def score_entries(
             field_ = exc.field if isinstance(exc, EntryError) else "results"
             errors.append(EntryError(field_, f"cannot be scored ({exc})", le.path))
             continue
-        ok, why = is_ranked(le.entry)
+        ok, why = rank_status(le.entry)
         scored.append(ScoredEntry(le, scores, "ranked" if ok else why))
     out: list[ScoredEntry] = []
     for sname in suite_order(s.entry["suite"]["name"] for s in scored):

@@ -13,9 +13,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from dhc_bench.board.entries import is_ranked, load_entries
+from dhc_bench.board.entries import load_entries
 from dhc_bench.board.render import md_escape
-from dhc_bench.eval.scores import BASE_SPEC
+from dhc_bench.eval.scores import BASE_SPEC, is_ranked
 from dhc_bench.eval.sensitivity import VARIANTS, flips, variant_scores
 
 __all__ = ["sensitivity_markdown", "sensitivity_report"]
@@ -57,7 +57,7 @@ def sensitivity_report(
             print(f"sensitivity: {suite}: entry {i}/{len(group)} ({le.entry['name']})", file=sys.stderr, flush=True)
             name = le.entry["name"] if le.entry["name"] not in table else f"{le.entry['name']} ({le.path.name})"
             table[name] = {
-                "ranked": is_ranked(le.entry)[0],
+                "ranked": is_ranked(le.entry),
                 "scores": variant_scores(le.entry["results"], base, n_resamples=n_resamples),
             }
         ranked = {n: t["scores"] for n, t in table.items() if t["ranked"]}

@@ -32,11 +32,19 @@ from dhc_bench.board.entries import (
     SCHEMA_VERSION,
     SCORE_METRIC,
     EntryError,
-    card_reference,
     new_name_problem,
+    slug,
     validate_entry,
 )
-from dhc_bench.eval.scores import BASE_SPEC, COST_COMPONENTS, SCALE_VERSION, aggregate, aggregate_entry, base_spec
+from dhc_bench.eval.scores import (
+    BASE_SPEC,
+    COST_COMPONENTS,
+    SCALE_VERSION,
+    aggregate,
+    aggregate_entry,
+    base_spec,
+    card_reference,
+)
 from dhc_bench.eval.suite import CellResult, Suite, get_suite, run_suite
 
 __all__ = [
@@ -46,6 +54,7 @@ __all__ = [
     "board_spec",
     "build_entry",
     "check_one_spec",
+    "clear_score_memo",
     "code_version",
     "compute_scores",
     "provenance",
@@ -201,6 +210,11 @@ def score_results(
 _SCORE_MEMO: dict[str, str] = {}
 
 
+def clear_score_memo() -> None:
+    """Forget the scores :func:`score_results` computed in this process (a benchmark times a cold scoring)."""
+    _SCORE_MEMO.clear()
+
+
 def _score_results(results: Sequence[Mapping[str, Any]], base: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """:func:`score_results` without the memo."""
     base_keys = {_cell_key(r) for r in base}
@@ -309,7 +323,7 @@ def reference_cache_path(suite: str | Suite) -> Path:
         version gives another file (:func:`source_fingerprint`).
     """
     s = get_suite(suite)
-    return cache_dir() / f"references-{_slug(f'{s.name}-{s.hash}-{source_fingerprint()}')}.json"
+    return cache_dir() / f"references-{slug(f'{s.name}-{s.hash}-{source_fingerprint()}', limit=None)}.json"
 
 
 def trusted_references(suite: str | Suite, workers: int | None = None, log: Any = None) -> dict[str, list]:
@@ -369,10 +383,6 @@ def trusted_references(suite: str | Suite, workers: int | None = None, log: Any 
             pass
     _MEMO[key] = refs
     return refs
-
-
-def _slug(text: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_." else "-" for c in text)
 
 
 def reference_results(suite: Suite, root: str | Path | None = None, workers: int | None = None) -> dict[str, list]:

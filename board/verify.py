@@ -25,6 +25,7 @@ from typing import Any
 
 from dhc_bench.board.entries import SCORED_METRICS, coverage_problems, read_entry_file
 from dhc_bench.board.submission import resolve_spec, trusted_references
+from dhc_bench.eval.scores import card_reference
 from dhc_bench.eval.suite import get_suite, run_suite
 
 __all__ = ["VerifyReport", "verify_entry"]
@@ -65,7 +66,6 @@ def _card_problems(entry: dict[str, Any], specs: list[str]) -> list[str]:
     distinct weights.
     """
     from dhc_bench.agents.registry import agent_card
-    from dhc_bench.board.entries import card_reference
     from dhc_bench.board.submission import check_one_spec, weights_hash
 
     problems: list[str] = []

@@ -16,6 +16,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from dhc_bench.agents.schema import one_line
+
 __all__ = ["EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "EXIT_USER_ERROR", "UserError", "build_parser", "main"]
 
 #: Exit status of a user error (as argparse's) and of an interruption (128 + SIGINT).
@@ -51,11 +53,7 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         """Print ``PROG: error: MESSAGE (see PROG --help)`` on stderr and exit with status 2."""
-        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
-
-
-def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 def _int_in(lo: int, hi: int) -> Callable[[str], int]:
@@ -279,7 +277,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     root = _check_root(args.root or DEFAULT_ROOT, write=True)
     readme, errors = render(root, plots=not args.no_plots, repo_url=args.repo_url, attribution=args.attribution)
     for err in errors:
-        print(f"rejected: {_one_line(err)}")
+        print(f"rejected: {one_line(err)}")
     print(f"rendered {readme} and {readme.parent / 'index.html'}")
     return 0
 
@@ -514,5 +512,5 @@ def _run(argv: Sequence[str] | None) -> int:
     except _USER_ERRORS as exc:
         if getattr(args, "debug", False):
             raise
-        print(f"dhc-bench {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"dhc-bench {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USER_ERROR

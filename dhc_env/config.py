@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .drift import SENSING_DRIFT_FIELDS, DriftSpec, make_drift
-from .params import SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, _short, paper_preset
+from .params import SENSING_PROFILES, CylinderParams, LuGreParams, SensingParams, is_real, paper_preset, short_repr
 from .plant import METHODS
 from .references import Reference
 from .tasks import TASKS
@@ -113,7 +113,7 @@ def preset_params(preset: str) -> tuple[CylinderParams, LuGreParams]:
         return paper_preset()
     if preset == "frictionless":
         return CylinderParams(), LuGreParams.frictionless(sigma2=LuGreParams().sigma2)
-    raise ValueError(f"preset must be one of {list(PRESETS)}, got {_short(preset)}")
+    raise ValueError(f"preset must be one of {list(PRESETS)}, got {short_repr(preset)}")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -144,13 +144,9 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
-def _is_real(v: Any) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-
-
 def _in_range(v: Any, low: float, high: float) -> bool:
     """Whether ``v`` is a real number in ``[low, high]`` (integers compared exactly: ``10**400`` is just out)."""
-    return _is_real(v) and bool(low <= v <= high)
+    return is_real(v) and bool(low <= v <= high)
 
 
 def _delay_range(delay: Any) -> tuple[int, int]:
@@ -161,10 +157,13 @@ def _delay_range(delay: Any) -> tuple[int, int]:
         lo, hi = int(delay[0]), int(delay[1])
     else:
         raise ValueError(
-            f"delay must be an integer in [0, {MAX_DELAY}] control periods or a (low, high) pair, got {_short(delay)}"
+            f"delay must be an integer in [0, {MAX_DELAY}] control periods or a (low, high) pair, "
+            f"got {short_repr(delay)}"
         )
     if not 0 <= lo <= hi <= MAX_DELAY:
-        raise ValueError(f"delay must lie in [0, {MAX_DELAY}] control periods with low <= high, got {_short(delay)}")
+        raise ValueError(
+            f"delay must lie in [0, {MAX_DELAY}] control periods with low <= high, got {short_repr(delay)}"
+        )
     return lo, hi
 
 
@@ -176,24 +175,24 @@ def _task(task: Any) -> tuple[str, Reference]:
         return task, TASKS[task].reference
     if isinstance(task, Reference):
         return type(task).__name__, task
-    raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {_short(task)}")
+    raise ValueError(f"task must be a task name {sorted(TASKS)} or a Reference, got {short_repr(task)}")
 
 
 def _sensor_noise(sensor_noise: Any) -> dict[str, Any]:
     """``sensor_noise=`` checked: a dict of standard deviations per channel ``x`` [m], ``v`` [m/s], ``p`` [Pa]."""
     if sensor_noise is not None and not isinstance(sensor_noise, Mapping):
         raise ValueError(
-            f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {_short(sensor_noise)}"
+            f"sensor_noise must be a dict {{'x': m, 'v': m/s, 'p': Pa}} or None, got {short_repr(sensor_noise)}"
         )
     noise = dict(sensor_noise or {})
     limits = {"x": (1e-3, "m"), "v": (1.0, "m/s"), "p": (1e7, "Pa")}
     for k, std in noise.items():
         if not isinstance(k, str) or k not in limits:
-            raise ValueError(f"unknown sensor_noise channel {_short(k)}; allowed: ['p', 'v', 'x']")
+            raise ValueError(f"unknown sensor_noise channel {short_repr(k)}; allowed: ['p', 'v', 'x']")
         if not _in_range(std, 0.0, limits[k][0]):
             raise ValueError(
                 f"sensor_noise[{k!r}] must be a finite standard deviation in [0, {limits[k][0]:g}] {limits[k][1]}, "
-                f"got {_short(std)}"
+                f"got {short_repr(std)}"
             )
     return noise
 
@@ -202,7 +201,7 @@ def _sensing(sensing: Any, default: str, dt: float, noise: Mapping[str, Any]) ->
     """``sensing=`` as :class:`SensingParams` (``default``: the version's profile), its observer stable at ``dt``."""
     if isinstance(sensing, str):
         if sensing not in SENSING_PROFILES:
-            raise ValueError(f"unknown sensing profile {_short(sensing)}; allowed: {sorted(SENSING_PROFILES)}")
+            raise ValueError(f"unknown sensing profile {short_repr(sensing)}; allowed: {sorted(SENSING_PROFILES)}")
         sens = SENSING_PROFILES[sensing]
     else:
         sens = _coerce(SensingParams, sensing, "sensing", SENSING_PROFILES[default])
@@ -345,29 +344,29 @@ class EnvConfig:
         """
         task_name, reference = _task(task)
         if not (_is_int(version) and int(version) in VERSIONS):
-            raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {_short(version)}")
+            raise ValueError(f"version must be one of {sorted(VERSIONS)}, got {short_repr(version)}")
         version = int(version)
         if not isinstance(preset, str) or preset not in PRESETS:
-            raise ValueError(f"preset must be 'default', 'paper' or 'frictionless', got {_short(preset)}")
+            raise ValueError(f"preset must be 'default', 'paper' or 'frictionless', got {short_repr(preset)}")
         base_cyl, base_fric = preset_params(preset)
         cyl = _coerce(CylinderParams, cylinder, "cylinder", base_cyl)
         if steps_per_rev is not None:
             cyl = cyl.replace(steps_per_rev=steps_per_rev)
         fric = _coerce(LuGreParams, friction, "friction", base_fric)
         if not isinstance(integrator, str) or integrator not in METHODS:
-            raise ValueError(f"unknown integrator {_short(integrator)}; allowed: {sorted(METHODS)}")
+            raise ValueError(f"unknown integrator {short_repr(integrator)}; allowed: {sorted(METHODS)}")
         if not _is_int(substeps) or not 1 <= substeps <= 1000:
-            raise ValueError(f"substeps must be an integer in [1, 1000], got {_short(substeps)}")
+            raise ValueError(f"substeps must be an integer in [1, 1000], got {short_repr(substeps)}")
         if not _in_range(dt, 1e-5, 0.1):
-            raise ValueError(f"dt must be in [1e-05, 0.1] s, got {_short(dt)}")
+            raise ValueError(f"dt must be in [1e-05, 0.1] s, got {short_repr(dt)}")
         # compare before dividing: an infinite or huge duration is out of range, not an overflow
         if not (_in_range(duration, dt, MAX_TABLE_ROWS * dt) and round(float(duration) / dt) + 1 <= MAX_TABLE_ROWS):
             raise ValueError(
                 f"duration must be in [dt, {(MAX_TABLE_ROWS - 1) * dt:g}] s (at most {MAX_TABLE_ROWS - 1} "
-                f"control periods), got {_short(duration)}"
+                f"control periods), got {short_repr(duration)}"
             )
         if not isinstance(random_init, (bool, np.bool_)):
-            raise ValueError(f"random_init must be True or False, got {_short(random_init)}")
+            raise ValueError(f"random_init must be True or False, got {short_repr(random_init)}")
         noise = _sensor_noise(sensor_noise)
         default_sensing, default_delay = VERSIONS[version]
         sens = _sensing(sensing, default_sensing, dt, noise)
@@ -447,7 +446,9 @@ def initial_state(value: Any) -> np.ndarray:
     except (TypeError, ValueError, OverflowError):
         pass
     if s0 is None or s0.shape != (4,) or not np.all(np.isfinite(s0)):
-        raise ValueError(f"options['state'] must be 4 finite numbers (x, v, p, z) with {ranges}, got {_short(value)}")
+        raise ValueError(
+            f"options['state'] must be 4 finite numbers (x, v, p, z) with {ranges}, got {short_repr(value)}"
+        )
     for name, val, bound in zip("xvpz", s0, STATE_LIMITS.values(), strict=True):
         if abs(val) > bound:
             raise ValueError(f"options['state'] {name} must be in [-{bound:g}, {bound:g}] (SI), got {val!r}")

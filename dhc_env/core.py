@@ -75,9 +75,9 @@ from .plant import (
     LANES,
     METHODS,
     PARAM_COLUMNS,
-    _integrate_one,
     friction_at,
     friction_force,
+    integrate_one,
     integrate_rows,
     pack_params,
     run_chunks,
@@ -351,8 +351,8 @@ def _step_one(a0, state, prm, ref, drift, dcols, kk, buf, obs, last_obs, cfg, se
     """Step a batch of one with clipped action ``a0``; return the termination code."""
     buf[B_ACTION, 0] = a0
     _begin_row(0, prm, ref, drift, dcols, kk, buf, cfg, queue, dly)
-    # integrate_rows of one row is _integrate_one
-    buf[B_FF, 0] = _integrate_one(
+    # integrate_rows of one row is integrate_one
+    buf[B_FF, 0] = integrate_one(
         state[0], buf[B_U, 0], buf[B_LOAD, 0], prm[0], cfg[C_DT], int(cfg[C_NSUB]), int(cfg[C_METHOD])
     )
     _end_row(0, state, prm, kk, buf, cfg)

@@ -62,7 +62,7 @@ from typing import Any
 
 import numpy as np
 
-from .params import FRICTION_FIELDS, LuGreParams, Range, _short
+from .params import FRICTION_FIELDS, LuGreParams, Range, short_repr
 
 __all__ = [
     "DRIFT_FIELDS",
@@ -157,19 +157,19 @@ class Profile:
 
     def __post_init__(self) -> None:
         if not isinstance(self.kind, str) or self.kind not in PROFILE_KINDS:
-            raise ValueError(f"unknown drift profile kind {_short(self.kind)}; allowed: {sorted(PROFILE_KINDS)}")
+            raise ValueError(f"unknown drift profile kind {short_repr(self.kind)}; allowed: {sorted(PROFILE_KINDS)}")
         for f, rng in PROFILE_RANGES.items():
             val = getattr(self, f)
             allowed = f"a number in {rng.describe()} or a (low, high) pair of them"
             if not (_is_number(val) or (isinstance(val, tuple) and len(val) == 2)):
-                raise ValueError(f"Profile.{f} must be {allowed}, got {_short(val)}")
+                raise ValueError(f"Profile.{f} must be {allowed}, got {short_repr(val)}")
             for x in val if isinstance(val, tuple) else (val,):
                 if not _is_number(x) or (isinstance(x, float) and not math.isfinite(x)):
-                    raise ValueError(f"Profile.{f} must be finite numbers: {allowed}, got {_short(val)}")
+                    raise ValueError(f"Profile.{f} must be finite numbers: {allowed}, got {short_repr(val)}")
                 if not rng.contains(x):
-                    raise ValueError(f"Profile.{f} must be {allowed}, got {_short(val)}")
+                    raise ValueError(f"Profile.{f} must be {allowed}, got {short_repr(val)}")
             if isinstance(val, tuple) and val[0] > val[1]:
-                raise ValueError(f"Profile.{f} range must have low <= high, got {_short(val)}")
+                raise ValueError(f"Profile.{f} range must have low <= high, got {short_repr(val)}")
 
     @property
     def is_identity(self) -> bool:

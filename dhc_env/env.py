@@ -23,7 +23,7 @@ from .core import (
     PlantModel,
 )
 from .drift import DriftSpec
-from .params import CylinderParams, LuGreParams, SensingParams, _short
+from .params import CylinderParams, LuGreParams, SensingParams, short_repr
 from .references import Reference
 
 __all__ = [
@@ -51,7 +51,7 @@ def _action_value(action: Any) -> float:
     if a is None:
         kind = type(action).__name__
         raise ValueError(
-            f"action must be real numbers of shape (1,) in [-1, 1] (clipped), got a {kind}: {_short(action)}"
+            f"action must be real numbers of shape (1,) in [-1, 1] (clipped), got a {kind}: {short_repr(action)}"
         )
     if a.shape not in ((1,), ()):
         raise ValueError(f"action must have shape (1,) (real numbers in [-1, 1], clipped), got shape {a.shape}")

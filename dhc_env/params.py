@@ -45,7 +45,9 @@ __all__ = [
     "LuGreParams",
     "Range",
     "SensingParams",
+    "is_real",
     "paper_preset",
+    "short_repr",
     "stribeck",
 ]
 
@@ -145,7 +147,7 @@ class Range(NamedTuple):
             True when ``value`` is a finite real number within ``[low, high]`` (``(low, high]`` when
             ``low_open``).
         """
-        if not _is_real(value):
+        if not is_real(value):
             return False
         if isinstance(value, (float, np.floating)) and not math.isfinite(value):
             return False
@@ -153,8 +155,20 @@ class Range(NamedTuple):
         return bool(above and value <= self.high)
 
 
-def _is_real(value: Any) -> bool:
-    """Whether ``value`` is a real number of a built-in or numpy type (bools excluded)."""
+def is_real(value: Any) -> bool:
+    """Whether ``value`` is a real number of a built-in or numpy type (bools excluded).
+
+    Parameters
+    ----------
+    value : Any
+        The value to test.
+
+    Returns
+    -------
+    bool
+        True for an ``int``, ``float``, numpy integer or numpy floating value that is not a bool
+        (``bool`` or ``numpy.bool_``); NaN and infinities count (finiteness is checked apart).
+    """
     return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.floating, np.integer))
 
 
@@ -179,16 +193,29 @@ def _check(name: str, value: Any, rng: Range) -> None:
     if rng.contains(value):
         return
     allowed = rng.describe()
-    if not _is_real(value):
-        raise ValueError(f"{name} must be a real number in {allowed}, got {_short(value)}")
+    if not is_real(value):
+        raise ValueError(f"{name} must be a real number in {allowed}, got {short_repr(value)}")
     if isinstance(value, (float, np.floating)) and not math.isfinite(value):
         raise ValueError(f"{name} must be finite, in {allowed}, got {value!r}")
     low = f"{'>' if rng.low_open else '>='} {rng.low:g}"
-    raise ValueError(f"{name} must be {low} and <= {rng.high:g}{rng.suffix}, got {_short(value)}")
+    raise ValueError(f"{name} must be {low} and <= {rng.high:g}{rng.suffix}, got {short_repr(value)}")
 
 
-def _short(value: Any, limit: int = 80) -> str:
-    """``repr(value)``, shortened (a huge integer or a long sequence stays readable in a message)."""
+def short_repr(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, shortened: a huge integer or a long sequence stays readable in a message.
+
+    Parameters
+    ----------
+    value : Any
+        The value to show.
+    limit : int
+        Longest result [characters], >= 4. Default 80.
+
+    Returns
+    -------
+    str
+        Its ``repr`` (``<TypeName>`` when that raises), cut to ``limit`` characters ending in ``...``.
+    """
     try:
         text = repr(value)
     except Exception:  # a user object whose repr fails still gets a message
@@ -353,7 +380,7 @@ class CylinderParams:
             or not 1 <= spr <= MAX_STEPS_PER_REV
         ):
             raise ValueError(
-                f"steps_per_rev must be None or an integer in [1, {MAX_STEPS_PER_REV}] steps/rev, got {_short(spr)}"
+                f"steps_per_rev must be None or an integer in [1, {MAX_STEPS_PER_REV}] steps/rev, got {short_repr(spr)}"
             )
         if not self.is_stable():
             raise ValueError(

@@ -73,6 +73,7 @@ __all__ = [
     "PARAM_COLUMNS",
     "STATE_FIELDS",
     "friction_force",
+    "integrate_one",
     "integrate_rows",
     "num_threads",
     "pack_params",
@@ -325,13 +326,36 @@ def _substep(x, v, p, z, h, theta, fl, prm, method):
 
 
 @nb.njit(cache=True)
-def _integrate_one(s, u, fl, prm, dt, nsub, method):
+def integrate_one(s, u, fl, prm, dt, nsub, method):
     """Integrate one cylinder's state ``s`` (length 4, in place); return the final friction force.
 
     ``nsub`` substeps of ``h = dt / nsub``; an explicit substep that would face a bristle mode
     stiffer than :data:`STIFF_LIMIT` (``a(v) h`` too large: fast slips, above ~2.5 cm/s at the
     default h = 50 us) is split into just enough equal parts, so the scheme stays stable at any
     speed and costs nothing extra where the tasks run.
+
+
+    Parameters
+    ----------
+    s : ndarray
+        The state ``(x [m], v [m/s], p [Pa], z [m])``, float64 of length 4, updated in place.
+    u : float
+        The controller output (scaled by ``K4`` into the valve angle).
+    fl : float
+        The load force [N].
+    prm : ndarray
+        One row of the parameter table (:data:`PARAM_COLUMNS` order).
+    dt : float
+        The control period [s].
+    nsub : int
+        Substeps, >= 1.
+    method : int
+        The integrator's index (:data:`METHODS`).
+
+    Returns
+    -------
+    float
+        The friction force at the end of the period [N], NaN past the integration limit.
     """
     theta = _theta(u, prm)
     h = dt / nsub
@@ -427,7 +451,7 @@ def _lanes_stage(S, hs, xr, d, vsave):
 def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
     """Integrate the cylinders ``rows[:nrows]`` (at most :data:`LANES`) over one period, in place.
 
-    The same arithmetic as :func:`_integrate_one` row by row, so the result is bit-identical to it.
+    The same arithmetic as :func:`integrate_one` row by row, so the result is bit-identical to it.
     RK4 (``method`` 0) on three or more rows advances :data:`LANES` of them side by side, stage by
     stage, from a scratch array with one column per lane: their dependency chains (exp,
     divisions) are independent, so the CPU overlaps them, and the arithmetic between the
@@ -461,7 +485,7 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
     if method != 0 or nrows <= 2:  # too few rows to interleave: the scalar loop
         for j in range(nrows):
             i = rows[j]
-            ff_out[i] = _integrate_one(state[i], u[i], fl[i], prm[i], dt, nsub, method)
+            ff_out[i] = integrate_one(state[i], u[i], fl[i], prm[i], dt, nsub, method)
         return
     h = dt / nsub
     c = h / 6.0
@@ -484,7 +508,7 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
         for j in range(nrows):
             if S[_RATE, j] * h > lim:
                 split = True
-        if split:  # rare (fast slips): the scalar path of _integrate_one, row by row
+        if split:  # rare (fast slips): the scalar path of integrate_one, row by row
             for j in range(nrows):
                 i = rows[j]
                 x, v, p, z = S[_X, j], S[_V, j], S[_P, j], S[_Z, j]
@@ -530,8 +554,8 @@ def integrate_rows(state, u, fl, prm, rows, nrows, dt, nsub, method, ff_out):
 @nb.njit(cache=True, nogil=True)
 def _step_serial(state, u, fl, prm, dt, nsub, method, ff_out, r0, r1):
     """Rows ``[r0, r1)`` in blocks of :data:`LANES` (releases the GIL: chunks run on threads)."""
-    if r1 - r0 == 1:  # a batch of one: integrate_rows would call _integrate_one
-        ff_out[r0] = _integrate_one(state[r0], u[r0], fl[r0], prm[r0], dt, nsub, method)
+    if r1 - r0 == 1:  # a batch of one: integrate_rows would call integrate_one
+        ff_out[r0] = integrate_one(state[r0], u[r0], fl[r0], prm[r0], dt, nsub, method)
         return
     rows = np.empty(LANES, dtype=np.int64)
     for b0 in range(r0, r1, LANES):
@@ -658,6 +682,6 @@ def friction_force(state: np.ndarray, prm: np.ndarray) -> np.ndarray:
 # The kernels read the layout's columns as constants and inline stribeck(); numba's cache checks only
 # this file, so it is dropped when the files they come from change (one recompilation).
 refresh_cache(
-    (_integrate_one, integrate_rows, _step_serial, _friction_rows),
+    (integrate_one, integrate_rows, _step_serial, _friction_rows),
     [str(m.__file__) for m in (_layout, _params, _drift)],
 )

@@ -80,12 +80,15 @@ __all__ = [
     "aggregate_entry",
     "base_spec",
     "bootstrap_ci",
+    "card_reference",
     "component_score",
     "iqm",
     "is_ranked",
     "normalized_score",
+    "rank_status",
     "score_cell",
     "score_cells",
+    "training_seed_count",
 ]
 
 
@@ -351,31 +354,137 @@ def score_cells(rows: Sequence[Mapping[str, Any]], base_rows: Sequence[Mapping[s
     return out
 
 
-def is_ranked(spec_or_entry: str | Mapping[str, Any]) -> bool:
-    """Whether an agent (a spec, or an entry with ``agents``) may be ranked: reference rows never are.
+def _builtin_card(spec: str) -> Mapping[str, Any] | None:
+    """The registered card of a built-in agent spec, or ``None`` for a saved agent's folder (or an unknown name)."""
+    from dhc_bench.agents.registry import agent_card, is_registered
 
-    A spec is a reference row when its registration says so (:func:`dhc_bench.agents.registry.is_reference`,
-    e.g. the privileged oracle); the card decides, not a flag in an entry file.
+    if not is_registered(spec):
+        # a saved agent's folder (its agent.json never makes it a reference) or an outside module:Class,
+        # which reading the board must never import
+        return None
+    try:
+        return agent_card(spec)
+    except ValueError:
+        return None
+
+
+def card_reference(agents: Sequence[str]) -> str | None:
+    """Why agents are a reference row (never ranked), from their registered cards, or ``None``.
+
+    Parameters
+    ----------
+    agents : sequence of str
+        An entry's agent specs.
+
+    Returns
+    -------
+    str or None
+        ``"privileged"`` (the card says the agent reads what a controller cannot measure, e.g. the
+        oracle), ``"reference"`` (the card marks it a reference) or ``None`` (rankable).
+    """
+    for spec in agents:
+        card = _builtin_card(spec)
+        if card is None:
+            continue
+        if card.get("privileged"):
+            return "privileged"
+        if card.get("reference"):
+            return "reference"
+    return None
+
+
+def training_seed_count(entry: Mapping[str, Any]) -> int:
+    """Independent training seeds behind an entry: distinct weights, distinct agents, and seeds if listed.
+
+    Seeds are what their weights are: agents whose weights files hash alike
+    (``provenance.weight_hashes``) count once, whatever their ``agent.json`` says (a copied folder
+    with another ``training.seed`` is the same seed). An entry without weight hashes is counted by
+    distinct agent specs and model hashes; ``dhc-bench leaderboard verify`` recomputes both.
+
+    Parameters
+    ----------
+    entry : mapping
+        A validated entry: ``agents`` and, if present, ``provenance.model_hashes``,
+        ``provenance.weight_hashes`` and ``training.seeds``.
+
+    Returns
+    -------
+    int
+        The smallest of the counts of distinct (agent, model hash) pairs, distinct hashes and
+        distinct listed seeds, >= 0.
+    """
+    agents = entry["agents"]
+    prov = entry.get("provenance") or {}
+    hashes = prov.get("model_hashes") or [None] * len(agents)
+    n = len({(a, h) for a, h in zip(agents, hashes, strict=False)})
+    for key in ("model_hashes", "weight_hashes"):
+        hs = prov.get(key) or []
+        if any(h is not None for h in hs):
+            n = min(n, len({h for h in hs if h is not None}))
+    seeds = (entry.get("training") or {}).get("seeds")
+    if seeds is not None:
+        n = min(n, len({s for s in seeds if s is not None}))
+    return n
+
+
+def rank_status(spec_or_entry: str | Mapping[str, Any]) -> tuple[bool, str]:
+    """Whether an agent or an entry may be ranked, and else why (``"reference"`` or ``"provisional"``).
+
+    The one owner of the ranking rule (:func:`is_ranked` is its bool view; the leaderboard calls
+    both). A reference row (shown apart, never ranked) is one whose agent's registered card is
+    privileged or a reference (:func:`card_reference`, e.g. the oracle), one flagged ``privileged``,
+    or one on a diagnostic suite (:attr:`~dhc_bench.eval.suite.Suite.ranked` false); an entry file's
+    own ``ranked`` flag decides nothing (``dhc-bench leaderboard verify`` reports it when it
+    disagrees). A learned entry (``kind`` in :data:`dhc_bench.eval.stats.LEARNED_KINDS`) from fewer
+    than :data:`dhc_bench.eval.stats.MIN_RANKED_SEEDS` training seeds (:func:`training_seed_count`)
+    is provisional.
 
     Parameters
     ----------
     spec_or_entry : str or mapping
-        An agent spec (e.g. ``"pid+ff"``), or a leaderboard entry: a mapping whose ``agents`` (a list of
-        specs, one per training seed; missing or empty for none) are looked up, and whose
-        ``privileged`` flag (default False), when true, also makes it unranked.
+        An agent spec (e.g. ``"pid+ff"``), or an entry: a mapping with ``agents`` (the specs, one
+        per training seed; missing or empty for none) and optionally ``privileged`` (default
+        False), ``suite`` (``{"name": ...}``), ``kind`` and the provenance
+        :func:`training_seed_count` reads.
+
+    Returns
+    -------
+    tuple
+        ``(True, "")`` when ranked, else ``(False, "reference")`` or ``(False, "provisional")``.
+    """
+    from dhc_bench.eval.suite import SUITES
+
+    entry: Mapping[str, Any] = {"agents": [spec_or_entry]} if isinstance(spec_or_entry, str) else spec_or_entry
+    agents = list(entry.get("agents") or [])
+    if entry.get("privileged", False) or card_reference(agents) is not None:
+        return False, "reference"
+    suite = SUITES.get(str((entry.get("suite") or {}).get("name")))
+    if suite is not None and not suite.ranked:
+        return False, "reference"
+    if entry.get("kind") in _stats.LEARNED_KINDS and training_seed_count(entry) < _stats.MIN_RANKED_SEEDS:
+        return False, "provisional"
+    return True, ""
+
+
+def is_ranked(spec_or_entry: str | Mapping[str, Any]) -> bool:
+    """Whether an agent (a spec) or an entry may be ranked: the bool view of :func:`rank_status`.
+
+    Parameters
+    ----------
+    spec_or_entry : str or mapping
+        An agent spec (e.g. ``"pid+ff"``) or an entry, as :func:`rank_status` takes.
 
     Returns
     -------
     bool
-        True unless the spec, or any of the entry's agents, is a registered reference row (or the entry
-        is flagged ``privileged``).
-    """
-    from dhc_bench.agents.registry import is_reference
+        True unless :func:`rank_status` calls it a reference row or provisional.
 
-    if isinstance(spec_or_entry, str):
-        return not is_reference(spec_or_entry)
-    agents = spec_or_entry.get("agents") or []
-    return not spec_or_entry.get("privileged", False) and not any(is_reference(a) for a in agents)
+    Examples
+    --------
+    >>> is_ranked("pid+ff"), is_ranked("oracle"), is_ranked({"agents": ["oracle"]})
+    (True, False, False)
+    """
+    return rank_status(spec_or_entry)[0]
 
 
 def aggregate_entry(

@@ -23,14 +23,14 @@ from typing import Any
 import numpy as np
 
 from dhc_bench.agents.registry import BUILTIN_AGENTS, make_agent
-from dhc_bench.board.entries import LEARNED_KINDS, training_seed_count
+from dhc_bench.board.entries import LEARNED_KINDS
 from dhc_bench.board.render import SUITE_ORDER, ScoredEntry, suite_order
 from dhc_bench.board.submission import resolve_spec
 from dhc_bench.eval import stats
 from dhc_bench.eval.metrics import Trajectory, iae
 from dhc_bench.eval.progress import note
 from dhc_bench.eval.rollout import rollout
-from dhc_bench.eval.scores import BASE_SPEC
+from dhc_bench.eval.scores import BASE_SPEC, training_seed_count
 from dhc_bench.reports.figures import plot_performance_profiles, pyplot
 from dhc_bench.reports.leaderboard import plot_label
 

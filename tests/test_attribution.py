@@ -13,10 +13,10 @@ import pytest
 import dhc_env
 from dhc_bench.agents.registry import make_agent
 from dhc_bench.board import attribution as A
-from dhc_bench.board.entries import is_ranked, load_entries
+from dhc_bench.board.entries import load_entries
 from dhc_bench.board.render import render_html, render_markdown, score_entries
 from dhc_bench.board.submission import score_results
-from dhc_bench.eval.scores import COST_COMPONENTS
+from dhc_bench.eval.scores import COST_COMPONENTS, rank_status
 from dhc_bench.eval.suite import DIAGNOSTICS, SUITES, CellResult, diagnostic_suite, run_cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -182,11 +182,11 @@ def _references(suite_name: str) -> dict:
 
 def test_entries_on_a_diagnostic_suite_are_never_ranked():
     e = json.loads(_shipped("PID-B").read_text())
-    assert is_ranked(e) == (True, "")
+    assert rank_status(e) == (True, "")
     for kind in DIAGNOSTICS:
         d = SUITES[f"standard-{kind}"]
         e["suite"] = {"name": d.name, "version": d.version, "hash": d.hash}
-        assert is_ranked(e) == (False, "reference")
+        assert rank_status(e) == (False, "reference")
 
 
 def test_board_renders_the_attribution_section(tmp_path):

@@ -53,7 +53,7 @@ def test_ctrl_c_on_a_local_sweep_terminates_its_workers_and_raises_the_interrupt
     res = engines.SweepResult(plans=[plan])
     logged: list[str] = []
     with pytest.raises(KeyboardInterrupt):
-        engines._run_local([plan], str(tmp_path), {}, 2, 0, lambda p, state, **kw: logged.append(state), res)
+        engines.run_local([plan], str(tmp_path), {}, 2, 0, lambda p, state, **kw: logged.append(state), res)
     (pool,) = _InterruptedPool.made
     assert pool.shutdowns == [{"wait": False, "cancel_futures": True}]
     assert all(proc.terminated for proc in pool.procs)

@@ -16,9 +16,10 @@ from pathlib import Path
 import pytest
 
 from dhc_bench.agents.registry import files_hash
-from dhc_bench.board.entries import EntryError, is_ranked, load_entries
+from dhc_bench.board.entries import EntryError, load_entries
 from dhc_bench.board.submission import check_one_spec
 from dhc_bench.board.verify import verify_entry
+from dhc_bench.eval.scores import rank_status
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = REPO / "leaderboard" / "entries"
@@ -121,10 +122,10 @@ def test_dropping_the_oracles_flag_never_makes_it_ranked(board) -> None:
     e.pop("ranked")
     put(board, e)
     (loaded,), errors = load_entries(board)
-    assert not errors and is_ranked(loaded.entry) == (False, "reference")
+    assert not errors and rank_status(loaded.entry) == (False, "reference")
     e = shipped("PID-A")
     e["ranked"] = False  # the file's flag decides nothing: PID-A's card is not a reference
-    assert is_ranked(e) == (True, "")
+    assert rank_status(e) == (True, "")
 
 
 def test_an_absolute_agent_path_is_refused_in_one_line(board) -> None:

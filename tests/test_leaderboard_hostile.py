@@ -15,7 +15,6 @@ from dhc_bench.board.entries import (
     MAX_DEPTH,
     EntryError,
     LoadedEntry,
-    is_ranked,
     load_entries,
     submit,
     validate_entry,
@@ -23,6 +22,7 @@ from dhc_bench.board.entries import (
 from dhc_bench.board.render import ScoredEntry, md_escape, render_html, score_entries
 from dhc_bench.board.submission import check_one_spec
 from dhc_bench.board.verify import verify_entry
+from dhc_bench.eval.scores import rank_status
 from dhc_bench.reports.leaderboard import plot_label, plot_tasks, render
 
 REPO = Path(__file__).resolve().parent.parent
@@ -245,13 +245,13 @@ def test_reference_rows_and_provisional_entries_are_not_ranked(board):
     r, errs = ranks(board)
     assert not errs and r["oracle.json"] is None and r["ppo.json"] is None
     assert sorted(v for v in r.values() if v is not None) == [1, 2, 3]
-    assert is_ranked(ppo) == (False, "provisional")
+    assert rank_status(ppo) == (False, "provisional")
     # ten distinct agents (seeds) make a learned entry rankable
     ten = {**ppo, "agents": [f"a{i}" for i in range(10)], "training": {"seeds": list(range(10))}}
     ten["provenance"] = {**ppo["provenance"], "model_hashes": [f"{i:064x}" for i in range(10)]}
-    assert is_ranked(ten) == (True, "")
+    assert rank_status(ten) == (True, "")
     same = {**ten, "provenance": {**ten["provenance"], "model_hashes": ["0" * 64] * 10}}
-    assert is_ranked(same) == (False, "provisional")
+    assert rank_status(same) == (False, "provisional")
     readme, _ = render(board, plots=False, references=references)
     text = readme.read_text()
     assert "### reference rows (not ranked)" in text and "| reference | oracle |" in text

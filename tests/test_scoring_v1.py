@@ -113,6 +113,24 @@ def test_oracle_is_privileged_and_never_ranked():
     assert not S.is_ranked(S.ORACLE_SPEC) and S.is_ranked("adaptive") and S.is_ranked(S.BASE_SPEC)
     assert not S.is_ranked({"agents": ["oracle"]}) and not S.is_ranked({"agents": ["x"], "privileged": True})
     assert S.ORACLE_SPEC in S.REFERENCE_ROWS and S.BASE_SPEC in S.REFERENCE_ROWS
+
+
+def test_one_ranking_rule_gives_the_reason():
+    # one owner (eval.scores.rank_status); is_ranked is its bool view; the board has no copy
+    import dhc_bench.board.entries as E
+
+    assert not hasattr(E, "is_ranked") and E.MIN_TRAINING_SEEDS == ST.MIN_RANKED_SEEDS
+    assert set(E.LEARNED_KINDS) == set(ST.LEARNED_KINDS)
+    assert S.rank_status(S.ORACLE_SPEC) == (False, "reference") and S.rank_status("pid+ff") == (True, "")
+    assert S.rank_status({"agents": ["x"], "privileged": True}) == (False, "reference")
+    assert S.rank_status({"agents": ["pid+ff"], "suite": {"name": "standard-exact"}}) == (False, "reference")
+    assert S.rank_status({"agents": ["pid+ff"], "suite": {"name": "standard"}}) == (True, "")
+    nine = {"kind": "rl", "agents": [f"a{i}" for i in range(ST.MIN_RANKED_SEEDS - 1)]}
+    ten = {"kind": "rl", "agents": [f"a{i}" for i in range(ST.MIN_RANKED_SEEDS)]}
+    assert S.rank_status(nine) == (False, "provisional") and S.rank_status(ten) == (True, "")
+    assert S.rank_status({**ten, "kind": "fixed", "agents": ["a"]}) == (True, "")
+    for x in ("oracle", "pid+ff", nine, ten):
+        assert S.is_ranked(x) is S.rank_status(x)[0]
     env = gym.make("DHC-Triangle-v1", drift="warmup")
     ctrl = make_agent("oracle", env)
     assert isinstance(ctrl, OracleController) and ctrl.privileged and FrictionTruth.privileged

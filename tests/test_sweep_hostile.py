@@ -353,14 +353,14 @@ def test_two_concurrent_sweeps_train_each_run_once(tmp_path):
 
 
 def test_a_torn_last_line_is_repaired_before_appending(tmp_path):
-    from dhc_bench.train.engines import _Log, repair_torn_line
+    from dhc_bench.train.engines import SweepLog, repair_torn_line
     from dhc_bench.train.sweep_plan import RunPlan
 
     log = tmp_path / "sweep.jsonl"
     whole = json.dumps({"state": "submitted"})
     log.write_text(whole + "\n" + whole[:10])  # killed mid-line
     plan = RunPlan("s", 0, {}, "0" * 64, tmp_path / "r")
-    _Log(log, "tiny", "local")(plan, "finished")
+    SweepLog(log, "tiny", "local")(plan, "finished")
     rows = [json.loads(line) for line in log.read_text().splitlines()]
     assert [r["state"] for r in rows] == ["submitted", "finished"]
     log.write_text(whole)  # a whole line that lost only its newline is kept

@@ -41,13 +41,17 @@ __all__ = [
     "build_config",
     "config_schema",
     "config_sha256",
+    "deep_merge",
+    "dotted_slot",
     "env_kwargs_of",
     "is_finished",
     "load_hyperparams",
     "load_yaml",
     "parse_overrides",
+    "residual_spec_of",
     "run_dir_for",
     "run_hash",
+    "validate_config",
 ]
 
 #: Algorithms ``--algo`` accepts (owned by :mod:`dhc_bench.agents.names`).
@@ -93,11 +97,26 @@ _RUN_ENV_KWARGS: tuple[str, ...] = (
 )
 
 
-def _deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``over``, nested mappings merged key by key (neither is changed).
+
+    Parameters
+    ----------
+    base : mapping
+        The defaults.
+    over : mapping
+        What replaces them: a mapping value under a mapping of ``base`` is merged into it, any other
+        value replaces (a deep copy).
+
+    Returns
+    -------
+    dict
+        A new, deep-copied dict.
+    """
     out = copy.deepcopy(dict(base))
     for k, v in over.items():
         if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = _deep_merge(out[k], v)
+            out[k] = deep_merge(out[k], v)
         else:
             out[k] = copy.deepcopy(v)
     return out
@@ -228,7 +247,7 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     block = data.get(env_id) or {}
     if not isinstance(block, dict):
         raise ValueError(f"{p}: block {env_id!r} must be a mapping")
-    return _deep_merge(data["default"], block)
+    return deep_merge(data["default"], block)
 
 
 def _load_cached(path: str) -> Any:
@@ -245,12 +264,33 @@ def _load_cached(path: str) -> Any:
 _YAML_CACHE: dict[tuple[str, int, int], Any] = {}
 
 
-def _dotted_slot(out: dict[str, Any], key: Any, dotted: str, where: str, what: str) -> tuple[dict[str, Any], str]:
+def dotted_slot(out: dict[str, Any], key: Any, dotted: str, where: str, what: str) -> tuple[dict[str, Any], str]:
     """Where the dotted key ``dotted`` goes in the nested dict ``out``: ``(its dict, its last part)``.
 
-    The dicts on the way are made as needed; a bad key (an empty part) or one that runs through a
-    value set by another key raises ``ValueError`` naming ``key``, prefixed ``where`` (the other
-    key called ``what``).
+    The dicts on the way are made as needed.
+
+    Parameters
+    ----------
+    out : dict
+        The nested dict being filled.
+    key : Any
+        The key as the user gave it (named in the error).
+    dotted : str
+        The dotted path, e.g. ``"model.gamma"``.
+    where : str
+        Prefix of the error (``"--set"``, ``"set"``).
+    what : str
+        What the other keys are called in the error (``"override"``, ``"key"``).
+
+    Returns
+    -------
+    tuple
+        ``(dict, last part)``: ``out``'s nested dict that holds the value and its key there.
+
+    Raises
+    ------
+    ValueError
+        For a bad key (an empty part) or one that runs through a value set by another key.
     """
     parts = dotted.split(".")
     if not all(parts):
@@ -286,7 +326,7 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
         if "=" not in item:
             raise ValueError(f"--set needs KEY=VALUE (e.g. residual.decision_period=2), got {item!r}")
         key, raw = item.split("=", 1)
-        node, last = _dotted_slot(out, key, key.strip(), "--set", "override")
+        node, last = dotted_slot(out, key, key.strip(), "--set", "override")
         try:
             node[last] = yaml.safe_load(raw)
         except yaml.YAMLError:
@@ -487,10 +527,22 @@ def config_schema(algo: str | None = None) -> schema.Field:
     )
 
 
-def _validate(cfg: Mapping[str, Any]) -> None:
+def validate_config(cfg: Mapping[str, Any]) -> None:
+    """Check a whole run configuration: its schema, its residual spec and its environment keywords.
+
+    Parameters
+    ----------
+    cfg : mapping
+        The configuration (:func:`build_config` builds and checks one).
+
+    Raises
+    ------
+    ValueError
+        Naming the field at fault (``config.<field>``).
+    """
     schema.validate(cfg, config_schema(cfg.get("algo")), "config")
     try:
-        _spec(cfg)
+        residual_spec_of(cfg)
     except ValueError as exc:
         raise schema.fail("config", "residual", f"is not valid: {exc}") from None
     if cfg.get("env_kwargs"):
@@ -574,13 +626,13 @@ def build_config(
     """
     cfg = {"vec": "native", "env_kwargs": {}, **load_hyperparams(algo, task, hyperparams)}
     if overrides:
-        cfg = _deep_merge(cfg, overrides)
+        cfg = deep_merge(cfg, overrides)
     if timesteps is not None:
         cfg["n_timesteps"] = timesteps
     cfg = {"algo": algo, "task": task, "base": base, "drift": drift, "seed": seed, **cfg}
-    _validate(cfg)
+    validate_config(cfg)
     if cfg["residual"]["scale"] is None:  # save the scale it runs with, not "the default"
-        cfg["residual"]["scale"] = _spec(cfg).scale
+        cfg["residual"]["scale"] = residual_spec_of(cfg).scale
     for key, off in _RESIDUAL_DEFAULTS.items():  # an option set to "off" is the run without it
         if key in cfg["residual"] and cfg["residual"][key] == off:
             del cfg["residual"][key]
@@ -667,8 +719,19 @@ def is_finished(cfg: Mapping[str, Any], out: str | Path) -> bool:
     return isinstance(training, dict) and training.get("run_hash") == run_hash(cfg)
 
 
-def _spec(cfg: Mapping[str, Any]) -> Any:
-    """The :class:`~dhc_bench.agents.residual.ResidualSpec` of a configuration (its ``base`` and ``residual``)."""
+def residual_spec_of(cfg: Mapping[str, Any]) -> Any:
+    """The :class:`~dhc_bench.agents.residual.ResidualSpec` of a configuration (its ``base`` and ``residual``).
+
+    Parameters
+    ----------
+    cfg : mapping
+        A run configuration: ``base`` and ``residual`` (``scale`` None for the base's default).
+
+    Returns
+    -------
+    ResidualSpec
+        The residual law the run trains.
+    """
     from dhc_bench.agents.residual import DEFAULT_SCALES, ResidualSpec
 
     r = cfg["residual"]

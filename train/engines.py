@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dhc_bench.agents.schema import one_line
 from dhc_bench.train import config as _config
 from dhc_bench.train import run as _run
 from dhc_bench.train.distributed import connect
@@ -34,11 +35,18 @@ __all__ = [
     "ENGINES",
     "NO_DASK",
     "STATE_DIR",
+    "SweepLog",
     "SweepResult",
+    "apply_env",
+    "dask_client",
     "default_numba_cache",
+    "run_dask",
+    "run_local",
     "run_task",
     "thread_env",
     "warm_numba_cache",
+    "warm_remote",
+    "worker_init",
 ]
 
 #: ``--engine`` choices.
@@ -70,7 +78,16 @@ def thread_env(numba_cache: str | Path | None) -> dict[str, str]:
     return env
 
 
-def _apply_env(env: Mapping[str, str]) -> None:
+def apply_env(env: Mapping[str, str]) -> None:
+    """Set a worker's environment variables (:func:`thread_env`) and one torch thread, in this process.
+
+    ``NUMBA_CACHE_DIR`` is left alone once numba is imported (numba read it at import).
+
+    Parameters
+    ----------
+    env : mapping of str to str
+        The variables to set (e.g. ``OMP_NUM_THREADS``).
+    """
     for k, v in env.items():
         if k == "NUMBA_CACHE_DIR" and "numba" in sys.modules:
             continue  # numba read its configuration at import; this process keeps the cache it has
@@ -83,11 +100,18 @@ def _apply_env(env: Mapping[str, str]) -> None:
         pass
 
 
-def _worker_init(env: Mapping[str, str]) -> None:
+def worker_init(env: Mapping[str, str]) -> None:
+    """Initializer of a worker process: ignore Ctrl-C (the driver stops the pool), then :func:`apply_env`.
+
+    Parameters
+    ----------
+    env : mapping of str to str
+        The variables to set in the worker.
+    """
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C and stops the pool
-    _apply_env(env)
+    apply_env(env)
 
 
 def run_task(cfg: Mapping[str, Any], out: str, env: Mapping[str, str] | None = None) -> dict[str, Any]:
@@ -108,7 +132,7 @@ def run_task(cfg: Mapping[str, Any], out: str, env: Mapping[str, str] | None = N
         ``run_hash``, ``run_dir``, ``host``, ``pid``, ``attempt`` (this task's start count, from
         a counter in ``{out}/.sweep/``) and ``wall_time_s``.
     """
-    _apply_env(env or thread_env(None))
+    apply_env(env or thread_env(None))
     h = _config.run_hash(cfg)
     counter = Path(out) / STATE_DIR / f"{h}.attempts"
     counter.parent.mkdir(parents=True, exist_ok=True)
@@ -288,8 +312,18 @@ def repair_torn_line(path: Path) -> str | None:
         return "newline added"
 
 
-class _Log:
-    """The driver's ``sweep.jsonl`` (append only, one flushed line per event)."""
+class SweepLog:
+    """The driver's ``sweep.jsonl`` (append only, one flushed line per event); call it to log one.
+
+    Parameters
+    ----------
+    path : Path
+        The log file (its folder is made; a torn last line is repaired).
+    sweep : str
+        The sweep's name, written on every line.
+    engine : str
+        The engine (``"local"`` or ``"dask"``), written on every line.
+    """
 
     def __init__(self, path: Path, sweep: str, engine: str) -> None:
         self.path, self.sweep, self.engine = path, sweep, engine
@@ -297,6 +331,17 @@ class _Log:
         repair_torn_line(path)
 
     def __call__(self, plan: RunPlan, state: str, **extra: Any) -> None:
+        """Append one event line (flushed).
+
+        Parameters
+        ----------
+        plan : RunPlan
+            The run the event is about.
+        state : str
+            What happened (``"finished"``, ``"failed"``, ``"retry"``, ...).
+        **extra : Any
+            More fields of the line (JSON-serializable).
+        """
         row = {
             "time": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds"),
             "sweep": self.sweep,
@@ -312,13 +357,32 @@ class _Log:
             fh.write(json.dumps(row, default=str) + "\n")
 
 
-def _one_line(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500]
+def _failure_line(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {one_line(exc)}"[:500]
 
 
-def _run_local(
-    todo: list[RunPlan], out: str, env: Mapping[str, str], workers: int, retries: int, log: _Log, res: SweepResult
+def run_local(
+    todo: list[RunPlan], out: str, env: Mapping[str, str], workers: int, retries: int, log: SweepLog, res: SweepResult
 ) -> None:
+    """Train ``todo`` in a pool of spawned local processes, retrying a failed run, filling ``res``.
+
+    Parameters
+    ----------
+    todo : list of RunPlan
+        The runs to train.
+    out : str
+        The sweep's output folder.
+    env : mapping of str to str
+        The workers' environment variables (:func:`worker_init`).
+    workers : int
+        Worker processes, >= 1.
+    retries : int
+        Extra attempts of a failed run, >= 0.
+    log : SweepLog
+        The sweep's log.
+    res : SweepResult
+        Filled with the finished and failed runs.
+    """
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
     from multiprocessing import get_context
@@ -328,7 +392,7 @@ def _run_local(
     while pending:
         n = max(1, min(workers, len(pending)))
         seen = {p.run_hash: _attempts(out, p.run_hash) for p in pending}
-        pool = ProcessPoolExecutor(n, mp_context=get_context("spawn"), initializer=_worker_init, initargs=(dict(env),))
+        pool = ProcessPoolExecutor(n, mp_context=get_context("spawn"), initializer=worker_init, initargs=(dict(env),))
         try:
             futures = {}
             for p in pending:
@@ -355,8 +419,8 @@ def _run_local(
                     continue
                 except Exception as exc:
                     res.failed += 1
-                    res.errors[p.run_hash] = _one_line(exc)
-                    log(p, "failed", attempt=_attempts(out, p.run_hash), error=_one_line(exc))
+                    res.errors[p.run_hash] = _failure_line(exc)
+                    log(p, "failed", attempt=_attempts(out, p.run_hash), error=_failure_line(exc))
                     continue
                 res.finished += 1
                 log(p, "finished", **{k: info[k] for k in ("host", "attempt", "wall_time_s")})
@@ -372,7 +436,28 @@ def _run_local(
         first = False
 
 
-def _dask_client(workers: int, address: str | None, env: Mapping[str, str]) -> tuple[Any, Any]:
+def dask_client(workers: int, address: str | None, env: Mapping[str, str]) -> tuple[Any, Any]:
+    """A Dask client: connected to ``address``, else on a new local cluster of ``workers`` processes.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes of a local cluster, >= 1 (ignored with ``address``).
+    address : str or None
+        A running scheduler's address, or ``None`` for a local cluster.
+    env : mapping of str to str
+        The workers' environment variables (:func:`apply_env`).
+
+    Returns
+    -------
+    tuple
+        ``(client, cluster)``; ``cluster`` is ``None`` when connected to ``address``.
+
+    Raises
+    ------
+    ValueError
+        When Dask is not installed (:data:`NO_DASK`).
+    """
     try:
         import logging
 
@@ -392,9 +477,28 @@ def _dask_client(workers: int, address: str | None, env: Mapping[str, str]) -> t
     return Client(cluster), cluster
 
 
-def _run_dask(
-    client: Any, todo: list[RunPlan], out: str, env: Mapping[str, str], retries: int, log: _Log, res: SweepResult
+def run_dask(
+    client: Any, todo: list[RunPlan], out: str, env: Mapping[str, str], retries: int, log: SweepLog, res: SweepResult
 ) -> None:
+    """Train ``todo`` on a Dask cluster, retrying a failed run, filling ``res``.
+
+    Parameters
+    ----------
+    client : dask.distributed.Client
+        The cluster's client (:func:`dask_client`).
+    todo : list of RunPlan
+        The runs to train.
+    out : str
+        The sweep's output folder (shared by the workers).
+    env : mapping of str to str
+        The workers' environment variables.
+    retries : int
+        Extra attempts of a failed run, >= 0.
+    log : SweepLog
+        The sweep's log.
+    res : SweepResult
+        Filled with the finished and failed runs.
+    """
     from dask.distributed import as_completed
 
     ac = as_completed(with_results=False)
@@ -423,13 +527,21 @@ def _run_dask(
         else:
             exc = fut.exception()
             res.failed += 1
-            res.errors[p.run_hash] = _one_line(exc)
-            log(p, "failed", attempt=_attempts(out, p.run_hash), error=_one_line(exc))
+            res.errors[p.run_hash] = _failure_line(exc)
+            log(p, "failed", attempt=_attempts(out, p.run_hash), error=_failure_line(exc))
         fut.release()
 
 
-def _warm_remote(client: Any, plans: Sequence[RunPlan]) -> None:
-    """Warm each host's numba cache once, on one worker per host."""
+def warm_remote(client: Any, plans: Sequence[RunPlan]) -> None:
+    """Warm each host's numba cache once, on one worker per host.
+
+    Parameters
+    ----------
+    client : dask.distributed.Client
+        The cluster's client.
+    plans : sequence of RunPlan
+        The runs whose environments are warmed.
+    """
     per_host: dict[str, str] = {}
     for addr, info in client.scheduler_info()["workers"].items():
         per_host.setdefault(info.get("host", addr), addr)

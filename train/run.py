@@ -62,8 +62,6 @@ from dhc_bench.train.config import (
     MAX_ENVS,  # noqa: F401
     MAX_SEED,  # noqa: F401
     VEC_ENGINES,
-    _spec,
-    _validate,
     build_config,
     config_schema,
     config_sha256,
@@ -71,8 +69,10 @@ from dhc_bench.train.config import (
     is_finished,
     load_hyperparams,
     parse_overrides,
+    residual_spec_of,
     run_dir_for,
     run_hash,
+    validate_config,
 )
 
 __all__ = [
@@ -239,7 +239,7 @@ def train(
 
     torch.set_num_threads(1)  # two threads are ~10x slower on small 2-core machines
     cfg = dict(cfg)
-    _validate(cfg)
+    validate_config(cfg)
     run = run_dir_for(cfg, out)
     if run.exists() and any(run.iterdir()):
         if not overwrite:
@@ -271,7 +271,7 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
     (run / "config.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     digest = config_sha256(cfg)
     rhash = run_hash(cfg)
-    spec = _spec(cfg)
+    spec = residual_spec_of(cfg)
 
     env_kwargs = {"drift": cfg["drift"], **env_kwargs_of(cfg)}
 

@@ -86,16 +86,16 @@ from dhc_bench.train.engines import (
     ENGINES,
     NO_DASK,
     STATE_DIR,  # noqa: F401  (public here before the split, as the names below)
+    SweepLog,
     SweepResult,
-    _dask_client,
-    _Log,
-    _run_dask,
-    _run_local,
-    _warm_remote,
+    dask_client,
     default_numba_cache,
+    run_dask,
+    run_local,
     run_task,
     thread_env,
     warm_numba_cache,
+    warm_remote,
 )
 from dhc_bench.train.sweep_plan import (
     GRID_KEYS,  # noqa: F401
@@ -325,7 +325,7 @@ def _run_locked(
     """:func:`run_sweep` once its folder's lock is held: every run is decided and trained under it."""
     res = SweepResult(plans)
     todo: list[RunPlan] = []
-    log = _Log(Path(out_dir) / LOG_NAME, str(sweep.get("name") or Path(path).stem), engine)
+    log = SweepLog(Path(out_dir) / LOG_NAME, str(sweep.get("name") or Path(path).stem), engine)
     for p in plans:
         if resume and _config.is_finished(p.cfg, out_dir):
             res.skipped += 1
@@ -344,25 +344,25 @@ def _run_locked(
     try:
         t0 = time.perf_counter()
         if engine == "dask" and (todo or submit) and client is None and address:
-            own_client, _ = _dask_client(n_workers, address, env)  # first: an unreachable address fails fast
+            own_client, _ = dask_client(n_workers, address, env)  # first: an unreachable address fails fast
             client = own_client
         if todo or (submit and engine == "dask"):
             res.timings["warm"] = round(warm_numba_cache(todo or plans, cache), 3)
         if engine == "dask" and (todo or submit):
             if client is None:
-                own_client, cluster = _dask_client(n_workers, address, env)
+                own_client, cluster = dask_client(n_workers, address, env)
                 client = own_client
             if address and own_client is not None:
-                _warm_remote(client, todo or plans)
+                warm_remote(client, todo or plans)
             res.timings["cluster"] = round(time.perf_counter() - t0 - res.timings.get("warm", 0.0), 3)
         t0 = time.perf_counter()
         if todo:
             if progress:
                 print(f"sweep: {len(todo)} runs to train ({res.skipped} finished already) on {engine}", flush=True)
             if engine == "local":
-                _run_local(todo, out_dir, env, n_workers, retries, log, res)
+                run_local(todo, out_dir, env, n_workers, retries, log, res)
             else:
-                _run_dask(client, todo, out_dir, env, retries, log, res)
+                run_dask(client, todo, out_dir, env, retries, log, res)
         res.timings["train"] = round(time.perf_counter() - t0, 3)
         if submit and not res.failed:
             t0 = time.perf_counter()

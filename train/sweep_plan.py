@@ -137,9 +137,9 @@ def _nested(dotted: Mapping[str, Any]) -> dict[str, Any]:
     """``{"model.learning_rate": 1e-4}`` -> ``{"model": {"learning_rate": 1e-4}}`` (nested values merged)."""
     out: dict[str, Any] = {}
     for key, value in dotted.items():
-        node, last = _config._dotted_slot(out, key, str(key), "set", "key")
+        node, last = _config.dotted_slot(out, key, str(key), "set", "key")
         if isinstance(value, Mapping) and isinstance(node.get(last), dict):
-            node[last] = _config._deep_merge(node[last], value)
+            node[last] = _config.deep_merge(node[last], value)
         else:
             node[last] = copy.deepcopy(value)
     return out

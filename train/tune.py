@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dhc_bench.agents.schema import one_line
 from dhc_bench.train import config as _config
 from dhc_bench.train import engines as _engines
 from dhc_bench.train import sweep_plan as _plan
@@ -82,7 +83,6 @@ from dhc_bench.train.tune_space import (
     TuneSpec,
     best_sweep,
     load_space,
-    one_line,
     trial_config,
 )
 from dhc_bench.train.tune_space import MAX_REPORTS as MAX_REPORTS
@@ -343,7 +343,7 @@ def run_study(
             t0 = time.perf_counter()
             runner = TrialRunner(engine, n_workers, address, env, client)
             if address and warm:  # each host of a remote cluster warms its own cache, once
-                _engines._warm_remote(runner.client, [plan])
+                _engines.warm_remote(runner.client, [plan])
             size = int(batch or runner.size())
             res.timings["cluster"] = round(time.perf_counter() - t0, 3)
             if progress:
@@ -520,7 +520,7 @@ def _tell(
     params = _decode(spec, trial.params)
     if isinstance(outcome, BaseException):
         shutil.rmtree(_trial_dir(study_dir, trial.number), ignore_errors=True)
-        err = f"{type(outcome).__name__}: {one_line(outcome)}"
+        err = f"{type(outcome).__name__}: {one_line(outcome, 400)}"
         trial.set_user_attr("error", err[:500])
         study.tell(trial, state=S.FAIL)
         line = f"failed ({err[:200]})"

@@ -63,7 +63,6 @@ __all__ = [
     "TuneSpec",
     "best_sweep",
     "load_space",
-    "one_line",
     "trial_config",
 ]
 
@@ -491,7 +490,7 @@ def load_space(path: str | Path) -> TuneSpec:
             try:
                 trial_config(spec, {key: value}, ".")
             except ValueError as exc:
-                why = re.sub(r"^spec '[^']*': ", "", one_line(exc))
+                why = re.sub(r"^spec '[^']*': ", "", schema.one_line(exc, 400))
                 if "is not allowed here" in why:
                     raise schema.fail(
                         where, f"space.{key}", f"is not a parameter of the run configuration ({why})"
@@ -505,7 +504,7 @@ def load_space(path: str | Path) -> TuneSpec:
         try:
             trial_config(spec, point, ".")
         except ValueError as exc:
-            why = re.sub(r"^spec '[^']*': ", "", one_line(exc))
+            why = re.sub(r"^spec '[^']*': ", "", schema.one_line(exc, 400))
             raise schema.fail(where, f"start[{i}]", f"is refused ({why})") from None
     return spec
 
@@ -518,22 +517,6 @@ def _check_in(where: str, name: str, prm: Param, value: Any) -> None:
     ok = (_is_int(value) if prm.distribution == "int" else _is_num(value)) and prm.low <= value <= prm.high
     if not ok:
         raise schema.fail(where, name, f"must be in [{prm.low}, {prm.high}], got {value!r}")
-
-
-def one_line(exc: BaseException) -> str:
-    """An exception's message on one line (whitespace collapsed), at most 400 characters.
-
-    Parameters
-    ----------
-    exc : BaseException
-        The exception.
-
-    Returns
-    -------
-    str
-        Its message, without the exception's type.
-    """
-    return " ".join(str(exc).split())[:400]
 
 
 # ----- configurations ----------------------------------------------------------------------------

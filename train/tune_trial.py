@@ -91,7 +91,7 @@ def _reporter(cfg: Mapping[str, Any], payload: Mapping[str, Any], judge: Any, va
     from dhc_bench.eval.suite import Cell
     from dhc_bench.eval.tuning import score_rows
 
-    spec = _config._spec(cfg)
+    spec = _config.residual_spec_of(cfg)
     cells = [Cell(*c) for c in payload["intermediate_cells"]]
     base = payload["base_rows"]
     steps = list(payload["report_steps"])
@@ -135,7 +135,7 @@ def run_trial(payload: Mapping[str, Any]) -> dict[str, Any]:
         ``per_task``, ``terminated``, ``run_dir`` (None when pruned), ``host``, ``pid`` and
         ``wall_time_s``. The folder of a pruned or failed trial is removed (a failure re-raises).
     """
-    _engines._apply_env(payload.get("env") or _engines.thread_env(None))
+    _engines.apply_env(payload.get("env") or _engines.thread_env(None))
     from dhc_bench.eval.suite import Cell
     from dhc_bench.eval.tuning import score_rows
     from dhc_bench.train import run as _run
@@ -207,7 +207,7 @@ class TrialRunner:
         self.pool: Any = None
         self.client, self.cluster, self.own = client, None, False
         if engine == "dask" and client is None:
-            self.client, self.cluster = _engines._dask_client(workers, address, env)
+            self.client, self.cluster = _engines.dask_client(workers, address, env)
             self.own = True
 
     def size(self) -> int:
@@ -222,7 +222,7 @@ class TrialRunner:
 
         if self.pool is None:
             self.pool = ProcessPoolExecutor(
-                self.workers, mp_context=get_context("spawn"), initializer=_engines._worker_init, initargs=(self.env,)
+                self.workers, mp_context=get_context("spawn"), initializer=_engines.worker_init, initargs=(self.env,)
             )
         return self.pool
 

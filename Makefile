@@ -36,7 +36,7 @@ bench: $(STAMP)
 	$(BIN)/dhc-bench bench
 
 fuzz: $(STAMP)
-	$(BIN)/python -m dhc_bench.bench.fuzz --cases 10000 --workers 2
+	$(BIN)/dhc-bench fuzz --cases 10000 --workers 2
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

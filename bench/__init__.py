@@ -1,6 +1,6 @@
 """Speed and accuracy benchmark of the environment and of its plant kernel.
 
-``python -m dhc_bench.bench [--quick] [--json PATH]`` (or ``dhc-bench bench``) prints the
+``dhc-bench bench [--quick] [--json PATH]`` (:func:`.report.add_bench_arguments`) prints the
 report; :func:`run_benchmark` returns it as a dict. The report is a list of sections,
 :data:`SECTIONS`; each is a function ``section(ctx: BenchContext) -> Section`` that measures one
 thing and returns a table (formatted rows for the report, raw numbers in ``data``). A later
@@ -46,7 +46,7 @@ from dhc_bench.bench.integrators import bench_integrators
 from dhc_bench.bench.kernel import bench_kernel
 from dhc_bench.bench.ppo import bench_ppo
 from dhc_bench.bench.predict import bench_predict
-from dhc_bench.bench.report import SECTIONS, main, print_report, run_benchmark
+from dhc_bench.bench.report import SECTIONS, add_bench_arguments, print_report, run_benchmark
 from dhc_bench.bench.train import bench_train
 from dhc_bench.bench.vector_env import bench_vector_env
 
@@ -54,6 +54,7 @@ __all__ = [
     "SECTIONS",
     "BenchContext",
     "Section",
+    "add_bench_arguments",
     "bench_board",
     "bench_env_step",
     "bench_integrators",
@@ -62,7 +63,6 @@ __all__ = [
     "bench_predict",
     "bench_train",
     "bench_vector_env",
-    "main",
     "print_report",
     "run_benchmark",
 ]

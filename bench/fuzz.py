@@ -1,4 +1,4 @@
-"""Fuzzing of the environment's inputs: ``python -m dhc_bench.bench.fuzz --cases 10000``.
+"""Fuzzing of the environment's inputs: ``dhc-bench fuzz --cases 10000`` (``make fuzz``).
 
 Each case is an environment ID, keyword arguments of ``gym.make`` (friction, cylinder and sensing
 dicts, drift specs in the dict form, delay, dt, duration, substeps, integrator, ...), reset options
@@ -54,7 +54,7 @@ __all__ = [
     "OUTCOMES",
     "Case",
     "Result",
-    "main",
+    "add_fuzz_arguments",
     "make_case",
     "names_a_field",
     "run_case",
@@ -479,20 +479,24 @@ def format_report(results: Sequence[Result], seed: int, wall: float, workers: in
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``python -m dhc_bench.bench.fuzz [--cases N] [--seed S] [--case I]``.
+def add_fuzz_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the arguments of ``dhc-bench fuzz`` to ``parser`` (and set ``func``).
+
+    ``dhc-bench fuzz [--cases N] [--seed S] [--workers W] [--case I]`` runs the fuzz set and prints
+    its table (exit status 0 when no case fell in a bad class, else 1); ``--case I`` replays one
+    case in this process, with its traceback.
 
     Parameters
     ----------
-    argv : sequence of str, optional
-        Arguments (default ``sys.argv[1:]``).
+    parser : argparse.ArgumentParser
+        E.g. ``sub.add_parser("fuzz")``.
 
     Returns
     -------
-    int
-        0 when no case fell in a bad class, else 1.
+    argparse.ArgumentParser
+        The same parser.
     """
-    ap = argparse.ArgumentParser(prog="python -m dhc_bench.bench.fuzz", description=__doc__.splitlines()[0])
+    ap = parser
     ap.add_argument("--cases", type=int, default=1000, help="number of cases (default 1000)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the case generator (default 0)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
@@ -500,9 +504,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--memory-mb", type=int, default=DEFAULT_MEMORY_MB, help="address-space cap of a worker [MiB]")
     ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="most actions of an episode")
     ap.add_argument("--case", type=int, default=None, help="replay one case in this process, with its traceback")
-    args = ap.parse_args(argv)
+    ap.set_defaults(func=_cmd_fuzz)
+    return ap
+
+
+def _cmd_fuzz(args: argparse.Namespace) -> int:
     if args.cases < 1 or args.workers < 1 or args.steps < 1 or args.timeout <= 0 or args.memory_mb < 256:
-        ap.error("--cases, --workers and --steps must be >= 1, --timeout > 0, --memory-mb >= 256")
+        raise ValueError("--cases, --workers and --steps must be >= 1, --timeout > 0, --memory-mb >= 256")
     if args.case is not None:
         case = make_case(args.seed, args.case, args.steps)
         print(case.describe())
@@ -526,7 +534,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     print(format_report(results, args.seed, wall, args.workers, args.steps))
     return 1 if any(r.outcome in BAD_OUTCOMES for r in results) else 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -60,7 +60,7 @@ class Case:
     def describe(self) -> str:
         """A readable reproducer (the values as ``repr`` gives them; replay with ``--case``)."""
         lines = [
-            f"# python -m dhc_bench.bench.fuzz --seed {self.seed} --case {self.index}",
+            f"# dhc-bench fuzz --seed {self.seed} --case {self.index}",
             f"env = gym.make({self.env_id!r}, **{case_repr(self.kwargs)})",
             f"env.reset(seed={self.reset_seed}, options={case_repr(self.options)})",
             f"for a in {case_repr(self.actions)}:",

@@ -20,7 +20,7 @@ from dhc_bench.bench.predict import bench_predict
 from dhc_bench.bench.train import bench_train
 from dhc_bench.bench.vector_env import bench_vector_env
 
-__all__ = ["SECTIONS", "main", "print_report", "run_benchmark", "sections_named"]
+__all__ = ["SECTIONS", "add_bench_arguments", "print_report", "run_benchmark", "sections_named"]
 
 
 #: The report, in order. Append a function ``(BenchContext) -> Section`` to add a section.
@@ -140,32 +140,35 @@ def run_benchmark(
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dhc_bench.bench [--quick] [--section KEY ...] [--json PATH] [-v]``.
+def add_bench_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the arguments of ``dhc-bench bench`` to ``parser`` (and set ``func``).
+
+    ``dhc-bench bench [--quick] [--section KEY ...] [--json PATH] [--quiet]`` prints the report of
+    :func:`run_benchmark` (progress messages on stderr unless ``--quiet``) and, with ``--json``,
+    writes it as JSON.
 
     Parameters
     ----------
-    argv : sequence of str, optional
-        Command-line arguments; default ``sys.argv[1:]``.
+    parser : argparse.ArgumentParser
+        E.g. ``sub.add_parser("bench")``.
 
     Returns
     -------
-    int
-        Exit status [-], 0.
+    argparse.ArgumentParser
+        The same parser.
     """
-    parser = argparse.ArgumentParser(
-        prog="python -m dhc_bench.bench", description="Speed and accuracy benchmark of the environment and its kernel."
-    )
+    keys = " ".join(fn.__name__.removeprefix("bench_") for fn in SECTIONS)
     parser.add_argument("--quick", action="store_true", help="short runs, fewer repeats")
-    parser.add_argument("--section", nargs="+", metavar="KEY", help="run only these sections (e.g. train ppo)")
+    parser.add_argument("--section", nargs="+", metavar="KEY", help=f"run only these sections: {keys} (default: all)")
     parser.add_argument("--json", metavar="PATH", help="also write the result as JSON")
-    parser.add_argument("-v", "--verbose", action="store_true", help="progress messages on stderr")
-    args = parser.parse_args(argv)
-    try:
-        sections = sections_named(args.section)
-    except ValueError as exc:
-        parser.error(str(exc))
-    result = run_benchmark(quick=args.quick, sections=sections, verbose=args.verbose)
+    parser.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    parser.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    sections = sections_named(args.section)  # an unknown key: a ValueError naming the known ones
+    result = run_benchmark(quick=args.quick, sections=sections, verbose=not args.quiet)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=2, default=float)

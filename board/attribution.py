@@ -14,11 +14,11 @@ The rows are run here, never read from a submitted file, and cached in this proc
 of the plant, agent and evaluation sources, and the agent's identity (a registered name, or
 the SHA-256 of a saved agent's files). The board runs the diagnostics of registered specs (two
 suites of 39 episodes each per entry, once per code version) and reads those of saved agents from
-the cache only, where :func:`attribution` (or ``python -m dhc_bench.board.attribution FOLDER``)
+the cache only, where :func:`attribution` (or ``dhc-bench attribution FOLDER``)
 has put them; otherwise they are shown as not measured.
 
-    python -m dhc_bench.board.attribution pid:B pid+ff adaptive:v1 lqg   # the table, on standard
-    python -m dhc_bench.board.attribution --entry leaderboard/entries/FILE.json   # a learned entry
+    dhc-bench attribution pid:B pid+ff adaptive:v1 lqg   # the table, on standard
+    dhc-bench attribution --entry leaderboard/entries/FILE.json   # a learned entry
 """
 
 from __future__ import annotations
@@ -40,13 +40,13 @@ from dhc_bench.eval.suite import SUITES, Suite, diagnostic_suite, get_suite, run
 __all__ = [
     "KINDS",
     "Attribution",
+    "add_attribution_arguments",
     "agent_key",
     "attribution",
     "attribution_from_rows",
     "board_attributions",
     "diagnostic_rows",
     "diagnostics_of",
-    "main",
     "perfect_rows",
     "perfect_score",
     "share",
@@ -529,27 +529,30 @@ def table_markdown(attributions: Sequence[Attribution]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Print the attribution table of agents: ``python -m dhc_bench.board.attribution SPEC ...``.
+def add_attribution_arguments(parser: argparse.ArgumentParser, workers: Any = int) -> argparse.ArgumentParser:
+    """Add the arguments of ``dhc-bench attribution`` to ``parser`` (and set ``func``).
+
+    ``dhc-bench attribution [SPEC ...] [--suite S] [--entry FILE]`` prints the attribution table
+    of agents (:func:`table_markdown`, or JSON with ``--json``): registered names or saved-agent
+    folders (default every registered spec, unless ``--entry`` is given); ``--entry FILE`` takes an
+    entry's agents with its stored rows (their diagnostic rows are cached for the board).
 
     Parameters
     ----------
-    argv : sequence of str, optional
-        Registered names or saved-agent folders (default every registered spec, unless ``--entry``
-        is given), ``--suite``, ``--workers``, ``--json``, ``--entry FILE`` (an entry's agents with
-        its stored rows; their diagnostic rows are cached for the board).
+    parser : argparse.ArgumentParser
+        E.g. ``sub.add_parser("attribution")``.
+    workers : callable
+        The argparse ``type`` of ``--workers`` (the command line passes its range check).
 
     Returns
     -------
-    int
-        0.
+    argparse.ArgumentParser
+        The same parser.
     """
-    from dhc_bench.agents.registry import registered
-
-    p = argparse.ArgumentParser(description="friction and sensing attribution of agents (docs/scoring.md)")
+    p = parser
     p.add_argument("agents", nargs="*", help="registered names or saved-agent folders (default: every registered)")
     p.add_argument("--suite", default="standard", help="suite attributed (default: standard)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default 2)")
+    p.add_argument("--workers", type=workers, default=None, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.add_argument(
         "--entry",
@@ -557,7 +560,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=[],
         help="an entry file: its agents (e.g. every training seed) on its suite, with its stored rows (repeatable)",
     )
-    a = p.parse_args(argv)
+    p.set_defaults(func=_cmd_attribution)
+    return p
+
+
+def _cmd_attribution(a: argparse.Namespace) -> int:
+    from dhc_bench.agents.registry import registered
+
     out = []
     for path in a.entry:
         e = json.loads(Path(path).read_text())
@@ -573,7 +582,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         out.append(attribution(spec, a.suite, workers=a.workers, progress=True))
     print(json.dumps([x.to_dict() for x in out], indent=1) if a.json else table_markdown(out))
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -382,7 +382,7 @@ def _attribution_text(suite: str, perfect: float) -> str:
         f"the catalogue saying so), scored against the base's rows on {suite} (the same cells, pid+ff on the "
         f"real plant). Share = (diagnostic score - score) / (perfect - score), the perfect tracker scoring "
         f"{perfect:.1f} here (docs/scoring.md). Diagnostic suites are never ranked; a saved agent's are "
-        "'not measured' unless the board's cache holds them (python -m dhc_bench.board.attribution FOLDER)."
+        "'not measured' unless the board's cache holds them (dhc-bench attribution FOLDER)."
     )
 
 

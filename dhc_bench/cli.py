@@ -18,7 +18,15 @@ from typing import Any, NoReturn
 
 from dhc_bench.agents.schema import one_line
 
-__all__ = ["EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "EXIT_USER_ERROR", "UserError", "build_parser", "main"]
+__all__ = [
+    "COMMANDS",
+    "EXIT_BROKEN_PIPE",
+    "EXIT_INTERRUPTED",
+    "EXIT_USER_ERROR",
+    "UserError",
+    "build_parser",
+    "main",
+]
 
 #: Exit status of a user error (as argparse's) and of an interruption (128 + SIGINT).
 EXIT_USER_ERROR: int = 2
@@ -145,13 +153,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from dhc_bench.reports.reproduce import reproduce
 
     reproduce(out=args.out)
-    return 0
-
-
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from dhc_bench.bench.report import run_benchmark, sections_named
-
-    run_benchmark(quick=args.quick, sections=sections_named(args.section), verbose=True)
     return 0
 
 
@@ -282,87 +283,18 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
-# ----- parser ------------------------------------------------------------------------------------
-def _version() -> str:
-    from dhc_bench import __version__
-
-    return __version__
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``dhc-bench``."""
-    common = _Parser(add_help=False)
-    common.add_argument(
-        "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an error"
-    )
-    parser = _Parser(
-        prog="dhc-bench",
-        description="Friction-compensation benchmark on a digital hydraulic cylinder.",
-        parents=[common],
-    )
-    parser.add_argument("--version", action="version", version=f"dhc-bench {_version()}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    p = sub.add_parser(
-        "demo", parents=[common], help="the main job: reproduction figures, metrics and a plot of every task"
-    )
+# ----- the subcommands ---------------------------------------------------------------------------
+def _add_demo_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.set_defaults(func=_cmd_demo)
-    p = sub.add_parser(
-        "reproduce", parents=[common], help="the paper's Figures 4-6 and the section 5 table, PID vs adaptive"
-    )
+
+
+def _add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="results/reproduce", help="output folder (default: results/reproduce)")
     p.set_defaults(func=_cmd_reproduce)
-    p = sub.add_parser(
-        "bench", parents=[common], help="speed and accuracy benchmark (step cost vs Pendulum-v1, kernel, integrators)"
-    )
-    p.add_argument("--quick", action="store_true", help="fewer repeats")
-    p.add_argument(
-        "--section",
-        nargs="+",
-        metavar="KEY",
-        help="run only these sections: env_step kernel integrators vector_env predict ppo train board (default: all)",
-    )
-    p.set_defaults(func=_cmd_bench)
 
-    from dhc_bench.train.run import add_train_arguments
 
-    p = sub.add_parser("train", parents=[common], help="train a residual (or plain) RL agent with Stable-Baselines3")
-    add_train_arguments(p)
-
-    from dhc_bench.train.sweep import add_sweep_arguments
-
-    p = sub.add_parser("sweep", parents=[common], help="train a grid of runs (local processes or Dask), then submit")
-    add_sweep_arguments(p)
-
-    from dhc_bench.train.tune import add_tune_arguments
-
-    p = sub.add_parser(
-        "tune", parents=[common], help="tune a training recipe's hyperparameters on validation (Optuna: TPE, pruning)"
-    )
-    add_tune_arguments(p)
-
-    from dhc_bench.train.safety import add_safety_arguments
-
-    p = sub.add_parser(
-        "safety", parents=[common], help="check residual agents seed by seed against their base (held-out suite)"
-    )
-    add_safety_arguments(p, workers=_int_in(1, MAX_WORKERS))
-
-    from dhc_bench.train.noninferiority import add_null_arguments
-
-    p = sub.add_parser(
-        "safety-null", parents=[common], help="measure the paired null (a base against itself) behind safety rule v2"
-    )
-    add_null_arguments(p, workers=_int_in(1, MAX_WORKERS))
-
-    from dhc_bench.train.export import add_export_arguments
-
-    p = sub.add_parser("export", parents=[common], help="turn your own SB3 model .zip into an agent folder")
-    add_export_arguments(p)
-
-    p = sub.add_parser(
-        "evaluate", parents=[common], help="score agents on an evaluation suite (and submit to the leaderboard)"
-    )
+def _add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "agent",
         nargs="*",
@@ -403,12 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, help="scheduler address of a running Dask cluster (--engine dask)")
     p.set_defaults(func=_cmd_evaluate)
 
-    p = sub.add_parser(
-        "leaderboard",
-        parents=[common],
-        help="render the leaderboard, verify an entry, rank it under scale variants, "
-        "or compare learned and model-based entries",
-    )
+
+def _add_leaderboard_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", nargs="?", choices=["render", "verify", "sensitivity", "comparison"], default="render")
     p.add_argument("entry", nargs="?", help="entry file (for verify)")
     p.add_argument("--root", default=None, help=f"leaderboard folder, must exist (default: {DEFAULT_ROOT})")
@@ -433,7 +361,140 @@ def build_parser() -> argparse.ArgumentParser:
         help="verify: only the checks that need no episode (fields, hashes, seeds, stored scores), not the re-run",
     )
     p.set_defaults(func=_cmd_leaderboard)
+
+
+def _below(module: str, adder: str, workers: bool = False) -> Callable[[argparse.ArgumentParser], Any]:
+    """The registration ``module.adder(parser)`` of a command whose work lives below the command line.
+
+    The module is imported only when its command is parsed (``dhc-bench --help`` and the other
+    commands do not pay for it); ``workers`` passes the range check every ``--workers`` uses.
+    """
+
+    def register(p: argparse.ArgumentParser) -> Any:
+        import importlib
+
+        add = getattr(importlib.import_module(module), adder)
+        return add(p, workers=_int_in(1, MAX_WORKERS)) if workers else add(p)
+
+    return register
+
+
+#: Every subcommand of ``dhc-bench``, in the order of ``--help``: ``(name, help, registration)``.
+#: A registration adds the command's arguments to its subparser and sets ``func`` (``args -> exit
+#: status``); the commands whose work lives below the command line are registered by an
+#: ``add_*_arguments`` function of their module (:func:`_below`), never by a parser of their own.
+COMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], Any]], ...] = (
+    ("demo", "the main job: reproduction figures, metrics and a plot of every task", _add_demo_arguments),
+    ("reproduce", "the paper's Figures 4-6 and the section 5 table, PID vs adaptive", _add_reproduce_arguments),
+    (
+        "bench",
+        "speed and accuracy benchmark (step cost vs Pendulum-v1, kernel, integrators)",
+        _below("dhc_bench.bench.report", "add_bench_arguments"),
+    ),
+    (
+        "fuzz",
+        "fuzz the environment's inputs (configs, reset states, actions) in worker processes",
+        _below("dhc_bench.bench.fuzz", "add_fuzz_arguments"),
+    ),
+    (
+        "train",
+        "train a residual (or plain) RL agent with Stable-Baselines3",
+        _below("dhc_bench.train.run", "add_train_arguments"),
+    ),
+    (
+        "sweep",
+        "train a grid of runs (local processes or Dask), then submit",
+        _below("dhc_bench.train.sweep", "add_sweep_arguments"),
+    ),
+    (
+        "tune",
+        "tune a training recipe's hyperparameters on validation (Optuna: TPE, pruning)",
+        _below("dhc_bench.train.tune", "add_tune_arguments"),
+    ),
+    (
+        "safety",
+        "check residual agents seed by seed against their base (held-out suite)",
+        _below("dhc_bench.train.safety", "add_safety_arguments", workers=True),
+    ),
+    (
+        "safety-null",
+        "measure the paired null (a base against itself) behind safety rule v2",
+        _below("dhc_bench.train.noninferiority", "add_null_arguments", workers=True),
+    ),
+    (
+        "export",
+        "turn your own SB3 model .zip into an agent folder",
+        _below("dhc_bench.train.export", "add_export_arguments"),
+    ),
+    (
+        "compare",
+        "a trained agent's IAE against PID-B and the adaptive law on the paper's tasks",
+        _below("dhc_bench.train.compare", "add_compare_arguments"),
+    ),
+    (
+        "tuning",
+        "tune a model-based controller's gains (tune), or score a reference against the zero (score, zero)",
+        _below("dhc_bench.eval.tuning", "add_tuning_arguments", workers=True),
+    ),
+    (
+        "attribution",
+        "friction and sensing attribution of agents (their diagnostic suites)",
+        _below("dhc_bench.board.attribution", "add_attribution_arguments", workers=True),
+    ),
+    ("evaluate", "score agents on an evaluation suite (and submit to the leaderboard)", _add_evaluate_arguments),
+    (
+        "leaderboard",
+        "render the leaderboard, verify an entry, rank it under scale variants, "
+        "or compare learned and model-based entries",
+        _add_leaderboard_arguments,
+    ),
+)
+
+
+# ----- parser ------------------------------------------------------------------------------------
+def _version() -> str:
+    from dhc_bench import __version__
+
+    return __version__
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``dhc-bench``: one subparser per row of :data:`COMMANDS`.
+
+    Parameters
+    ----------
+    command : str, optional
+        Register only this command's arguments (the others are listed with their help, so that
+        parsing one command imports only its module; ``""`` registers none, for ``--help`` and
+        ``--version``); ``None`` (default) registers them all.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser.
+    """
+    common = _Parser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of an error"
+    )
+    parser = _Parser(
+        prog="dhc-bench",
+        description="Friction-compensation benchmark on a digital hydraulic cylinder.",
+        parents=[common],
+    )
+    parser.add_argument("--version", action="version", version=f"dhc-bench {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, help_text, register in COMMANDS:
+        p = sub.add_parser(name, parents=[common], help=help_text)
+        if command is None or command == name:
+            register(p)
     return parser
+
+
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The command named in ``argv`` (its first argument that is not an option), if it is one."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in {name for name, _, _ in COMMANDS} else None
 
 
 # ----- Ctrl-C ------------------------------------------------------------------------------------
@@ -493,7 +554,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(argv: Sequence[str] | None) -> int:
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(_command_of(sys.argv[1:] if argv is None else argv) or "").parse_args(argv)
     except KeyboardInterrupt:
         print("dhc-bench: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

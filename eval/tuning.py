@@ -30,9 +30,9 @@ controllers, not the care their authors took:
 
 Public API: :func:`tune` ``(factory, space, budget, seed) -> TuningRecord``;
 :func:`evaluate_on_suite` (a controller's board scores on a suite against the zero);
-:data:`TUNING_CELLS`, :data:`SPACES`, :data:`DEFAULT_BUDGET`. ``python -m dhc_bench.eval.tuning
+:data:`TUNING_CELLS`, :data:`SPACES`, :data:`DEFAULT_BUDGET`. ``dhc-bench tuning
 tune pid+ff --out FILE`` tunes a controller of :data:`FACTORIES` and writes its record;
-``python -m dhc_bench.eval.tuning score oracle`` prints a reference's scores on ``standard`` and
+``dhc-bench tuning score oracle`` prints a reference's scores on ``standard`` and
 ``heldout`` against the zero (:data:`REFERENCES`).
 
 Notes
@@ -100,6 +100,7 @@ __all__ = [
     "Param",
     "Trial",
     "TuningRecord",
+    "add_tuning_arguments",
     "configurations",
     "evaluate_on_suite",
     "exact_variant",
@@ -549,8 +550,8 @@ def _print_rebased(suite: str) -> None:
             print(f"  {name:16s} {agg['score']:+6.1f} [{agg['ci'][0]:+.1f}, {agg['ci'][1]:+.1f}]  {tasks}", flush=True)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dhc_bench.eval.tuning {tune,score} ...``: tune a controller, or score a reference.
+def add_tuning_arguments(parser: argparse.ArgumentParser, workers: Any = int) -> argparse.ArgumentParser:
+    """Add the actions of ``dhc-bench tuning {tune,score,zero}`` to ``parser`` (and set ``func``).
 
     ``tune NAME --out FILE`` tunes a controller of :data:`FACTORIES` and writes its record;
     ``score NAME [--suite S ...]`` prints the board's scores of a controller of :data:`REFERENCES`
@@ -560,32 +561,39 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Parameters
     ----------
-    argv : sequence of str, optional
-        Arguments (default ``sys.argv[1:]``).
+    parser : argparse.ArgumentParser
+        E.g. ``sub.add_parser("tuning")``.
+    workers : callable
+        The argparse ``type`` of ``--workers`` (the command line passes its range check).
 
     Returns
     -------
-    int
-        Exit status.
+    argparse.ArgumentParser
+        The same parser.
     """
-    ap = argparse.ArgumentParser(prog="python -m dhc_bench.eval.tuning", description="Tune or score a controller.")
-    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub = parser.add_subparsers(dest="tuning_action", required=True, metavar="ACTION")
     t = sub.add_parser("tune", help="tune a controller on the tuning cells and write its record")
     t.add_argument("name", choices=sorted(FACTORIES))
-    t.add_argument("--budget", type=int, default=DEFAULT_BUDGET)
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--workers", type=int, default=1)
+    t.add_argument(
+        "--budget", type=int, default=DEFAULT_BUDGET, help=f"configurations tried (default: {DEFAULT_BUDGET})"
+    )
+    t.add_argument("--seed", type=int, default=0, help="the search's seed (default: 0)")
+    t.add_argument("--workers", type=workers, default=1, help="worker processes (default: 1)")
     t.add_argument("--out", type=Path, required=True, help="the record's JSON file")
     sc = sub.add_parser("score", help="score a reference on suites against the zero")
     sc.add_argument("name", choices=sorted(REFERENCES))
-    sc.add_argument("--suite", nargs="+", default=["standard", "heldout"])
+    sc.add_argument("--suite", nargs="+", default=["standard", "heldout"], help="suites (default: standard heldout)")
     z = sub.add_parser("zero", help="score the references against today's zero and against the tuned zero")
-    z.add_argument("--suite", default="standard")
-    a = ap.parse_args(argv)
-    if a.cmd == "zero":
+    z.add_argument("--suite", default="standard", help="suite (default: standard)")
+    parser.set_defaults(func=_cmd_tuning)
+    return parser
+
+
+def _cmd_tuning(a: argparse.Namespace) -> int:
+    if a.tuning_action == "zero":
         _print_rebased(a.suite)
         return 0
-    if a.cmd == "tune":
+    if a.tuning_action == "tune":
         exact = a.name in EXACT_SENSING
         rec = tune(FACTORIES[a.name], a.name, a.budget, a.seed, name=a.name, workers=a.workers, exact_sensing=exact)
         rec.save(a.out)
@@ -605,7 +613,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         cpu = time.process_time() - t0
         print(f"{where}: {overall}  {tasks}  terminated {res['terminated']}  ({cpu:.0f} CPU-s)", flush=True)
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -10,9 +10,9 @@ command line); this module holds what it searches:
 * :data:`SPACES`: the search space of each controller, as data (``{param: {"low", "high",
   "default", "log", "unit"}}``), the default being the controller's own registered configuration;
 * :data:`FACTORIES`: ``factory(env, **params) -> agent`` for each space (module-level functions,
-  picklable for ``workers > 1``), so that ``python -m dhc_bench.eval.tuning tune NAME`` runs it;
+  picklable for ``workers > 1``), so that ``dhc-bench tuning tune NAME`` runs it;
 * :data:`EXACT_SENSING`: the controllers tuned on the exact-sensing variants of the cells;
-* :data:`REFERENCES`: what ``python -m dhc_bench.eval.tuning score NAME`` scores, the tuned
+* :data:`REFERENCES`: what ``dhc-bench tuning score NAME`` scores, the tuned
   presets among them.
 
 Every name here is re-exported by :mod:`dhc_bench.eval.tuning` (its public API is unchanged).
@@ -397,7 +397,7 @@ def _arc(env: Any, gamma_c: float | None = None, gamma_d: float | None = None, *
 
 #: The paper's law on v1 retuned by the procedure (space ``adaptive``; record ``agents/tuned/adaptive.json``):
 #: the gains chosen over :data:`~dhc_bench.agents.adaptive.V1_GAINS`. Not a registered agent (it gains
-#: little, see docs/scoring.md); ``python -m dhc_bench.eval.tuning score adaptive:tuned`` scores it.
+#: little, see docs/scoring.md); ``dhc-bench tuning score adaptive:tuned`` scores it.
 ADAPTIVE_TUNED: dict[str, float] = {
     "k": 152.878386478742,
     "ks": 155407.76494413253,
@@ -407,7 +407,7 @@ ADAPTIVE_TUNED: dict[str, float] = {
 }
 
 
-#: The controllers ``python -m dhc_bench.eval.tuning tune`` tunes, by the name of their space.
+#: The controllers ``dhc-bench tuning tune`` tunes, by the name of their space.
 FACTORIES: dict[str, Callable[..., Any]] = {
     "pid+ff": _pid_ff,
     "privileged": _privileged,
@@ -419,7 +419,7 @@ FACTORIES: dict[str, Callable[..., Any]] = {
 }
 #: The controllers tuned on the exact-sensing variants of the tuning cells.
 EXACT_SENSING: frozenset[str] = frozenset({"full-information"})
-#: What ``python -m dhc_bench.eval.tuning score`` scores: name -> (factory(env), exact sensing).
+#: What ``dhc-bench tuning score`` scores: name -> (factory(env), exact sensing).
 REFERENCES: dict[str, tuple[Callable[..., Any], bool]] = {
     "pid+ff:tuned": (partial(_pid_ff, tuned=True), False),
     "oracle": (_oracle, False),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from dhc_bench.bench.report import SECTIONS, main, sections_named
+from dhc_bench.bench.report import SECTIONS, sections_named
 from dhc_bench.bench.train import RECIPES, time_train
 from dhc_bench.train.config import build_config
 
@@ -19,9 +19,11 @@ def test_sections_are_named_by_their_keys_in_report_order():
 def test_unknown_section_is_refused_naming_the_known_ones(capsys):
     with pytest.raises(ValueError, match=r"unknown benchmark section\(s\) \['trian'\].*'train'"):
         sections_named(["trian"])
-    with pytest.raises(SystemExit):
-        main(["--section", "trian"])
-    assert "choose from" in capsys.readouterr().err
+    from dhc_bench.cli import main
+
+    assert main(["bench", "--section", "trian"]) == 2  # before any section runs
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "choose from" in err[0] and err[0].startswith("dhc-bench bench: error:")
 
 
 def test_the_default_recipe_is_what_section_7_calls_default():

@@ -1,6 +1,6 @@
 """Compare a trained residual agent with PID-B (and the adaptive law) on the paper's tasks.
 
-``python -m dhc_bench.train.compare RUN_OR_AGENT_FOLDER [--drifts warmup wear] [--seeds 0 1 2 3 4]`` loads
+``dhc-bench compare RUN_OR_AGENT_FOLDER [--drifts warmup wear] [--seeds 0 1 2 3 4]`` loads
 the shipped agent (``agent/`` of a run folder, without unpickling), runs it and the references
 with :func:`dhc_bench.eval.rollout.rollout` on ``DHC-Step-v0``, ``DHC-Ramp-v0`` and ``DHC-Triangle-v0``
 under each drift and seed, and prints the IAE [um s] per task and drift (mean over seeds), the
@@ -22,7 +22,7 @@ import numpy as np
 import dhc_env
 from dhc_env import PAPER_IDS
 
-__all__ = ["compare", "main"]
+__all__ = ["add_compare_arguments", "compare"]
 
 
 def _metrics_of(factory: Callable[[Any], Any], env_id: str, drift: str, seed: int) -> tuple[float, float]:
@@ -107,26 +107,35 @@ def compare(
     return {"agent": str(agent_dir), "rows": rows, "summary": summary}
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dhc_bench.train.compare FOLDER``: print the comparison and write ``compare.json``.
+def add_compare_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the arguments of ``dhc-bench compare`` to ``parser`` (and set ``func``).
+
+    ``dhc-bench compare FOLDER`` prints the comparison of :func:`compare` and writes
+    ``compare.json`` next to the agent folder.
 
     Parameters
     ----------
-    argv : sequence of str, optional
-        The command line after the program name: ``FOLDER`` (a run or agent folder) and the
-        options ``--drifts``, ``--seeds``, ``--tasks`` of :func:`compare`; default ``sys.argv[1:]``.
+    parser : argparse.ArgumentParser
+        E.g. ``sub.add_parser("compare")``.
 
     Returns
     -------
-    int
-        The exit status, 0 (``compare.json`` is written next to the agent folder).
+    argparse.ArgumentParser
+        The same parser.
     """
-    ap = argparse.ArgumentParser(prog="python -m dhc_bench.train.compare", description=__doc__.splitlines()[0])
-    ap.add_argument("folder", help="run folder or agent folder")
-    ap.add_argument("--drifts", nargs="+", default=["warmup", "wear"])
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
-    ap.add_argument("--tasks", nargs="+", default=list(PAPER_IDS))
-    a = ap.parse_args(argv)
+    parser.add_argument("folder", help="run folder or agent folder")
+    parser.add_argument(
+        "--drifts", nargs="+", default=["warmup", "wear"], help="drift scenarios (default: warmup wear)"
+    )
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="reset seeds (default: 0-4)")
+    parser.add_argument(
+        "--tasks", nargs="+", default=list(PAPER_IDS), help="env IDs (default: the paper's three v0 tasks)"
+    )
+    parser.set_defaults(func=_cmd_compare)
+    return parser
+
+
+def _cmd_compare(a: argparse.Namespace) -> int:
     res = compare(a.folder, a.tasks, a.drifts, a.seeds)
     print(
         f"{'task/drift':24s} {'agent':>7s} {'PID-B':>7s} {'adapt':>7s} {'change':>7s} {'score':>6s}  [IAE um s]"
@@ -143,7 +152,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.write_text(json.dumps(res, indent=2) + "\n")
     print(f"written: {out}")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

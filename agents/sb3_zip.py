@@ -292,11 +292,9 @@ def _load_state_dict(src: Path, blob: bytes) -> Mapping[str, Any]:
     return state
 
 
-def _actor_tensors(src: Path, algo: str, state: Mapping[str, Any]) -> tuple[list[int], dict[str, np.ndarray]]:
-    """The actor's linear layers from the state dict: their names, order and shapes, as float32 arrays."""
-    import torch
-
-    from .loading import MAX_LAYER_WIDTH, MAX_LINEAR_LAYERS
+def _actor_layer_names(src: Path, algo: str, state: Mapping[str, Any]) -> list[str]:
+    """The names of the actor's linear layers in the state dict, in order (every other key refused)."""
+    from .loading import MAX_LINEAR_LAYERS
 
     hidden, last, others = _ACTOR_KEYS[algo]
     pattern = re.compile(re.escape(hidden) + r"(\d+)\.(weight|bias)")
@@ -317,6 +315,16 @@ def _actor_tensors(src: Path, algo: str, state: Mapping[str, Any]) -> tuple[list
         raise _say(src, f"policy.pth holds no actor layers ({hidden}*)")
     if len(names) > MAX_LINEAR_LAYERS:
         raise _say(src, f"the actor has {len(names)} linear layers, more than the limit of {MAX_LINEAR_LAYERS}")
+    return names
+
+
+def _actor_tensors(src: Path, algo: str, state: Mapping[str, Any]) -> tuple[list[int], dict[str, np.ndarray]]:
+    """The actor's linear layers from the state dict: their names, order and shapes, as float32 arrays."""
+    import torch
+
+    from .loading import MAX_LAYER_WIDTH
+
+    names = _actor_layer_names(src, algo, state)
     sizes: list[int] = []
     tensors: dict[str, np.ndarray] = {}
     for i, name in enumerate(names):

@@ -427,22 +427,27 @@ def _check(value: Any, spec: Field, where: str, name: str) -> None:
         if spec.nullable:
             return
         raise bad()
-    kind = spec.kind
-    if kind == "forbidden":
+    if spec.kind == "forbidden":
         raise bad(spec.reason)
+    _check_kind(value, spec, where, name, bad)
+    if spec.choices is not None and value not in spec.choices:
+        raise bad()
+    if spec.check is not None:
+        reason = spec.check(value)
+        if reason:
+            raise bad(reason)
+
+
+def _check_kind(value: Any, spec: Field, where: str, name: str, bad: Callable[..., SchemaError]) -> None:
+    """The check of ``spec.kind`` on a value that is not None (``bad()`` makes the error)."""
+    kind = spec.kind
     if kind == "any":
         pass
     elif kind == "bool":
         if not isinstance(value, bool):
             raise bad()
     elif kind in ("int", "number"):
-        ok_type = isinstance(value, int) if kind == "int" else isinstance(value, (int, float))
-        if isinstance(value, bool) or not ok_type or not math.isfinite(value):
-            raise bad()
-        lo, hi = spec.minimum, spec.maximum
-        if lo is not None and (value < lo or (spec.exclusive_minimum and value == lo)):
-            raise bad()
-        if hi is not None and value > hi:
+        if not _number_ok(value, spec):
             raise bad()
     elif kind == "str":
         if not isinstance(value, str):
@@ -450,27 +455,37 @@ def _check(value: Any, spec: Field, where: str, name: str) -> None:
         if spec._compiled is not None and not spec._compiled.fullmatch(value):
             raise bad()
     elif kind == "list":
-        if not isinstance(value, list):
-            raise bad()
-        if (spec.min_items is not None and len(value) < spec.min_items) or (
-            spec.max_items is not None and len(value) > spec.max_items
-        ):
-            raise bad(f"must be {spec.describe()}, got {len(value)} entries")
-        if spec.items is not None:
-            for i, item in enumerate(value):
-                _check(item, spec.items, where, f"{name}[{i}]")
+        _check_list(value, spec, where, name, bad)
     elif kind == "mapping":
         if not isinstance(value, Mapping):
             raise bad()
         _check_mapping(value, spec, where, name)
     else:  # pragma: no cover - a schema bug, not a data error
         raise TypeError(f"unknown schema kind {kind!r}")
-    if spec.choices is not None and value not in spec.choices:
+
+
+def _check_list(value: Any, spec: Field, where: str, name: str, bad: Callable[..., SchemaError]) -> None:
+    """A list: its type, its length within the bounds, and each item against ``spec.items``."""
+    if not isinstance(value, list):
         raise bad()
-    if spec.check is not None:
-        reason = spec.check(value)
-        if reason:
-            raise bad(reason)
+    if (spec.min_items is not None and len(value) < spec.min_items) or (
+        spec.max_items is not None and len(value) > spec.max_items
+    ):
+        raise bad(f"must be {spec.describe()}, got {len(value)} entries")
+    if spec.items is not None:
+        for i, item in enumerate(value):
+            _check(item, spec.items, where, f"{name}[{i}]")
+
+
+def _number_ok(value: Any, spec: Field) -> bool:
+    """Whether ``value`` is a finite number of ``spec``'s kind (``int`` or ``number``) within its bounds."""
+    ok_type = isinstance(value, int) if spec.kind == "int" else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type or not math.isfinite(value):
+        return False
+    lo, hi = spec.minimum, spec.maximum
+    if lo is not None and (value < lo or (spec.exclusive_minimum and value == lo)):
+        return False
+    return not (hi is not None and value > hi)
 
 
 def _check_mapping(value: Mapping[str, Any], spec: Field, where: str, prefix: str) -> None:

@@ -355,8 +355,6 @@ def validate_entry(entry: Any, file: str | Path | None = None) -> None:
         For the first field at fault (missing, wrong type, a non-finite number anywhere, an
         inconsistent flag, ...).
     """
-    import dhc_env
-
     if not isinstance(entry, Mapping):
         raise EntryError("<root>", f"an entry must be a JSON object, got {type(entry).__name__}", file)
     problem = _walk_problem(entry, MAX_DEPTH)
@@ -371,23 +369,7 @@ def validate_entry(entry: Any, file: str | Path | None = None) -> None:
         raise EntryError("base", "a residual entry must name its base controller", file)
     n_agents = len(entry["agents"])
     for i, r in enumerate(entry["results"]):
-        where = f"results[{i}]"
-        if r.get("agent_index", 0) >= n_agents:
-            raise EntryError(f"{where}.agent_index", f"must be an integer in [0, {n_agents - 1}]", file)
-        task = dhc_env.ENV_IDS.get(r["env_id"])
-        if task is None:
-            raise EntryError(f"{where}.env_id", f"is not a registered ID, got {r['env_id']!r}", file)
-        if r["task"] != task:
-            raise EntryError(f"{where}.task", f"must be {task!r} (the task of {r['env_id']}), got {r['task']!r}", file)
-        if r["metrics"].get(SCORE_METRIC) is None:
-            raise EntryError(f"{where}.metrics.{SCORE_METRIC}", "missing (every cell is scored on it)", file)
-        flag = r["metrics"].get("terminated")
-        if flag is not None and bool(flag) != r["terminated"]:
-            raise EntryError(f"{where}.terminated", f"is {r['terminated']} but metrics.terminated is {flag}", file)
-        if r["terminated"]:
-            for k in SCORED_METRICS[1:]:
-                if r["metrics"].get(k) is None:
-                    raise EntryError(f"{where}.metrics.{k}", "missing (a terminated cell is scored with it)", file)
+        _check_result_row(r, f"results[{i}]", n_agents, file)
     train = entry.get("training") or {}
     seeds = train.get("seeds")
     if seeds is not None and len(seeds) != n_agents:
@@ -399,6 +381,28 @@ def validate_entry(entry: Any, file: str | Path | None = None) -> None:
         hashes = prov.get(key)
         if hashes is not None and len(hashes) != n_agents:
             raise EntryError(f"provenance.{key}", f"must give one hash per agent ({n_agents})", file)
+
+
+def _check_result_row(r: Mapping[str, Any], where: str, n_agents: int, file: str | Path | None) -> None:
+    """The cross-field rules of one result row (already schema-valid); raise naming its field at fault."""
+    import dhc_env
+
+    if r.get("agent_index", 0) >= n_agents:
+        raise EntryError(f"{where}.agent_index", f"must be an integer in [0, {n_agents - 1}]", file)
+    task = dhc_env.ENV_IDS.get(r["env_id"])
+    if task is None:
+        raise EntryError(f"{where}.env_id", f"is not a registered ID, got {r['env_id']!r}", file)
+    if r["task"] != task:
+        raise EntryError(f"{where}.task", f"must be {task!r} (the task of {r['env_id']}), got {r['task']!r}", file)
+    if r["metrics"].get(SCORE_METRIC) is None:
+        raise EntryError(f"{where}.metrics.{SCORE_METRIC}", "missing (every cell is scored on it)", file)
+    flag = r["metrics"].get("terminated")
+    if flag is not None and bool(flag) != r["terminated"]:
+        raise EntryError(f"{where}.terminated", f"is {r['terminated']} but metrics.terminated is {flag}", file)
+    if r["terminated"]:
+        for k in SCORED_METRICS[1:]:
+            if r["metrics"].get(k) is None:
+                raise EntryError(f"{where}.metrics.{k}", "missing (a terminated cell is scored with it)", file)
 
 
 def coverage_problems(entry: Mapping[str, Any], suite: Suite) -> list[str]:

@@ -92,7 +92,20 @@ def _card_problems(entry: dict[str, Any], specs: list[str]) -> list[str]:
     for i, c in enumerate(cards[1:], 1):
         if c["kind"] != card["kind"] or c["base"] != card["base"]:
             problems.append(f"agent {i} ({specs[i]}) is a {c['kind']} on {c['base']}, not a {card['kind']}")
-    prov = entry["provenance"]
+    problems += _hash_problems(entry["provenance"], specs, cards, weights)
+    seeds = (entry.get("training") or {}).get("seeds")
+    if seeds is not None and len(cards) > 1:
+        actual = [(c.get("training") or {}).get("seed") for c in cards]
+        if list(seeds) != actual:
+            problems.append(f"training.seeds is {list(seeds)} but the agents' agent.json give {actual}")
+    return problems
+
+
+def _hash_problems(
+    prov: dict[str, Any], specs: list[str], cards: list[dict[str, Any]], weights: list[str | None]
+) -> list[str]:
+    """The stored model and weight hashes against the files, and the training seeds counted by weights."""
+    problems: list[str] = []
     hashes = prov.get("model_hashes") or [None] * len(specs)
     for spec, c, h in zip(specs, cards, hashes, strict=False):
         if c["model_hash"] != h:
@@ -111,11 +124,6 @@ def _card_problems(entry: dict[str, Any], specs: list[str]) -> list[str]:
             f"training seeds: {len(specs)} agents but only {len(distinct)} distinct weights "
             "(seeds are counted by their weights' hashes, not by agent.json)"
         )
-    seeds = (entry.get("training") or {}).get("seeds")
-    if seeds is not None and len(cards) > 1:
-        actual = [(c.get("training") or {}).get("seed") for c in cards]
-        if list(seeds) != actual:
-            problems.append(f"training.seeds is {list(seeds)} but the agents' agent.json give {actual}")
     return problems
 
 
@@ -165,6 +173,30 @@ def _score_problems(entry: dict[str, Any], references: Any, rtol: float = 1e-6, 
     if len(bad) > shown:
         bad = [*bad[:shown], f"... and {len(bad) - shown} more stored scores that disagree"]
     return bad
+
+
+def _row_problems(
+    where: str, old: dict[str, Any], new: dict[str, Any], rtol: float, atol: float
+) -> tuple[int, list[str]]:
+    """A stored result row against its re-run: ``(values compared, problems)``, each problem prefixed ``where``."""
+    problems: list[str] = []
+    checked = 1
+    if old["terminated"] != new["terminated"]:
+        problems.append(f"{where}: terminated {old['terminated']!r} -> {new['terminated']!r}")
+    if "total_reward" in old:
+        checked += 1
+        if not _close(old["total_reward"], new["total_reward"], rtol, atol):
+            problems.append(f"{where}: total_reward {old['total_reward']!r} -> {new['total_reward']!r}")
+    keys = set(old["metrics"]) | (set(SCORED_METRICS) & set(new["metrics"]))
+    for k in sorted(keys):
+        checked += 1
+        if k not in old["metrics"]:
+            problems.append(f"{where}: metric {k} missing from the entry")
+            continue
+        ov, nv = old["metrics"][k], new["metrics"].get(k)
+        if not _close(ov, nv, rtol, atol):
+            problems.append(f"{where}: {k} {ov!r} -> {nv!r}")
+    return checked, problems
 
 
 def verify_entry(
@@ -237,23 +269,9 @@ def verify_entry(
                 continue  # reported as a missing cell
             row_key = (i, *key)
             rerun_rows[row_key] = {**new, "agent_index": i}
-            where = f"{spec} {key[0]} {key[1]} seed {key[2]}"
-            checked += 1
-            if old["terminated"] != new["terminated"]:
-                problems.append(f"{where}: terminated {old['terminated']!r} -> {new['terminated']!r}")
-            if "total_reward" in old:
-                checked += 1
-                if not _close(old["total_reward"], new["total_reward"], rtol, atol):
-                    problems.append(f"{where}: total_reward {old['total_reward']!r} -> {new['total_reward']!r}")
-            keys = set(old["metrics"]) | (set(SCORED_METRICS) & set(new["metrics"]))
-            for k in sorted(keys):
-                checked += 1
-                if k not in old["metrics"]:
-                    problems.append(f"{where}: metric {k} missing from the entry")
-                    continue
-                ov, nv = old["metrics"][k], new["metrics"].get(k)
-                if not _close(ov, nv, rtol, atol):
-                    problems.append(f"{where}: {k} {ov!r} -> {nv!r}")
+            n, found = _row_problems(f"{spec} {key[0]} {key[1]} seed {key[2]}", old, new, rtol, atol)
+            checked += n
+            problems += found
     if complete:  # the stored scores against those of the re-run (a forged metric is reported once, above)
         rows = [
             rerun_rows.get((r.get("agent_index", 0), r["env_id"], r["scenario"], r["seed"]), r)

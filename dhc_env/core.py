@@ -552,7 +552,6 @@ class Batch:
         ValueError
             For a malformed or out-of-range ``options["state"]``, or unknown options.
         """
-        c = self.config
         s0 = None
         if options is not None:
             if not isinstance(options, Mapping):
@@ -561,30 +560,7 @@ class Batch:
                 s0 = initial_state(options["state"])
         rows = [int(i) for i in rows]
         for i, rng in zip(rows, rngs, strict=True):
-            # fixed draw order: reference, drift, initial state, v0 noise, sensor seed, delay
-            if self.ref_random:
-                self.ref[i, : self.n_table] = c.reference.table(self._t, rng)
-                if self.n_rows > self.n_table:
-                    self.ref[i, self.n_table :] = self._hold_rows(self.ref[i, self.n_table - 1])
-            if self.drift_random:
-                self.drift[i] = c.drift.table(self._drift_nominal, self._t, rng)
-            if self.has_drift:
-                self.prm[i, self.dcols] = self.drift[i if self.drift_random else 0, 0]
-                if self.cfg[C_HYDRIFT]:
-                    pi = self.prm[i]
-                    pi[I_KQ] = pi[I_CDW] * math.sqrt(pi[I_PS] / pi[I_RHO])
-                    pi[I_KCE] = pi[I_KC] + pi[I_CTP]
-            self.state[i] = 0.0
-            if c.random_init:
-                self.state[i, 0] = rng.uniform(-5e-6, 5e-6)
-            if s0 is not None:
-                self.state[i] = s0
-            if self.has_noise:
-                self.buf[B_NOISE : B_NOISE + 3, i] = rng.standard_normal(3)
-            if self.models_sensors:
-                self.seeds[i] = rng.integers(0, 2**64, dtype=np.uint64)
-            if self.delay_random:
-                self.dly[i] = rng.integers(c.delay[0], c.delay[1] + 1)
+            self._draw_row(i, rng, s0)
         idx = np.array(rows, dtype=np.int64)
         self.k[idx] = 0
         if 0 in rows:
@@ -599,6 +575,34 @@ class Batch:
         mask = np.zeros(self.n, dtype=np.bool_)
         mask[idx] = True
         _observe_rows(mask, *self._obs_args)
+
+    def _draw_row(self, i: int, rng: np.random.Generator, s0: np.ndarray | None) -> None:
+        """Draw row ``i``'s episode from ``rng``: its tables, initial state, noise, sensor seed and delay."""
+        c = self.config
+        # fixed draw order: reference, drift, initial state, v0 noise, sensor seed, delay
+        if self.ref_random:
+            self.ref[i, : self.n_table] = c.reference.table(self._t, rng)
+            if self.n_rows > self.n_table:
+                self.ref[i, self.n_table :] = self._hold_rows(self.ref[i, self.n_table - 1])
+        if self.drift_random:
+            self.drift[i] = c.drift.table(self._drift_nominal, self._t, rng)
+        if self.has_drift:
+            self.prm[i, self.dcols] = self.drift[i if self.drift_random else 0, 0]
+            if self.cfg[C_HYDRIFT]:
+                pi = self.prm[i]
+                pi[I_KQ] = pi[I_CDW] * math.sqrt(pi[I_PS] / pi[I_RHO])
+                pi[I_KCE] = pi[I_KC] + pi[I_CTP]
+        self.state[i] = 0.0
+        if c.random_init:
+            self.state[i, 0] = rng.uniform(-5e-6, 5e-6)
+        if s0 is not None:
+            self.state[i] = s0
+        if self.has_noise:
+            self.buf[B_NOISE : B_NOISE + 3, i] = rng.standard_normal(3)
+        if self.models_sensors:
+            self.seeds[i] = rng.integers(0, 2**64, dtype=np.uint64)
+        if self.delay_random:
+            self.dly[i] = rng.integers(c.delay[0], c.delay[1] + 1)
 
     # ----- step ---------------------------------------------------------------------------------
     def step_one(self, a0: float, rng: np.random.Generator | None) -> tuple[np.ndarray, float, int, dict[str, Any]]:
@@ -650,7 +654,7 @@ class Batch:
             return
         for i in np.flatnonzero(active):
             if self.buf[B_REASON, i] != _R_NON_FINITE:
-                self.buf[B_NOISE : B_NOISE + 3, i] = rngs[i].standard_normal(3)  # type: ignore[union-attr]
+                self.buf[B_NOISE : B_NOISE + 3, i] = rngs[int(i)].standard_normal(3)  # type: ignore[union-attr]
         _observe_rows(active, *self._obs_args)
 
     # ----- results ------------------------------------------------------------------------------

@@ -1208,10 +1208,16 @@ def load_agent(path: str | Path, env: gym.Env | PlantModel | None = None) -> Res
 
     Examples
     --------
-    >>> from dhc_bench.agents.loading import load_agent          # doctest: +SKIP
-    >>> from dhc_bench.eval.rollout import rollout               # doctest: +SKIP
-    >>> agent = load_agent("agents/zoo/ppo_pid_s0")   # doctest: +SKIP
-    >>> episode = rollout(lambda env: load_agent("agents/zoo/ppo_pid_s0", env), "DHC-Step-v0")  # doctest: +SKIP
+    A shipped agent (``agents/zoo/`` in the repository, ``dhc_bench/agents/zoo/`` installed):
+
+    >>> from dhc_bench.agents.registry import ZOO_DIR
+    >>> agent = load_agent(ZOO_DIR / "ppo_pid_s0")
+    >>> agent.metadata["algo"], agent.metadata["residual"]["base"]
+    ('ppo', 'pid')
+    >>> from dhc_bench.eval.rollout import rollout
+    >>> episode = rollout(lambda env: load_agent(ZOO_DIR / "ppo_pid_s0", env), "DHC-Step-v0", seed=0)
+    >>> episode.terminated
+    False
     """
     from dhc_env import CylinderParams, LuGreParams
 

@@ -27,9 +27,6 @@ FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 #: run at least one.
 ONLY_SKIPPED = {
     "dhc_bench.train.distributed": "its example starts a Dask LocalCluster of worker processes",
-    # baseline: to be made runnable (the module is being rewritten); it loads a zoo folder by a path
-    # relative to the repository root
-    "dhc_bench.agents.loading": "loads agents/zoo/ppo_pid_s0 by a path relative to the repository root",
 }
 
 _EXAMPLE = re.compile(r"^\s*>>> ", flags=re.M)

@@ -123,3 +123,10 @@ def test_no_circle():
         if m not in state:
             visit(m)
     assert not circles, "import circles: " + "; ".join(" -> ".join(c) for c in circles)
+
+
+def test_nothing_below_the_command_line_imports_it():
+    # the command line is the top floor: no module of another floor may import it, lazily or not
+    assert _floor("dhc_bench.cli") == "dhc_bench" and "dhc_bench" not in ALLOWED["dhc_bench.train"]
+    users = sorted(m for m, targets in GRAPH.items() if "dhc_bench.cli" in targets and _floor(m) != "dhc_bench")
+    assert not users, f"{users} import dhc_bench.cli"

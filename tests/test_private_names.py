@@ -114,3 +114,31 @@ def test_no_private_reach_in(module):
 def test_the_allowlist_is_used():
     used = {f"{m}: {t}.{a}" for m, hits in FOUND.items() for t, _, a in hits}
     assert not set(ALLOWED) - used, f"unused ALLOWED entries: {sorted(set(ALLOWED) - used)}"
+
+
+#: Helpers that once had copies in several modules (issue "the house v2"): each is defined once.
+ONE_OWNER = (
+    "is_ranked",
+    "rank_status",
+    "card_reference",
+    "training_seed_count",
+    "iqm",
+    "stratified_bootstrap_ci",
+    "residual_action",
+    "slug",
+    "_slug",
+    "_one_line",
+    "is_real",
+    "_is_real",
+)
+
+
+def test_each_shared_helper_has_one_owner():
+    where: dict[str, list[str]] = {n: [] for n in ONE_OWNER}
+    for name, path in MODULES.items():
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.FunctionDef | ast.ClassDef) and node.name in where:
+                where[node.name].append(name)
+    twice = {n: mods for n, mods in where.items() if len(mods) > 1}
+    assert not twice, f"defined in more than one module: {twice}"
+    assert where["rank_status"] == ["dhc_bench.eval.scores"] and where["is_ranked"] == ["dhc_bench.eval.scores"]

@@ -38,6 +38,7 @@ __all__ = [
     "loads_capped",
     "mapping",
     "number",
+    "one_line",
     "string",
     "validate",
 ]
@@ -426,22 +427,27 @@ def _check(value: Any, spec: Field, where: str, name: str) -> None:
         if spec.nullable:
             return
         raise bad()
-    kind = spec.kind
-    if kind == "forbidden":
+    if spec.kind == "forbidden":
         raise bad(spec.reason)
+    _check_kind(value, spec, where, name, bad)
+    if spec.choices is not None and value not in spec.choices:
+        raise bad()
+    if spec.check is not None:
+        reason = spec.check(value)
+        if reason:
+            raise bad(reason)
+
+
+def _check_kind(value: Any, spec: Field, where: str, name: str, bad: Callable[..., SchemaError]) -> None:
+    """The check of ``spec.kind`` on a value that is not None (``bad()`` makes the error)."""
+    kind = spec.kind
     if kind == "any":
         pass
     elif kind == "bool":
         if not isinstance(value, bool):
             raise bad()
     elif kind in ("int", "number"):
-        ok_type = isinstance(value, int) if kind == "int" else isinstance(value, (int, float))
-        if isinstance(value, bool) or not ok_type or not math.isfinite(value):
-            raise bad()
-        lo, hi = spec.minimum, spec.maximum
-        if lo is not None and (value < lo or (spec.exclusive_minimum and value == lo)):
-            raise bad()
-        if hi is not None and value > hi:
+        if not _number_ok(value, spec):
             raise bad()
     elif kind == "str":
         if not isinstance(value, str):
@@ -449,27 +455,37 @@ def _check(value: Any, spec: Field, where: str, name: str) -> None:
         if spec._compiled is not None and not spec._compiled.fullmatch(value):
             raise bad()
     elif kind == "list":
-        if not isinstance(value, list):
-            raise bad()
-        if (spec.min_items is not None and len(value) < spec.min_items) or (
-            spec.max_items is not None and len(value) > spec.max_items
-        ):
-            raise bad(f"must be {spec.describe()}, got {len(value)} entries")
-        if spec.items is not None:
-            for i, item in enumerate(value):
-                _check(item, spec.items, where, f"{name}[{i}]")
+        _check_list(value, spec, where, name, bad)
     elif kind == "mapping":
         if not isinstance(value, Mapping):
             raise bad()
         _check_mapping(value, spec, where, name)
     else:  # pragma: no cover - a schema bug, not a data error
         raise TypeError(f"unknown schema kind {kind!r}")
-    if spec.choices is not None and value not in spec.choices:
+
+
+def _check_list(value: Any, spec: Field, where: str, name: str, bad: Callable[..., SchemaError]) -> None:
+    """A list: its type, its length within the bounds, and each item against ``spec.items``."""
+    if not isinstance(value, list):
         raise bad()
-    if spec.check is not None:
-        reason = spec.check(value)
-        if reason:
-            raise bad(reason)
+    if (spec.min_items is not None and len(value) < spec.min_items) or (
+        spec.max_items is not None and len(value) > spec.max_items
+    ):
+        raise bad(f"must be {spec.describe()}, got {len(value)} entries")
+    if spec.items is not None:
+        for i, item in enumerate(value):
+            _check(item, spec.items, where, f"{name}[{i}]")
+
+
+def _number_ok(value: Any, spec: Field) -> bool:
+    """Whether ``value`` is a finite number of ``spec``'s kind (``int`` or ``number``) within its bounds."""
+    ok_type = isinstance(value, int) if spec.kind == "int" else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type or not math.isfinite(value):
+        return False
+    lo, hi = spec.minimum, spec.maximum
+    if lo is not None and (value < lo or (spec.exclusive_minimum and value == lo)):
+        return False
+    return not (hi is not None and value > hi)
 
 
 def _check_mapping(value: Mapping[str, Any], spec: Field, where: str, prefix: str) -> None:
@@ -588,7 +604,7 @@ def loads_capped(raw: bytes, where: str, *, max_bytes: int, max_depth: int) -> A
     except RecursionError:  # pragma: no cover - the scan above bounds the nesting
         raise SchemaError(where, "", f"is nested more than the limit of {max_depth} levels") from None
     except ValueError as exc:  # JSONDecodeError, integers too long to convert
-        raise ValueError(f"{_printable(where)}: not valid JSON ({_one_line(exc)})") from None
+        raise ValueError(f"{_printable(where)}: not valid JSON ({one_line(exc)})") from None
     stack: list[tuple[Any, str]] = [(data, "")]
     while stack:  # NaN and infinities anywhere, named by their field (no recursion)
         value, name = stack.pop()
@@ -601,5 +617,27 @@ def loads_capped(raw: bytes, where: str, *, max_bytes: int, max_depth: int) -> A
     return data
 
 
-def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
+def one_line(text: object, limit: int | None = None) -> str:
+    """``text`` (an exception, a message) on one line: every run of whitespace made one space.
+
+    The one owner of the project's one-line messages (errors and logs name one line each).
+
+    Parameters
+    ----------
+    text : object
+        The text, converted with ``str`` (an exception gives its message, without its type).
+    limit : int, optional
+        Longest result [characters]; ``None`` (default) for no cut.
+
+    Returns
+    -------
+    str
+        The collapsed, stripped text, cut to ``limit`` characters if given.
+
+    Examples
+    --------
+    >>> one_line("  cannot read   the file ")
+    'cannot read the file'
+    """
+    s = " ".join(str(text).split())
+    return s if limit is None else s[:limit]

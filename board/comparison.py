@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from dhc_bench.board.entries import LEARNED_KINDS, load_entries
-from dhc_bench.board.render import ScoredEntry, md_escape, score_entries
+from dhc_bench.board.render import HEADLINE_SUITE, ScoredEntry, md_escape, score_entries
 from dhc_bench.eval import stats
 
 __all__ = ["comparison_markdown", "comparison_report", "comparison_rows", "training_hours"]
@@ -152,7 +152,8 @@ def comparison_report(
     root : str or Path
         The leaderboard folder.
     suites : sequence of str, optional
-        The suites (default every suite with a current entry).
+        The suites (default the headline suite alone,
+        :data:`~dhc_bench.board.render.HEADLINE_SUITE`: ``standard-v2``).
     n_resamples : int
         Bootstrap resamples of each probability of improvement.
 
@@ -163,7 +164,7 @@ def comparison_report(
     """
     entries, _ = load_entries(root)
     current = [le for le in entries if not le.stale]
-    names = sorted({le.entry["suite"]["name"] for le in current}) if suites is None else list(suites)
+    names = [HEADLINE_SUITE] if suites is None else list(suites)
     scored, errors = score_entries([le for le in current if le.entry["suite"]["name"] in names])
     for err in errors:
         print(f"comparison: skipped {err}", file=sys.stderr)

@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from dhc_bench.board.attribution import Attribution
 
 __all__ = [
+    "HEADLINE_SUITE",
     "SUITE_ORDER",
     "ScoredEntry",
     "attribution_rows",
@@ -47,20 +48,25 @@ __all__ = [
     "score_entries",
     "suite_order",
     "table_rows",
+    "zero_spec",
 ]
 
 #: Ranking states of an entry.
 STATUSES = ("ranked", "provisional", "reference")
-#: Order of the suites on the board and in every figure: the headline suite first, then the held-out
-#: plant mismatch, then the paper's v0 plant; any other suite after them, by name.
-SUITE_ORDER: tuple[str, ...] = ("standard", "heldout", "paper", "standard-v2", "heldout-v2")
+#: Order of the suites on the board and in every figure: the headline suite first (benchmark v2's
+#: ``standard-v2``), then its held-out plant mismatch, then the v1 suites and the paper's v0 plant,
+#: kept readable; any other suite after them, by name.
+SUITE_ORDER: tuple[str, ...] = ("standard-v2", "heldout-v2", "standard", "heldout", "paper")
+#: The headline suite: the board's first, the comparison's default (``SUITE_ORDER[0]``).
+HEADLINE_SUITE: str = SUITE_ORDER[0]
 #: What each suite of :data:`SUITE_ORDER` is, as the pages say it.
 SUITE_ROLES: Mapping[str, str] = {
-    "standard": "the headline ranking, plant v1",
-    "heldout": "plant v1 under plant mismatch, never used for training",
-    "paper": "the paper's ideal plant v0",
-    "standard-v2": "benchmark v2: the micro-step, ramp and triangle on plant v1, zero the tuned pid+ff",
+    "standard-v2": "the headline ranking (benchmark v2): the micro-step, ramp and triangle on plant v1, "
+    "zero the tuned pid+ff",
     "heldout-v2": "benchmark v2 under plant mismatch, never used for training",
+    "standard": "v1, kept readable: the step, ramp and triangle on plant v1, zero pid+ff",
+    "heldout": "v1, kept readable: plant v1 under plant mismatch, never used for training",
+    "paper": "v0, kept readable: the paper's ideal plant v0",
 }
 
 
@@ -75,7 +81,7 @@ def suite_order(names: Iterable[str]) -> list[str]:
     Returns
     -------
     list of str
-        Each name once, the headline suite ``standard`` first.
+        Each name once, the headline suite ``standard-v2`` first.
     """
     rank = {n: i for i, n in enumerate(SUITE_ORDER)}
     return sorted(set(names), key=lambda n: (rank.get(n, len(rank)), n))
@@ -139,7 +145,7 @@ def score_entries(
     Returns
     -------
     tuple of (list of ScoredEntry, list of EntryError)
-        The scored entries, suite after suite in :func:`suite_order` (the headline ``standard``
+        The scored entries, suite after suite in :func:`suite_order` (the headline ``standard-v2``
         first); per suite ranked ones first in rank order, then provisional and reference rows by
         score; and the entries that could not be scored.
     """
@@ -374,14 +380,37 @@ def attribution_rows(entries: Iterable[ScoredEntry], attributions: Mapping[Path,
     return rows
 
 
+def zero_spec(suite: str) -> str:
+    """The registered spec of a suite's zero, the entry that scores 0 there.
+
+    Parameters
+    ----------
+    suite : str
+        A suite name.
+
+    Returns
+    -------
+    str
+        :func:`~dhc_bench.eval.scores.base_spec` of the suite (``"pid+ff:tuned"`` on the v2 suites,
+        ``"pid+ff"`` on the v1 ones); ``"pid+ff"`` for a name no suite has.
+    """
+    from dhc_bench.eval.scores import BASE_SPEC, base_spec
+
+    try:
+        return base_spec(suite)
+    except ValueError:
+        return BASE_SPEC
+
+
 def _attribution_text(suite: str, perfect: float) -> str:
     return (
         f"What friction and sensing cost each entry: its rows on {suite}-frictionless (Fc = Fs = sigma0 = "
         f"sigma1 = 0, every controller told that catalogue) and on {suite}-exact (exact signals, no delay, "
-        f"the catalogue saying so), scored against the base's rows on {suite} (the same cells, pid+ff on the "
-        f"real plant). Share = (diagnostic score - score) / (perfect - score), the perfect tracker scoring "
-        f"{perfect:.1f} here (docs/scoring.md). Diagnostic suites are never ranked; a saved agent's are "
-        "'not measured' unless the board's cache holds them (python -m dhc_bench.board.attribution FOLDER)."
+        f"the catalogue saying so), scored against the base's rows on {suite} (the same cells, the suite's "
+        f"zero {zero_spec(suite)} on the real plant). Share = (diagnostic score - score) / (perfect - score), "
+        f"the perfect tracker scoring {perfect:.1f} here (docs/scoring.md). Diagnostic suites are never ranked; "
+        "a saved agent's are 'not measured' unless the board's cache holds them "
+        "(python -m dhc_bench.board.attribution FOLDER)."
     )
 
 
@@ -592,7 +621,8 @@ def score_chart_svg(entries: Sequence[ScoredEntry], lo: float = -150.0, hi: floa
             f'<text x="{x(t):.1f}" y="{height - 10}" class="tick">{t:g}</text>'
         )
         t += step
-    for ref, label in ((0.0, "base pid+ff"), (100.0, "floor (perfect)")):
+    zero = zero_spec(entries[0].entry["suite"]["name"]) if entries else "pid+ff"
+    for ref, label in ((0.0, f"base {zero}"), (100.0, "floor (perfect)")):
         out.append(
             f'<line x1="{x(ref):.1f}" y1="{top - 10}" x2="{x(ref):.1f}" y2="{height - 24}" class="ref"/>'
             f'<text x="{x(ref):.1f}" y="{top - 14}" class="tick">{label}</text>'

@@ -417,7 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="no trajectory plots (tables and score chart only)")
     p.add_argument("--repo-url", default=None, help="web address of the repository, to link commits and agent files")
     p.add_argument(
-        "--suite", nargs="+", default=None, help="suites of sensitivity or comparison (default: every current one)"
+        "--suite",
+        nargs="+",
+        default=None,
+        help="suites of sensitivity (default: every current one) or comparison (default: the headline standard-v2)",
     )
     p.add_argument(
         "--attribution",

@@ -16,8 +16,8 @@ The suites (:data:`SUITES`):
 * ``paper`` - v0 (the paper's ideal plant), the friction scenarios, seeds 0-9: the cells of the
   former ``standard`` suite; it hashes under that name (:attr:`Suite.hash_name`), so the
   reproduction and the entries scored on it keep their meaning.
-* ``standard`` - the headline: v1 (realistic sensing, one period of delay), the friction drift
-  scenarios ``none``, ``warmup``, ``wear``, ``random``, seeds 0-9.
+* ``standard`` - v1 (realistic sensing, one period of delay; the headline before benchmark v2,
+  kept readable), the friction drift scenarios ``none``, ``warmup``, ``wear``, ``random``, seeds 0-9.
 * ``heldout`` - v1 under plant mismatch, alone and combined (:data:`HELDOUT_CONDITIONS`); the
   controllers are told only the nominal model; never used for training.
 * ``validation`` - v1 on the faces and corners of the training distribution's hydraulic box
@@ -304,8 +304,9 @@ GENERALIZATION_IDS: dict[str, tuple[str, ...]] = {
     for k in GENERALIZATION_CONDITIONS
 }
 
-#: The suites by name. ``standard`` is the leaderboard's headline (v1); ``paper`` the v0 reproduction
-#: (the former ``standard``, same hash); ``heldout`` plant mismatch on v1; ``quick`` smoke tests.
+#: The suites by name. ``standard-v2`` is the leaderboard's headline (benchmark v2, below); ``standard``
+#: v1, kept readable; ``paper`` the v0 reproduction (the former ``standard``, same hash); ``heldout``
+#: plant mismatch on v1; ``quick`` smoke tests.
 SUITES: dict[str, Suite] = {
     "paper": Suite("paper", 1, hash_name="standard"),
     "standard": Suite("standard", 2, env_ids=dhc_env.V1_IDS),

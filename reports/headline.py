@@ -24,7 +24,7 @@ import numpy as np
 
 from dhc_bench.agents.registry import BUILTIN_AGENTS, make_agent
 from dhc_bench.board.entries import LEARNED_KINDS, training_seed_count
-from dhc_bench.board.render import SUITE_ORDER, ScoredEntry, suite_order
+from dhc_bench.board.render import SUITE_ORDER, ScoredEntry, suite_order, zero_spec
 from dhc_bench.board.submission import resolve_spec
 from dhc_bench.eval import stats
 from dhc_bench.eval.metrics import Trajectory, iae
@@ -176,8 +176,9 @@ def improvement_rows(scored: Sequence[ScoredEntry], suite: str, n_resamples: int
 
     A learned entry is compared with its base, the suite's entry of the built-in controller its
     ``base`` names (:func:`prob_improvement_ci`); any other (model-based, plain RL, a residual whose
-    base is not on the suite) with the scale's zero ``pid+ff``, 0 on every cell, which is the board's
-    own ``prob_improvement``. The ``pid+ff`` entry itself is left out.
+    base is not on the suite) with the suite's zero (:func:`~dhc_bench.board.render.zero_spec`:
+    ``pid+ff``, ``pid+ff:tuned`` on the v2 suites), 0 on every cell, which is the board's own
+    ``prob_improvement``. The zero's entry itself is left out.
 
     Parameters
     ----------
@@ -199,9 +200,10 @@ def improvement_rows(scored: Sequence[ScoredEntry], suite: str, n_resamples: int
     for s in group:
         if s.entry["kind"] == "fixed" and len(s.entry["agents"]) == 1:
             by_spec.setdefault(s.entry["agents"][0], s)
+    zero = zero_spec(suite)
     rows = []
     for s, lab in zip(group, _labels(group), strict=True):
-        if s.entry["kind"] == "fixed" and s.entry["agents"] == [BASE_SPEC]:
+        if s.entry["kind"] == "fixed" and s.entry["agents"] == [zero]:
             continue
         base = _SPEC_OF_NAME.get(s.entry.get("base") or "") if s.entry["kind"] in LEARNED_KINDS else None
         other = by_spec.get(base or "")
@@ -211,7 +213,7 @@ def improvement_rows(scored: Sequence[ScoredEntry], suite: str, n_resamples: int
                 value, ci = prob_improvement_ci(_table(s), _table(other), n_resamples, seed)
             except ValueError:  # not the same cells: against the zero
                 other = None
-        against = plot_label(other.entry["name"]) if other is not None else BASE_SPEC
+        against = plot_label(other.entry["name"]) if other is not None else zero
         rows.append(_row(s, f"{lab} vs {against}", ci, value=float(value), against=against))
     return rows
 
@@ -317,7 +319,7 @@ def learning_curves(
 
 
 def board_zero(scored: Sequence[ScoredEntry], suite: str) -> float:
-    """The board's zero on ``suite``: the score IQM [-] the board gives the base ``pid+ff`` there.
+    """The board's zero on ``suite``: the score IQM [-] the board gives the suite's base there.
 
     Parameters
     ----------
@@ -329,11 +331,14 @@ def board_zero(scored: Sequence[ScoredEntry], suite: str) -> float:
     Returns
     -------
     float
-        The recomputed overall IQM of the suite's ``pid+ff`` entry; 0.0 where the suite has none
-        (every cell of the base scores 0 against itself, :func:`dhc_bench.eval.scores.component_score`).
+        The recomputed overall IQM of the suite's entry of its zero
+        (:func:`~dhc_bench.board.render.zero_spec`: ``pid+ff``, ``pid+ff:tuned`` on the v2 suites);
+        0.0 where the suite has none (every cell of the base scores 0 against itself,
+        :func:`dhc_bench.eval.scores.component_score`).
     """
+    zero = zero_spec(suite)
     for s in scored:
-        if s.entry["suite"]["name"] == suite and s.entry["agents"] == [BASE_SPEC]:
+        if s.entry["suite"]["name"] == suite and s.entry["agents"] == [zero]:
             return s.iqm
     return 0.0
 
@@ -368,7 +373,8 @@ def board_points(
     list of dict
         In curve order, then :func:`suites` order: ``key`` (algo, base), ``suite``, ``name``,
         ``file``, ``status``, ``iqm`` and ``ci`` (the board's overall score [-], recomputed), and
-        ``zero`` (:func:`board_zero` of the suite).
+        ``zero`` (:func:`board_zero` of the suite) and ``zero_spec``, the spec scoring it
+        (:func:`~dhc_bench.board.render.zero_spec`).
     """
     rows = []
     for key, c in curves.items():
@@ -381,7 +387,7 @@ def board_points(
                 if mine and len(mine) == len(s.entry["agents"]) and mine <= folders:
                     rows.append({"key": key, "suite": suite, "name": s.entry["name"], "file": s.path.name,
                                  "status": s.status, "iqm": s.iqm, "ci": [float(v) for v in s.scores["overall"]["ci"]],
-                                 "zero": board_zero(scored, suite)})  # fmt: skip
+                                 "zero": board_zero(scored, suite), "zero_spec": zero_spec(suite)})  # fmt: skip
     return rows
 
 
@@ -463,9 +469,13 @@ def _plot_board_points(
     perfect: float,
 ) -> None:
     """The right panel of :func:`plot_learning_curves`: the board's scores, its zero and the perfect score."""
-    zeros = sorted({float(r["zero"]) for r in board}) or [0.0]
-    for z in zeros:
-        bx.axvline(z, color="0.4", ls="--", lw=1, label=f"pid+ff = the board's zero ({z:g})")
+    zeros: dict[float, list[str]] = {}
+    for r in board:
+        specs = zeros.setdefault(float(r["zero"]), [])
+        if r.get("zero_spec", BASE_SPEC) not in specs:
+            specs.append(r.get("zero_spec", BASE_SPEC))
+    for z, specs in sorted((zeros or {0.0: [BASE_SPEC]}).items()):
+        bx.axvline(z, color="0.4", ls="--", lw=1, label=f"{' / '.join(specs)} = the board's zero ({z:g})")
     bx.axvline(perfect, color="0.4", ls=":", lw=1, label=f"perfect tracker ({perfect:g})")
     for i, r in enumerate(board):
         v, (lo, hi) = r["iqm"], r["ci"]
@@ -521,7 +531,7 @@ def write_headline(
         note(f"headline: suite {suite} ({k}/{len(all_suites)}): IQM, profiles and improvement figures")
         slug, name = re.sub(r"[^A-Za-z0-9_-]+", "-", suite), plot_label(suite)
         iqm_r = iqm_rows(scored, suite)
-        x = "score IQM [95 % interval] (scale v1: base pid+ff = 0, floor = 100)"
+        x = f"score IQM [95 % interval] (scale v1: base {zero_spec(suite)} = 0, floor = 100)"
         paths.append(plot_rows(iqm_r, out / f"iqm_{slug}.png", "iqm", f"suite {name}: overall score", x, (0, 100)))
         prof = _profiles(scored, suite, out / f"profiles_{slug}.png")
         paths.append(out / f"profiles_{slug}.png")

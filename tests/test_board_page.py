@@ -18,7 +18,14 @@ from pathlib import Path
 import pytest
 
 from dhc_bench.board.entries import load_entries
-from dhc_bench.board.render import CI_SORT_TIP, SUITE_ORDER, reproduce_command, score_entries, suite_order
+from dhc_bench.board.render import (
+    CI_SORT_TIP,
+    HEADLINE_SUITE,
+    SUITE_ORDER,
+    reproduce_command,
+    score_entries,
+    suite_order,
+)
 from dhc_bench.cli import build_parser
 from dhc_bench.reports import leaderboard as lb
 from dhc_bench.reports.demo import copy_board
@@ -37,12 +44,15 @@ def _shipped(name: str, suite: str) -> dict:
 
 
 def references(suite: str) -> dict:
-    """The base's rows, from the shipped pid+ff entry of the suite (it scores 0 against itself)."""
-    return {"pid+ff": _shipped("PID-B + static feed-forward", suite)["results"]}
+    """The zero's rows, from the suite's shipped entry of it (pid+ff; pid+ff:tuned on v2), as the board keys them."""
+    zero = "PID-B + static feed-forward, tuned" if suite.endswith("-v2") else "PID-B + static feed-forward"
+    return {"pid+ff": _shipped(zero, suite)["results"]}
 
 
 #: A few shipped entries on every suite: built-in controllers and a learned entry of 10 saved agents.
 PICKED = [
+    ("PID-B + static feed-forward, tuned", "standard-v2"),
+    ("PID-B", "standard-v2"),
     ("PID-B + static feed-forward", "standard"),
     ("PID-B + static feed-forward", "heldout"),
     ("PID-B + static feed-forward", "paper"),
@@ -72,21 +82,25 @@ def _order_in(text: str, needles: list[str]) -> list[int]:
 
 
 def test_the_headline_suite_comes_first_then_the_stated_order(copy):
-    assert SUITE_ORDER == ("standard", "heldout", "paper", "standard-v2", "heldout-v2")
+    assert SUITE_ORDER == ("standard-v2", "heldout-v2", "standard", "heldout", "paper")
+    assert HEADLINE_SUITE == "standard-v2"
     everything = [*SUITE_ORDER, "paper", "zeta", "heldout", "alpha", "standard"]
     assert suite_order(everything) == [*SUITE_ORDER, "alpha", "zeta"]
     assert suite_order(["paper", "zeta", "heldout", "standard"]) == ["standard", "heldout", "paper", "zeta"]
     scored, _ = score_entries(load_entries(copy)[0], references, progress=False)
-    v1 = ["standard", "heldout", "paper"]  # the suites of the picked entries, in SUITE_ORDER
-    assert list(dict.fromkeys(s.entry["suite"]["name"] for s in scored)) == v1
+    shown = ["standard-v2", "standard", "heldout", "paper"]  # the suites of the picked entries, in SUITE_ORDER
+    assert list(dict.fromkeys(s.entry["suite"]["name"] for s in scored)) == shown
     md = (copy / "README.md").read_text()
     heads = re.findall(r"^## suite (\S+)", md, re.M)
-    assert heads == v1
-    assert "Suites, in this order (the headline first):" in md and "1. standard: the headline ranking" in md
+    assert heads == shown
+    assert "Suites, in this order (the headline first):" in md
+    assert "1. standard-v2: the headline ranking (benchmark v2)" in md
+    for i, v1 in enumerate(("standard", "heldout", "paper"), 2):
+        assert f"{i}. {v1}: v{0 if v1 == 'paper' else 1}, kept readable" in md
     page = (copy / "index.html").read_text()
-    assert re.findall(r'<section class="suite" id="suite-([\w-]+)"', page) == v1
+    assert re.findall(r'<section class="suite" id="suite-([\w-]+)"', page) == shown
     listed = re.search(r'<ol id="suite-order">(.*?)</ol>', page, re.S)
-    assert listed and re.findall(r'href="#suite-([\w-]+)"', listed.group(1)) == v1
+    assert listed and re.findall(r'href="#suite-([\w-]+)"', listed.group(1)) == shown
 
 
 def test_the_interval_column_sorts_by_its_lower_bound_and_says_so(copy):
@@ -98,8 +112,8 @@ def test_the_interval_column_sorts_by_its_lower_bound_and_says_so(copy):
     table = re.search(r'<table class="sortable" id="board-0">(.*?)</table>', page, re.S).group(1)
     cols = re.findall(r'<th data-col="(\w+)"', table)
     k = cols.index("ci")
-    standard = {
-        s.entry["name"]: s for s in scored if s.entry["suite"]["name"] == "standard" and s.status != "reference"
+    standard = {  # the first table is the headline suite's
+        s.entry["name"]: s for s in scored if s.entry["suite"]["name"] == HEADLINE_SUITE and s.status != "reference"
     }
     rows = re.findall(r'<tr class="\w+" data-name="([^"]*)">(.*?)</tr>', table, re.S)
     assert len(rows) == len(standard) >= 2
@@ -169,9 +183,10 @@ def test_the_copy_links_only_what_it_holds(copy, tmp_path):
 def test_trajectory_plots_run_each_agent_on_its_suites_plant(copy, monkeypatch, tmp_path):
     scored, _ = score_entries(load_entries(copy)[0], references, progress=False)
     groups = lb.plot_groups(scored)
-    v1 = ["DHC-Step-v1", "DHC-Ramp-v1", "DHC-Triangle-v1"]
+    v2 = ["DHC-Ramp-v1", "DHC-Triangle-v1", "DHC-MicroStep-v1"]  # the headline's tasks, in task order
+    v1 = ["DHC-Step-v1"]  # the v1 ramp and triangle are standard-v2's IDs too
     v0 = ["DHC-Step-v0", "DHC-Ramp-v0", "DHC-Triangle-v0"]
-    assert list(groups) == v1 + v0  # the headline suite's plant first
+    assert list(groups) == v2 + v1 + v0  # the headline suite's tasks first
     for env_id, group in groups.items():
         keys = [k for k, _, _ in group]
         names = [n for _, n, _ in group]
@@ -195,9 +210,9 @@ def test_trajectory_plots_run_each_agent_on_its_suites_plant(copy, monkeypatch, 
 
     monkeypatch.setattr(lb, "rollout", fake_rollout)
     paths = lb.plot_tasks(scored, tmp_path / "plots")
-    assert [p.name for p in paths] == [f"{i}.png" for i in v1 + v0]
+    assert [p.name for p in paths] == [f"{i}.png" for i in v2 + v1 + v0]
     expected = [(k, env_id) for env_id, g in groups.items() for k, _, _ in g]
     assert [(Path(spec).name, env_id) for spec, env_id in ran] == [(Path(k).name, e) for k, e in expected]
     (tmp_path / "plots" / "step.png").write_bytes(b"old layout")
     lb.plot_tasks(scored[:1], tmp_path / "plots")
-    assert sorted(p.name for p in (tmp_path / "plots").glob("*.png")) == sorted(f"{i}.png" for i in v1)
+    assert sorted(p.name for p in (tmp_path / "plots").glob("*.png")) == sorted(f"{i}.png" for i in v2)

@@ -86,3 +86,14 @@ def test_training_hours_sum_the_run_info_of_every_seed_or_say_unrecorded(tmp_pat
     entry = {"agents": ["run0/agent", "run1/agent"]}
     assert comparison.training_hours(entry, tmp_path) == pytest.approx(1.5)
     assert comparison.training_hours({"agents": ["run0/agent", "missing/agent"]}, tmp_path) is None
+
+
+def test_the_default_suite_is_the_headline_one(tmp_path):
+    from dhc_bench.board.render import HEADLINE_SUITE, SUITE_ORDER
+
+    (tmp_path / "entries").mkdir()
+    v1 = next(p for p in sorted(SHIPPED.glob("*.json")) if json.loads(p.read_text())["suite"]["name"] == "standard")
+    (tmp_path / "entries" / v1.name).write_text(v1.read_text())
+    report = comparison.comparison_report(tmp_path, n_resamples=N)  # a v1 entry only: not the headline's
+    assert list(report) == [HEADLINE_SUITE] == [SUITE_ORDER[0]] == ["standard-v2"]
+    assert report["standard-v2"] == []

@@ -77,7 +77,7 @@ def board_with(tmp_path: Path, entries: dict[str, dict]) -> Path:
 
 def test_figures_are_written_for_every_suite_of_the_shipped_entries(board):
     sc, out = board
-    suites = ["standard", "heldout", "paper", "standard-v2", "heldout-v2"]  # the headline first (SUITE_ORDER)
+    suites = ["standard-v2", "heldout-v2", "standard", "heldout", "paper"]  # the headline first (SUITE_ORDER)
     assert list(out["suites"]) == suites
     names = {p.name for p in out["paths"]}
     for suite in suites:
@@ -125,9 +125,12 @@ def test_improvement_of_learned_entries_is_over_their_base(board):
     p = stats.probability_of_improvement(table("PPO residual on PID-B").matrix(), table("PID-B").matrix())
     r = rows["PPO residual on PID-B"]
     assert r["value"] == pytest.approx(p) and r["ci"][0] <= p <= r["ci"][1] and 0 <= r["ci"][0] < r["ci"][1] <= 1
+    v2 = {r["name"]: r for r in out["suites"]["standard-v2"]["improvement"]}  # its zero is the tuned pid+ff
+    assert "PID-B + static feed-forward, tuned" not in v2
+    assert v2["PID-B + static feed-forward"]["against"] == v2["PID-B"]["against"] == "pid+ff:tuned"
     for suite, data in out["suites"].items():
         for r in data["improvement"]:
-            if r["against"] == "pid+ff":  # the board's own probability of improvement over the zero
+            if r["against"] == base_spec(suite):  # the board's own probability of improvement over the zero
                 assert r["value"] == by[(suite, r["name"])].scores["prob_improvement"]["value"]
 
 
@@ -214,12 +217,13 @@ def test_learning_curves_figure_and_board_tell_the_same_story(board, monkeypatch
     curves = headline.learning_curves(folders, lambda env_id, scenario, seed: 4e-5, n_resamples=50)
     points = headline.board_points(curves, sc)
     by_file = {s.path.name: s for s in sc}
-    assert [p["suite"] for p in points] == ["standard", "heldout"]  # the headline suite first
+    assert [p["suite"] for p in points] == ["standard-v2", "heldout-v2", "standard", "heldout"]  # the headline first
     for p in points:
         s = by_file[p["file"]]
         assert s.entry["name"] == p["name"] == "ppo-residual-pid-v1"
         assert p["iqm"] == s.iqm and p["ci"] == s.scores["overall"]["ci"]
-        base = next(b for b in sc if b.entry["suite"]["name"] == p["suite"] and b.entry["agents"] == ["pid+ff"])
+        assert p["zero_spec"] == base_spec(p["suite"])  # pid+ff:tuned on the v2 suites
+        base = next(b for b in sc if b.entry["suite"]["name"] == p["suite"] and b.entry["agents"] == [p["zero_spec"]])
         assert p["zero"] == headline.board_zero(sc, p["suite"]) == base.iqm == 0.0
         assert p["iqm"] < p["zero"]  # the board ranks it below its zero on both suites
     figs = []
@@ -232,7 +236,7 @@ def test_learning_curves_figure_and_board_tell_the_same_story(board, monkeypatch
     said_zero = [ln for ln in zero_lines if "not the board's zero" not in ln.get_label()]
     assert len(said_zero) == 1 and said_zero[0] in board_ax.get_lines()  # one zero line, on the board's scale
     assert list(said_zero[0].get_xdata()) == [0.0, 0.0]
-    assert "the board's zero" in said_zero[0].get_label() and "pid+ff" in said_zero[0].get_label()
+    assert said_zero[0].get_label() == "pid+ff:tuned / pid+ff = the board's zero (0)"  # v2's zero, then v1's
     one = [ln for ln in curve_ax.get_lines() if list(ln.get_ydata()) == [1.0, 1.0]]
     assert len(one) == 1 and "pid+ff's IAE on these cells" in one[0].get_label()
     assert "IAE only" in curve_ax.get_title() and "DHC-Tracking-v1" in curve_ax.get_title()

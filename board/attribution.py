@@ -4,10 +4,11 @@ For an agent scored on a suite (``standard``), its diagnostic suites
 (:func:`dhc_bench.eval.suite.diagnostic_suite`) repeat the same cells on a changed plant:
 ``standard-frictionless`` (no Coulomb, Stribeck or bristle friction; every controller told that
 frictionless catalogue) and ``standard-exact`` (exact signals, no actuation delay; the catalogue
-saying so). Their rows are scored against the base's rows on the **original** suite (pid+ff on the
-real plant, same cells), so all three scores sit on one scale: what the agent would score if the
-plant had no friction, or if it measured exactly and without delay. The shares divide the change
-by the agent's gap to the perfect tracker (docs/scoring.md, "Friction and sensing attribution").
+saying so). Their rows are scored against the base's rows on the **original** suite (its zero,
+``Suite.base``: pid+ff on ``standard``, pid+ff:tuned on ``standard-v2``; on the real plant, same
+cells), so all three scores sit on one scale: what the agent would score if the plant had no
+friction, or if it measured exactly and without delay. The shares divide the change by the
+agent's gap to the perfect tracker (docs/scoring.md, "Friction and sensing attribution").
 
 The rows are run here, never read from a submitted file, and cached in this process and on disk
 (``$DHC_BENCH_CACHE``, else ``~/.cache/dhc-bench``) under the diagnostic suite's hash, a fingerprint

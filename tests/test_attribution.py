@@ -219,3 +219,27 @@ def test_board_renders_the_attribution_section(tmp_path):
     page = render_html(entries, [], [], tmp_path, scored, attributions=attr)
     assert page.count('class="sortable attribution"') == 1 and "Friction and sensing attribution" in page
     assert "friction and sensing attribution" not in render_markdown(entries, [], scored)  # only when given
+
+
+def test_the_attribution_caption_names_each_suites_own_zero(tmp_path):
+    """On ``standard-v2`` the rows are scored against ``pid+ff:tuned`` (``Suite.base``), and the text says so."""
+    (tmp_path / "entries").mkdir()
+    for suite in ("standard", "standard-v2"):
+        shutil.copy(_shipped("PID-B", suite), tmp_path / "entries" / f"pid-b-{suite}.json")
+    zero = {"standard": "PID-B + static feed-forward", "standard-v2": "PID-B + static feed-forward, tuned"}
+
+    def refs(suite_name: str) -> dict:  # each suite's zero, kept under the key BASE_SPEC as the board keeps it
+        return {"pid+ff": json.loads(_shipped(zero[suite_name], suite_name).read_text())["results"]}
+
+    entries, errors = load_entries(tmp_path)
+    scored, more = score_entries(entries, refs, progress=False)
+    assert not errors and not more and len(scored) == 2
+    attr = A.board_attributions(scored, refs, run="none", log=lambda _msg: None)
+    md = render_markdown(entries, [], scored, attributions=attr)
+    v2, v1 = md.split("## suite standard-v2 ")[1].split("## suite standard ")
+    assert "zero pid+ff:tuned on the real plant" in v2 and "zero pid+ff on" not in v2
+    assert "zero pid+ff on the real plant" in v1 and "pid+ff:tuned on the real plant" not in v1
+    page = render_html(entries, [], [], tmp_path, scored, attributions=attr)
+    assert page.count("the suite&#x27;s zero pid+ff:tuned on the real plant") == 1
+    assert page.count("the suite&#x27;s zero pid+ff on the real plant") == 1
+    assert page.count(">base pid+ff:tuned</text>") == 1 and page.count(">base pid+ff</text>") == 1  # the charts' 0 line

@@ -17,6 +17,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from dhc_bench.board.entries import load_entries, training_seed_count
 from dhc_bench.board.render import STATUSES, ScoredEntry, md_escape, score_entries, suite_order, zero_spec
@@ -52,7 +53,7 @@ def _who(s: ScoredEntry, agents: tuple[str, ...]) -> str:
     return f"`{agents[0]}` … ({training_seed_count(s.entry)} seeds)"
 
 
-def overview_rows(scored: Sequence[ScoredEntry]) -> tuple[list[str], list[dict[str, object]]]:
+def overview_rows(scored: Sequence[ScoredEntry]) -> tuple[list[str], list[dict[str, Any]]]:
     """The table's suites and rows.
 
     Parameters
@@ -69,7 +70,7 @@ def overview_rows(scored: Sequence[ScoredEntry]) -> tuple[list[str], list[dict[s
         ``scores`` (``{suite: IQM}``). Where two entries of one row share a suite, the later file wins.
     """
     suites = suite_order(s.entry["suite"]["name"] for s in scored)
-    rows: dict[tuple[str, tuple[str, ...]], dict[str, object]] = {}
+    rows: dict[tuple[str, tuple[str, ...]], dict[str, Any]] = {}
     for s in sorted(scored, key=lambda s: s.path.name):
         key = (str(s.entry["name"]), _agents(s))
         row = rows.setdefault(
@@ -77,12 +78,12 @@ def overview_rows(scored: Sequence[ScoredEntry]) -> tuple[list[str], list[dict[s
         )
         if STATUSES.index(s.status) > STATUSES.index(str(row["status"])):
             row["status"] = s.status
-        row["cells"][s.entry["suite"]["name"]] = _fmt(s)  # type: ignore[index]
-        row["scores"][s.entry["suite"]["name"]] = s.iqm  # type: ignore[index]
+        row["cells"][s.entry["suite"]["name"]] = _fmt(s)
+        row["scores"][s.entry["suite"]["name"]] = s.iqm
 
-    def order(row: dict[str, object]) -> tuple:
+    def order(row: dict[str, Any]) -> tuple[float, ...]:
         got = row["scores"]
-        return (STATUSES.index(str(row["status"])), *(-got.get(n, -math.inf) for n in suites))  # type: ignore[attr-defined]
+        return (STATUSES.index(str(row["status"])), *(-got.get(n, -math.inf) for n in suites))
 
     return suites, sorted(rows.values(), key=order)
 
@@ -114,7 +115,7 @@ def overview_markdown(scored: Sequence[ScoredEntry]) -> str:
             name += " (provisional)"
         elif r["status"] == "reference" and "not ranked" not in name:
             name += " (not ranked)"
-        cells = [str(r["cells"].get(n, "–")) for n in suites]  # type: ignore[attr-defined]
+        cells = [str(r["cells"].get(n, "–")) for n in suites]
         out.append(f"| {name} | {r['agents']} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 

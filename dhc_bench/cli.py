@@ -259,6 +259,12 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
         root = _check_root(args.root or DEFAULT_ROOT, write=False)
         print(sensitivity_markdown(sensitivity_report(root, args.suite)))
         return 0
+    if args.action == "overview":
+        from dhc_bench.reports.overview import overview_report
+
+        root = _check_root(args.root or DEFAULT_ROOT, write=False)
+        print(overview_report(root), end="")
+        return 0
     if args.action == "comparison":
         from dhc_bench.board.comparison import comparison_markdown, comparison_report
 
@@ -337,13 +343,18 @@ def _add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _add_leaderboard_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("action", nargs="?", choices=["render", "verify", "sensitivity", "comparison"], default="render")
+    p.add_argument(
+        "action", nargs="?", choices=["render", "verify", "sensitivity", "comparison", "overview"], default="render"
+    )
     p.add_argument("entry", nargs="?", help="entry file (for verify)")
     p.add_argument("--root", default=None, help=f"leaderboard folder, must exist (default: {DEFAULT_ROOT})")
     p.add_argument("--no-plots", action="store_true", help="no trajectory plots (tables and score chart only)")
     p.add_argument("--repo-url", default=None, help="web address of the repository, to link commits and agent files")
     p.add_argument(
-        "--suite", nargs="+", default=None, help="suites of sensitivity or comparison (default: every current one)"
+        "--suite",
+        nargs="+",
+        default=None,
+        help="suites of sensitivity (default: every current one) or comparison (default: the headline standard-v2)",
     )
     p.add_argument(
         "--attribution",
@@ -445,7 +456,7 @@ COMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], Any]], ...] 
     (
         "leaderboard",
         "render the leaderboard, verify an entry, rank it under scale variants, "
-        "or compare learned and model-based entries",
+        "compare learned and model-based entries, or print the overview table",
         _add_leaderboard_arguments,
     ),
 )

@@ -29,3 +29,10 @@ specs:
     set:
       residual.error_gate: 1.0e-6     # [m]: the base alone below 1 um of observed error
       residual.rate_penalty: 30.0     # [reward per decision at a unit change of the residual]
+  - name: ppo-residual-pidff-gated2-v2
+    algo: ppo
+    base: pid+ff:tuned
+    seeds: 10
+    set:
+      residual.error_gate: 2.0e-6     # [m]: the base alone below 2 um of observed error
+      residual.rate_penalty: 100.0    # [reward per decision at a unit change of the residual]

@@ -1,4 +1,8 @@
-"""Every sweep file shipped in train/sweeps/ loads and plans: its runs are valid configurations."""
+"""Every sweep file shipped in train/sweeps/ loads and plans: its runs are valid configurations.
+
+The tuning space files beside them (``tune_*.yml``, read by ``dhc-bench tune``) are tested in
+tests/test_tune.py.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,11 @@ import pytest
 
 from dhc_bench.train.sweep_plan import load_sweep, plan_runs
 
-SWEEPS = sorted((Path(__file__).resolve().parent.parent / "train" / "sweeps").glob("*.yml"))
+SWEEPS = sorted(
+    p
+    for p in (Path(__file__).resolve().parent.parent / "train" / "sweeps").glob("*.yml")
+    if not p.name.startswith("tune_")
+)
 
 
 def test_there_are_sweep_files() -> None:

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from dhc_bench.board.entries import EntryError, LoadedEntry
 from dhc_bench.eval.scores import rank_status, training_seed_count
+from dhc_bench.eval.sensitivity import VARIANTS
 from dhc_env.tasks import board_tasks
 
 if TYPE_CHECKING:
@@ -36,15 +37,19 @@ if TYPE_CHECKING:
 
 __all__ = [
     "HEADLINE_SUITE",
+    "SCALE_VARIANTS_TEXT",
     "SUITE_ORDER",
     "ScoredEntry",
     "attribution_rows",
     "columns",
+    "flip_marks",
+    "flip_sentence",
     "md_escape",
     "ranked",
     "render_html",
     "render_markdown",
     "reproduce_command",
+    "scale_marks",
     "score_chart_svg",
     "score_entries",
     "suite_order",
@@ -403,6 +408,133 @@ def zero_spec(suite: str) -> str:
         return BASE_SPEC
 
 
+# ----- scale sensitivity ------------------------------------------------------------------------------
+#: Where the scale variants are defined (:data:`dhc_bench.eval.sensitivity.VARIANTS`), as the board pages say it.
+SCALE_VARIANTS_TEXT = (
+    "Scale sensitivity: every entry is rescored from its stored per-cell metrics under the variants of the "
+    "headline log-ratio, " + ", ".join(v.name for v in VARIANTS[1:]) + " (defined in docs/scoring.md, section "
+    "Sensitivity to the scale, and dhc_bench.eval.sensitivity.VARIANTS), against the same reference rows. "
+    "A pair of ranked entries is listed here, and both are marked \u21c5 in the table, when their order under "
+    "a variant differs from their order under the headline scale; disjoint: their headline 95 % intervals do "
+    "not overlap, so that the order is decided by the scale, not by the data. "
+    "dhc-bench leaderboard sensitivity prints the scores under every variant."
+)
+
+
+def flip_marks(report: Mapping[str, Any]) -> dict[str, list[str]]:
+    """The mark of each ranked entry of one suite involved in a flip, by entry file name.
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`~dhc_bench.board.sensitivity.suite_sensitivity`'s result for the suite.
+
+    Returns
+    -------
+    dict of str to list of str
+        ``{entry file name: ["⇅ linear ratio: flips with NAME (disjoint)", ...]}``, one item per
+        flip the entry is in (``disjoint`` or ``overlapping`` headline intervals), in the order
+        of :func:`~dhc_bench.eval.sensitivity.flips`; entries in no flip are absent.
+    """
+    files = {n: t["file"] for n, t in report["entries"].items()}
+    out: dict[str, list[str]] = {}
+    for f in report["flips"]:
+        how = "disjoint" if f["disjoint"] else "overlapping"
+        for me, other in ((f["a"], f["b"]), (f["b"], f["a"])):
+            out.setdefault(files[me], []).append(f"\u21c5 {f['variant']}: flips with {other} ({how})")
+    return out
+
+
+def flip_sentence(f: Mapping[str, Any], name: Callable[[str], str] = str, strong: Callable[[str], str] = str) -> str:
+    """One flip as a sentence: both entries' headline scores, the variant and their scores under it.
+
+    Parameters
+    ----------
+    f : mapping
+        One item of :func:`~dhc_bench.eval.sensitivity.flips`.
+    name : callable
+        Formats an entry name (e.g. :func:`~dhc_bench.board.render.md_escape`).
+    strong : callable
+        Formats the words "disjoint headline intervals" (e.g. bold).
+
+    Returns
+    -------
+    str
+        ``"A (12.6) is ahead of B (5.5) on the headline, behind under linear ratio (36.5 vs 40.1):
+        disjoint headline intervals"`` (or ``overlapping headline intervals``).
+    """
+    mark = strong("disjoint headline intervals") if f["disjoint"] else "overlapping headline intervals"
+    return (
+        f"{name(f['a'])} ({f['headline'][0]:.1f}) is ahead of {name(f['b'])} "
+        f"({f['headline'][1]:.1f}) on the headline, behind under {f['variant']} "
+        f"({f['under'][0]:.1f} vs {f['under'][1]:.1f}): {mark}"
+    )
+
+
+#: Header of the scale-sensitivity column (shown when the board is given its sensitivity).
+SCALE_HEADER = "scale variants"
+#: Tooltip of that column.
+SCALE_TIP = (
+    "\u21c5: the order of this ranked entry and the one named flips under that variant of the scale "
+    "(docs/scoring.md, section Sensitivity to the scale); –: no flip under any variant"
+)
+
+
+def scale_marks(group: Iterable[ScoredEntry], sensitivity: Mapping[str, Mapping[str, Any]] | None) -> dict[Path, str]:
+    """The scale-sensitivity cell of each entry of one suite: its flips, ``–`` for none, or ``not ranked``.
+
+    Parameters
+    ----------
+    group : iterable of ScoredEntry
+        The entries of one suite.
+    sensitivity : mapping, optional
+        :func:`~dhc_bench.board.sensitivity.board_sensitivity`: ``{suite: report}``.
+
+    Returns
+    -------
+    dict of Path to str
+        By entry file: ``"⇅ linear ratio: flips with NAME (disjoint); ..."`` for a ranked entry in a
+        flip (:func:`~dhc_bench.board.sensitivity.flip_marks`), ``"–"`` for a ranked entry in
+        none, ``"not ranked"`` otherwise; empty when the suite has no report.
+    """
+    group = list(group)
+    if not sensitivity or not group or group[0].entry["suite"]["name"] not in sensitivity:
+        return {}
+    marks = flip_marks(sensitivity[group[0].entry["suite"]["name"]])
+    return {
+        s.path: ("; ".join(marks.get(s.path.name, [])) or "–") if s.status == "ranked" else "not ranked" for s in group
+    }
+
+
+def _md_sensitivity(suite: str, sensitivity: Mapping[str, Mapping[str, Any]] | None) -> list[str]:
+    if not sensitivity or suite not in sensitivity:
+        return []
+    fl = sensitivity[suite]["flips"]
+    lines = ["### scale sensitivity (ranked entries)", "", md_escape(SCALE_VARIANTS_TEXT, 2000), ""]
+    lines += [f"- {flip_sentence(f, md_escape, lambda t: f'**{t}**')}" for f in fl] or [
+        "- no pair of ranked entries changes order under any variant"
+    ]
+    return [*lines, ""]
+
+
+def _html_sensitivity(suite: str, sensitivity: Mapping[str, Mapping[str, Any]] | None) -> str:
+    if not sensitivity or suite not in sensitivity:
+        return ""
+    fl = sensitivity[suite]["flips"]
+    items = (
+        "".join(
+            f'<li class="{"disjoint" if f["disjoint"] else "overlapping"}">'
+            f"{flip_sentence(f, lambda n: _h(n, 120), lambda t: f'<strong>{t}</strong>')}</li>"
+            for f in fl
+        )
+        or "<li>no pair of ranked entries changes order under any variant</li>"
+    )
+    return (
+        f"<h3>Scale sensitivity (ranked entries)</h3><p>{_h(SCALE_VARIANTS_TEXT, 2000)}</p>"
+        f'<ul class="flips" data-suite="{_h(suite)}">{items}</ul>'
+    )
+
+
 def _attribution_text(suite: str, perfect: float) -> str:
     return (
         f"What friction and sensing cost each entry: its rows on {suite}-frictionless (Fc = Fs = sigma0 = "
@@ -467,11 +599,13 @@ def _html_attribution(group: Sequence[ScoredEntry], attributions: Mapping[Path, 
 
 
 # ----- Markdown -----------------------------------------------------------------------------------
-def _md_table(group: Sequence[ScoredEntry]) -> list[str]:
-    cols = columns()
+def _md_table(group: Sequence[ScoredEntry], marks: Mapping[Path, str] | None = None) -> list[str]:
+    cols = columns() + ([("scale", SCALE_HEADER)] if marks else [])
     lines = ["| " + " | ".join(md_escape(h) for _, h in cols) + " |", "|" + "---|" * len(cols)]
-    for row in table_rows(group):
-        lines.append("| " + " | ".join(md_escape(row[k]) for k, _ in cols) + " |")
+    for s, row in zip(group, table_rows(group), strict=True):
+        if marks:
+            row["scale"] = marks.get(s.path, "")
+        lines.append("| " + " | ".join(md_escape(row[k], 2000 if k == "scale" else 300) for k, _ in cols) + " |")
     return [*lines, ""]
 
 
@@ -501,6 +635,7 @@ def render_markdown(
     attributions: Mapping[Path, Attribution] | None = None,
     repo_url: str | None = None,
     root: Path | None = None,
+    sensitivity: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> str:
     """The leaderboard as Markdown: ranked, provisional and reference tables per suite; stale and rejected apart.
 
@@ -519,6 +654,10 @@ def render_markdown(
         Web address of the repository; with it, each entry's commit links to it.
     root : Path, optional
         The folder the page is written to: ``SUBMITTING.md`` is linked only if it is there.
+    sensitivity : mapping, optional
+        :func:`~dhc_bench.board.sensitivity.board_sensitivity` (``{suite: report}``): with it, the
+        tables get a scale-variants column (:func:`scale_marks`) and each suite the list of its
+        ranked pairs that flip under a variant of the scale.
 
     Returns
     -------
@@ -555,16 +694,18 @@ def render_markdown(
         group = [s for s in scored if s.entry["suite"]["name"] == sname]
         lines += [f"## suite {md_escape(sname)} (hash {md_escape(group[0].entry['suite']['hash'])})", ""]
         parts = {st: [s for s in group if s.status == st] for st in STATUSES}
+        marks = scale_marks(group, sensitivity)
         if parts["ranked"]:
-            lines += _md_table(parts["ranked"])
+            lines += _md_table(parts["ranked"], marks)
+        lines += _md_sensitivity(sname, sensitivity)
         if parts["provisional"]:
             lines += [
                 "### provisional (learned, fewer than 10 training seeds; not ranked)",
                 "",
-                *_md_table(parts["provisional"]),
+                *_md_table(parts["provisional"], marks),
             ]
         if parts["reference"]:
-            lines += ["### reference rows (not ranked)", "", *_md_table(parts["reference"])]
+            lines += ["### reference rows (not ranked)", "", *_md_table(parts["reference"], marks)]
         lines += _md_attribution(group, attributions)
         lines += _md_reproduce(group, repo_url, root.name if root is not None else "leaderboard")
     if stale:
@@ -668,6 +809,7 @@ svg.chart text{font-size:12px}svg.chart .label{text-anchor:end}svg.chart .tick{t
 svg.chart .grid{stroke:#eee}svg.chart .ref{stroke:#999;stroke-dasharray:4 3}
 svg.chart .bar{fill:#4a7bd0}svg.chart .bar.provisional{fill:#a9c0ea}svg.chart .bar.reference{fill:#bbb}
 svg.chart .whisker{stroke:#222;stroke-width:1.5}svg.chart .clip{fill:#c33}
+td.flip{color:#a40}ul.flips li.disjoint{color:#a40}
 details{margin:.3em 0}.wide{overflow-x:auto}.wide td{white-space:nowrap}figure{margin:.6em 0}figure img{max-width:100%}
 """
 
@@ -726,14 +868,16 @@ def _commit_html(e: Mapping[str, Any], repo_url: str | None) -> str:
     return f"<code>{_h(code)}</code>"
 
 
-def _html_board(group: Sequence[ScoredEntry], table_id: str, repo_url: str | None = None) -> str:
-    """The sortable main table of one suite: every scored entry, with its status and commit."""
+def _html_board(
+    group: Sequence[ScoredEntry], table_id: str, repo_url: str | None = None, marks: Mapping[Path, str] | None = None
+) -> str:
+    """The sortable main table of one suite: every scored entry, with its status, commit and scale marks."""
     cols = [("rank", "#"), ("name", "agent"), ("kind", "kind"), ("status", "status"), ("score", "score IQM")]
     tasks = board_tasks()
     cols += [("ci", "95% CI")] + [(t, t) for t in tasks]
     cols += [("episodes", "episodes"), ("seeds", "seeds"), ("terminated", "terminated"), ("date", "date")]
-    cols += [("commit", "commit")]
-    tips = {"ci": CI_SORT_TIP, "score": "overall score IQM [-]; sorts by it"}
+    cols += [("commit", "commit")] + ([("scale", SCALE_HEADER)] if marks else [])
+    tips = {"ci": CI_SORT_TIP, "score": "overall score IQM [-]; sorts by it", "scale": SCALE_TIP}
     head = "".join(
         f'<th data-col="{k}"' + (f' title="{_h(tips[k])}"' if k in tips else "") + f">{_h(h)}</th>" for k, h in cols
     )
@@ -754,6 +898,10 @@ def _html_board(group: Sequence[ScoredEntry], table_id: str, repo_url: str | Non
             f"<td>{_h(row['date'])}</td>",
             f'<td data-sort="{_h(_commit_of(s.entry)[0])}">{_commit_html(s.entry, repo_url)}</td>',
         ]
+        if marks:
+            mark = marks.get(s.path, "")
+            cls = ' class="flip"' if mark.startswith("\u21c5") else ""
+            cells.append(f"<td{cls}>{_h(mark, 2000)}</td>")
         body.append(f'<tr class="{s.status}" data-name="{_h(s.entry["name"])}">' + "".join(cells) + "</tr>")
     return (
         f'<table class="sortable" id="{table_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
@@ -890,6 +1038,7 @@ def render_html(
     scored: Sequence[ScoredEntry] | None = None,
     repo_url: str | None = None,
     attributions: Mapping[Path, Attribution] | None = None,
+    sensitivity: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> str:
     """The leaderboard as one self-contained HTML page (no network: inline CSS, JS, SVG and PNG).
 
@@ -911,6 +1060,10 @@ def render_html(
     attributions : mapping, optional
         :func:`~dhc_bench.board.attribution.board_attributions`: with it, each suite with diagnostic
         suites gets its friction and sensing attribution table.
+    sensitivity : mapping, optional
+        :func:`~dhc_bench.board.sensitivity.board_sensitivity` (``{suite: report}``): with it, the
+        tables get a scale-variants column (:func:`scale_marks`) and each suite, under its table,
+        the list of its ranked pairs that flip under a variant of the scale.
 
     Returns
     -------
@@ -930,16 +1083,18 @@ def render_html(
         group = [s for s in scored if s.entry["suite"]["name"] == sname]
         shash = group[0].entry["suite"]["hash"]
         n_rank = sum(s.status == "ranked" for s in group)
+        marks = scale_marks(group, sensitivity)
         parts.append(
             f'<section class="suite" id="suite-{_h(sname)}" data-suite="{_h(sname)}">'
             f"<h2>suite <code>{_h(sname)}</code> "
             f'<span class="muted">hash <code>{_h(shash)}</code></span></h2>'
             f"<p>{n_rank} ranked, {sum(s.status == 'provisional' for s in group)} provisional, "
             f"{sum(s.status == 'reference' for s in group)} reference rows. Click a column header to sort.</p>"
-            + _html_board([s for s in group if s.status != "reference"], f"board-{k}", repo_url)
+            + _html_board([s for s in group if s.status != "reference"], f"board-{k}", repo_url, marks)
+            + _html_sensitivity(sname, sensitivity)
             + (
                 "<h3>Reference rows (not ranked)</h3>"
-                + _html_board([s for s in group if s.status == "reference"], f"refs-{k}", repo_url)
+                + _html_board([s for s in group if s.status == "reference"], f"refs-{k}", repo_url, marks)
                 if any(s.status == "reference" for s in group)
                 else ""
             )

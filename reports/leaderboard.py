@@ -13,6 +13,7 @@ from dhc_bench.agents.registry import make_agent
 from dhc_bench.board.attribution import board_attributions
 from dhc_bench.board.entries import EntryError, load_entries, write_bytes_atomic, write_text_atomic
 from dhc_bench.board.render import ScoredEntry, one_line, render_html, render_markdown, score_entries, suite_order
+from dhc_bench.board.sensitivity import board_sensitivity
 from dhc_bench.board.submission import resolve_spec
 from dhc_bench.eval.progress import note
 from dhc_bench.eval.rollout import rollout
@@ -179,6 +180,9 @@ def render(
 
     Every score is recomputed from the entries' per-cell metrics against reference runs
     (:func:`~dhc_bench.board.render.score_entries`); a bad file is reported and never stops the render.
+    Both pages mark the ranked entries whose order flips under a variant of the scale and list the
+    flipping pairs per suite (:func:`~dhc_bench.board.sensitivity.board_sensitivity`, the numbers
+    of ``dhc-bench leaderboard sensitivity``, from the stored metrics: no episode).
 
     Parameters
     ----------
@@ -209,14 +213,17 @@ def render(
     scored, more = score_entries(entries, references)
     errors = errors + more
     attr = None if attribution == "off" else board_attributions(scored, references, run=attribution)
+    sens = board_sensitivity(scored, references, log=note)
     readme = root / "README.md"
-    md = render_markdown(entries, errors, scored, attributions=attr, repo_url=repo_url, root=root)
+    md = render_markdown(entries, errors, scored, attributions=attr, repo_url=repo_url, root=root, sensitivity=sens)
     write_text_atomic(readme, md)  # every page whole
     if plots and scored:
         groups = plot_groups(scored)
         n_runs = sum(map(len, groups.values()))
         note(f"leaderboard: plotting {n_runs} episodes: each agent on its suite's plant, {len(groups)} env IDs")
     plot_paths = plot_tasks(scored, root / "plots") if plots and scored else []
-    html = render_html(entries, errors, plot_paths, root, scored, repo_url=repo_url, attributions=attr)
+    html = render_html(
+        entries, errors, plot_paths, root, scored, repo_url=repo_url, attributions=attr, sensitivity=sens
+    )
     write_text_atomic(root / "index.html", html)
     return readme, errors

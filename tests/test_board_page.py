@@ -216,3 +216,42 @@ def test_trajectory_plots_run_each_agent_on_its_suites_plant(copy, monkeypatch, 
     (tmp_path / "plots" / "step.png").write_bytes(b"old layout")
     lb.plot_tasks(scored[:1], tmp_path / "plots")
     assert sorted(p.name for p in (tmp_path / "plots").glob("*.png")) == sorted(f"{i}.png" for i in v2)
+
+
+def test_the_pages_mark_the_pairs_the_sensitivity_command_finds(tmp_path, monkeypatch):
+    """Shipped ``standard-v2`` entries that flip under the linear ratio: marked and listed as the command says."""
+    import dhc_bench.board.submission as submission
+    from dhc_bench.board.render import SCALE_VARIANTS_TEXT, flip_sentence
+    from dhc_bench.board.sensitivity import sensitivity_report
+
+    picked = [("PID-B + static feed-forward, tuned", "standard-v2"), ("adaptive LuGre", "standard-v2")]
+    picked += [("PID-B", "standard-v2"), ("PID-B + static feed-forward", "standard")]
+    (tmp_path / "entries").mkdir()
+    for i, (name, suite) in enumerate(picked):
+        (tmp_path / "entries" / f"e{i}.json").write_text(json.dumps(_shipped(name, suite)))
+    lb.render(tmp_path, plots=False, references=references, attribution="off")
+    md, page = (tmp_path / "README.md").read_text(), (tmp_path / "index.html").read_text()
+    monkeypatch.setattr(submission, "trusted_references", references)  # the command on the same reference rows
+    report = sensitivity_report(tmp_path)
+    v2 = report["standard-v2"]["flips"]
+    assert [(f["a"], f["b"], f["variant"], f["disjoint"]) for f in v2] == [
+        ("PID-B + static feed-forward, tuned", "adaptive LuGre", "linear ratio", True)
+    ]
+    assert report["standard"]["flips"] == []
+    for suite, rep in report.items():
+        section = md.split(f"## suite {suite} ")[1].split("\n## ")[0]
+        listed = re.search(rf'<ul class="flips" data-suite="{suite}">(.*?)</ul>', page, re.S).group(1)
+        assert "### scale sensitivity (ranked entries)" in section and SCALE_VARIANTS_TEXT in html.unescape(page)
+        if not rep["flips"]:
+            assert "- no pair of ranked entries changes order under any variant" in section
+        assert listed.count("<li") == max(1, len(rep["flips"]))
+        for f in rep["flips"]:
+            assert f"- {flip_sentence(f, strong=lambda t: f'**{t}**')}" in section
+            assert f"{flip_sentence(f, strong=lambda t: f'<strong>{t}</strong>')}</li>" in listed
+            for me, other in ((f["a"], f["b"]), (f["b"], f["a"])):
+                mark = f"\u21c5 linear ratio: flips with {other} (disjoint)"
+                assert re.search(rf"^\| \d+ \| {re.escape(me)} \|.*\| {re.escape(mark)} \|$", section, re.M)
+                tr = re.search(rf'<tr class="ranked" data-name="{re.escape(me)}">(.*?)</tr>', page, re.S).group(1)
+                assert f'<td class="flip">{html.escape(mark, quote=True)}</td>' in tr
+    pidb = re.search(r'<tr class="ranked" data-name="PID-B">(.*?)</tr>', page, re.S).group(1)
+    assert pidb.endswith("<td>–</td>")  # ranked, in no flip

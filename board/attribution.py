@@ -457,7 +457,7 @@ def board_attributions(
         By entry file; an entry whose diagnostics are not measured has ``None`` diagnostics.
     """
     from dhc_bench.agents.registry import is_registered
-    from dhc_bench.board.submission import trusted_references
+    from dhc_bench.board.submission import resolve_spec, trusted_references
 
     if run not in RUN_POLICIES:
         raise ValueError(f"run must be one of {list(RUN_POLICIES)}, got {run!r}")
@@ -468,7 +468,7 @@ def board_attributions(
     for i, s in enumerate(todo, 1):
         e = s.entry
         sname = e["suite"]["name"]
-        specs = list(e["agents"])
+        specs = [resolve_spec(a, s.path.parent.parent) for a in e["agents"]]  # stored relative to the board
         may_run = run == "all" or (run == "registered" and all(is_registered(a) for a in specs))
         say(
             f"attribution: {sname}: entry {i}/{len(todo)} ({e['name']}): "
@@ -567,15 +567,15 @@ def add_attribution_arguments(parser: argparse.ArgumentParser, workers: Any = in
 
 def _cmd_attribution(a: argparse.Namespace) -> int:
     from dhc_bench.agents.registry import registered
+    from dhc_bench.board.submission import resolve_spec
 
     out = []
     for path in a.entry:
         e = json.loads(Path(path).read_text())
         print(f"attribution: entry {e['name']} ({len(e['agents'])} agents)", file=sys.stderr, flush=True)
+        specs = [resolve_spec(s, Path(path).resolve().parent.parent) for s in e["agents"]]  # relative to its board
         out.append(
-            attribution(
-                e["agents"], e["suite"]["name"], rows=e["results"], name=e["name"], workers=a.workers, progress=True
-            )
+            attribution(specs, e["suite"]["name"], rows=e["results"], name=e["name"], workers=a.workers, progress=True)
         )
     specs = a.agents or ([] if a.entry else registered())
     for i, spec in enumerate(specs, 1):

@@ -243,3 +243,30 @@ def test_the_attribution_caption_names_each_suites_own_zero(tmp_path):
     assert page.count("the suite&#x27;s zero pid+ff:tuned on the real plant") == 1
     assert page.count("the suite&#x27;s zero pid+ff on the real plant") == 1
     assert page.count(">base pid+ff:tuned</text>") == 1 and page.count(">base pid+ff</text>") == 1  # the charts' 0 line
+
+
+def test_the_board_reads_a_saved_agents_cached_rows_under_its_spec_relative_to_the_board(tmp_path, monkeypatch):
+    """An entry stores saved agents relative to the board (``../agents/zoo/NAME_s0``): the board finds their rows."""
+    folder = tmp_path / "repo" / "agents" / "zoo" / "fake_s0"
+    shutil.copytree(REPO / "agents" / "zoo" / "ppo-plain-v1_s0", folder)  # a saved agent (32 kB), never run here
+    board = tmp_path / "repo" / "leaderboard"
+    (board / "entries").mkdir(parents=True)
+    e = json.loads(_shipped("PID-B").read_text())
+    e["name"], e["agents"], e["kind"] = "saved", ["../agents/zoo/fake_s0"], "rl"
+    (board / "entries" / "saved.json").write_text(json.dumps(e))
+    monkeypatch.chdir(REPO)  # where the spec does not resolve: only the board's folder makes it a folder
+    assert A.agent_key(e["agents"][0]) is None
+    key = A.agent_key(str(folder))
+    assert key is not None and key.startswith("folder:")
+    base = _references("standard")["pid+ff"]
+    for suite in A.diagnostics_of("standard").values():  # what `dhc-bench attribution FOLDER` leaves
+        path = A._cache_file(suite, key)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"key": key, "rows": [{**r, "agent_index": 0} for r in base]}))
+    entries, errors = load_entries(board)
+    scored, more = score_entries(entries, _references, progress=False)
+    assert not errors and not more and len(scored) == 1
+    attr = A.board_attributions(scored, _references, run="none", log=lambda _msg: None)
+    a = attr[scored[0].path]
+    assert a.diagnostics["frictionless"] is not None and a.diagnostics["exact"] is not None
+    assert a.diagnostics["frictionless"]["iqm"] == pytest.approx(0.0) and a.diagnostics["exact"]["episodes"] == 39

@@ -494,7 +494,7 @@ def scale_marks(group: Iterable[ScoredEntry], sensitivity: Mapping[str, Mapping[
     -------
     dict of Path to str
         By entry file: ``"⇅ linear ratio: flips with NAME (disjoint); ..."`` for a ranked entry in a
-        flip (:func:`~dhc_bench.board.sensitivity.flip_marks`), ``"–"`` for a ranked entry in
+        flip (:func:`flip_marks`), ``"–"`` for a ranked entry in
         none, ``"not ranked"`` otherwise; empty when the suite has no report.
     """
     group = list(group)

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dhc_bench.board.entries import EntryError, LoadedEntry
+from dhc_bench.board.verdicts import verdict_rows
 from dhc_bench.eval.scores import rank_status, training_seed_count
 from dhc_bench.eval.sensitivity import VARIANTS
 from dhc_env.tasks import board_tasks
@@ -535,6 +536,37 @@ def _html_sensitivity(suite: str, sensitivity: Mapping[str, Mapping[str, Any]] |
     )
 
 
+_VERDICTS_TEXT = (
+    "Residual specs trained but not deployed: their safety rule failed on the validation suite at every "
+    "authority factor tried, so they have no entry above (docs/learned_agents.md, sections 9, 11 and 12). "
+    "Per factor: the number of failures of the rule, and the worst single cell's cost over its base's."
+)
+
+
+def _md_verdicts(verdicts: Sequence[Mapping[str, Any]] | None) -> list[str]:
+    if not verdicts:
+        return []
+    lines = ["## learned specs not shipped (the safety rule failed)", "", _VERDICTS_TEXT, ""]
+    lines += ["| spec | rule | failures per authority factor | worst single cell / base |", "|---|---|---|---|"]
+    for spec, rule, fails, worst in verdict_rows(verdicts):
+        lines.append(f"| {md_escape(spec)} | {md_escape(rule)} | {md_escape(fails)} | {md_escape(worst)} |")
+    return [*lines, ""]
+
+
+def _html_verdicts(verdicts: Sequence[Mapping[str, Any]] | None) -> str:
+    if not verdicts:
+        return ""
+    rows = "".join(
+        f"<tr><td><code>{_h(spec)}</code></td><td>{_h(rule)}</td><td>{_h(fails)}</td><td>{_h(worst)}</td></tr>"
+        for spec, rule, fails, worst in verdict_rows(verdicts)
+    )
+    return (
+        f"<h2>Learned specs not shipped (the safety rule failed)</h2><p>{_h(_VERDICTS_TEXT, 2000)}</p>"
+        '<table id="not-shipped"><thead><tr><th>spec</th><th>rule</th><th>failures per authority factor</th>'
+        f"<th>worst single cell / base</th></tr></thead><tbody>{rows}</tbody></table>"
+    )
+
+
 def _attribution_text(suite: str, perfect: float) -> str:
     return (
         f"What friction and sensing cost each entry: its rows on {suite}-frictionless (Fc = Fs = sigma0 = "
@@ -636,6 +668,7 @@ def render_markdown(
     repo_url: str | None = None,
     root: Path | None = None,
     sensitivity: Mapping[str, Mapping[str, Any]] | None = None,
+    verdicts: Sequence[Mapping[str, Any]] | None = None,
 ) -> str:
     """The leaderboard as Markdown: ranked, provisional and reference tables per suite; stale and rejected apart.
 
@@ -658,6 +691,9 @@ def render_markdown(
         :func:`~dhc_bench.board.sensitivity.board_sensitivity` (``{suite: report}``): with it, the
         tables get a scale-variants column (:func:`scale_marks`) and each suite the list of its
         ranked pairs that flip under a variant of the scale.
+    verdicts : sequence of mapping, optional
+        :func:`~dhc_bench.board.verdicts.unshipped_verdicts`: the learned specs trained but not shipped,
+        listed with their safety reports' failures.
 
     Returns
     -------
@@ -708,6 +744,7 @@ def render_markdown(
             lines += ["### reference rows (not ranked)", "", *_md_table(parts["reference"], marks)]
         lines += _md_attribution(group, attributions)
         lines += _md_reproduce(group, repo_url, root.name if root is not None else "leaderboard")
+    lines += _md_verdicts(verdicts)
     if stale:
         lines += ["## stale entries (their suite's definition has changed; not ranked)", ""]
         for e in stale:
@@ -1039,6 +1076,7 @@ def render_html(
     repo_url: str | None = None,
     attributions: Mapping[Path, Attribution] | None = None,
     sensitivity: Mapping[str, Mapping[str, Any]] | None = None,
+    verdicts: Sequence[Mapping[str, Any]] | None = None,
 ) -> str:
     """The leaderboard as one self-contained HTML page (no network: inline CSS, JS, SVG and PNG).
 
@@ -1064,6 +1102,9 @@ def render_html(
         :func:`~dhc_bench.board.sensitivity.board_sensitivity` (``{suite: report}``): with it, the
         tables get a scale-variants column (:func:`scale_marks`) and each suite, under its table,
         the list of its ranked pairs that flip under a variant of the scale.
+    verdicts : sequence of mapping, optional
+        :func:`~dhc_bench.board.verdicts.unshipped_verdicts`: the learned specs trained but not shipped,
+        listed with their safety reports' failures.
 
     Returns
     -------
@@ -1108,6 +1149,7 @@ def render_html(
             + "".join(_html_provenance(s, repo_url, root) for s in group)
             + "</section>"
         )
+    parts.append(_html_verdicts(verdicts))
     stale = [e for e in entries if e.stale]
     if stale:
         items = "".join(

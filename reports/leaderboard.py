@@ -15,6 +15,7 @@ from dhc_bench.board.entries import EntryError, load_entries, write_bytes_atomic
 from dhc_bench.board.render import ScoredEntry, one_line, render_html, render_markdown, score_entries, suite_order
 from dhc_bench.board.sensitivity import board_sensitivity
 from dhc_bench.board.submission import resolve_spec
+from dhc_bench.board.verdicts import unshipped_verdicts
 from dhc_bench.eval.progress import note
 from dhc_bench.eval.rollout import rollout
 from dhc_bench.reports.figures import pyplot
@@ -182,7 +183,9 @@ def render(
     (:func:`~dhc_bench.board.render.score_entries`); a bad file is reported and never stops the render.
     Both pages mark the ranked entries whose order flips under a variant of the scale and list the
     flipping pairs per suite (:func:`~dhc_bench.board.sensitivity.board_sensitivity`, the numbers
-    of ``dhc-bench leaderboard sensitivity``, from the stored metrics: no episode).
+    of ``dhc-bench leaderboard sensitivity``, from the stored metrics: no episode). The learned
+    specs trained but not shipped are listed with their safety reports' failures, read from the
+    agent zoo beside the board (``root/../agents/zoo``, :func:`~dhc_bench.board.verdicts.unshipped_verdicts`).
 
     Parameters
     ----------
@@ -214,8 +217,11 @@ def render(
     errors = errors + more
     attr = None if attribution == "off" else board_attributions(scored, references, run=attribution)
     sens = board_sensitivity(scored, references, log=note)
+    verdicts = unshipped_verdicts(root.resolve().parent / "agents" / "zoo")
     readme = root / "README.md"
-    md = render_markdown(entries, errors, scored, attributions=attr, repo_url=repo_url, root=root, sensitivity=sens)
+    md = render_markdown(
+        entries, errors, scored, attributions=attr, repo_url=repo_url, root=root, sensitivity=sens, verdicts=verdicts
+    )
     write_text_atomic(readme, md)  # every page whole
     if plots and scored:
         groups = plot_groups(scored)
@@ -223,7 +229,15 @@ def render(
         note(f"leaderboard: plotting {n_runs} episodes: each agent on its suite's plant, {len(groups)} env IDs")
     plot_paths = plot_tasks(scored, root / "plots") if plots and scored else []
     html = render_html(
-        entries, errors, plot_paths, root, scored, repo_url=repo_url, attributions=attr, sensitivity=sens
+        entries,
+        errors,
+        plot_paths,
+        root,
+        scored,
+        repo_url=repo_url,
+        attributions=attr,
+        sensitivity=sens,
+        verdicts=verdicts,
     )
     write_text_atomic(root / "index.html", html)
     return readme, errors

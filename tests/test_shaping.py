@@ -44,7 +44,8 @@ def test_config_refuses_a_penalty_out_of_range() -> None:
         build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"action_penalty": -1}})
 
 
-def test_a_penalty_changes_the_run_and_stays_identical_across_vec_engines(tmp_path, one_torch_thread) -> None:
+@pytest.mark.parametrize("key", ["action_penalty", "rate_penalty"])
+def test_a_price_changes_the_run_and_stays_identical_across_vec_engines(tmp_path, one_torch_thread, key) -> None:
     over = {
         "eval": {"seeds": [0], "scenarios": ["wear"], "freq": 0},
         "progress_bar": False,
@@ -53,10 +54,10 @@ def test_a_penalty_changes_the_run_and_stays_identical_across_vec_engines(tmp_pa
         "model": {"n_steps": 64, "batch_size": 64, "n_epochs": 1},
     }
     runs = {}
-    for vec, pen in (("native", 0.05), ("dummy", 0.05), ("native", 0.0)):
-        o = {**over, "vec": vec, "residual": {"action_penalty": pen}}
+    for vec, price in (("native", 0.05), ("dummy", 0.05), ("native", 0.0)):
+        o = {**over, "vec": vec, "residual": {key: price}}
         cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256, overrides=o)
-        runs[(vec, pen)] = train(cfg, tmp_path / f"{vec}{pen}") / "agent" / "policy.safetensors"
+        runs[(vec, price)] = train(cfg, tmp_path / f"{vec}{price}") / "agent" / "policy.safetensors"
     assert runs[("native", 0.05)].read_bytes() == runs[("dummy", 0.05)].read_bytes()
     assert runs[("native", 0.05)].read_bytes() != runs[("native", 0.0)].read_bytes()
 
@@ -114,20 +115,3 @@ def test_config_refuses_a_rate_penalty_out_of_range_and_drops_zero_from_the_hash
     zero = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"rate_penalty": 0.0}})
     priced = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"rate_penalty": 0.5}})
     assert run_hash(zero) == run_hash(plain) != run_hash(priced)
-
-
-def test_a_rate_penalty_changes_the_run_and_stays_identical_across_vec_engines(tmp_path, one_torch_thread) -> None:
-    over = {
-        "eval": {"seeds": [0], "scenarios": ["wear"], "freq": 0},
-        "progress_bar": False,
-        "checkpoint_freq": 0,
-        "n_envs": 2,
-        "model": {"n_steps": 64, "batch_size": 64, "n_epochs": 1},
-    }
-    runs = {}
-    for vec, rate in (("native", 0.5), ("dummy", 0.5), ("native", 0.0)):
-        o = {**over, "vec": vec, "residual": {"rate_penalty": rate}}
-        cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256, overrides=o)
-        runs[(vec, rate)] = train(cfg, tmp_path / f"{vec}{rate}") / "agent" / "policy.safetensors"
-    assert runs[("native", 0.5)].read_bytes() == runs[("dummy", 0.5)].read_bytes()
-    assert runs[("native", 0.5)].read_bytes() != runs[("native", 0.0)].read_bytes()

@@ -35,5 +35,10 @@ def test_the_gated_specs_carry_their_gate_and_rate_price(tmp_path: Path) -> None
     path = next(p for p in SWEEPS if p.name == "agents_v2_gated.yml")
     plans = plan_runs(load_sweep(path), tmp_path)
     gates = {(p.spec, p.cfg["residual"]["error_gate"], p.cfg["residual"]["rate_penalty"]) for p in plans}
-    assert gates == {("ppo-residual-pidff-gated-v2", 1e-6, 30.0), ("ppo-residual-pidff-gated2-v2", 2e-6, 100.0)}
-    assert {p.cfg["base"] for p in plans} == {"pid+ff:tuned"} and len(plans) == 20
+    assert gates == {
+        ("ppo-residual-pidff-gated-v2", 1e-6, 30.0),
+        ("ppo-residual-pidff-gated2-v2", 2e-6, 100.0),
+        ("ppo-residual-servo-tuned-gated-v2", 1e-6, 30.0),
+    }
+    bases = {p.spec: p.cfg["base"] for p in plans}
+    assert bases["ppo-residual-servo-tuned-gated-v2"] == "adaptive:v1:tuned" and len(plans) == 30

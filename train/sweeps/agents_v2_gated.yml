@@ -36,3 +36,10 @@ specs:
     set:
       residual.error_gate: 2.0e-6     # [m]: the base alone below 2 um of observed error
       residual.rate_penalty: 100.0    # [reward per decision at a unit change of the residual]
+  - name: ppo-residual-servo-tuned-gated-v2
+    algo: ppo
+    base: adaptive:v1:tuned
+    seeds: 10
+    set:
+      residual.error_gate: 1.0e-6     # the first gated spec's recipe, on the best ranked base
+      residual.rate_penalty: 30.0

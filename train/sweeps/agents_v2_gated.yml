@@ -1,5 +1,6 @@
-# Learned agents v2, gated: the PPO residual on the tuned zero with an error gate and a price on its
-# rate of change. Train, deploy, test and submit with
+# Learned agents v2, gated: PPO residuals with an error gate and a price on their rate of change, on
+# the tuned zero (two recipes) and on the best ranked base (adaptive:v1:tuned, the first recipe).
+# Train, deploy, test and submit with
 #   dhc-bench sweep train/sweeps/agents_v2_gated.yml --resume --submit --root leaderboard \
 #       --suite standard-v2 heldout-v2 --deploy agents/zoo
 # Why (docs/learned_agents.md, section 12): on the cells where the tuned zero `pid+ff:tuned` already
@@ -9,8 +10,8 @@
 # (`residual.error_gate`, ResidualSpec) hands the action to the base alone where the observed error
 # is below 1 um and gives the residual its full authority above 2 um; the rate price
 # (`residual.rate_penalty`, train/shaping.py) charges 30 reward units per decision at a unit change
-# of the residual, against its dither. Both were chosen on one seed on `validation` (the selection
-# suite; section 12 lists the arms tried). Everything else is agents_v2.yml's recipe: PPO, 300k
+# of the residual. Both were chosen on one seed on `validation` (the selection suite;
+# docs/learned_agents.md, section 12, lists the arms tried and what the 10 seeds gave). Everything else is agents_v2.yml's recipe: PPO, 300k
 # agent steps in the default layout, DHC-Tracking-v1 under `randomized` with 1-2 periods of delay,
 # residual scale 0.02, 10 seeds.
 name: agents-v2-gated

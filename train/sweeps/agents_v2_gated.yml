@@ -10,10 +10,10 @@
 # (`residual.error_gate`, ResidualSpec) hands the action to the base alone where the observed error
 # is below 1 um and gives the residual its full authority above 2 um; the rate price
 # (`residual.rate_penalty`, train/shaping.py) charges 30 reward units per decision at a unit change
-# of the residual. Both were chosen on one seed on `validation` (the selection suite;
-# docs/learned_agents.md, section 12, lists the arms tried and what the 10 seeds gave). Everything else is agents_v2.yml's recipe: PPO, 300k
-# agent steps in the default layout, DHC-Tracking-v1 under `randomized` with 1-2 periods of delay,
-# residual scale 0.02, 10 seeds.
+# of the residual (the second recipe: a 2 um gate and a price of 100). Both were chosen on one seed
+# on `validation` (the selection suite; docs/learned_agents.md, section 12, lists the arms tried and
+# what the 10 seeds gave). Everything else is agents_v2.yml's recipe: PPO, 300k agent steps in the
+# default layout, DHC-Tracking-v1 under `randomized` with 1-2 periods of delay, residual scale 0.02.
 name: agents-v2-gated
 out: runs
 defaults:

@@ -220,8 +220,8 @@ def test_every_gain_documented_with_unit_and_default() -> None:
 
 # ----- the delay-0 path (exact suite) ------------------------------------------------------------
 _ENTRIES = {
-    "standard": "leaderboard/entries/adaptive-lugre-servo-v1-sensors-20261217T212628-d0a147c5.json",
-    "heldout": "leaderboard/entries/adaptive-lugre-servo-v1-sensors-20261217T213013-152a86a3.json",
+    "standard": "leaderboard/entries/adaptive-lugre-servo-v1-sensors-20261218T020543-ffc00b44.json",
+    "heldout": "leaderboard/entries/adaptive-lugre-servo-v1-sensors-20261218T020556-e701da1d.json",
 }
 
 

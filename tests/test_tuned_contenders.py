@@ -162,9 +162,9 @@ def test_split_keeps_the_public_api():
 @pytest.mark.parametrize(
     ("spec", "entry", "cell"),
     [
-        ("lqg", "lqg-delay-aware-kalman-filter-lqr-20261217T212706-69e6a4d4.json", ("DHC-Triangle-v1", "random", 2)),
-        ("arc", "arc-adaptive-robust-control-20261217T212733-8f616d94.json", ("DHC-Step-v1", "wear", 0)),
-        ("adaptive:v1", "adaptive-lugre-servo-v1-sensors-20261217T212628-d0a147c5.json", ("DHC-Ramp-v1", "none", 0)),
+        ("lqg", "lqg-delay-aware-kalman-filter-lqr-20261218T020751-8b43dbe6.json", ("DHC-Triangle-v1", "random", 2)),
+        ("arc", "arc-adaptive-robust-control-20261218T020634-4d9dd02a.json", ("DHC-Step-v1", "wear", 0)),
+        ("adaptive:v1", "adaptive-lugre-servo-v1-sensors-20261218T020543-ffc00b44.json", ("DHC-Ramp-v1", "none", 0)),
     ],
 )
 def test_untuned_names_reproduce_their_stored_entries_exactly(spec, entry, cell):

@@ -49,3 +49,15 @@ def one_torch_thread() -> None:
     import torch
 
     torch.set_num_threads(1)
+
+
+@pytest.fixture
+def tiny_run() -> dict:
+    """Overrides of a training configuration for a run of seconds: 2 envs, one 64-step PPO update, no evaluation."""
+    return {
+        "eval": {"seeds": [0], "scenarios": ["wear"], "freq": 0},
+        "progress_bar": False,
+        "checkpoint_freq": 0,
+        "n_envs": 2,
+        "model": {"n_steps": 64, "batch_size": 64, "n_epochs": 1},
+    }

@@ -152,17 +152,11 @@ def test_gate_off_leaves_the_configuration_and_hash_unchanged_and_on_changes_the
     assert ResidualSpec("pid", error_gate=GATE).to_dict()["error_gate"] == GATE
 
 
-def test_a_gated_run_trains_native_equal_to_dummy_and_ships_its_gate(tmp_path, one_torch_thread) -> None:
+def test_a_gated_run_trains_native_equal_to_dummy_and_ships_its_gate(tmp_path, one_torch_thread, tiny_run) -> None:
     from dhc_bench.agents.loading import load_agent
     from dhc_bench.train.run import train
 
-    over = {
-        "eval": {"seeds": [0], "scenarios": ["wear"], "freq": 0},
-        "progress_bar": False,
-        "checkpoint_freq": 0,
-        "n_envs": 2,
-        "model": {"n_steps": 64, "batch_size": 64, "n_epochs": 1},
-    }
+    over = tiny_run
     runs = {}
     for vec in ("native", "dummy"):
         o = {**over, "vec": vec, "residual": {"error_gate": GATE}}

@@ -45,14 +45,10 @@ def test_config_refuses_a_penalty_out_of_range() -> None:
 
 
 @pytest.mark.parametrize("key", ["action_penalty", "rate_penalty"])
-def test_a_price_changes_the_run_and_stays_identical_across_vec_engines(tmp_path, one_torch_thread, key) -> None:
-    over = {
-        "eval": {"seeds": [0], "scenarios": ["wear"], "freq": 0},
-        "progress_bar": False,
-        "checkpoint_freq": 0,
-        "n_envs": 2,
-        "model": {"n_steps": 64, "batch_size": 64, "n_epochs": 1},
-    }
+def test_a_price_changes_the_run_and_stays_identical_across_vec_engines(
+    tmp_path, one_torch_thread, tiny_run, key
+) -> None:
+    over = tiny_run
     runs = {}
     for vec, price in (("native", 0.05), ("dummy", 0.05), ("native", 0.0)):
         o = {**over, "vec": vec, "residual": {key: price}}

@@ -375,6 +375,24 @@ class ResidualSpec:
         """Whether the observation holds more than the current frame (a delay-aware option is on)."""
         return self.frame_stack > 1 or self.action_history > 0
 
+    def wrapper_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of the env builders that make this spec's residual task.
+
+        For :class:`~dhc_bench.agents.residual.ResidualWrapper` and
+        :func:`~dhc_bench.agents.residual_vec.make_residual_vec_env`. One place lists the spec's
+        fields for the env builders, so that a new option is passed on by adding it here.
+        """
+        return {
+            "base": self.base,
+            "scale": self.scale,
+            "decision_period": self.decision_period,
+            "include_base_action": self.include_base_action,
+            "base_kwargs": dict(self.base_kwargs),
+            "action_history": self.action_history,
+            "frame_stack": self.frame_stack,
+            "error_gate": self.error_gate,
+        }
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-serializable form; the delay-aware options and the gate only when on (older agents' form otherwise)."""
         out: dict[str, Any] = {

@@ -276,32 +276,15 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
     env_kwargs = {"drift": cfg["drift"], **env_kwargs_of(cfg)}
 
     def make_env() -> ResidualWrapper:
-        return ResidualWrapper(
-            gymnasium.make(cfg["task"], **env_kwargs),
-            spec.base,
-            spec.scale,
-            spec.decision_period,
-            spec.include_base_action,
-            spec.base_kwargs,
-            spec.action_history,
-            spec.frame_stack,
-            spec.error_gate,
-        )
+        return ResidualWrapper(gymnasium.make(cfg["task"], **env_kwargs), **spec.wrapper_kwargs())
 
     if cfg["vec"] == "native":
         venv = make_residual_vec_env(
             cfg["task"],
             cfg["n_envs"],
             cfg["seed"],
-            spec.base,
-            env_kwargs,
-            spec.scale,
-            spec.decision_period,
-            spec.include_base_action,
-            spec.base_kwargs,
-            action_history=spec.action_history,
-            frame_stack=spec.frame_stack,
-            error_gate=spec.error_gate,
+            env_kwargs=env_kwargs,
+            **spec.wrapper_kwargs(),
         )
     else:
         venv = make_vec_env(make_env, n_envs=cfg["n_envs"], seed=cfg["seed"])

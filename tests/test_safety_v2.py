@@ -141,6 +141,20 @@ def test_the_committed_delta_covers_the_suites_and_was_measured_on_them() -> Non
         assert v == max(0.0, *(st[k]["delta"] for b in data["per_base"].values() for st in b.values()))
 
 
+def test_the_v2_bases_null_is_a_measurement_of_its_own_that_the_rule_does_not_read() -> None:
+    """The v2 bases' null (docs/learned_agents.md, section 9): measured on them, on ``validation``."""
+    path = NI.NULL_FILE.parent / "safety_null_v2_bases.json"
+    data = json.loads(path.read_text())
+    assert not data.get("partial") and data["n"] == 10 and data["draws"] == 2
+    assert data["suites"] == {"validation": get_suite("validation").hash}
+    assert set(data["bases"]) == {"pid+ff:tuned", "adaptive:v1:tuned"}
+    assert NI.load_delta(path).keys() == NI.load_delta().keys()
+    assert NI.load_delta() != NI.load_delta(path)  # the rule reads NULL_FILE only
+    # what section 9 says of the tuned zero: its own null is under the hard limit on every cell
+    for stats in data["per_base"]["pid+ff:tuned"]["validation"].values():
+        assert stats["max_cell_ratio"] < NI.CELL_LIMIT
+
+
 # ----- the paired null ---------------------------------------------------------------------------
 def test_null_statistics_on_a_known_grid() -> None:
     """n = 2 copies, one draw, two step cells: ratios 1.05 and 0.95, so delta = 0.05 exactly."""

@@ -1,4 +1,4 @@
-"""The residual action penalty of training (train/shaping.py): what it charges, and that it trains."""
+"""Reward shaping of residual training (train/shaping.py): the prices, the log-cost reward, and that they train."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from dhc_bench.agents.residual import make_residual_env
 from dhc_bench.train.run import build_config, train
-from dhc_bench.train.shaping import ResidualPenalty
+from dhc_bench.train.shaping import LogCostReward, ResidualPenalty
 
 
 def _venv(n: int = 3, decision_period: int = 1) -> DummyVecEnv:
@@ -111,3 +111,60 @@ def test_config_refuses_a_rate_penalty_out_of_range_and_drops_zero_from_the_hash
     zero = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"rate_penalty": 0.0}})
     priced = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"rate_penalty": 0.5}})
     assert run_hash(zero) == run_hash(plain) != run_hash(priced)
+
+
+def test_log_cost_reward_telescopes_to_the_episodes_log_cost_and_restarts_at_each_episode() -> None:
+    d, floor = 500, 1e-7
+    ref = _venv(n=2, decision_period=d)
+    env = LogCostReward(_venv(n=2, decision_period=d), floor)
+    assert env.floor_units == pytest.approx(floor / (1e-3 * 1e-5))  # 10 reward units at dt = 1 ms
+    ref.seed(3)
+    env.seed(3)
+    ref.reset()
+    env.reset()
+    a = np.array([[0.3], [-0.6]], dtype=np.float32)
+    cost, log_return = np.zeros(2), np.zeros(2)
+    ended = 0
+    for _ in range(6):  # 4 decisions of 500 steps make a 2-s episode: the 5th starts a new one
+        _, r0, done0, _ = ref.step(a)
+        _, r1, done1, _ = env.step(a)
+        assert (done0 == done1).all()
+        cost += -r0.astype(np.float64)
+        log_return += r1.astype(np.float64)
+        # the return so far is the log of the episode's cost so far, from the floor
+        assert log_return == pytest.approx(-np.log1p(cost / env.floor_units), rel=1e-5)
+        assert (r1 <= 0).all()
+        if done0.any():
+            ended += 1
+            cost[done0], log_return[done0] = 0.0, 0.0
+    assert ended == 1
+
+
+@pytest.mark.parametrize("bad", [0.0, -1e-7, float("nan"), float("inf")])
+def test_log_cost_floor_must_be_finite_and_positive(bad: float) -> None:
+    with pytest.raises(ValueError, match=r"log_cost_floor must be a finite number > 0 \[m s\]"):
+        LogCostReward(_venv(1), bad)
+
+
+def test_config_refuses_a_log_cost_floor_out_of_range_and_drops_zero_from_the_hash() -> None:
+    from dhc_bench.train.config import run_hash
+
+    for bad in (-1e-7, 1.0):
+        with pytest.raises(ValueError, match=r"residual\.log_cost_floor"):
+            build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"log_cost_floor": bad}})
+    plain = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0)
+    zero = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"log_cost_floor": 0.0}})
+    on = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"log_cost_floor": 1e-7}})
+    assert run_hash(zero) == run_hash(plain) != run_hash(on)
+
+
+def test_log_cost_reward_changes_the_run_and_stays_identical_across_vec_engines(
+    tmp_path, one_torch_thread, tiny_run
+) -> None:
+    runs = {}
+    for vec, floor in (("native", 1e-7), ("dummy", 1e-7), ("native", 0.0)):
+        o = {**tiny_run, "vec": vec, "residual": {"log_cost_floor": floor, "rate_penalty": 0.5}}
+        cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256, overrides=o)
+        runs[(vec, floor)] = train(cfg, tmp_path / f"{vec}{floor}") / "agent" / "policy.safetensors"
+    assert runs[("native", 1e-7)].read_bytes() == runs[("dummy", 1e-7)].read_bytes()
+    assert runs[("native", 1e-7)].read_bytes() != runs[("native", 0.0)].read_bytes()

@@ -294,6 +294,11 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
         from dhc_bench.train.shaping import ResidualPenalty
 
         venv = ResidualPenalty(venv, penalty, spec.decision_period, rate_penalty)
+    log_floor = float(cfg["residual"].get("log_cost_floor", 0.0))
+    if log_floor > 0.0:
+        from dhc_bench.train.shaping import LogCostReward
+
+        venv = LogCostReward(venv, log_floor)
     if cfg["normalize_reward"]:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg["model"].get("gamma", 0.99))
     try:

@@ -24,7 +24,22 @@ temporal smoothness term of CAPS (Mysore et al. 2021, "Regularizing action polic
 control with reinforcement learning", ICRA), which puts the same squared difference of
 successive actions into the policy loss.
 
-Both prices are training choices only: the deployed agent's actions do not depend on them. They
+The tracking reward weighs every cell by its absolute error, while safety rule v2 and the board
+compare ratios to the base cell by cell: a residual that trades a micrometre on a cell where the
+base errs by 10 um for 0.1 um on a cell where it errs by 0.05 um gains reward and fails the rule
+(docs/learned_agents.md, section 13). :class:`LogCostReward` replaces the reward of decision ``j``
+by the decrease of the log of the episode's cost so far,
+
+.. math:: r'_j = -\ln\frac{F + S_j}{F + S_{j-1}},\qquad S_j = \sum_{i \le j} c_i,\quad c_i = -r_i \ge 0,
+
+so that an episode's return telescopes to ``-ln((F + S_T) / F)``: its log-cost, whose difference
+to the base's is the per-cell log ratio the rule and the score read (the base's term does not
+depend on the policy). ``c_i`` is the shaped cost of the decision (tracking error in the env's
+units of 10 um per step, the action term, the prices above, the termination penalty), and ``F``
+the floor, given in m s of IAE (the score's floor is 1e-7 m s) and turned into reward units
+with the env's period: ``F = floor / (dt * 1e-5)``.
+
+All three are training choices only: the deployed agent's actions do not depend on them. They
 wrap the training ``VecEnv`` (SB3's DummyVecEnv or the native residual vector env) below
 ``VecNormalize``, from ``residual.action_penalty`` and ``residual.rate_penalty`` of the run
 configuration.
@@ -37,7 +52,9 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-__all__ = ["ResidualPenalty"]
+from dhc_env.core import REWARD_ERROR_SCALE
+
+__all__ = ["LogCostReward", "ResidualPenalty"]
 
 
 def _check_price(name: str, value: float) -> float:
@@ -96,4 +113,49 @@ class ResidualPenalty(VecEnvWrapper):
     def reset(self) -> Any:
         """Reset the wrapped env; every sub-env's previous residual is 0 again."""
         self._previous = np.zeros(self.num_envs)
+        return self.venv.reset()
+
+
+class LogCostReward(VecEnvWrapper):
+    r"""Each sub-env's reward as the decrease of the log of its episode's cost so far (see the module's Notes).
+
+    The reward of decision ``j`` becomes ``-ln((F + S_j) / (F + S_{j-1}))`` with ``S_j`` the sum of
+    ``-r_i`` (clipped at 0) over the episode's decisions ``i <= j``; ``S`` starts from 0 at each
+    episode. An episode's return is ``-ln(1 + S_T / F)``.
+
+    Parameters
+    ----------
+    venv : VecEnv
+        The training env (its rewards are costs <= 0: the env's tracking reward, after any
+        :class:`ResidualPenalty`); its ``dt`` attribute is the control period [s].
+    floor : float
+        ``F`` [m s of IAE], > 0 and finite (1e-7, the score's floor, is the documented choice).
+    """
+
+    def __init__(self, venv: VecEnv, floor: float) -> None:
+        super().__init__(venv)
+        if not (np.isfinite(floor) and floor > 0.0):
+            raise ValueError(f"log_cost_floor must be a finite number > 0 [m s], got {floor!r}")
+        dt = float(venv.get_attr("dt")[0])
+        self.floor = float(floor)
+        #: ``F`` in the env's reward units (10 um per step at a period of ``dt``).
+        self.floor_units = self.floor / (dt * REWARD_ERROR_SCALE)
+        self._cost = np.zeros(self.num_envs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Pass the actions on (implements ``VecEnv.step_async``)."""
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> Any:
+        """The wrapped step, each reward the decrease of ``ln(F + S)``; an ended episode's ``S`` restarts at 0."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        before = self.floor_units + self._cost
+        self._cost = self._cost + np.maximum(-np.asarray(rewards, dtype=np.float64), 0.0)
+        shaped = -np.log((self.floor_units + self._cost) / before)
+        self._cost[np.asarray(dones, dtype=bool)] = 0.0
+        return obs, shaped.astype(np.float32), dones, infos
+
+    def reset(self) -> Any:
+        """Reset the wrapped env; every sub-env's cost restarts at 0."""
+        self._cost = np.zeros(self.num_envs)
         return self.venv.reset()

@@ -20,3 +20,10 @@ specs:
     algo: sac
     base: adaptive:v1:tuned
     seeds: 10
+  - name: sac-residual-pidff-gated-v2
+    algo: sac
+    base: pid+ff:tuned
+    seeds: 10
+    set:
+      residual.error_gate: 1.0e-6     # agents_v2_gated.yml's first recipe (fewest failures at 10 seeds)
+      residual.rate_penalty: 30.0     # [reward per decision at a unit change of the residual]

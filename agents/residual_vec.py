@@ -100,6 +100,13 @@ class ResidualVecEnv(VecEnv):
         Frames stacked, in [1, 16] (:class:`ResidualSpec`).
     error_gate : float
         The residual's error gate ``e_g`` [m], in [0, 1e-3] (:class:`ResidualSpec`); 0, none.
+    twin : DHCVectorEnv or None
+        A second native env built like ``venv`` (training only): at each sub-env's reset, the same
+        row of ``twin`` draws the same episode (:meth:`~dhc_env.vector.DHCVectorEnv.copy_generators_from`)
+        and runs it with the base alone (a second instance of it) to its end, and
+        :attr:`base_episode_cost` holds that episode's cost, ``sum(-r)`` in reward units, for
+        :class:`~dhc_bench.train.shaping.RelativeCostReward`. None: no twin (``base_episode_cost``
+        stays 0).
     """
 
     def __init__(
@@ -113,9 +120,12 @@ class ResidualVecEnv(VecEnv):
         action_history: int = 0,
         frame_stack: int = 1,
         error_gate: float = 0.0,
+        twin: DHCVectorEnv | None = None,
     ) -> None:
         if not isinstance(venv, DHCVectorEnv):
             raise TypeError(f"venv must be a DHCVectorEnv, got {type(venv).__name__}")
+        if twin is not None and (not isinstance(twin, DHCVectorEnv) or twin.num_envs != venv.num_envs):
+            raise TypeError(f"twin must be a DHCVectorEnv of {venv.num_envs} sub-envs, got {twin!r}")
         if not isinstance(base, str) or base not in BASE_NAMES:
             raise ValueError(f"base must be one of {list(BASE_NAMES)}, got {base!r}")
         self.spec_residual = ResidualSpec(
@@ -146,6 +156,41 @@ class ResidualVecEnv(VecEnv):
         self._obs = np.zeros((n, len(OBS_NAMES)), dtype=np.float32)  # the observations the base acted on
         self._actions: np.ndarray | None = None
         self._memory = ObservationMemory(self.spec_residual, n)
+        self.twin = twin
+        self._twin_base: Agent | None = None
+        if twin is not None:
+            self._twin_base = make_base(base, twin, **self.spec_residual.base_kwargs)
+        #: Cost ``sum(-r)`` [reward units] of each sub-env's current episode under the base alone (the twin's run).
+        self.base_episode_cost = np.zeros(n)
+
+    # ----- the twin: each episode under the base alone -------------------------------------------
+    @property
+    def has_twin(self) -> bool:
+        """Whether a twin env runs each episode under the base alone (:attr:`base_episode_cost`)."""
+        return self.twin is not None
+
+    def _run_twin(self, rows: np.ndarray, obs: np.ndarray) -> None:
+        """Run the twin's ``rows`` (just reset, observations ``obs``) with the base to their episodes' end."""
+        twin, n = self.twin, self.num_envs
+        assert twin is not None and self._twin_base is not None
+        if hasattr(self._twin_base, "reset") and len(rows) == n:
+            self._twin_base.reset()
+        active = np.zeros(n, dtype=bool)
+        active[rows] = True
+        cost = np.zeros(n)
+        actions = np.zeros((n, 1), dtype=np.float32)
+        current = np.zeros((n, len(OBS_NAMES)), dtype=np.float32)
+        current[rows] = obs
+        starts: np.ndarray | None = np.ones(len(rows), dtype=bool)
+        while active.any():
+            live = np.flatnonzero(active)
+            actions[live] = base_rows(self._twin_base, current[live], live, starts, n)
+            starts = None
+            step_obs, reward, terminated, truncated = twin.step_arrays(actions, active)
+            current[live] = step_obs[live]
+            cost[live] -= reward[live]
+            active &= ~(terminated | truncated)
+        self.base_episode_cost[rows] = cost[rows]
 
     # ----- the native env (its step/reset of row subsets) -----------------------------------------
 
@@ -161,8 +206,14 @@ class ResidualVecEnv(VecEnv):
     # ----- VecEnv API -------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
         """Reset every sub-env and the base (with the seeds and options set since the last reset, once)."""
+        twin_obs = None
+        if self.twin is not None:
+            self.twin.copy_generators_from(self.venv, self._all_rows)
+            twin_obs, _ = reset_sub_envs(self.twin, self._seeds, self._options)
         obs, self.reset_infos = reset_sub_envs(self.venv, self._seeds, self._options)
         obs = np.asarray(obs, dtype=np.float32)
+        if twin_obs is not None:
+            self._run_twin(self._all_rows, np.asarray(twin_obs, dtype=np.float32))
         self._reset_seeds()
         self._reset_options()
         if self.base is not None and hasattr(self.base, "reset"):
@@ -237,6 +288,9 @@ class ResidualVecEnv(VecEnv):
             )
         if done.any():
             rows = np.flatnonzero(done)
+            if self.twin is not None:
+                self.twin.copy_generators_from(venv, rows)
+                self._run_twin(rows, self.twin.reset_rows(rows))
             obs[rows] = venv.reset_rows(rows)
             self._obs[rows] = obs[rows]
             self._a_base[rows] = self._base_actions(obs[rows], rows, np.ones(len(rows), dtype=bool))
@@ -252,10 +306,12 @@ class ResidualVecEnv(VecEnv):
         """The attribute of this env (residual settings) or of the vector env (shared by every sub-env).
 
         Implements ``VecEnv.get_attr``: ``scale``, ``decision_period``, ``include_base_action``,
-        ``base``, ``action_history``, ``frame_stack`` and ``error_gate`` are read from this env, any other name from
-        the native vector env; the one value is repeated for each of ``indices`` (None: all).
+        ``base``, ``action_history``, ``frame_stack``, ``error_gate``, ``base_episode_cost`` and
+        ``has_twin`` are read from this env, any other name from the native vector env; the one
+        value is repeated for each of ``indices`` (None: all).
         """
-        own = ("scale", "decision_period", "include_base_action", "base", "action_history", "frame_stack", "error_gate")
+        own: tuple[str, ...] = ("scale", "decision_period", "include_base_action", "base", "action_history")
+        own += ("frame_stack", "error_gate", "base_episode_cost", "has_twin")
         owner = self if attr_name in own else self.venv
         value = getattr(owner, attr_name)
         return [value for _ in self._get_indices(indices)]
@@ -303,6 +359,7 @@ def make_residual_vec_env(
     action_history: int = 0,
     frame_stack: int = 1,
     error_gate: float = 0.0,
+    twin: bool = False,
 ) -> Any:
     """A :class:`ResidualVecEnv` of ``n_envs`` native cylinders.
 
@@ -322,6 +379,9 @@ def make_residual_vec_env(
         Keyword arguments of the env (``drift``, ``delay``, ...), as given to ``gym.make``.
     monitor : bool
         Wrap in SB3's ``VecMonitor`` (episode returns and lengths, as ``make_vec_env``'s ``Monitor``).
+    twin : bool
+        Build a twin env that runs each episode with the base alone (``ResidualVecEnv``'s ``twin``;
+        training only).
 
     Returns
     -------
@@ -332,16 +392,27 @@ def make_residual_vec_env(
 
     import dhc_env  # noqa: F401  (registers the IDs)
 
-    venv = gym.make_vec(
-        env_id,
-        num_envs=n_envs,
-        vectorization_mode="vector_entry_point",
-        autoreset_mode=AutoresetMode.DISABLED,
-        **dict(env_kwargs or {}),
-    )
-    native = cast(DHCVectorEnv, venv.unwrapped)  # ResidualVecEnv checks it
+    def native() -> DHCVectorEnv:
+        venv = gym.make_vec(
+            env_id,
+            num_envs=n_envs,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode=AutoresetMode.DISABLED,
+            **dict(env_kwargs or {}),
+        )
+        return cast(DHCVectorEnv, venv.unwrapped)  # ResidualVecEnv checks it
+
     env = ResidualVecEnv(
-        native, base, scale, decision_period, include_base_action, base_kwargs, action_history, frame_stack, error_gate
+        native(),
+        base,
+        scale,
+        decision_period,
+        include_base_action,
+        base_kwargs,
+        action_history,
+        frame_stack,
+        error_gate,
+        twin=native() if twin else None,
     )
     if seed is not None:
         env.seed(seed)

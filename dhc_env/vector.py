@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import inspect
 from collections.abc import Mapping, Sequence
 from typing import Any, cast
@@ -278,6 +279,33 @@ class DHCVectorEnv(VectorEnv):
             raise ValueError(f"seeds must have one entry per row ({idx.size}), got {len(row_seeds)}")
         self._reset_rows(idx, row_seeds, options)
         return self._batch.obs[idx]
+
+    def copy_generators_from(self, other: DHCVectorEnv, rows: Sequence[int] | np.ndarray) -> None:
+        """Give ``rows`` copies of ``other``'s generators of the same rows (drawn first where ``other`` has none).
+
+        A twin env whose rows then reset with seed ``None`` draws the same episodes as ``other``'s
+        rows resetting from the same generators: the same references, drift, initial state, sensor
+        seeds and delay. (On v1 an episode draws from its generator only at its reset; v0's sensor
+        noise also draws at every step, so the twin must take as many steps.)
+
+        Parameters
+        ----------
+        other : DHCVectorEnv
+            An env of as many sub-envs.
+        rows : sequence of int
+            Sub-envs of both.
+
+        Raises
+        ------
+        ValueError
+            If ``other`` has another number of sub-envs.
+        """
+        if other.num_envs != self.num_envs:
+            raise ValueError(f"other must have num_envs = {self.num_envs}, got {other.num_envs}")
+        gens = other.np_random  # draws the missing generators
+        for i in np.asarray(rows, dtype=np.int64).reshape(-1):
+            self._rngs[int(i)] = copy.deepcopy(gens[int(i)])
+            self._seeds[int(i)] = other._seeds[int(i)]
 
     def _reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None], options: Mapping[str, Any] | None) -> None:
         """Reset ``rows`` (``seeds[j]`` for ``rows[j]``), as ``DHCEnv.reset`` would each."""

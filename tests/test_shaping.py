@@ -8,7 +8,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from dhc_bench.agents.residual import make_residual_env
 from dhc_bench.train.run import build_config, train
-from dhc_bench.train.shaping import LogCostReward, ResidualPenalty
+from dhc_bench.train.shaping import LogCostReward, RelativeCostReward, ResidualPenalty
 
 
 def _venv(n: int = 3, decision_period: int = 1) -> DummyVecEnv:
@@ -168,3 +168,65 @@ def test_log_cost_reward_changes_the_run_and_stays_identical_across_vec_engines(
         runs[(vec, floor)] = train(cfg, tmp_path / f"{vec}{floor}") / "agent" / "policy.safetensors"
     assert runs[("native", 1e-7)].read_bytes() == runs[("dummy", 1e-7)].read_bytes()
     assert runs[("native", 1e-7)].read_bytes() != runs[("native", 0.0)].read_bytes()
+
+
+def _native(n: int, twin: bool):
+    from dhc_bench.agents.residual_vec import make_residual_vec_env
+
+    kw = {"drift": "randomized", "delay": [1, 2]}
+    return make_residual_vec_env("DHC-Tracking-v1", n, 5, base="pid+ff:tuned", env_kwargs=kw, twin=twin)
+
+
+def test_the_twin_draws_each_episode_again_and_the_relative_return_is_the_cost_over_the_bases() -> None:
+    plain, env = _native(3, twin=False), RelativeCostReward(_native(3, twin=True), 1e-7)
+    plain.reset()
+    env.reset()
+    zero = np.zeros((3, 1), dtype=np.float32)  # the residual adds nothing: the agent is its base
+    cost, ret, episodes = np.zeros(3), np.zeros(3), 0
+    for _ in range(2 * 2000):
+        base_cost = np.asarray(env.get_attr("base_episode_cost")[0]).copy()
+        _, r0, d0, _ = plain.step(zero)
+        _, r1, d1, _ = env.step(zero)
+        assert (d0 == d1).all()
+        cost -= r0.astype(np.float64)
+        ret += r1.astype(np.float64)
+        if d0.any():
+            episodes += 1
+            # the twin's base-alone run of the same episode cost what the agent's episode cost
+            assert base_cost[d0] == pytest.approx(cost[d0], rel=1e-5)
+            assert ret[d0] == pytest.approx(-cost[d0] / (env.floor_units + base_cost[d0]), rel=1e-4)
+            cost[d0], ret[d0] = 0.0, 0.0
+    assert episodes == 2
+
+
+def test_relative_cost_needs_a_twin_a_positive_floor_and_the_native_env(tmp_path, tiny_run) -> None:
+    with pytest.raises(ValueError, match="needs the native residual env with a twin"):
+        RelativeCostReward(_native(1, twin=False), 1e-7)
+    with pytest.raises(ValueError, match="needs the native residual env with a twin"):
+        RelativeCostReward(_venv(1), 1e-7)
+    for bad in (0.0, float("nan")):
+        with pytest.raises(ValueError, match=r"relative_cost_floor must be a finite number > 0 \[m s\]"):
+            RelativeCostReward(_native(1, twin=True), bad)
+    o = {**tiny_run, "vec": "dummy", "residual": {"relative_cost_floor": 1e-7}}
+    cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=64, overrides=o)
+    with pytest.raises(ValueError, match=r"residual\.relative_cost_floor needs vec: native"):
+        train(cfg, tmp_path / "dummy")
+
+
+def test_relative_cost_floor_is_checked_drops_zero_from_the_hash_and_changes_the_run(
+    tmp_path, one_torch_thread, tiny_run
+) -> None:
+    from dhc_bench.train.config import run_hash
+
+    with pytest.raises(ValueError, match=r"residual\.relative_cost_floor"):
+        build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides={"residual": {"relative_cost_floor": 1}})
+    plain = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0)
+    off = {"residual": {"relative_cost_floor": 0}}
+    zero = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, overrides=off)
+    assert run_hash(zero) == run_hash(plain)
+    runs = {}
+    for floor in (1e-7, 0.0):
+        o = {**tiny_run, "residual": {"relative_cost_floor": floor}}
+        cfg = build_config("ppo", "DHC-Tracking-v0", "pid", "random", 0, timesteps=256, overrides=o)
+        runs[floor] = train(cfg, tmp_path / f"r{floor}") / "agent" / "policy.safetensors"
+    assert runs[1e-7].read_bytes() != runs[0.0].read_bytes()

@@ -395,3 +395,22 @@ def test_sb3_ppo_learns_on_the_adapter(one_torch_thread: None) -> None:
     assert model.num_timesteps == 128
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (2, 1)
+
+
+def test_copy_generators_from_makes_a_twin_draw_the_same_episodes_and_checks_the_size() -> None:
+    a, b = DHCVectorEnv(3, drift="randomized"), DHCVectorEnv(3, drift="randomized")
+    a.reset(seed=11)
+    b.reset(seed=99)
+
+    def drawn(env: DHCVectorEnv, rows: list[int]) -> list[tuple]:  # what an episode draws at its reset
+        return [(i["hydraulics"], i["friction"], i["x_ref"]) for i in env.infos_list(rows)]
+
+    assert drawn(a, [0, 1, 2]) != drawn(b, [0, 1, 2])
+    for _ in range(2):  # two episodes in a row
+        b.copy_generators_from(a, [0, 2])
+        a.reset_rows([0, 1, 2])
+        b.reset_rows([0, 1, 2])
+        assert drawn(a, [0, 2]) == drawn(b, [0, 2])
+        assert drawn(a, [1]) != drawn(b, [1])  # row 1 kept its own generator
+    with pytest.raises(ValueError, match="other must have num_envs = 3, got 2"):
+        b.copy_generators_from(DHCVectorEnv(2), [0])

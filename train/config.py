@@ -76,7 +76,8 @@ MAX_YAML_NODES: int = 100_000
 MAX_ACTION_PENALTY: float = 100.0
 #: Upper bound of ``residual.rate_penalty`` [reward units per decision at a unit change of the residual].
 MAX_RATE_PENALTY: float = 100.0
-#: Upper bound of ``residual.log_cost_floor`` [m s of IAE] (0 is off; the score's floor is 1e-7).
+#: Upper bound of ``residual.log_cost_floor`` and ``residual.relative_cost_floor`` [m s of IAE]
+#: (0 is off; the score's floor is 1e-7).
 MAX_LOG_COST_FLOOR: float = 1e-3
 #: How the training envs are stepped (``vec``): the native vector env, or SB3's DummyVecEnv.
 VEC_ENGINES: tuple[str, ...] = ("native", "dummy")
@@ -95,6 +96,7 @@ _RESIDUAL_DEFAULTS: dict[str, float] = {
     "rate_penalty": 0.0,
     "error_gate": 0.0,
     "log_cost_floor": 0.0,
+    "relative_cost_floor": 0.0,
 }
 #: Env keyword arguments set by the run itself, not by ``env_kwargs``.
 _RUN_ENV_KWARGS: tuple[str, ...] = (
@@ -498,6 +500,7 @@ def config_schema(algo: str | None = None) -> schema.Field:
                     "action_penalty": schema.number(0.0, MAX_ACTION_PENALTY, required=False),
                     "rate_penalty": schema.number(0.0, MAX_RATE_PENALTY, required=False),
                     "log_cost_floor": schema.number(0.0, MAX_LOG_COST_FLOOR, required=False),
+                    "relative_cost_floor": schema.number(0.0, MAX_LOG_COST_FLOOR, required=False),
                     "action_history": schema.integer(0, _MAX_ACTION_HISTORY, required=False),
                     "frame_stack": schema.integer(1, _MAX_FRAME_STACK, required=False),
                     "error_gate": schema.number(0.0, _MAX_ERROR_GATE, required=False),

@@ -278,12 +278,16 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
     def make_env() -> ResidualWrapper:
         return ResidualWrapper(gymnasium.make(cfg["task"], **env_kwargs), **spec.wrapper_kwargs())
 
+    relative_floor = float(cfg["residual"].get("relative_cost_floor", 0.0))
+    if relative_floor > 0.0 and cfg["vec"] != "native":
+        raise ValueError("residual.relative_cost_floor needs vec: native (a twin env runs its episodes under the base)")
     if cfg["vec"] == "native":
         venv = make_residual_vec_env(
             cfg["task"],
             cfg["n_envs"],
             cfg["seed"],
             env_kwargs=env_kwargs,
+            twin=relative_floor > 0.0,
             **spec.wrapper_kwargs(),
         )
     else:
@@ -299,6 +303,10 @@ def _train_in(cfg: dict[str, Any], run: Path, extra_callbacks: Sequence[Any] = (
         from dhc_bench.train.shaping import LogCostReward
 
         venv = LogCostReward(venv, log_floor)
+    if relative_floor > 0.0:
+        from dhc_bench.train.shaping import RelativeCostReward
+
+        venv = RelativeCostReward(venv, relative_floor)
     if cfg["normalize_reward"]:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg["model"].get("gamma", 0.99))
     try:

@@ -39,7 +39,18 @@ units of 10 um per step, the action term, the prices above, the termination pena
 the floor, given in m s of IAE (the score's floor is 1e-7 m s) and turned into reward units
 with the env's period: ``F = floor / (dt * 1e-5)``.
 
-All three are training choices only: the deployed agent's actions do not depend on them. They
+The log-cost weighs the first decisions of an episode most (``1 / (F + S)`` falls as the
+episode's cost grows), and was measured to do harm (docs/learned_agents.md, section 13).
+:class:`RelativeCostReward` instead divides every reward of an episode by one number, the cost
+``C_b`` of the same episode under the base alone (a twin env draws the same episode and runs it
+with the base to its end, at each reset: ``ResidualVecEnv``'s ``twin``):
+
+.. math:: r'_j = \frac{r_j}{F + C_b},\qquad \sum_j r'_j = -\frac{C}{F + C_b},
+
+so an episode's return is minus its cost relative to the base's on the same episode, the first
+order of the per-cell log ratio, with weights the policy cannot change.
+
+All four are training choices only: the deployed agent's actions do not depend on them. They
 wrap the training ``VecEnv`` (SB3's DummyVecEnv or the native residual vector env) below
 ``VecNormalize``, from ``residual.action_penalty`` and ``residual.rate_penalty`` of the run
 configuration.
@@ -54,7 +65,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from dhc_env.core import REWARD_ERROR_SCALE
 
-__all__ = ["LogCostReward", "ResidualPenalty"]
+__all__ = ["LogCostReward", "RelativeCostReward", "ResidualPenalty"]
 
 
 def _check_price(name: str, value: float) -> float:
@@ -158,4 +169,65 @@ class LogCostReward(VecEnvWrapper):
     def reset(self) -> Any:
         """Reset the wrapped env; every sub-env's cost restarts at 0."""
         self._cost = np.zeros(self.num_envs)
+        return self.venv.reset()
+
+
+class RelativeCostReward(VecEnvWrapper):
+    r"""Each reward of an episode divided by ``F`` plus the same episode's cost under the base alone.
+
+    The reward of decision ``j`` becomes ``r_j / (F + C_b)``, with ``C_b`` the base's cost of the
+    episode that decision belongs to (``base_episode_cost`` of the native residual env, read before
+    the step, so an episode's last decision is weighed by its own episode). An episode's return is
+    ``-C / (F + C_b)``: 1 for a residual that is its base, less for a better one.
+
+    Parameters
+    ----------
+    venv : VecEnv
+        The training env over a ``ResidualVecEnv`` built with a twin (``make_residual_vec_env(...,
+        twin=True)``), possibly wrapped (:class:`ResidualPenalty`, ``VecMonitor``); its ``dt``
+        attribute is the control period [s].
+    floor : float
+        ``F`` [m s of IAE], > 0 and finite, turned into reward units as :class:`LogCostReward` does.
+
+    Raises
+    ------
+    ValueError
+        If ``floor`` is not a finite number > 0, or ``venv`` has no twin.
+    """
+
+    def __init__(self, venv: VecEnv, floor: float) -> None:
+        super().__init__(venv)
+        if not (np.isfinite(floor) and floor > 0.0):
+            raise ValueError(f"relative_cost_floor must be a finite number > 0 [m s], got {floor!r}")
+        try:
+            has_twin = bool(venv.get_attr("has_twin")[0])
+        except AttributeError:
+            has_twin = False
+        if not has_twin:
+            raise ValueError(
+                "relative_cost_floor needs the native residual env with a twin (vec: native; "
+                "make_residual_vec_env(..., twin=True)), which runs each episode under the base alone"
+            )
+        dt = float(venv.get_attr("dt")[0])
+        self.floor = float(floor)
+        #: ``F`` in the env's reward units (10 um per step at a period of ``dt``).
+        self.floor_units = self.floor / (dt * REWARD_ERROR_SCALE)
+        self._weight = np.ones(self.num_envs)
+
+    def _weights(self) -> np.ndarray:
+        cost = np.asarray(self.venv.get_attr("base_episode_cost")[0], dtype=np.float64)
+        return 1.0 / (self.floor_units + cost)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Read the running episodes' weights, then pass the actions on (implements ``VecEnv.step_async``)."""
+        self._weight = self._weights()
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> Any:
+        """The wrapped step, each reward divided by ``F`` plus its episode's base cost."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        return obs, (np.asarray(rewards, dtype=np.float64) * self._weight).astype(np.float32), dones, infos
+
+    def reset(self) -> Any:
+        """Reset the wrapped env (the twin runs the new episodes under the base)."""
         return self.venv.reset()

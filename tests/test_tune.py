@@ -315,8 +315,9 @@ def test_a_trial_refuses_cells_of_a_test_suite():
         T.score_cells("pid", [Cell("DHC-Step-v1", "face_delay", 0)])
 
 
-def test_the_shipped_space_file_is_valid_and_states_its_budget(tmp_path):
-    path = ROOT / "train" / "sweeps" / "tune_ppo_residual.yml"
+@pytest.mark.parametrize("name", ["tune_ppo_residual.yml", "tune_ppo_residual_pidff_gated.yml"])
+def test_the_shipped_space_file_is_valid_and_states_its_budget(tmp_path, name):
+    path = ROOT / "train" / "sweeps" / name
     spec = T.load_space(path)
     assert spec.n_trials * spec.timesteps == 3_200_000
     assert "32 trials x 100,000 agent steps = 3.2M agent steps" in path.read_text()

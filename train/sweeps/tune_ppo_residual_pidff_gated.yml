@@ -30,7 +30,7 @@ sampler:                     # optuna.samplers.TPESampler
   n_startup_trials: 8        # random trials before TPE takes over
 pruner:                      # optuna.pruners.MedianPruner; steps are agent steps
   n_startup_trials: 4        # complete trials before anything is pruned
-  n_warmup_steps: 25000      # no pruning on the first report (at 25k steps a residual has barely moved)
+  n_warmup_steps: 50000      # no pruning on the first report (Optuna prunes from step >= this; at 25k a residual has barely moved)
 objective:
   suite: validation          # the only suite a study may use
   # Intermediate reports on plants of both kinds: where the base is near-perfect (face_ctp, face_ps,

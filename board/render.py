@@ -538,7 +538,7 @@ def _html_sensitivity(suite: str, sensitivity: Mapping[str, Mapping[str, Any]] |
 
 _VERDICTS_TEXT = (
     "Residual specs trained but not deployed: their safety rule failed on the validation suite at every "
-    "authority factor tried, so they have no entry above (docs/learned_agents.md, sections 9, 11 and 12). "
+    "authority factor tried, so they have no entry above (docs/learned_agents.md, sections 9 and 11–13). "
     "Per factor: the number of failures of the rule, and the worst single cell's cost over its base's."
 )
 

@@ -50,6 +50,7 @@ def test_unshipped_reports_are_read_with_their_counts_and_worst_cells(tmp_path: 
 def test_the_shipped_zoo_lists_the_v2_residuals_that_failed() -> None:
     specs = {v["spec"]: v for v in unshipped_verdicts(ZOO)}
     assert {"ppo-residual-pidff-v2", "ppo-residual-pidff-gated-v2", "ppo-residual-servo-tuned-v2"} <= set(specs)
+    assert {"sac-residual-pidff-gated-v2", "ppo-residual-pidff-gated-tuned"} <= set(specs)  # docs section 13
     assert "ppo-residual-pid-v1" not in specs  # shipped: it has entries instead
     gated = {f["factor"]: f["failures"] for f in specs["ppo-residual-pidff-gated-v2"]["factors"]}
     report = json.loads((ZOO / "ppo-residual-pidff-gated-v2.safety.json").read_text())

@@ -74,6 +74,13 @@ def _check_price(name: str, value: float) -> float:
     return float(value)
 
 
+def _floor_units(venv: VecEnv, name: str, floor: float) -> float:
+    """The floor ``F`` [m s of IAE] in the env's reward units (10 um per step at its period ``dt``), checked."""
+    if not (np.isfinite(floor) and floor > 0.0):
+        raise ValueError(f"{name} must be a finite number > 0 [m s], got {floor!r}")
+    return float(floor) / (float(venv.get_attr("dt")[0]) * REWARD_ERROR_SCALE)
+
+
 class ResidualPenalty(VecEnvWrapper):
     r"""Lower each sub-env's reward by the residual's prices: its size per held env step, its change per decision.
 
@@ -145,12 +152,9 @@ class LogCostReward(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, floor: float) -> None:
         super().__init__(venv)
-        if not (np.isfinite(floor) and floor > 0.0):
-            raise ValueError(f"log_cost_floor must be a finite number > 0 [m s], got {floor!r}")
-        dt = float(venv.get_attr("dt")[0])
-        self.floor = float(floor)
         #: ``F`` in the env's reward units (10 um per step at a period of ``dt``).
-        self.floor_units = self.floor / (dt * REWARD_ERROR_SCALE)
+        self.floor_units = _floor_units(venv, "log_cost_floor", floor)
+        self.floor = float(floor)
         self._cost = np.zeros(self.num_envs)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -197,8 +201,9 @@ class RelativeCostReward(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, floor: float) -> None:
         super().__init__(venv)
-        if not (np.isfinite(floor) and floor > 0.0):
-            raise ValueError(f"relative_cost_floor must be a finite number > 0 [m s], got {floor!r}")
+        #: ``F`` in the env's reward units (10 um per step at a period of ``dt``).
+        self.floor_units = _floor_units(venv, "relative_cost_floor", floor)
+        self.floor = float(floor)
         try:
             has_twin = bool(venv.get_attr("has_twin")[0])
         except AttributeError:
@@ -208,10 +213,6 @@ class RelativeCostReward(VecEnvWrapper):
                 "relative_cost_floor needs the native residual env with a twin (vec: native; "
                 "make_residual_vec_env(..., twin=True)), which runs each episode under the base alone"
             )
-        dt = float(venv.get_attr("dt")[0])
-        self.floor = float(floor)
-        #: ``F`` in the env's reward units (10 um per step at a period of ``dt``).
-        self.floor_units = self.floor / (dt * REWARD_ERROR_SCALE)
         self._weight = np.ones(self.num_envs)
 
     def _weights(self) -> np.ndarray:

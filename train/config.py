@@ -78,7 +78,7 @@ MAX_ACTION_PENALTY: float = 100.0
 MAX_RATE_PENALTY: float = 100.0
 #: Upper bound of ``residual.log_cost_floor`` and ``residual.relative_cost_floor`` [m s of IAE]
 #: (0 is off; the score's floor is 1e-7).
-MAX_LOG_COST_FLOOR: float = 1e-3
+MAX_COST_FLOOR: float = 1e-3
 #: How the training envs are stepped (``vec``): the native vector env, or SB3's DummyVecEnv.
 VEC_ENGINES: tuple[str, ...] = ("native", "dummy")
 #: Configuration keys that change how a run executes but not what it computes (not in :func:`run_hash`).
@@ -499,8 +499,8 @@ def config_schema(algo: str | None = None) -> schema.Field:
                     "include_base_action": schema.boolean(),
                     "action_penalty": schema.number(0.0, MAX_ACTION_PENALTY, required=False),
                     "rate_penalty": schema.number(0.0, MAX_RATE_PENALTY, required=False),
-                    "log_cost_floor": schema.number(0.0, MAX_LOG_COST_FLOOR, required=False),
-                    "relative_cost_floor": schema.number(0.0, MAX_LOG_COST_FLOOR, required=False),
+                    "log_cost_floor": schema.number(0.0, MAX_COST_FLOOR, required=False),
+                    "relative_cost_floor": schema.number(0.0, MAX_COST_FLOOR, required=False),
                     "action_history": schema.integer(0, _MAX_ACTION_HISTORY, required=False),
                     "frame_stack": schema.integer(1, _MAX_FRAME_STACK, required=False),
                     "error_gate": schema.number(0.0, _MAX_ERROR_GATE, required=False),
